@@ -1,0 +1,379 @@
+"""Provides HashedArchive, a sparse MAP-Elites archive keyed by exact codes."""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Iterator
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+from numpy_groupies import aggregate_nb as aggregate
+from ribs._utils import check_batch_shape, check_finite, validate_batch
+from ribs.archives import ArchiveBase, ArchiveDataFrame, ArchiveStats, ArrayStore
+from ribs.archives._utils import fill_sentinel_values
+from ribs.typing import BatchData, FieldDesc, Int, SingleData
+
+__all__ = ["HashedArchive"]
+
+
+class HashedArchive(ArchiveBase):
+    """An unbounded archive with one cell per exact (discrete) measure vector.
+
+    A top-m code with K=20 and m=6 has K!/(K-m)! ≈ 2.8e7 possible values, almost
+    all unreachable; a grid over it would pre-allocate every one of them. This
+    archive instead creates a cell the first time a code is seen and grows its
+    storage by doubling, so memory is proportional to the number of elites.
+
+    Insertion follows :class:`ribs.archives.GridArchive` with its default
+    ``learning_rate`` and ``threshold_min`` (plain MAP-Elites): a solution enters a
+    cell when the cell is empty or the solution's objective is higher than the
+    elite's; within a batch only the best solution per cell is inserted, ties going
+    to the first; ``status`` and ``value`` have GridArchive's meaning.
+
+    Two measure vectors fall in the same cell exactly when they are equal
+    element-wise (``-0.0`` equals ``0.0``). The stored fields are ``solution``,
+    ``objective``, ``measures``, ``index`` (cell index, in order of discovery) and
+    any ``extra_fields``.
+
+    Args:
+        solution_dim: Dimensionality of the solution space.
+        measure_dim: Dimensionality of the measure (code) space.
+        n_cells: Number of codes the encoder can produce, used for ``coverage`` and
+            ``norm_qd_score`` in :attr:`stats`; None leaves both NaN.
+        lower_bounds: ``(measure_dim,)`` smallest measure values (used by rankers
+            that need the measure range); defaults to zeros.
+        upper_bounds: ``(measure_dim,)`` largest measure values; defaults to ones.
+        initial_capacity: Cells allocated up front; storage doubles when full.
+        qd_score_offset: Subtracted from every objective in the QD score.
+        seed: Seed of the generator used by :meth:`sample_elites`.
+        dtype: Float dtype of solutions, objectives and measures.
+        extra_fields: ``{name: (shape, dtype)}`` of additional per-elite fields.
+
+    Raises:
+        ValueError: Invalid ``initial_capacity`` or a reserved name in
+            ``extra_fields``.
+    """
+
+    def __init__(
+        self,
+        *,
+        solution_dim: Int,
+        measure_dim: Int,
+        n_cells: Int | None = None,
+        lower_bounds: ArrayLike | None = None,
+        upper_bounds: ArrayLike | None = None,
+        initial_capacity: Int = 1024,
+        qd_score_offset: float = 0.0,
+        seed: Int | None = None,
+        dtype: type = np.float64,
+        extra_fields: FieldDesc | None = None,
+    ) -> None:
+        ArchiveBase.__init__(
+            self,
+            solution_dim=solution_dim,
+            objective_dim=(),
+            measure_dim=measure_dim,
+        )
+        if initial_capacity < 1:
+            raise ValueError(
+                f"initial_capacity must be at least 1, got {initial_capacity}."
+            )
+        extra_fields = dict(extra_fields or {})
+        reserved = {"solution", "objective", "measures", "index"}
+        if reserved & extra_fields.keys():
+            raise ValueError(
+                f"The following names are not allowed in extra_fields: {reserved}"
+            )
+        self._rng = np.random.default_rng(seed)
+        self._n_cells = None if n_cells is None else int(n_cells)
+        self._lower_bounds = (
+            np.zeros(measure_dim) if lower_bounds is None else np.asarray(lower_bounds)
+        ).astype(dtype)
+        self._upper_bounds = (
+            np.ones(measure_dim) if upper_bounds is None else np.asarray(upper_bounds)
+        ).astype(dtype)
+        self._qd_score_offset = np.asarray(qd_score_offset, dtype=dtype)
+        self._initial_capacity = int(initial_capacity)
+        self._store = ArrayStore(
+            field_desc={
+                "solution": (solution_dim, dtype),
+                "objective": ((), dtype),
+                "measures": (measure_dim, dtype),
+                **extra_fields,
+            },
+            capacity=self._initial_capacity,
+        )
+        self._key_dtype = np.dtype((np.void, np.dtype(dtype).itemsize * measure_dim))
+        self._cell_of_key: dict[bytes, int] = {}
+        self._stats_reset()
+
+    ## Properties ##
+
+    @property
+    def field_list(self) -> list[str]:
+        return self._store.field_list_with_index
+
+    @property
+    def dtypes(self) -> dict[str, np.dtype]:
+        return self._store.dtypes_with_index
+
+    @property
+    def stats(self) -> ArchiveStats:
+        return self._stats
+
+    @property
+    def empty(self) -> bool:
+        return len(self._store) == 0
+
+    @property
+    def best_elite(self) -> SingleData | None:
+        """The elite with the highest objective, or None when empty."""
+        return self._best_elite
+
+    @property
+    def cells(self) -> Int | None:
+        """Number of possible codes (``n_cells``), or None when unknown."""
+        return self._n_cells
+
+    @property
+    def capacity(self) -> Int:
+        """Cells currently allocated (doubles when full)."""
+        return self._store.capacity
+
+    @property
+    def lower_bounds(self) -> np.ndarray:
+        """``(measure_dim,)`` smallest measure values."""
+        return self._lower_bounds
+
+    @property
+    def upper_bounds(self) -> np.ndarray:
+        """``(measure_dim,)`` largest measure values."""
+        return self._upper_bounds
+
+    @property
+    def qd_score_offset(self) -> np.ndarray:
+        """Subtracted from objective values when computing the QD score."""
+        return self._qd_score_offset
+
+    def __len__(self) -> int:
+        return len(self._store)
+
+    def __iter__(self) -> Iterator[SingleData]:
+        return iter(self._store)
+
+    ## Cell lookup ##
+
+    def _keys(self, measures: np.ndarray) -> np.ndarray:
+        """``(n,)`` void keys: the raw bytes of each measure row."""
+        canonical = np.ascontiguousarray(measures + 0.0)  # -0.0 -> 0.0
+        return canonical.view(self._key_dtype).ravel()
+
+    def index_of(self, measures: ArrayLike) -> np.ndarray:
+        """``(n,)`` cell index of each measure row, -1 where no cell exists yet.
+
+        Raises:
+            ValueError: ``measures`` is not ``(n, measure_dim)`` or is not finite.
+        """
+        measures = np.asarray(measures, dtype=self.dtypes["measures"])
+        check_batch_shape(measures, "measures", self.measure_dim, "measure_dim")
+        check_finite(measures, "measures")
+        unique, inverse = np.unique(self._keys(measures), return_inverse=True)
+        cell_of_key = self._cell_of_key
+        found = np.fromiter(
+            (cell_of_key.get(key.tobytes(), -1) for key in unique),
+            dtype=np.int64,
+            count=len(unique),
+        )
+        return found[inverse.ravel()]
+
+    def _index_of_or_new(self, measures: np.ndarray) -> np.ndarray:
+        """Like :meth:`index_of`, creating cells (and storage) for unseen codes."""
+        unique, first, inverse = np.unique(
+            self._keys(measures), return_index=True, return_inverse=True
+        )
+        cell_of_key = self._cell_of_key
+        indices = np.empty(len(unique), dtype=np.int64)
+        # New cells are numbered in order of first appearance in the batch.
+        for i in np.argsort(first, kind="stable"):
+            raw = unique[i].tobytes()
+            index = cell_of_key.get(raw)
+            if index is None:
+                index = cell_of_key[raw] = len(cell_of_key)
+            indices[i] = index
+        needed = len(cell_of_key)
+        if needed > self._store.capacity:
+            capacity = self._store.capacity
+            while capacity < needed:
+                capacity *= 2
+            self._store.resize(capacity)
+        return indices[inverse.ravel()]
+
+    ## Writing ##
+
+    def _stats_reset(self) -> None:
+        zero = np.asarray(0.0, dtype=self.dtypes["objective"])
+        self._best_elite = None
+        self._objective_sum = zero
+        self._stats = ArchiveStats(
+            num_elites=0,
+            coverage=self._per_cell(0.0),
+            qd_score=zero,
+            norm_qd_score=self._per_cell(0.0),
+            obj_max=None,
+            obj_mean=None,
+        )
+
+    def _per_cell(self, value: float) -> np.ndarray:
+        """``value / n_cells`` (NaN when the number of possible codes is unknown)."""
+        dtype = self.dtypes["objective"]
+        if self._n_cells is None:
+            return np.asarray(np.nan, dtype=dtype)
+        return np.asarray(value / self._n_cells, dtype=dtype)
+
+    def _stats_update(self, objective_sum: np.ndarray, best_index: int) -> None:
+        _, best = self._store.retrieve([best_index])
+        best = {name: arr[0] for name, arr in best.items()}
+        obj_max = self._stats.obj_max
+        if obj_max is None or best["objective"] > obj_max:
+            self._best_elite = best
+            obj_max = best["objective"]
+        self._objective_sum = objective_sum
+        size = len(self)
+        qd_score = objective_sum - size * self._qd_score_offset
+        self._stats = ArchiveStats(
+            num_elites=size,
+            coverage=self._per_cell(size),
+            qd_score=np.asarray(qd_score, dtype=self.dtypes["objective"]),
+            norm_qd_score=self._per_cell(qd_score),
+            obj_max=obj_max,
+            obj_mean=np.asarray(objective_sum / size, dtype=self.dtypes["objective"]),
+        )
+
+    def add(
+        self,
+        solution: ArrayLike,
+        objective: ArrayLike,
+        measures: ArrayLike,
+        **fields: ArrayLike,
+    ) -> BatchData:
+        """Inserts a batch of solutions; semantics of :meth:`GridArchive.add`.
+
+        Args:
+            solution: ``(batch_size, solution_dim)`` solution parameters.
+            objective: ``(batch_size,)`` objective values.
+            measures: ``(batch_size, measure_dim)`` codes.
+            fields: Extra fields, each with ``batch_size`` as first dimension.
+
+        Returns:
+            ``{"status": (batch_size,) int32, "value": (batch_size,)}``: status 0 not
+            added, 1 improved an existing cell, 2 new cell (all relative to the
+            archive before the batch); value is the objective minus the current
+            elite's (the objective itself for new cells).
+
+        Raises:
+            ValueError: Wrong shapes, or non-finite objective or measures.
+        """
+        data = validate_batch(
+            self,
+            {
+                "solution": solution,
+                "objective": objective,
+                "measures": measures,
+                **fields,
+            },
+        )
+        del solution, objective, measures, fields
+        indices = self._index_of_or_new(data["measures"])
+        batch_size = len(indices)
+
+        cur_occupied, cur_data = self._store.retrieve(indices)
+        cur_objective = np.where(cur_occupied, cur_data["objective"], 0.0)
+        can_insert = ~cur_occupied | (data["objective"] > cur_data["objective"])
+        status = np.zeros(batch_size, dtype=np.int32)
+        status[can_insert & cur_occupied] = 1
+        status[can_insert & ~cur_occupied] = 2
+        add_info = {"status": status, "value": data["objective"] - cur_objective}
+        if not np.any(can_insert):
+            return add_info
+
+        # Best candidate per cell; aggregate's argmax keeps the first on ties.
+        candidates = np.flatnonzero(can_insert)
+        argmax = aggregate(
+            indices[candidates],
+            data["objective"][candidates],
+            func="argmax",
+            fill_value=-1,
+        )
+        chosen = candidates[argmax[argmax != -1]]
+        self._store.add(
+            indices[chosen], {name: arr[chosen] for name, arr in data.items()}
+        )
+
+        objective_sum = self._objective_sum + np.sum(
+            data["objective"][chosen] - cur_objective[chosen]
+        )
+        best_index = indices[chosen][np.argmax(data["objective"][chosen])]
+        self._stats_update(objective_sum, int(best_index))
+        return add_info
+
+    def add_single(
+        self,
+        solution: ArrayLike,
+        objective: ArrayLike,
+        measures: ArrayLike,
+        **fields: ArrayLike,
+    ) -> SingleData:
+        """Inserts one solution; see :meth:`add`."""
+        info = self.add(
+            np.asarray(solution)[None],
+            np.asarray(objective)[None],
+            np.asarray(measures)[None],
+            **{name: np.asarray(arr)[None] for name, arr in fields.items()},
+        )
+        return {name: arr[0] for name, arr in info.items()}
+
+    def clear(self) -> None:
+        """Removes all elites and cells."""
+        self._store = ArrayStore(
+            field_desc=self._store.field_desc, capacity=self._initial_capacity
+        )
+        self._cell_of_key = {}
+        self._stats_reset()
+
+    ## Reading ##
+
+    def retrieve(self, measures: ArrayLike) -> tuple[np.ndarray, BatchData]:
+        """Elites at a batch of codes; see :meth:`ArchiveBase.retrieve`."""
+        indices = self.index_of(measures)
+        known = indices >= 0
+        occupied, data = self._store.retrieve(np.where(known, indices, 0))
+        occupied &= known
+        fill_sentinel_values(occupied, data)
+        data["index"] = np.where(known, data["index"], -1)
+        return occupied, data
+
+    def retrieve_single(self, measures: ArrayLike) -> tuple[bool, SingleData]:
+        """The elite at one code; see :meth:`ArchiveBase.retrieve_single`."""
+        occupied, data = self.retrieve(np.asarray(measures)[None])
+        return bool(occupied[0]), {name: arr[0] for name, arr in data.items()}
+
+    def data(
+        self,
+        fields: Collection[str] | str | None = None,
+        return_type: Literal["dict", "tuple", "pandas"] | None = None,
+    ) -> np.ndarray | BatchData | tuple[np.ndarray] | ArchiveDataFrame:
+        """Data of all elites; see :meth:`ArchiveBase.data`."""
+        return self._store.data(fields, return_type)
+
+    def sample_elites(self, n: Int, replace: bool = True) -> BatchData:
+        """``n`` elites drawn uniformly; see :meth:`ArchiveBase.sample_elites`."""
+        if self.empty:
+            raise IndexError("No elements in archive.")
+        if not replace and n > len(self._store):
+            raise ValueError(
+                "Cannot take a larger sample than the number of elites in the "
+                "archive when 'replace=False'"
+            )
+        chosen = self._rng.choice(len(self._store), size=n, replace=replace)
+        _, elites = self._store.retrieve(self._store.occupied_list[chosen])
+        return elites

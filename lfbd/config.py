@@ -1,0 +1,357 @@
+"""Experiment configs: YAML files merged and overridden with OmegaConf, validated
+into typed pydantic models, plugin sections checked against each plugin's own
+parameters.
+
+A config looks like::
+
+    name: planning-multimodal
+    seed: 0
+    evaluations: 100000        # total budget, initial samples included
+    initial_samples: 10000
+    batch_size: 1000
+    environment: {name: planning, demos: multimodal}
+    encoder: {name: gmm-topm, n_components: 20, m: 6}
+    archive: {name: hashed}
+    emitters: [{name: gaussian, sigma: 0.5}]
+    evaluator: {name: local}
+
+Every plugin section is ``{name: <registry name>, **kwargs}``. A file may start from
+another with ``base: other.yaml`` (a path relative to the file); its keys are merged
+over the base's. Overrides are dotted keys, ``encoder.m=4`` or
+``emitters.0.sigma=0.3``, with YAML values.
+"""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from lfbd import plugins
+
+__all__ = [
+    "ConfigError",
+    "ExperimentConfig",
+    "PluginSection",
+    "experiment_names",
+    "load_config",
+    "plugin_parameters",
+]
+
+
+class ConfigError(ValueError):
+    """A config is malformed; the message is one sentence naming the key or file."""
+
+
+class PluginSection(BaseModel):
+    """``{name: <registry name>, **kwargs}`` for one plugin."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    name: str = Field(min_length=1)
+
+    @property
+    def kwargs(self) -> dict[str, Any]:
+        """The plugin's keyword arguments (every key but ``name``)."""
+        return dict(self.model_extra or {})
+
+
+class ExperimentConfig(BaseModel):
+    """A fully resolved experiment.
+
+    Attributes:
+        name: Run name (also the default output folder ``runs/<name>``).
+        seed: Master seed; every random stream of the run derives from it.
+        evaluations: Total evaluation budget, initial samples included. The run
+            stops at the first batch boundary at or past it.
+        initial_samples: Uniformly sampled policies evaluated first (Alg. 2).
+        batch_size: Policies evaluated per iteration, split evenly among emitters.
+        environment, encoder, archive: Plugin sections.
+        emitters: One or more emitter sections.
+        evaluator: Where rollouts run; ``local`` is in-process.
+        plots: Whether to write PNG plots into the run folder.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(min_length=1)
+    seed: int = 0
+    evaluations: int = Field(gt=0)
+    initial_samples: int = Field(ge=0)
+    batch_size: int = Field(gt=0)
+    environment: PluginSection
+    encoder: PluginSection
+    archive: PluginSection = PluginSection(name="hashed")
+    emitters: list[PluginSection] = Field(min_length=1)
+    evaluator: PluginSection = PluginSection(name="local")
+    plots: bool = True
+
+    @model_validator(mode="after")
+    def _check_budget(self) -> ExperimentConfig:
+        if self.initial_samples > self.evaluations:
+            raise ValueError(
+                f"initial_samples ({self.initial_samples}) exceeds evaluations "
+                f"({self.evaluations})"
+            )
+        if self.batch_size < len(self.emitters):
+            raise ValueError(
+                f"batch_size ({self.batch_size}) is smaller than the number of "
+                f"emitters ({len(self.emitters)})"
+            )
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (plugin kwargs inlined), as written to ``config.yaml``."""
+        return self.model_dump(mode="json")
+
+
+# -- plugin parameters ---------------------------------------------------------
+
+#: Keyword arguments the run loop itself passes to factories of each kind.
+_SUPPLIED_BY_LFBD: dict[str, set[str]] = {
+    "environments": set(),
+    "encoders": set(),
+    "archives": {
+        "solution_dim",
+        "measure_space",
+        "extra_fields",
+        "qd_score_offset",
+        "seed",
+    },
+    "emitters": {"archive", "bounds", "batch_size", "seed"},
+}
+
+
+def plugin_parameters(obj: Any) -> tuple[set[str], set[str], bool]:
+    """Keyword parameters of a plugin class or factory.
+
+    Follows ``**kwargs`` up the class hierarchy, so a subclass that forwards its
+    keyword arguments accepts its parents' parameters.
+
+    Returns:
+        ``(accepted, required, open_ended)``: accepted names, names without a
+        default, and whether arbitrary keywords are accepted.
+    """
+    if inspect.isclass(obj):
+        targets = [
+            cls.__init__
+            for cls in obj.__mro__
+            if "__init__" in vars(cls) and cls is not object
+        ]
+    else:
+        targets = [obj]
+    accepted: set[str] = set()
+    required: set[str] = set()
+    for target in targets:
+        try:
+            params = list(inspect.signature(target).parameters.values())
+        except (TypeError, ValueError):
+            return accepted, required, True
+        forwards = False
+        for p in params:
+            if p.name == "self" or p.kind is p.VAR_POSITIONAL:
+                continue
+            if p.kind is p.VAR_KEYWORD:
+                forwards = True
+            elif p.name not in accepted:  # a subclass's own default wins
+                accepted.add(p.name)
+                if p.default is p.empty:
+                    required.add(p.name)
+        if not forwards:
+            return accepted, required, False
+    return accepted, required, True
+
+
+def check_plugin_section(kind: str, section: PluginSection, where: str) -> Any:
+    """Loads the plugin of ``section`` and checks its keyword arguments.
+
+    Returns:
+        The loaded plugin object (class or factory).
+
+    Raises:
+        ConfigError: Unknown plugin name, unknown or missing keyword argument.
+    """
+    try:
+        obj = plugins.load(kind, section.name)
+    except plugins.PluginError as error:
+        raise ConfigError(f"{where}.name: {error}") from error
+    accepted, required, open_ended = plugin_parameters(obj)
+    supplied = _SUPPLIED_BY_LFBD[kind]
+    user_accepted = accepted - supplied
+    for key in section.kwargs:
+        if key in supplied:
+            raise ConfigError(
+                f"{where}.{key} is set by lfbd itself and cannot be configured."
+            )
+        if not open_ended and key not in accepted:
+            close = difflib.get_close_matches(key, sorted(user_accepted), n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(
+                f"{where}.{key} is not a parameter of {kind[:-1]} {section.name!r}."
+                f"{hint} Its parameters: {', '.join(sorted(user_accepted)) or 'none'}."
+            )
+    missing = sorted(required - supplied - set(section.kwargs))
+    if missing:
+        raise ConfigError(
+            f"{where} is missing required parameter(s) {', '.join(missing)} of "
+            f"{kind[:-1]} {section.name!r}."
+        )
+    return obj
+
+
+# -- loading -----------------------------------------------------------------
+
+
+def _experiment_dirs() -> list[Path]:
+    here = Path.cwd() / "experiments"
+    repository = Path(__file__).resolve().parents[1] / "experiments"
+    return [d for d in dict.fromkeys([here, repository]) if d.is_dir()]
+
+
+def experiment_names() -> dict[str, Path]:
+    """Short names of the shipped configs: ``experiments/<group>/<file>.yaml`` is
+    ``<group>-<file>`` (e.g. ``planning-multimodal``)."""
+    names: dict[str, Path] = {}
+    for root in _experiment_dirs():
+        for path in sorted(root.glob("*/*.yaml")):
+            names.setdefault(f"{path.parent.name}-{path.stem}", path)
+    return names
+
+
+def _resolve_path(source: str | Path) -> Path:
+    path = Path(source)
+    if path.suffix in {".yaml", ".yml"} or path.exists():
+        if not path.is_file():
+            raise ConfigError(f"Config file {str(path)!r} does not exist.")
+        return path
+    names = experiment_names()
+    if str(source) in names:
+        return names[str(source)]
+    close = difflib.get_close_matches(str(source), sorted(names), n=1)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    raise ConfigError(
+        f"{str(source)!r} is neither a YAML file nor a known experiment.{hint} "
+        f"Known experiments: {', '.join(sorted(names)) or 'none'}."
+    )
+
+
+def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> DictConfig:
+    path = path.resolve()
+    if path in seen:
+        raise ConfigError(f"Config {str(path)!r} includes itself through 'base'.")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ConfigError(
+            f"Config file {str(path)!r} is not valid YAML: {error}"
+        ) from error
+    if raw is None:
+        raise ConfigError(f"Config file {str(path)!r} is empty.")
+    if not isinstance(raw, dict):
+        raise ConfigError(
+            f"Config file {str(path)!r} must hold a mapping at top level."
+        )
+    base = raw.pop("base", None)
+    config = OmegaConf.create(raw)
+    if base is not None:
+        parent = _load_yaml(path.parent / str(base), (*seen, path))
+        config = OmegaConf.merge(parent, config)
+    return config
+
+
+def _apply_overrides(
+    config: DictConfig, overrides: Mapping[str, Any] | Sequence[str] | None
+) -> DictConfig:
+    if not overrides:
+        return config
+    items: list[tuple[str, Any]]
+    if isinstance(overrides, Mapping):
+        items = list(overrides.items())
+    else:
+        items = []
+        for text in overrides:
+            key, sep, value = str(text).partition("=")
+            if not sep or not key.strip():
+                raise ConfigError(f"Override {text!r} is not of the form key=value.")
+            items.append((key.strip(), yaml.safe_load(value) if value else None))
+    for key, value in items:
+        try:
+            OmegaConf.update(config, key, value, merge=True, force_add=True)
+        except (OmegaConfBaseException, ValueError, IndexError, KeyError) as error:
+            raise ConfigError(
+                f"Cannot apply override {key}={value!r}: {error}"
+            ) from error
+    return config
+
+
+def _describe_validation_error(error: ValidationError, source: str) -> str:
+    first = error.errors()[0]
+    location = ".".join(str(part) for part in first["loc"]) or "config"
+    if first["type"] == "extra_forbidden":
+        known = sorted(ExperimentConfig.model_fields)
+        key = str(first["loc"][-1])
+        close = difflib.get_close_matches(key, known, n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        return f"{source}: unknown config key {location!r}.{hint}"
+    if first["type"] == "missing":
+        return f"{source}: required config key {location!r} is missing."
+    value = first.get("input")
+    message = first["msg"].removeprefix("Value error, ")
+    if first["type"].startswith("value_error") or location == "config":
+        return f"{source}: {message}."
+    return f"{source}: config key {location!r} = {value!r}: {message}."
+
+
+def load_config(
+    source: str | Path | Mapping[str, Any],
+    overrides: Mapping[str, Any] | Sequence[str] | None = None,
+    *,
+    seed: int | None = None,
+) -> ExperimentConfig:
+    """Loads, merges, overrides and validates an experiment config.
+
+    Args:
+        source: A YAML path, a short experiment name (``planning-multimodal``) or a
+            dict.
+        overrides: ``["key.sub=value", ...]`` or ``{"key.sub": value}``.
+        seed: Replaces the config's ``seed``.
+
+    Raises:
+        ConfigError: One sentence naming the file, key or value at fault.
+    """
+    if isinstance(source, Mapping):
+        label = "config"
+        config = OmegaConf.create(dict(source))
+    else:
+        path = _resolve_path(source)
+        label = str(path)
+        config = _load_yaml(path)
+    config = _apply_overrides(config, overrides)
+    if seed is not None:
+        config.seed = int(seed)
+    try:
+        plain = OmegaConf.to_container(config, resolve=True)
+    except OmegaConfBaseException as error:
+        raise ConfigError(f"{label}: {error}") from error
+    try:
+        experiment = ExperimentConfig.model_validate(plain)
+    except ValidationError as error:
+        raise ConfigError(_describe_validation_error(error, label)) from error
+    check_plugin_section("environments", experiment.environment, "environment")
+    check_plugin_section("encoders", experiment.encoder, "encoder")
+    check_plugin_section("archives", experiment.archive, "archive")
+    for i, emitter in enumerate(experiment.emitters):
+        check_plugin_section("emitters", emitter, f"emitters.{i}")
+    if experiment.evaluator.name != "local":
+        raise ConfigError(
+            f"evaluator.name: unknown evaluator {experiment.evaluator.name!r}; "
+            "available: local."
+        )
+    return experiment

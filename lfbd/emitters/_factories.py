@@ -1,0 +1,99 @@
+"""Emitter factories: ribs emitters built from a config section.
+
+Each factory is what an ``lfbd.emitters`` entry point names. The run loop calls it
+as ``factory(archive, bounds=..., batch_size=..., seed=..., **user_kwargs)`` where
+``bounds`` is the environment's ``(param_dim, 2)`` parameter bounds. A third-party
+emitter plugin is a callable with the same signature returning a
+:class:`ribs.emitters.EmitterBase`.
+
+The uniform initial population of the paper (Alg. 2, lines 3-10) is drawn by the
+run loop for every emitter alike (``initial_samples``), so the emitters here only
+ever mutate elites.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from ribs.archives import ArchiveBase
+from ribs.emitters import EvolutionStrategyEmitter, GaussianEmitter, IsoLineEmitter
+
+__all__ = ["cma_me", "gaussian", "iso_line"]
+
+
+def _centre(bounds: np.ndarray) -> np.ndarray:
+    bounds = np.asarray(bounds, dtype=np.float64)
+    return bounds.mean(axis=1)
+
+
+def gaussian(
+    archive: ArchiveBase,
+    *,
+    bounds: np.ndarray,
+    batch_size: int,
+    seed: int | None = None,
+    sigma: float | list[float] = 0.5,
+) -> GaussianEmitter:
+    """The paper's mutation: Gaussian noise (std ``sigma``) on uniformly chosen elites,
+    clipped to the parameter bounds (:class:`ribs.emitters.GaussianEmitter`)."""
+    return GaussianEmitter(
+        archive,
+        sigma=sigma,
+        x0=_centre(bounds),
+        bounds=[tuple(b) for b in np.asarray(bounds).tolist()],
+        batch_size=batch_size,
+        seed=seed,
+    )
+
+
+def iso_line(
+    archive: ArchiveBase,
+    *,
+    bounds: np.ndarray,
+    batch_size: int,
+    seed: int | None = None,
+    iso_sigma: float = 0.1,
+    line_sigma: float = 0.2,
+) -> IsoLineEmitter:
+    """Iso+line-DD variation (Vassiliades & Mouret 2018).
+
+    A :class:`~ribs.emitters.IsoLineEmitter`.
+    """
+    return IsoLineEmitter(
+        archive,
+        iso_sigma=iso_sigma,
+        line_sigma=line_sigma,
+        x0=_centre(bounds),
+        bounds=[tuple(b) for b in np.asarray(bounds).tolist()],
+        batch_size=batch_size,
+        seed=seed,
+    )
+
+
+def cma_me(
+    archive: ArchiveBase,
+    *,
+    bounds: np.ndarray,
+    batch_size: int,
+    seed: int | None = None,
+    sigma0: float = 0.5,
+    ranker: str = "2imp",
+    selection_rule: str = "filter",
+    restart_rule: str | int = "no_improvement",
+    es: str = "cma_es",
+) -> EvolutionStrategyEmitter:
+    """CMA-ME (Fontaine et al. 2020).
+
+    A :class:`~ribs.emitters.EvolutionStrategyEmitter`.
+    """
+    return EvolutionStrategyEmitter(
+        archive,
+        x0=_centre(bounds),
+        sigma0=sigma0,
+        ranker=ranker,
+        selection_rule=selection_rule,
+        restart_rule=restart_rule,
+        es=es,
+        bounds=[tuple(b) for b in np.asarray(bounds).tolist()],
+        batch_size=batch_size,
+        seed=seed,
+    )

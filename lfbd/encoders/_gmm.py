@@ -1,0 +1,271 @@
+"""Shared machinery of the Gaussian-mixture encoders (Sec. 4.1, App. A.4).
+
+A scikit-learn :class:`~sklearn.mixture.GaussianMixture` is fitted on all demonstration
+states. Encoding a batch then needs, for every state of every trajectory, the
+weighted log-density of each mixture component. Calling sklearn once per trajectory
+is dominated by per-call overhead, so :meth:`GMMEncoderBase._state_log_prob` computes
+the same quantity directly from the fitted means and precision Cholesky factors over
+all states of the batch at once, in chunks that bound memory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.special import logsumexp
+from sklearn.mixture import GaussianMixture
+from sklearn.utils.validation import check_is_fitted
+
+from lfbd.encoders._base import Encoder
+from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+
+__all__ = ["SENTINEL", "GMMEncoderBase", "bhattacharyya_matrix"]
+
+#: Code value of an unused position: a trajectory that visits fewer than ``m``
+#: components has its remaining top-m positions set to this value.
+SENTINEL = -1
+
+# States per chunk in the batched log-density (bounds the (chunk, K, d) temporary).
+_CHUNK_STATES = 1 << 15
+
+
+def _full_precision_cholesky(gmm: GaussianMixture) -> np.ndarray:
+    """``(K, d, d)`` precision Cholesky factors for any sklearn covariance type."""
+    k, d = gmm.means_.shape
+    chol = gmm.precisions_cholesky_
+    if gmm.covariance_type == "full":
+        return chol
+    if gmm.covariance_type == "tied":
+        return np.broadcast_to(chol, (k, d, d)).copy()
+    if gmm.covariance_type == "diag":
+        return chol[:, :, None] * np.eye(d)[None]
+    return chol[:, None, None] * np.eye(d)[None]  # spherical
+
+
+def _full_covariances(gmm: GaussianMixture) -> np.ndarray:
+    """``(K, d, d)`` covariance matrices for any sklearn covariance type."""
+    k, d = gmm.means_.shape
+    cov = gmm.covariances_
+    if gmm.covariance_type == "full":
+        return cov
+    if gmm.covariance_type == "tied":
+        return np.broadcast_to(cov, (k, d, d)).copy()
+    if gmm.covariance_type == "diag":
+        return cov[:, :, None] * np.eye(d)[None]
+    return cov[:, None, None] * np.eye(d)[None]
+
+
+def bhattacharyya_matrix(means: np.ndarray, covariances: np.ndarray) -> np.ndarray:
+    """``(K, K)`` Bhattacharyya distances between Gaussians.
+
+    Args:
+        means: ``(K, d)`` component means.
+        covariances: ``(K, d, d)`` component covariances.
+    """
+    mean_cov = 0.5 * (covariances[:, None] + covariances[None, :])  # (K, K, d, d)
+    diff = means[:, None] - means[None, :]  # (K, K, d)
+    solved = np.linalg.solve(mean_cov, diff[..., None])[..., 0]
+    mahalanobis = 0.125 * np.sum(diff * solved, axis=-1)
+    _, logdet_mean = np.linalg.slogdet(mean_cov)
+    _, logdet = np.linalg.slogdet(covariances)
+    log_term = 0.5 * (logdet_mean - 0.5 * (logdet[:, None] + logdet[None, :]))
+    distance = mahalanobis + log_term
+    np.fill_diagonal(distance, 0.0)
+    return np.maximum(distance, 0.0)
+
+
+class GMMEncoderBase(Encoder):
+    """Fits the mixture and computes batched per-state assignments and densities.
+
+    Args:
+        n_components: Number of mixture components K, or ``"auto"`` to choose K by
+            BIC among ``n_components_candidates`` (App. A.4).
+        n_components_candidates: Candidate values of K for ``"auto"``.
+        covariance_type: sklearn covariance type; ``"full"`` in the paper.
+        random_state: Seed of the mixture fit.
+        n_init: sklearn ``n_init``.
+        max_iter: sklearn ``max_iter``.
+        reg_covar: sklearn ``reg_covar``.
+
+    Attributes:
+        gmm_: The fitted :class:`~sklearn.mixture.GaussianMixture`.
+        n_components_: The number of components used (chosen one under ``"auto"``).
+        bic_: ``{K: BIC}`` of the candidates tried (one entry without ``"auto"``).
+        n_features_in_: State dimension seen in ``fit``.
+        reference_log_likelihood_: Highest average log-likelihood of a demonstration.
+        bhattacharyya_: ``(K, K)`` Bhattacharyya distances between components.
+    """
+
+    def __init__(
+        self,
+        *,
+        n_components: int | str = 20,
+        n_components_candidates: Sequence[int] = tuple(range(2, 31)),
+        covariance_type: str = "full",
+        random_state: int = 0,
+        n_init: int = 1,
+        max_iter: int = 200,
+        reg_covar: float = 1e-6,
+    ) -> None:
+        self.n_components = n_components
+        self.n_components_candidates = n_components_candidates
+        self.covariance_type = covariance_type
+        self.random_state = random_state
+        self.n_init = n_init
+        self.max_iter = max_iter
+        self.reg_covar = reg_covar
+
+    # -- fitting --------------------------------------------------------------
+
+    def _candidates(self) -> list[int]:
+        if isinstance(self.n_components, str):
+            if self.n_components != "auto":
+                raise ValueError(
+                    f"n_components must be a positive integer or 'auto', got "
+                    f"{self.n_components!r}."
+                )
+            candidates = sorted({int(k) for k in self.n_components_candidates})
+            if not candidates or candidates[0] < 1:
+                raise ValueError(
+                    "n_components_candidates must be positive integers, got "
+                    f"{list(self.n_components_candidates)}."
+                )
+            return candidates
+        if int(self.n_components) < 1:
+            raise ValueError(
+                f"n_components must be at least 1, got {self.n_components}."
+            )
+        return [int(self.n_components)]
+
+    def _fit_mixture(self, demos) -> TrajectoryBatch:
+        batch = as_trajectory_batch(demos)
+        batch = self._as_batch(batch, batch.state_dim, "Demonstrations")
+        if len(batch) == 0:
+            raise ValueError("No demonstrations to fit the encoder on.")
+        states = batch.states
+        fits: dict[int, GaussianMixture] = {}
+        bic: dict[int, float] = {}
+        for k in self._candidates():
+            if k > len(states):
+                if len(fits) == 0 and not isinstance(self.n_components, str):
+                    raise ValueError(
+                        f"n_components={k} exceeds the {len(states)} demonstration "
+                        "states."
+                    )
+                continue
+            gmm = GaussianMixture(
+                n_components=k,
+                covariance_type=self.covariance_type,
+                random_state=self.random_state,
+                n_init=self.n_init,
+                max_iter=self.max_iter,
+                reg_covar=self.reg_covar,
+            ).fit(states)
+            fits[k] = gmm
+            bic[k] = float(gmm.bic(states))
+        best = min(bic, key=bic.get)
+        self.gmm_ = fits[best]
+        self.n_components_ = best
+        self.bic_ = bic
+        self.n_features_in_ = batch.state_dim
+        self._precision_cholesky = _full_precision_cholesky(self.gmm_)
+        self._log_det = np.sum(
+            np.log(np.diagonal(self._precision_cholesky, axis1=1, axis2=2)), axis=1
+        )
+        self._stacked_precision_cholesky = np.ascontiguousarray(
+            self._precision_cholesky.transpose(1, 0, 2).reshape(batch.state_dim, -1)
+        )
+        self._projected_means = np.einsum(
+            "kd,kde->ke", self.gmm_.means_, self._precision_cholesky
+        )
+        self._log_weights = np.log(self.gmm_.weights_)
+        self.bhattacharyya_ = bhattacharyya_matrix(
+            self.gmm_.means_, _full_covariances(self.gmm_)
+        )
+        _, demo_log_likelihood = self._assign(batch)
+        self.reference_log_likelihood_ = float(demo_log_likelihood.max())
+        return batch
+
+    # -- batched evaluation ---------------------------------------------------
+
+    def _state_log_prob(self, states: np.ndarray) -> np.ndarray:
+        """``(N, K)`` weighted log-densities ``log w_k + log N(s | μ_k, Σ_k)``.
+
+        The same arithmetic as sklearn's ``_estimate_weighted_log_prob``, over all
+        ``(N, d)`` states at once.
+        """
+        n, d = states.shape
+        k = len(self._log_weights)
+        # One BLAS product for all components: (N, d) @ (d, K*d) -> (N, K, d).
+        projected = (states @ self._stacked_precision_cholesky).reshape(n, k, d)
+        projected -= self._projected_means[None]
+        squared = np.square(projected, out=projected).sum(axis=2)
+        return (
+            -0.5 * (d * np.log(2 * np.pi) + squared) + self._log_det + self._log_weights
+        )
+
+    def _assign(self, batch: TrajectoryBatch) -> tuple[np.ndarray, np.ndarray]:
+        """Per-trajectory component counts and average log-likelihood.
+
+        Returns:
+            ``(counts, log_likelihood)``: ``(n, K)`` int64 number of states of each
+            trajectory assigned to each component (sklearn ``predict``), and ``(n,)``
+            mean per-state log-density (sklearn ``score`` of each trajectory).
+        """
+        n, k = len(batch), self.n_components_
+        labels = np.empty(len(batch.states), dtype=np.int64)
+        log_density = np.empty(len(batch.states))
+        for start in range(0, len(batch.states), _CHUNK_STATES):
+            chunk = batch.states[start : start + _CHUNK_STATES]
+            weighted = self._state_log_prob(chunk)
+            labels[start : start + len(chunk)] = np.argmax(weighted, axis=1)
+            log_density[start : start + len(chunk)] = logsumexp(weighted, axis=1)
+        owner = batch.trajectory_index
+        counts = np.bincount(owner * k + labels, minlength=n * k).reshape(n, k)
+        lengths = batch.lengths
+        log_likelihood = np.bincount(owner, weights=log_density, minlength=n) / lengths
+        return counts, log_likelihood
+
+    def _check_batch(self, trajectories) -> TrajectoryBatch:
+        check_is_fitted(self, "gmm_")
+        return self._as_batch(trajectories, self.n_features_in_, "Trajectories")
+
+    def relative_likelihood(self, log_likelihood: np.ndarray) -> np.ndarray:
+        """``exp(L - L_ref)``: average likelihood relative to the most typical demo.
+
+        Args:
+            log_likelihood: ``(n,)`` average log-likelihoods.
+
+        Returns:
+            ``(n,)`` values in ``(0, inf)``; 1 is as likely as the most likely
+            demonstration.
+        """
+        check_is_fitted(self, "gmm_")
+        return np.exp(np.asarray(log_likelihood) - self.reference_log_likelihood_)
+
+    # -- distances ------------------------------------------------------------
+
+    def ranked_distance(self, ranks_a: np.ndarray, ranks_b: np.ndarray) -> np.ndarray:
+        """Mean Bhattacharyya distance between position-matched components.
+
+        Args:
+            ranks_a: ``(..., m)`` component indices (``SENTINEL`` for unused).
+            ranks_b: ``(..., m)`` component indices, broadcastable against
+                ``ranks_a``.
+
+        Returns:
+            ``(...)`` distances. Two unused positions cost 0; a component matched
+            against an unused position costs the largest distance between any two
+            components.
+        """
+        check_is_fitted(self, "gmm_")
+        a = np.asarray(ranks_a).astype(np.int64)
+        b = np.asarray(ranks_b).astype(np.int64)
+        a, b = np.broadcast_arrays(a, b)
+        missing_a, missing_b = a == SENTINEL, b == SENTINEL
+        pair = self.bhattacharyya_[np.where(missing_a, 0, a), np.where(missing_b, 0, b)]
+        worst = float(self.bhattacharyya_.max())
+        pair = np.where(missing_a ^ missing_b, worst, pair)
+        pair = np.where(missing_a & missing_b, 0.0, pair)
+        return pair.mean(axis=-1)

@@ -1,0 +1,181 @@
+"""Top-m component codes (Alg. 1) and their likelihood-augmented variant (Table 3)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from sklearn.utils.validation import check_is_fitted
+
+from lfbd.encoders._base import MeasureSpace
+from lfbd.encoders._gmm import SENTINEL, GMMEncoderBase
+
+__all__ = ["GMMTopMEncoder", "GMMTopMLikelihoodEncoder", "top_m_code"]
+
+
+def top_m_code(counts: np.ndarray, m: int) -> np.ndarray:
+    """Indices of the ``m`` most visited components, most visited first.
+
+    Args:
+        counts: ``(n, K)`` number of states assigned to each component.
+        m: Code length.
+
+    Returns:
+        ``(n, m)`` int64 component indices. Ties are broken by the lower component
+        index; positions beyond the number of visited components hold
+        :data:`~lfbd.encoders.SENTINEL`.
+    """
+    order = np.argsort(-counts, axis=1, kind="stable")[:, :m]
+    visited = np.take_along_axis(counts, order, axis=1) > 0
+    code = np.where(visited, order, SENTINEL)
+    if code.shape[1] < m:  # fewer components than positions: pad
+        pad = np.full((len(code), m - code.shape[1]), SENTINEL, dtype=code.dtype)
+        code = np.concatenate([code, pad], axis=1)
+    return code
+
+
+class GMMTopMEncoder(GMMEncoderBase):
+    """Code = the ``m`` most frequently assigned mixture components (Alg. 1).
+
+    Each state is assigned its most responsible component (sklearn ``predict``);
+    the code lists the ``m`` components with the most states, in descending order of
+    count, ties broken by the lower index, padded with ``SENTINEL`` (-1) when fewer
+    than ``m`` components are visited. Codes are float arrays of integer values, as
+    ribs archives take measures.
+
+    Args:
+        m: Code length (6 in the paper).
+        **kwargs: Mixture settings, see :class:`~lfbd.encoders.GMMEncoderBase`.
+    """
+
+    def __init__(
+        self,
+        *,
+        m: int = 6,
+        n_components: int | str = 20,
+        n_components_candidates: Sequence[int] = tuple(range(2, 31)),
+        covariance_type: str = "full",
+        random_state: int = 0,
+        n_init: int = 1,
+        max_iter: int = 200,
+        reg_covar: float = 1e-6,
+    ) -> None:
+        super().__init__(
+            n_components=n_components,
+            n_components_candidates=n_components_candidates,
+            covariance_type=covariance_type,
+            random_state=random_state,
+            n_init=n_init,
+            max_iter=max_iter,
+            reg_covar=reg_covar,
+        )
+        self.m = m
+
+    def fit(self, demos) -> GMMTopMEncoder:
+        """Fits the mixture on all demonstration states; returns ``self``."""
+        if int(self.m) < 1:
+            raise ValueError(f"m must be at least 1, got {self.m}.")
+        self._fit_mixture(demos)
+        if self.m > self.n_components_:
+            raise ValueError(
+                f"m={self.m} exceeds the number of mixture components "
+                f"K={self.n_components_}; choose m <= K."
+            )
+        return self
+
+    def encode_and_score(self, trajectories) -> tuple[np.ndarray, np.ndarray]:
+        """``(n, m)`` codes and ``(n,)`` average log-likelihoods."""
+        counts, log_likelihood = self._assign(self._check_batch(trajectories))
+        return top_m_code(counts, self.m).astype(np.float64), log_likelihood
+
+    @property
+    def measure_space(self) -> MeasureSpace:
+        """``m`` integer dimensions in ``[-1, K-1]``; K!/(K-m)! full codes."""
+        check_is_fitted(self, "gmm_")
+        k = self.n_components_
+        return MeasureSpace(
+            low=np.full(self.m, float(SENTINEL)),
+            high=np.full(self.m, float(k - 1)),
+            discrete=True,
+            n_codes=math.perm(k, self.m),
+        )
+
+    def distance(self, z_a: np.ndarray, z_b: np.ndarray) -> np.ndarray:
+        """Mean Bhattacharyya distance between the position-matched components."""
+        return self.ranked_distance(
+            np.asarray(z_a)[..., : self.m], np.asarray(z_b)[..., : self.m]
+        )
+
+
+class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
+    """Top-m code plus one dimension for the trajectory's average likelihood.
+
+    The extra dimension is the bin index of the *relative likelihood*
+    ``exp(L - L_ref)``, where ``L`` is the trajectory's average per-state
+    log-likelihood and ``L_ref`` the highest one among the demonstrations, clipped to
+    ``[0, 1]`` and cut into ``likelihood_bins`` equal bins. Bin ``likelihood_bins-1``
+    holds trajectories as typical as the demonstrations; bin 0 the
+    out-of-distribution ones.
+
+    Args:
+        m: Length of the component part of the code.
+        likelihood_bins: Number of likelihood bins.
+        **kwargs: Mixture settings, see :class:`~lfbd.encoders.GMMEncoderBase`.
+    """
+
+    def __init__(
+        self,
+        *,
+        m: int = 6,
+        likelihood_bins: int = 10,
+        n_components: int | str = 20,
+        n_components_candidates: Sequence[int] = tuple(range(2, 31)),
+        covariance_type: str = "full",
+        random_state: int = 0,
+        n_init: int = 1,
+        max_iter: int = 200,
+        reg_covar: float = 1e-6,
+    ) -> None:
+        super().__init__(
+            m=m,
+            n_components=n_components,
+            n_components_candidates=n_components_candidates,
+            covariance_type=covariance_type,
+            random_state=random_state,
+            n_init=n_init,
+            max_iter=max_iter,
+            reg_covar=reg_covar,
+        )
+        self.likelihood_bins = likelihood_bins
+
+    def fit(self, demos) -> GMMTopMLikelihoodEncoder:
+        """Fits the mixture on all demonstration states; returns ``self``."""
+        if int(self.likelihood_bins) < 1:
+            raise ValueError(
+                f"likelihood_bins must be at least 1, got {self.likelihood_bins}."
+            )
+        return super().fit(demos)
+
+    def likelihood_bin(self, log_likelihood: np.ndarray) -> np.ndarray:
+        """``(n,)`` bin index in ``[0, likelihood_bins)`` of average log-likelihoods."""
+        relative = np.clip(self.relative_likelihood(log_likelihood), 0.0, 1.0)
+        bins = np.floor(relative * self.likelihood_bins)
+        return np.minimum(bins, self.likelihood_bins - 1)
+
+    def encode_and_score(self, trajectories) -> tuple[np.ndarray, np.ndarray]:
+        """``(n, m + 1)`` codes and ``(n,)`` average log-likelihoods."""
+        codes, log_likelihood = super().encode_and_score(trajectories)
+        bins = self.likelihood_bin(log_likelihood)
+        return np.concatenate([codes, bins[:, None]], axis=1), log_likelihood
+
+    @property
+    def measure_space(self) -> MeasureSpace:
+        """Top-m dimensions plus one in ``[0, likelihood_bins - 1]``."""
+        base = super().measure_space
+        return MeasureSpace(
+            low=np.append(base.low, 0.0),
+            high=np.append(base.high, float(self.likelihood_bins - 1)),
+            discrete=True,
+            n_codes=base.n_codes * int(self.likelihood_bins),
+        )

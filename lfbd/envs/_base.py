@@ -1,0 +1,98 @@
+"""The environment interface: batch-first rollouts of parameterised policies."""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from lfbd.trajectories import TrajectoryBatch
+
+__all__ = ["Environment", "Rollouts"]
+
+
+@dataclass(frozen=True)
+class Rollouts:
+    """The outcome of evaluating a batch of ``n`` policy parameter vectors.
+
+    Attributes:
+        states: The ``n`` state trajectories, trajectory ``i`` of shape
+            ``(T_i, state_dim)``.
+        reward: ``(n,)`` task reward of each rollout (higher is better).
+        valid: ``(n,)`` bool, whether each rollout solves the task.
+        info: Extra per-rollout arrays, each with ``n`` as first dimension.
+    """
+
+    states: TrajectoryBatch
+    reward: np.ndarray
+    valid: np.ndarray
+    info: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.states)
+        for name, arr in (("reward", self.reward), ("valid", self.valid)):
+            if np.shape(arr) != (n,):
+                raise ValueError(
+                    f"Rollouts.{name} has shape {np.shape(arr)}; expected ({n},)."
+                )
+        if not np.all(np.isfinite(self.reward)):
+            raise ValueError("Rollouts.reward contains NaN or inf.")
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+
+class Environment(abc.ABC):
+    """A simulator that rolls out a batch of parameterised policies at once.
+
+    Subclasses set :attr:`param_dim`, :attr:`param_bounds`, :attr:`state_dim` and
+    implement :meth:`evaluate` and :meth:`demos`. Environments are built from a spec
+    (registry name + keyword arguments, see :func:`lfbd.envs.make`), never pickled
+    live, so that a worker process can rebuild its own copy.
+    """
+
+    #: Dimension of the policy parameter vector θ.
+    param_dim: int
+    #: ``(param_dim, 2)`` array of (low, high) bounds of each parameter.
+    param_bounds: np.ndarray
+    #: Dimension ``d_s`` of one observed state.
+    state_dim: int
+    #: A lower bound on the reward, subtracted from rewards for the QD score.
+    qd_score_offset: float = 0.0
+
+    @abc.abstractmethod
+    def evaluate(self, params: np.ndarray) -> Rollouts:
+        """Rolls out a batch of policies.
+
+        Args:
+            params: ``(n, param_dim)`` policy parameters.
+
+        Returns:
+            :class:`Rollouts` with ``n`` trajectories, rewards and validity flags.
+        """
+
+    @abc.abstractmethod
+    def demos(self) -> TrajectoryBatch:
+        """The experiment's state-only demonstrations.
+
+        Trajectory ``i`` has shape ``(T_i, state_dim)``.
+        """
+
+    def plot_background(self, ax: Any) -> None:  # noqa: B027 - optional hook
+        """Draws the static scene (obstacles, road) on a matplotlib ``Axes``.
+
+        The default draws nothing.
+        """
+
+    def check_params(self, params: np.ndarray) -> np.ndarray:
+        """Validates a parameter batch; returns an ``(n, param_dim)`` float array."""
+        params = np.asarray(params, dtype=np.float64)
+        if params.ndim != 2 or params.shape[1] != self.param_dim:
+            raise ValueError(
+                f"params has shape {params.shape}; expected (n, {self.param_dim})."
+            )
+        if not np.all(np.isfinite(params)):
+            raise ValueError("params contains NaN or inf.")
+        return params

@@ -1,0 +1,259 @@
+"""2-D path planning around circular obstacles with a clamped B-spline policy (Sec. 5).
+
+The policy is a clamped cubic B-spline with five control points; the first is the
+start and the last the goal, so the policy parameters are the three free control
+points, θ ∈ R^6 in [-5, 5]. A rollout samples the curve at ``n_states`` evenly spaced
+parameter values, so the whole batch is one matrix product with a fixed B-spline
+design matrix (scipy).
+
+Task reward: ``-(path length) - collision_penalty * (fraction of path segments that
+hit an obstacle or leave the workspace)``. A path is *valid* when no segment hits an
+obstacle and every state lies in the workspace.
+
+Demonstrations are cubic Bézier curves from start to goal that pass above
+(``upper``), below (``lower``) or both (``multimodal``) of the central obstacle,
+drawn with a fixed seed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import numpy as np
+from scipy.interpolate import BSpline
+from scipy.special import comb
+
+from lfbd.envs._base import Environment, Rollouts
+from lfbd.trajectories import TrajectoryBatch
+
+__all__ = [
+    "DEFAULT_OBSTACLES",
+    "SECOND_OBSTACLE",
+    "PlanningEnvironment",
+    "SecondObstaclePlanningEnvironment",
+]
+
+#: The central obstacle, ``(centre_x, centre_y, radius)``.
+DEFAULT_OBSTACLES: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 1.5),)
+#: The obstacle added by the ``planning-second-obstacle`` variant (post-hoc search).
+SECOND_OBSTACLE: tuple[float, float, float] = (2.0, 1.8, 0.8)
+
+_DEGREE = 3
+_N_CONTROL = 5
+
+
+def _clamped_design_matrix(n_states: int) -> np.ndarray:
+    """``(n_states, 5)`` basis of a clamped cubic B-spline with 5 control points."""
+    inner = np.linspace(0.0, 1.0, _N_CONTROL - _DEGREE + 1)
+    knots = np.concatenate([[0.0] * _DEGREE, inner, [1.0] * _DEGREE])
+    u = np.linspace(0.0, 1.0, n_states)
+    return BSpline.design_matrix(u, knots, _DEGREE).toarray()
+
+
+def _bezier(control: np.ndarray, n_states: int) -> np.ndarray:
+    """``(n_states, 2)`` points of the Bézier curve with ``(k, 2)`` control points."""
+    degree = len(control) - 1
+    t = np.linspace(0.0, 1.0, n_states)[:, None]
+    i = np.arange(degree + 1)[None, :]
+    basis = comb(degree, i) * t**i * (1.0 - t) ** (degree - i)
+    return basis @ control
+
+
+class PlanningEnvironment(Environment):
+    """2-D path planning from ``start`` to ``goal`` around circular obstacles.
+
+    Args:
+        demos: Which demonstrations :meth:`demos` returns: ``"multimodal"`` (both
+            sides), ``"upper"`` or ``"lower"``.
+        n_demos_per_side: Demonstrations on each side of the obstacle (14 in the
+            paper, so 28 multimodal).
+        n_states: States per trajectory (50 in the paper).
+        start: ``(x, y)`` of the start, the spline's first control point.
+        goal: ``(x, y)`` of the goal, the spline's last control point.
+        obstacles: Circles ``(centre_x, centre_y, radius)``.
+        workspace: ``((x_low, x_high), (y_low, y_high))``; leaving it is invalid.
+        param_range: ``(low, high)`` bound of every policy parameter.
+        collision_penalty: Reward penalty for a fully colliding path.
+        demo_seed: Seed of the demonstration generator.
+    """
+
+    state_dim = 2
+    qd_score_offset = -100.0
+
+    def __init__(
+        self,
+        *,
+        demos: Literal["multimodal", "upper", "lower"] = "multimodal",
+        n_demos_per_side: int = 14,
+        n_states: int = 50,
+        start: Sequence[float] = (-4.0, 0.0),
+        goal: Sequence[float] = (4.0, 0.0),
+        obstacles: Sequence[Sequence[float]] = DEFAULT_OBSTACLES,
+        workspace: Sequence[Sequence[float]] = ((-5.0, 5.0), (-5.0, 5.0)),
+        param_range: Sequence[float] = (-5.0, 5.0),
+        collision_penalty: float = 10.0,
+        demo_seed: int = 0,
+    ) -> None:
+        if demos not in ("multimodal", "upper", "lower"):
+            raise ValueError(
+                f"demos must be 'multimodal', 'upper' or 'lower', got {demos!r}."
+            )
+        if n_states < 2:
+            raise ValueError(f"n_states must be at least 2, got {n_states}.")
+        if n_demos_per_side < 1:
+            raise ValueError(
+                f"n_demos_per_side must be at least 1, got {n_demos_per_side}."
+            )
+        self.demo_set = demos
+        self.n_demos_per_side = int(n_demos_per_side)
+        self.n_states = int(n_states)
+        self.start = np.asarray(start, dtype=np.float64).reshape(2)
+        self.goal = np.asarray(goal, dtype=np.float64).reshape(2)
+        self.obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
+        if np.any(self.obstacles[:, 2] <= 0):
+            raise ValueError("Every obstacle radius must be positive.")
+        self.workspace = np.asarray(workspace, dtype=np.float64).reshape(2, 2)
+        if np.any(self.workspace[:, 0] >= self.workspace[:, 1]):
+            raise ValueError(f"workspace low must be < high, got {workspace}.")
+        low, high = (float(v) for v in param_range)
+        if low >= high:
+            raise ValueError(f"param_range low must be < high, got {param_range}.")
+        self.collision_penalty = float(collision_penalty)
+        self.demo_seed = int(demo_seed)
+        self.param_dim = 2 * (_N_CONTROL - 2)
+        self.param_bounds = np.tile([low, high], (self.param_dim, 1))
+        self._design = _clamped_design_matrix(self.n_states)
+
+    # -- policy ---------------------------------------------------------------
+
+    def control_points(self, params: np.ndarray) -> np.ndarray:
+        """``(n, 5, 2)`` control points: start, the three from ``params``, goal."""
+        params = self.check_params(params)
+        n = len(params)
+        free = params.reshape(n, _N_CONTROL - 2, 2)
+        ends = (
+            np.broadcast_to(self.start, (n, 1, 2)),
+            np.broadcast_to(self.goal, (n, 1, 2)),
+        )
+        return np.concatenate([ends[0], free, ends[1]], axis=1)
+
+    def paths(self, params: np.ndarray) -> np.ndarray:
+        """``(n, n_states, 2)`` states of the ``(n, 6)`` policies ``params``."""
+        return np.einsum("tc,ncd->ntd", self._design, self.control_points(params))
+
+    # -- task -----------------------------------------------------------------
+
+    def segment_collisions(self, paths: np.ndarray) -> np.ndarray:
+        """``(n, T-1)`` bool: segment ``t`` of path ``i`` touches an obstacle."""
+        a, b = paths[:, :-1, None, :], paths[:, 1:, None, :]  # (n, T-1, 1, 2)
+        centres = self.obstacles[None, None, :, :2]  # (1, 1, n_obs, 2)
+        ab = b - a
+        length2 = np.maximum(np.sum(ab * ab, axis=-1), 1e-300)
+        t = np.clip(np.sum((centres - a) * ab, axis=-1) / length2, 0.0, 1.0)
+        closest = a + t[..., None] * ab
+        dist2 = np.sum((centres - closest) ** 2, axis=-1)
+        return np.any(dist2 < self.obstacles[None, None, :, 2] ** 2, axis=-1)
+
+    def out_of_bounds(self, paths: np.ndarray) -> np.ndarray:
+        """``(n, T)`` bool: state ``t`` of path ``i`` lies outside the workspace."""
+        low, high = self.workspace[:, 0], self.workspace[:, 1]
+        return np.any((paths < low) | (paths > high), axis=-1)
+
+    def score(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+        """Reward ``(n,)``, validity ``(n,)`` and info of ``(n, T, 2)`` paths."""
+        paths = np.asarray(paths, dtype=np.float64)
+        length = np.sum(np.linalg.norm(np.diff(paths, axis=1), axis=-1), axis=1)
+        hits = self.segment_collisions(paths)
+        outside = self.out_of_bounds(paths)
+        bad = hits | outside[:, 1:] | outside[:, :-1]
+        reward = -length - self.collision_penalty * bad.mean(axis=1)
+        valid = ~bad.any(axis=1)
+        info = {"path_length": length, "collisions": hits.sum(axis=1)}
+        return reward, valid, info
+
+    def evaluate(self, params: np.ndarray) -> Rollouts:
+        """Rolls out ``(n, 6)`` policies; states are ``(n, n_states, 2)`` positions."""
+        paths = self.paths(params)
+        reward, valid, info = self.score(paths)
+        return Rollouts(TrajectoryBatch.from_array(paths), reward, valid, info)
+
+    def passing_side(self, paths: np.ndarray) -> np.ndarray:
+        """``(n,)`` +1 where a path passes above the first obstacle, -1 below.
+
+        The side is the sign of the path's height relative to the obstacle centre at
+        the state horizontally closest to the centre.
+        """
+        paths = np.asarray(paths, dtype=np.float64)
+        cx, cy = self.obstacles[0, :2]
+        nearest = np.argmin(np.abs(paths[..., 0] - cx), axis=1)
+        y = paths[np.arange(len(paths)), nearest, 1]
+        return np.where(y >= cy, 1, -1)
+
+    # -- demonstrations -------------------------------------------------------
+
+    def demos(self) -> TrajectoryBatch:
+        """Bézier demonstrations, ``(n_demos, n_states, 2)`` as a batch.
+
+        ``multimodal`` gives ``n_demos_per_side`` above then as many below the
+        obstacle; ``upper`` and ``lower`` give one side. Every demonstration is
+        valid for this environment's own obstacles.
+        """
+        rng = np.random.default_rng(self.demo_seed)
+        upper = self._bezier_demos(rng, side=+1)
+        lower = self._bezier_demos(rng, side=-1)
+        chosen = {"multimodal": [upper, lower], "upper": [upper], "lower": [lower]}
+        return TrajectoryBatch.from_array(np.concatenate(chosen[self.demo_set]))
+
+    def _bezier_demos(self, rng: np.random.Generator, side: int) -> np.ndarray:
+        demos: list[np.ndarray] = []
+        y_low, y_high = self.workspace[1]
+        span = self.goal[0] - self.start[0]
+        extreme = y_high if side > 0 else y_low
+        for _ in range(1000 * self.n_demos_per_side):
+            if len(demos) == self.n_demos_per_side:
+                break
+            x1 = self.start[0] + rng.uniform(0.0, 0.4) * span
+            x2 = self.goal[0] - rng.uniform(0.0, 0.4) * span
+            y1, y2 = extreme * rng.uniform(0.5, 1.0, size=2)
+            control = np.array([self.start, (x1, y1), (x2, y2), self.goal])
+            path = _bezier(control, self.n_states)
+            _, valid, _ = self.score(path[None])
+            if valid[0]:
+                demos.append(path)
+        if len(demos) < self.n_demos_per_side:
+            raise RuntimeError(
+                "Could not draw valid demonstrations for this obstacle layout; "
+                "widen the workspace or move the obstacles."
+            )
+        return np.stack(demos)
+
+    # -- plotting -------------------------------------------------------------
+
+    def plot_background(self, ax: Any) -> None:
+        """Draws the obstacles, start and goal on a matplotlib ``Axes``."""
+        from matplotlib.patches import Circle
+
+        for cx, cy, r in self.obstacles:
+            ax.add_patch(Circle((cx, cy), r, color="0.35", zorder=3))
+        ax.plot(*self.start, "o", color="tab:green", zorder=4, label="start")
+        ax.plot(*self.goal, "*", color="tab:red", ms=12, zorder=4, label="goal")
+        ax.set_xlim(*self.workspace[0])
+        ax.set_ylim(*self.workspace[1])
+        ax.set_aspect("equal")
+
+
+class SecondObstaclePlanningEnvironment(PlanningEnvironment):
+    """:class:`PlanningEnvironment` with a second obstacle (post-hoc constraint search).
+
+    Takes the same arguments; ``obstacles`` defaults to the central obstacle plus
+    :data:`SECOND_OBSTACLE`.
+    """
+
+    def __init__(
+        self,
+        *,
+        obstacles: Sequence[Sequence[float]] = (*DEFAULT_OBSTACLES, SECOND_OBSTACLE),
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(obstacles=obstacles, **kwargs)

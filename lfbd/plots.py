@@ -1,0 +1,131 @@
+"""PNG plots of a run: trajectories and control points coloured by likelihood
+(Fig. 6), and archive growth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.collections import LineCollection
+
+if TYPE_CHECKING:
+    from lfbd.runner import Run
+
+__all__ = ["plot_archive_growth", "plot_run", "plot_trajectories"]
+
+#: At most this many elite trajectories are drawn (a seeded random subset).
+MAX_TRAJECTORIES = 4000
+
+
+def _elite_subset(run: Run, valid_only: bool) -> dict[str, np.ndarray]:
+    data = run.archive.data(["solution", "log_likelihood", "valid"])
+    keep = data["valid"] if valid_only else np.ones(len(data["valid"]), bool)
+    chosen = np.flatnonzero(keep)
+    if len(chosen) > MAX_TRAJECTORIES:
+        rng = np.random.default_rng(0)
+        chosen = np.sort(rng.choice(chosen, MAX_TRAJECTORIES, replace=False))
+    # Least likely first, so that the likely ones are drawn on top.
+    chosen = chosen[np.argsort(data["log_likelihood"][chosen], kind="stable")]
+    return {name: arr[chosen] for name, arr in data.items()}
+
+
+def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) -> Path:
+    """Demonstrations, elite trajectories coloured by likelihood and, when the
+    environment exposes ``control_points``, the control points sized by likelihood.
+
+    The first two state dimensions are drawn.
+    """
+    path = Path(path)
+    elites = _elite_subset(run, valid_only)
+    env = run.environment
+    has_points = hasattr(env, "control_points")
+    n_panels = 3 if has_points else 2
+    fig, axes = plt.subplots(1, n_panels, figsize=(5.2 * n_panels, 4.8))
+    demos = run.demos if run.demos is not None else env.demos()
+
+    ax = axes[0]
+    env.plot_background(ax)
+    ax.add_collection(LineCollection([d[:, :2] for d in demos], colors="k", lw=0.8))
+    ax.set_title(f"A. {len(demos)} demonstrations")
+
+    ax = axes[1]
+    env.plot_background(ax)
+    likelihood = elites["log_likelihood"]
+    norm = plt.Normalize(
+        *(np.percentile(likelihood, [1, 100]) if len(likelihood) else (0, 1))
+    )
+    if len(likelihood):
+        states = env.evaluate(elites["solution"]).states
+        lines = LineCollection(
+            [s[:, :2] for s in states],
+            array=likelihood,
+            cmap="viridis",
+            norm=norm,
+            lw=0.5,
+            alpha=0.8,
+        )
+        ax.add_collection(lines)
+        fig.colorbar(lines, ax=ax, label="average log-likelihood")
+    kind = "valid" if valid_only else "all"
+    ax.set_title(f"B. {len(likelihood)} {kind} elite trajectories")
+
+    if has_points:
+        ax = axes[2]
+        env.plot_background(ax)
+        if len(likelihood):
+            points = env.control_points(elites["solution"])[:, 1:-1]  # free points
+            relative = (likelihood - norm.vmin) / max(norm.vmax - norm.vmin, 1e-12)
+            sizes = 2 + 30 * np.clip(relative, 0, 1) ** 2
+            scatter = ax.scatter(
+                points[..., 0].ravel(),
+                points[..., 1].ravel(),
+                c=np.repeat(likelihood, points.shape[1]),
+                s=np.repeat(sizes, points.shape[1]),
+                cmap="viridis",
+                norm=norm,
+                alpha=0.6,
+                linewidths=0,
+            )
+            fig.colorbar(scatter, ax=ax, label="average log-likelihood")
+        ax.set_title("C. control points, sized by likelihood")
+        ax.set_xlim(*np.asarray(env.param_bounds)[0])
+        ax.set_ylim(*np.asarray(env.param_bounds)[1])
+
+    fig.suptitle(run.config.name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_archive_growth(run: Run, path: str | Path) -> Path:
+    """Archive size and valid elites against evaluations."""
+    path = Path(path)
+    metrics = run.metrics
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(metrics["evaluations"], metrics["archive_size"], label="elites")
+    ax.plot(metrics["evaluations"], metrics["valid_elites"], label="valid elites")
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel("solutions in archive")
+    ax.set_title(f"{run.config.name}: archive growth")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_run(run: Run, folder: str | Path) -> list[Path]:
+    """Writes every plot of a run into ``folder`` and returns the paths."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    return [
+        plot_trajectories(run, folder / "trajectories.png"),
+        plot_archive_growth(run, folder / "archive_growth.png"),
+    ]

@@ -1,0 +1,204 @@
+"""Plugin registry over Python entry points.
+
+Every name a user can write in a config (an environment, an encoder, an archive, an
+emitter) is looked up here. Built-ins and third-party plugins are found the same way:
+through the entry-point groups ``lfbd.environments``, ``lfbd.encoders``,
+``lfbd.archives`` and ``lfbd.emitters``. The core registers its own built-ins in its
+``pyproject.toml``.
+
+Example::
+
+    from lfbd import plugins
+
+    plugins.available("encoders")            # {"gmm-topm": "lfbd 0.1.0", ...}
+    Encoder = plugins.load("encoders", "gmm-topm")
+    Encoder = plugins.load("encoders", "my_pkg.encoders:MyEncoder")  # explicit path
+    plugins.register("encoders", "mine", MyEncoder)  # tests and notebooks
+
+Loading is lazy: only the plugin asked for is imported.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+import importlib.metadata as metadata
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = [
+    "GROUPS",
+    "PluginError",
+    "PluginInfo",
+    "available",
+    "describe",
+    "load",
+    "register",
+    "unregister",
+]
+
+#: Short kind name -> entry-point group.
+GROUPS: dict[str, str] = {
+    "environments": "lfbd.environments",
+    "encoders": "lfbd.encoders",
+    "archives": "lfbd.archives",
+    "emitters": "lfbd.emitters",
+}
+
+# Plugins registered at run time with :func:`register`, by kind then name.
+_REGISTERED: dict[str, dict[str, Any]] = {kind: {} for kind in GROUPS}
+
+
+class PluginError(LookupError):
+    """A plugin could not be found or loaded; the message says which and why."""
+
+
+@dataclass(frozen=True)
+class PluginInfo:
+    """Where a plugin name comes from.
+
+    Attributes:
+        kind: One of :data:`GROUPS`' keys, e.g. ``"encoders"``.
+        name: The registry name, e.g. ``"gmm-topm"``.
+        target: ``"module:attribute"`` the name resolves to.
+        distribution: ``"name version"`` of the distribution providing it, or
+            ``"<registered>"`` for :func:`register`.
+    """
+
+    kind: str
+    name: str
+    target: str
+    distribution: str
+
+
+def _check_kind(kind: str) -> str:
+    if kind not in GROUPS:
+        raise PluginError(
+            f"Unknown plugin kind {kind!r}; expected one of {sorted(GROUPS)}."
+        )
+    return GROUPS[kind]
+
+
+def _entry_points(kind: str) -> dict[str, list[metadata.EntryPoint]]:
+    """All entry points of a kind by name (a name may have several providers)."""
+    group = _check_kind(kind)
+    found: dict[str, list[metadata.EntryPoint]] = {}
+    seen: set[tuple[str, str, str]] = set()
+    for ep in metadata.entry_points(group=group):
+        dist = _distribution_label(ep)
+        # The same distribution can be visible twice on sys.path (e.g. an editable
+        # install plus a source checkout); that is one provider, not a conflict.
+        key = (ep.name, ep.value, dist)
+        if key in seen:
+            continue
+        seen.add(key)
+        found.setdefault(ep.name, []).append(ep)
+    return found
+
+
+def _distribution_label(ep: metadata.EntryPoint) -> str:
+    dist = getattr(ep, "dist", None)
+    if dist is None:
+        return "<unknown distribution>"
+    return f"{dist.metadata['Name']} {dist.version}"
+
+
+def _unique_entry_point(kind: str, name: str, eps: list[metadata.EntryPoint]):
+    providers = {_distribution_label(ep) for ep in eps}
+    if len(providers) > 1:
+        raise PluginError(
+            f"The {kind[:-1]} name {name!r} is provided by more than one "
+            f"distribution: {', '.join(sorted(providers))}; uninstall one of them "
+            "or name the class explicitly as 'package.module:Class'."
+        )
+    return eps[0]
+
+
+def describe(kind: str) -> list[PluginInfo]:
+    """Every name of a kind with its target and providing distribution, sorted.
+
+    Nothing is imported. A name provided by two distributions is listed twice.
+    """
+    infos = [
+        PluginInfo(kind, name, ep.value, _distribution_label(ep))
+        for name, eps in _entry_points(kind).items()
+        for ep in eps
+    ]
+    for name, obj in _REGISTERED[kind].items():
+        target = (
+            f"{getattr(obj, '__module__', '?')}:{getattr(obj, '__qualname__', obj)}"
+        )
+        infos.append(PluginInfo(kind, name, target, "<registered>"))
+    return sorted(infos, key=lambda info: (info.name, info.distribution))
+
+
+def available(kind: str) -> dict[str, str]:
+    """Names of a kind mapped to their providing distribution (nothing imported)."""
+    return {info.name: info.distribution for info in describe(kind)}
+
+
+def _load_target(target: str, what: str) -> Any:
+    module_name, _, attribute = target.partition(":")
+    try:
+        obj: Any = importlib.import_module(module_name)
+        for part in attribute.split("."):
+            obj = getattr(obj, part)
+    except Exception as error:  # any import-time failure of a plugin is reported
+        raise PluginError(
+            f"Could not load {what} ({target!r}): {type(error).__name__}: {error}"
+        ) from error
+    return obj
+
+
+def load(kind: str, name: str) -> Any:
+    """Returns the object (class or factory) registered as ``name`` for ``kind``.
+
+    Args:
+        kind: ``"environments"``, ``"encoders"``, ``"archives"`` or ``"emitters"``.
+        name: A registry name, or an explicit ``"package.module:Attribute"`` path.
+
+    Raises:
+        PluginError: The name is unknown (the message lists the available names), is
+            provided by two distributions, or its module fails to import (the message
+            names the entry point and the import error).
+    """
+    _check_kind(kind)
+    if name in _REGISTERED[kind]:
+        return _REGISTERED[kind][name]
+    eps = _entry_points(kind)
+    if name in eps:
+        ep = _unique_entry_point(kind, name, eps[name])
+        return _load_target(
+            ep.value, f"{kind[:-1]} {name!r} from entry point {ep.group}:{ep.name}"
+        )
+    if ":" in name:
+        return _load_target(name, f"{kind[:-1]} {name!r}")
+    names = sorted(set(eps) | set(_REGISTERED[kind]))
+    close = difflib.get_close_matches(name, names, n=1)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    raise PluginError(
+        f"Unknown {kind[:-1]} {name!r}.{hint} Available: {', '.join(names) or 'none'}"
+        " (or give an explicit 'package.module:Class')."
+    )
+
+
+def register(kind: str, name: str, obj: Any, *, overwrite: bool = False) -> None:
+    """Registers ``obj`` under ``name`` for this process (tests, notebooks).
+
+    Raises:
+        PluginError: ``name`` is already registered or provided by an entry point and
+            ``overwrite`` is False.
+    """
+    _check_kind(kind)
+    if not overwrite and (name in _REGISTERED[kind] or name in _entry_points(kind)):
+        raise PluginError(
+            f"The {kind[:-1]} name {name!r} is already taken; pass overwrite=True "
+            "to replace it."
+        )
+    _REGISTERED[kind][name] = obj
+
+
+def unregister(kind: str, name: str) -> None:
+    """Removes a name added with :func:`register` (no-op if absent)."""
+    _check_kind(kind)
+    _REGISTERED[kind].pop(name, None)

@@ -1,0 +1,337 @@
+"""The LfBD run loop (Alg. 2) and its outputs.
+
+One run: build the environment from its spec, fit the encoder on the environment's
+demonstrations, evaluate ``initial_samples`` uniformly drawn policies, then ask the
+emitters (through a ribs :class:`~ribs.schedulers.Scheduler`) for batches of mutated
+elites until the evaluation budget is spent. Every batch is rolled out, encoded and
+told to the archive with the extra fields ``valid`` and ``log_likelihood``.
+
+A run folder holds ``config.yaml`` (fully resolved), ``archive.npz``,
+``encoder.pkl``, ``metrics.csv`` (one row per iteration), ``summary.json`` and
+PNG plots; :func:`load_run` reads it back.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+from ribs.archives import ArchiveBase
+from ribs.schedulers import Scheduler
+from tqdm.auto import tqdm
+
+from lfbd import plugins
+from lfbd.config import ExperimentConfig, load_config
+from lfbd.encoders import Encoder
+from lfbd.envs import Environment, EnvironmentSpec
+from lfbd.evaluators import LocalEvaluator
+from lfbd.storage import load_archive, save_archive
+
+__all__ = ["EXTRA_FIELDS", "Run", "load_run", "run"]
+
+#: Fields every elite stores besides solution, objective and measures.
+EXTRA_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
+    "valid": ((), np.bool_),
+    "log_likelihood": ((), np.float64),
+}
+
+_METRIC_COLUMNS = [
+    "iteration",
+    "phase",
+    "evaluations",
+    "archive_size",
+    "valid_elites",
+    "qd_score",
+    "best_reward",
+    "wall_time_s",
+]
+
+
+@dataclass
+class Run:
+    """A finished (or loaded) run.
+
+    Attributes:
+        config: The resolved experiment config.
+        environment: The environment, rebuilt from the config's spec.
+        encoder: The fitted encoder.
+        archive: The ribs archive; elites carry ``valid`` and ``log_likelihood``.
+        metrics: One row per iteration (see ``metrics.csv``).
+        summary: The figures of ``summary.json``.
+        path: The run folder, or None for a run kept in memory only.
+    """
+
+    config: ExperimentConfig
+    environment: Environment
+    encoder: Encoder
+    archive: ArchiveBase
+    metrics: pd.DataFrame
+    summary: dict[str, Any]
+    path: Path | None = None
+    demos: Any = field(default=None, repr=False)
+
+
+def _seeds(seed: int, n: int) -> list[int]:
+    """``n`` independent 32-bit seeds derived from the run's master seed."""
+    children = np.random.SeedSequence(seed).spawn(n)
+    return [int(child.generate_state(1)[0]) for child in children]
+
+
+def _split(total: int, parts: int) -> list[int]:
+    base, extra = divmod(total, parts)
+    return [base + (1 if i < extra else 0) for i in range(parts)]
+
+
+class _Loop:
+    """The mutable state of one run; :func:`run` drives it."""
+
+    def __init__(self, config: ExperimentConfig) -> None:
+        self.config = config
+        spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
+        self.evaluator = LocalEvaluator(spec)
+        self.environment = self.evaluator.environment
+        self.demos = self.environment.demos()
+        encoder_cls = plugins.load("encoders", config.encoder.name)
+        self.encoder: Encoder = encoder_cls(**config.encoder.kwargs).fit(self.demos)
+        self.measure_space = self.encoder.measure_space
+
+        n_emitters = len(config.emitters)
+        sample_seed, archive_seed, *emitter_seeds = _seeds(config.seed, 2 + n_emitters)
+        self.rng = np.random.default_rng(sample_seed)
+        archive_factory = plugins.load("archives", config.archive.name)
+        self.archive: ArchiveBase = archive_factory(
+            solution_dim=self.environment.param_dim,
+            measure_space=self.measure_space,
+            extra_fields=EXTRA_FIELDS,
+            qd_score_offset=self.environment.qd_score_offset,
+            seed=archive_seed,
+            **config.archive.kwargs,
+        )
+        bounds = np.asarray(self.environment.param_bounds, dtype=np.float64)
+        self.bounds = bounds
+        emitters = []
+        for section, size, emitter_seed in zip(
+            config.emitters,
+            _split(config.batch_size, n_emitters),
+            emitter_seeds,
+            strict=True,
+        ):
+            factory = plugins.load("emitters", section.name)
+            emitters.append(
+                factory(
+                    self.archive,
+                    bounds=bounds,
+                    batch_size=size,
+                    seed=emitter_seed,
+                    **section.kwargs,
+                )
+            )
+        self.scheduler = Scheduler(self.archive, emitters)
+        self.evaluations = 0
+        self.rows: list[dict[str, Any]] = []
+        self.start_wall = time.perf_counter()
+        self.start_cpu = time.process_time()
+
+    def _evaluate(self, params: np.ndarray) -> dict[str, np.ndarray]:
+        rollouts = self.evaluator.evaluate(params)
+        codes, log_likelihood = self.encoder.encode_and_score(rollouts.states)
+        self.evaluations += len(params)
+        return {
+            "objective": rollouts.reward,
+            "measures": codes,
+            "valid": rollouts.valid,
+            "log_likelihood": log_likelihood,
+        }
+
+    def initial_step(self, n: int) -> None:
+        """Evaluates ``n`` policies drawn uniformly within the parameter bounds."""
+        low, high = self.bounds[:, 0], self.bounds[:, 1]
+        params = self.rng.uniform(low, high, size=(n, len(low)))
+        self.archive.add(params, **self._evaluate(params))
+        self._record("initial")
+
+    def mutation_step(self) -> None:
+        """One ask / evaluate / tell round of the emitters."""
+        params = self.scheduler.ask()
+        self.scheduler.tell(**self._evaluate(params))
+        self._record("mutation")
+
+    def _record(self, phase: str) -> None:
+        stats = self.archive.stats
+        self.rows.append(
+            {
+                "iteration": len(self.rows),
+                "phase": phase,
+                "evaluations": self.evaluations,
+                "archive_size": len(self.archive),
+                "valid_elites": int(np.count_nonzero(self.archive.data("valid"))),
+                "qd_score": float(stats.qd_score),
+                "best_reward": float("nan")
+                if stats.obj_max is None
+                else float(stats.obj_max),
+                "wall_time_s": time.perf_counter() - self.start_wall,
+            }
+        )
+
+    def summary(self) -> dict[str, Any]:
+        last = self.rows[-1] if self.rows else {}
+        stats = self.archive.stats
+        return {
+            "name": self.config.name,
+            "seed": self.config.seed,
+            "evaluations": self.evaluations,
+            "total_solutions": len(self.archive),
+            "valid_solutions": int(last.get("valid_elites", 0)),
+            "qd_score": float(stats.qd_score),
+            "coverage": float(stats.coverage),
+            "best_reward": last.get("best_reward", float("nan")),
+            "n_components": int(getattr(self.encoder, "n_components_", 0)) or None,
+            "code_dim": self.measure_space.dim,
+            "wall_time_s": time.perf_counter() - self.start_wall,
+            "cpu_time_s": time.process_time() - self.start_cpu,
+        }
+
+
+def run(
+    config: str | Path | Mapping[str, Any] | ExperimentConfig,
+    overrides: Mapping[str, Any] | Sequence[str] | None = None,
+    out: str | Path | None = None,
+    seed: int | None = None,
+    *,
+    progress: bool = True,
+    save: bool = True,
+) -> Run:
+    """Runs one LfBD experiment.
+
+    Args:
+        config: A YAML path, a short name (``"planning-multimodal"``), a dict or an
+            :class:`~lfbd.config.ExperimentConfig`.
+        overrides: Dotted-key overrides, ``["encoder.m=4"]`` or ``{"encoder.m": 4}``.
+        out: Run folder; default ``runs/<name>``.
+        seed: Replaces the config's seed.
+        progress: Show a tqdm progress bar.
+        save: Write the run folder (config, archive, encoder, metrics, summary,
+            plots).
+
+    Returns:
+        The finished :class:`Run`.
+
+    Raises:
+        lfbd.config.ConfigError: The config is invalid (nothing has been computed).
+    """
+    if isinstance(config, ExperimentConfig):
+        if overrides or seed is not None:
+            config = load_config(config.to_dict(), overrides, seed=seed)
+    else:
+        config = load_config(config, overrides, seed=seed)
+    path = Path(out) if out is not None else Path("runs") / config.name
+    loop = _Loop(config)
+    bar = tqdm(
+        total=config.evaluations,
+        unit="eval",
+        disable=not progress,
+        dynamic_ncols=True,
+        desc=config.name,
+    )
+    try:
+        remaining = config.initial_samples
+        while remaining > 0:
+            n = min(remaining, config.batch_size)
+            loop.initial_step(n)
+            remaining -= n
+            _advance(bar, loop)
+        while loop.evaluations < config.evaluations:
+            loop.mutation_step()
+            _advance(bar, loop)
+    finally:
+        bar.close()
+        loop.evaluator.close()
+    result = Run(
+        config=config,
+        environment=loop.environment,
+        encoder=loop.encoder,
+        archive=loop.archive,
+        metrics=pd.DataFrame(loop.rows, columns=_METRIC_COLUMNS),
+        summary=loop.summary(),
+        path=path if save else None,
+        demos=loop.demos,
+    )
+    if save:
+        _write_run(result, path)
+    return result
+
+
+def _advance(bar: tqdm, loop: _Loop) -> None:
+    row = loop.rows[-1]
+    bar.update(loop.evaluations - bar.n)
+    bar.set_postfix(
+        archive=row["archive_size"], valid=row["valid_elites"], refresh=False
+    )
+
+
+def _write_run(result: Run, path: Path) -> None:
+    path.mkdir(parents=True, exist_ok=True)
+    config = result.config
+    (path / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+    save_archive(
+        path / "archive.npz",
+        result.archive,
+        archive_type=config.archive.name,
+        archive_kwargs=config.archive.kwargs,
+        encoder=config.encoder.name,
+        measure_space=result.encoder.measure_space,
+        extra_fields=EXTRA_FIELDS,
+        qd_score_offset=result.environment.qd_score_offset,
+    )
+    with open(path / "encoder.pkl", "wb") as handle:
+        pickle.dump(result.encoder, handle)
+    result.metrics.to_csv(path / "metrics.csv", index=False)
+    (path / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
+    if config.plots:
+        from lfbd.plots import plot_run
+
+        plot_run(result, path)
+
+
+def load_run(path: str | Path) -> Run:
+    """Reads a run folder written by :func:`run`.
+
+    Returns:
+        A :class:`Run` whose ``archive`` is a ribs archive with fields ``valid`` and
+        ``log_likelihood``, ``encoder`` the fitted encoder and ``environment`` rebuilt
+        from the config.
+
+    Raises:
+        FileNotFoundError: ``path`` is not a run folder.
+    """
+    path = Path(path)
+    for name in ("config.yaml", "archive.npz", "encoder.pkl"):
+        if not (path / name).is_file():
+            raise FileNotFoundError(
+                f"{str(path)!r} is not an lfbd run folder: no {name}."
+            )
+    config = load_config(yaml.safe_load((path / "config.yaml").read_text()))
+    environment = EnvironmentSpec(
+        config.environment.name, config.environment.kwargs
+    ).make()
+    with open(path / "encoder.pkl", "rb") as handle:
+        encoder = pickle.load(handle)
+    metrics_path, summary_path = path / "metrics.csv", path / "summary.json"
+    return Run(
+        config=config,
+        environment=environment,
+        encoder=encoder,
+        archive=load_archive(path / "archive.npz"),
+        metrics=pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame(),
+        summary=json.loads(summary_path.read_text()) if summary_path.is_file() else {},
+        path=path,
+        demos=environment.demos(),
+    )

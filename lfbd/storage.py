@@ -1,0 +1,138 @@
+"""Saving and loading archives as one ``.npz`` file, readable without lfbd.
+
+Layout of ``archive.npz``:
+
+- ``field/<name>``: one array per archive field (``solution``, ``objective``,
+  ``measures``, ``index``, ``valid``, ``log_likelihood``, ...), one row per elite;
+- ``header``: a JSON string with ``format_version``, ``archive_type`` (registry
+  name), ``archive_kwargs``, ``encoder`` (registry name), ``solution_dim``,
+  ``measure_space``, ``qd_score_offset`` and ``extra_fields``;
+- ``centroids``: for CVT archives, the ``(n, measure_dim)`` centroids.
+
+Plain numpy reads it: ``np.load(path)["field/objective"]``,
+``json.loads(str(np.load(path)["header"]))``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from ribs.archives import ArchiveBase
+
+from lfbd import plugins
+from lfbd.encoders import MeasureSpace
+
+__all__ = ["FORMAT_VERSION", "load_archive", "read_header", "save_archive"]
+
+FORMAT_VERSION = 1
+
+
+def _measure_space_to_json(space: MeasureSpace) -> dict[str, Any]:
+    return {
+        "low": space.low.tolist(),
+        "high": space.high.tolist(),
+        "discrete": bool(space.discrete),
+        "n_codes": None if space.n_codes is None else int(space.n_codes),
+    }
+
+
+def _measure_space_from_json(raw: dict[str, Any]) -> MeasureSpace:
+    return MeasureSpace(
+        low=np.asarray(raw["low"], dtype=np.float64),
+        high=np.asarray(raw["high"], dtype=np.float64),
+        discrete=bool(raw["discrete"]),
+        n_codes=raw["n_codes"],
+    )
+
+
+def save_archive(
+    path: str | Path,
+    archive: ArchiveBase,
+    *,
+    archive_type: str,
+    archive_kwargs: dict[str, Any],
+    encoder: str,
+    measure_space: MeasureSpace,
+    extra_fields: dict[str, tuple[tuple[int, ...], Any]],
+    qd_score_offset: float,
+) -> None:
+    """Writes ``archive`` to ``path`` atomically (temporary file, then rename)."""
+    path = Path(path)
+    header = {
+        "format_version": FORMAT_VERSION,
+        "archive_type": archive_type,
+        "archive_class": f"{type(archive).__module__}.{type(archive).__qualname__}",
+        "archive_kwargs": archive_kwargs,
+        "encoder": encoder,
+        "solution_dim": int(archive.solution_dim),
+        "measure_space": _measure_space_to_json(measure_space),
+        "qd_score_offset": float(qd_score_offset),
+        "extra_fields": {
+            name: [list(shape), np.dtype(dtype).str]
+            for name, (shape, dtype) in extra_fields.items()
+        },
+        "num_elites": len(archive),
+    }
+    arrays = {f"field/{name}": arr for name, arr in archive.data().items()}
+    arrays["header"] = np.array(json.dumps(header))
+    centroids = getattr(archive, "centroids", None)
+    if centroids is not None:
+        arrays["centroids"] = np.asarray(centroids)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def read_header(path: str | Path) -> dict[str, Any]:
+    """The JSON header of an archive file.
+
+    Raises:
+        ValueError: The file is not an lfbd archive or has an unknown format version.
+    """
+    with np.load(path, allow_pickle=False) as npz:
+        if "header" not in npz:
+            raise ValueError(f"{str(path)!r} is not an lfbd archive (no header).")
+        header = json.loads(str(npz["header"]))
+    if header.get("format_version") != FORMAT_VERSION:
+        raise ValueError(
+            f"{str(path)!r} has archive format version "
+            f"{header.get('format_version')!r}; this lfbd reads {FORMAT_VERSION}."
+        )
+    return header
+
+
+def load_archive(path: str | Path) -> ArchiveBase:
+    """Rebuilds the archive saved at ``path`` with the same cells and elites."""
+    header = read_header(path)
+    factory = plugins.load("archives", header["archive_type"])
+    kwargs = dict(header["archive_kwargs"])
+    with np.load(path, allow_pickle=False) as npz:
+        fields = {
+            key.removeprefix("field/"): npz[key]
+            for key in npz.files
+            if key.startswith("field/")
+        }
+        if "centroids" in npz.files:
+            kwargs["centroids"] = npz["centroids"]
+    archive = factory(
+        solution_dim=header["solution_dim"],
+        measure_space=_measure_space_from_json(header["measure_space"]),
+        extra_fields={
+            name: (tuple(shape), np.dtype(dtype))
+            for name, (shape, dtype) in header["extra_fields"].items()
+        },
+        qd_score_offset=header["qd_score_offset"],
+        seed=None,
+        **kwargs,
+    )
+    order = np.argsort(fields.pop("index"), kind="stable")
+    if len(order):
+        archive.add(**{name: arr[order] for name, arr in fields.items()})
+    return archive

@@ -1,0 +1,118 @@
+"""The 2-D planning environment on hand-made paths."""
+
+import numpy as np
+import pytest
+
+from lfbd.envs import PlanningEnvironment, SecondObstaclePlanningEnvironment, make
+
+
+@pytest.fixture
+def env():
+    return PlanningEnvironment()
+
+
+def straight(y, n=50):
+    x = np.linspace(-4, 4, n)
+    return np.stack([x, np.full(n, float(y))], axis=1)
+
+
+def test_a_path_through_the_obstacle_is_invalid_and_penalised(env):
+    reward, valid, info = env.score(np.stack([straight(0.0), straight(3.0)]))
+    assert not valid[0] and valid[1]
+    assert info["collisions"][0] > 0 and info["collisions"][1] == 0
+    assert reward[0] == pytest.approx(
+        -8.0 - 10.0 * np.mean(env.segment_collisions(straight(0.0)[None])[0])
+    )
+    assert reward[1] == pytest.approx(-8.0)
+
+
+def test_shorter_valid_paths_score_higher(env):
+    reward, valid, _ = env.score(np.stack([straight(2.0), straight(4.0)]))
+    assert valid.all()
+    assert reward[0] == pytest.approx(reward[1])  # same length
+    bent = np.concatenate([straight(2.0)[:25], straight(4.0)[25:]])
+    r_bent, _, _ = env.score(bent[None])
+    assert r_bent[0] < reward[0]
+
+
+def test_segment_that_skips_over_the_obstacle_still_collides(env):
+    path = np.array([[-4.0, 0.0], [4.0, 0.0]])  # both ends outside the circle
+    _, valid, _ = env.score(path[None])
+    assert not valid[0]
+
+
+def test_leaving_the_workspace_is_invalid(env):
+    path = straight(4.9)
+    path[10, 1] = 5.5
+    _, valid, _ = env.score(path[None])
+    assert not valid[0]
+
+
+def test_spline_starts_at_start_ends_at_goal_and_has_fifty_states(env):
+    params = np.random.default_rng(0).uniform(-5, 5, size=(7, 6))
+    rollouts = env.evaluate(params)
+    assert len(rollouts) == 7
+    paths = rollouts.states.to_padded()
+    assert paths.shape == (7, 50, 2)
+    np.testing.assert_allclose(paths[:, 0], np.tile(env.start, (7, 1)))
+    np.testing.assert_allclose(paths[:, -1], np.tile(env.goal, (7, 1)))
+    assert env.param_dim == 6
+    np.testing.assert_array_equal(env.param_bounds, np.tile([-5, 5], (6, 1)))
+
+
+def test_batch_equals_one_at_a_time(env):
+    params = np.random.default_rng(1).uniform(-5, 5, size=(5, 6))
+    batch = env.evaluate(params)
+    for i in range(5):
+        single = env.evaluate(params[i : i + 1])
+        np.testing.assert_allclose(single.states[0], batch.states[i])
+        assert single.reward[0] == batch.reward[i]
+
+
+@pytest.mark.parametrize(
+    ("variant", "sides"), [("multimodal", {1, -1}), ("upper", {1}), ("lower", {-1})]
+)
+def test_demonstrations_are_valid_and_on_the_right_side(variant, sides):
+    env = PlanningEnvironment(demos=variant)
+    demos = env.demos()
+    assert len(demos) == (28 if variant == "multimodal" else 14)
+    paths = demos.to_padded()
+    assert paths.shape[1:] == (50, 2)
+    _, valid, _ = env.score(paths)
+    assert valid.all()
+    assert set(env.passing_side(paths).tolist()) == sides
+
+
+def test_demonstrations_are_reproducible():
+    a, b = PlanningEnvironment().demos(), PlanningEnvironment().demos()
+    np.testing.assert_array_equal(a.states, b.states)
+
+
+def test_second_obstacle_variant_invalidates_paths_through_it():
+    env = make("planning-second-obstacle")
+    assert isinstance(env, SecondObstaclePlanningEnvironment)
+    assert len(env.obstacles) == 2
+    _, cy, _ = env.obstacles[1]
+    _, valid, _ = env.score(straight(cy)[None])
+    assert not valid[0]
+    _, valid_one, _ = PlanningEnvironment().score(straight(cy)[None])
+    assert valid_one[0]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"demos": "middle"}, "demos must be"),
+        ({"n_states": 1}, "n_states"),
+        ({"param_range": (5, -5)}, "param_range"),
+        ({"obstacles": [(0, 0, -1)]}, "radius"),
+    ],
+)
+def test_bad_arguments_are_named(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        PlanningEnvironment(**kwargs)
+
+
+def test_params_of_wrong_shape_are_refused(env):
+    with pytest.raises(ValueError, match=r"expected \(n, 6\)"):
+        env.evaluate(np.zeros((3, 5)))

@@ -1,0 +1,70 @@
+"""The command line: outputs and exit codes."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from lfbd.cli import main
+
+
+def test_plugins_lists_names_with_distribution(capsys):
+    assert main(["plugins"]) == 0
+    out = capsys.readouterr().out
+    assert "gmm-topm" in out and "hashed" in out and "lfbd 0.1.0" in out
+
+
+def test_experiments_lists_short_names(capsys):
+    assert main(["experiments"]) == 0
+    assert "planning-multimodal" in capsys.readouterr().out
+
+
+def test_run_writes_a_run_folder(tmp_path, capsys):
+    code = main(
+        [
+            "run",
+            "planning-lower",
+            "--set",
+            "evaluations=1500",
+            "--set",
+            "initial_samples=500",
+            "--set",
+            "batch_size=500",
+            "--seed",
+            "3",
+            "--out",
+            str(tmp_path / "r"),
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["seed"] == 3 and summary["evaluations"] == 1500
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "planning-multimodal", "--set", "encoder.m=30"], "m=30 exceeds"),
+        (["run", "planning-multimodal", "--set", "evaluatons=3"], "evaluatons"),
+        (["run", "no-such-experiment"], "neither a YAML file"),
+        (["run", "planning-multimodal", "--set", "archive.name=grid"], "GiB"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(args, message, capsys, tmp_path):
+    assert main([*args, "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and err.startswith("lfbd: error:")
+    assert "Traceback" not in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_console_script_is_installed():
+    result = subprocess.run(
+        [sys.executable, "-m", "lfbd.cli", "plugins"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0 and "planning" in result.stdout

@@ -1,0 +1,103 @@
+"""Config loading, overrides and validation."""
+
+import pytest
+
+from lfbd.config import ConfigError, experiment_names, load_config
+
+BASE = {
+    "name": "t",
+    "evaluations": 2000,
+    "initial_samples": 500,
+    "batch_size": 100,
+    "environment": {"name": "planning"},
+    "encoder": {"name": "gmm-topm", "n_components": 10, "m": 4},
+    "emitters": [{"name": "gaussian", "sigma": 0.3}],
+}
+
+
+def test_shipped_experiments_load_with_paper_settings():
+    names = experiment_names()
+    for variant in ("multimodal", "upper", "lower"):
+        for suffix in ("", "-likelihood"):
+            assert f"planning-{variant}{suffix}" in names
+    multimodal = load_config("planning-multimodal")
+    assert (multimodal.evaluations, multimodal.initial_samples) == (100_000, 10_000)
+    assert multimodal.encoder.kwargs == {"n_components": 20, "m": 6}
+    upper = load_config("planning-upper-likelihood")
+    assert upper.encoder.name == "gmm-topm-likelihood"
+    assert upper.encoder.kwargs["n_components"] == 10
+    assert upper.environment.kwargs == {"demos": "upper"}
+    assert upper.name == "planning-upper-likelihood"
+
+
+def test_overrides_and_seed():
+    config = load_config(
+        BASE, ["evaluations=3000", "encoder.m=3", "emitters.0.sigma=0.1"], seed=7
+    )
+    assert config.evaluations == 3000
+    assert config.encoder.kwargs["m"] == 3
+    assert config.emitters[0].kwargs["sigma"] == 0.1
+    assert config.seed == 7
+    assert load_config(BASE, {"encoder.m": 2}).encoder.kwargs["m"] == 2
+
+
+def test_resolved_config_round_trips():
+    config = load_config(BASE)
+    assert load_config(config.to_dict()) == config
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (
+            ["evaluatons=5"],
+            r"unknown config key 'evaluatons'. Did you mean 'evaluations'\?",
+        ),
+        (["evaluations=-1"], r"'evaluations' = -1: Input should be greater than 0"),
+        (["evaluations=abc"], r"'evaluations' = 'abc'"),
+        (["initial_samples=5000"], r"initial_samples \(5000\) exceeds evaluations"),
+        (
+            ["encoder.mm=2"],
+            r"encoder.mm is not a parameter of encoder 'gmm-topm'. Did you mean 'm'\?",
+        ),
+        (["encoder.name=nope"], r"encoder.name: Unknown encoder 'nope'"),
+        (["archive.name=hashd"], r"Did you mean 'hashed'"),
+        (["emitters.0.name=gauss"], r"emitters.0.name"),
+        (["emitters.0.seed=3"], r"emitters.0.seed is set by lfbd itself"),
+        (["evaluator.name=ray"], r"unknown evaluator 'ray'"),
+        (["oops"], r"not of the form key=value"),
+    ],
+)
+def test_bad_configs_get_one_sentence_naming_the_key(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(BASE, overrides)
+
+
+def test_missing_key_and_bad_files(tmp_path):
+    incomplete = {k: v for k, v in BASE.items() if k != "encoder"}
+    with pytest.raises(ConfigError, match=r"required config key 'encoder' is missing"):
+        load_config(incomplete)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: [unclosed\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml.*not valid YAML"):
+        load_config(bad)
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    with pytest.raises(ConfigError, match=r"empty.yaml.*is empty"):
+        load_config(empty)
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(tmp_path / "missing.yaml")
+    with pytest.raises(ConfigError, match="neither a YAML file nor a known experiment"):
+        load_config("planning-multimodel")
+
+
+def test_base_files_merge(tmp_path):
+    (tmp_path / "a.yaml").write_text(
+        "name: a\nevaluations: 10\ninitial_samples: 5\nbatch_size: 5\n"
+        "environment: {name: planning}\nencoder: {name: gmm-topm, m: 2}\n"
+        "emitters: [{name: gaussian}]\n"
+    )
+    (tmp_path / "b.yaml").write_text("base: a.yaml\nname: b\nencoder: {m: 3}\n")
+    config = load_config(tmp_path / "b.yaml")
+    assert config.name == "b" and config.evaluations == 10
+    assert config.encoder.name == "gmm-topm" and config.encoder.kwargs == {"m": 3}

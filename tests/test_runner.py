@@ -1,0 +1,140 @@
+"""End-to-end runs of the planning experiment."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from ribs.archives import ArchiveBase
+
+import lfbd
+from lfbd.storage import read_header
+
+SMALL = ["evaluations=4000", "initial_samples=1000", "batch_size=500"]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    return lfbd.run("planning-multimodal", overrides=SMALL, out=out, progress=False)
+
+
+def test_valid_elites_pass_on_both_sides_of_the_obstacle(finished):
+    data = finished.archive.data()
+    valid = data["valid"]
+    assert valid.sum() > 50
+    paths = finished.environment.paths(data["solution"][valid])
+    sides = finished.environment.passing_side(paths)
+    assert (sides > 0).sum() > 10 and (sides < 0).sum() > 10
+
+
+def test_stored_fields_agree_with_a_fresh_rollout(finished):
+    data = finished.archive.data()
+    rollouts = finished.environment.evaluate(data["solution"])
+    codes, log_likelihood = finished.encoder.encode_and_score(rollouts.states)
+    np.testing.assert_array_equal(data["valid"], rollouts.valid)
+    np.testing.assert_allclose(data["objective"], rollouts.reward)
+    np.testing.assert_array_equal(data["measures"], codes)
+    np.testing.assert_allclose(data["log_likelihood"], log_likelihood)
+
+
+def test_run_folder_contents(finished):
+    path = finished.path
+    for name in (
+        "config.yaml",
+        "archive.npz",
+        "encoder.pkl",
+        "metrics.csv",
+        "summary.json",
+        "trajectories.png",
+        "archive_growth.png",
+    ):
+        assert (path / name).is_file(), name
+    summary = json.loads((path / "summary.json").read_text())
+    assert summary["evaluations"] == 4000
+    assert summary["total_solutions"] == len(finished.archive)
+    assert summary["valid_solutions"] == int(finished.archive.data("valid").sum())
+    for key in ("qd_score", "wall_time_s", "cpu_time_s"):
+        assert summary[key] > 0
+    metrics = pd.read_csv(path / "metrics.csv")
+    assert list(metrics["evaluations"]) == list(range(500, 4001, 500))
+    assert (metrics["phase"] == "initial").sum() == 2
+    assert metrics["archive_size"].iloc[-1] == len(finished.archive)
+    assert metrics["archive_size"].is_monotonic_increasing
+
+
+def test_archive_file_is_plain_numpy(finished):
+    with np.load(finished.path / "archive.npz", allow_pickle=False) as npz:
+        objective = npz["field/objective"]
+    assert len(objective) == len(finished.archive)
+    header = read_header(finished.path / "archive.npz")
+    assert header["archive_type"] == "hashed" and header["encoder"] == "gmm-topm"
+
+
+def test_load_run_gives_back_the_same_archive(finished):
+    loaded = lfbd.load_run(finished.path)
+    assert isinstance(loaded.archive, ArchiveBase)
+    assert loaded.config == finished.config
+    a, b = finished.archive.data(), loaded.archive.data()
+    order_a, order_b = np.argsort(a["index"]), np.argsort(b["index"])
+    for field in (
+        "solution",
+        "objective",
+        "measures",
+        "valid",
+        "log_likelihood",
+        "index",
+    ):
+        np.testing.assert_array_equal(a[field][order_a], b[field][order_b])
+    assert loaded.archive.stats.qd_score == pytest.approx(
+        finished.archive.stats.qd_score
+    )
+    demo_codes = loaded.encoder.encode(loaded.environment.demos())
+    np.testing.assert_array_equal(demo_codes, finished.encoder.encode(finished.demos))
+
+
+def test_same_config_and_seed_give_the_same_archive(finished):
+    again = lfbd.run("planning-multimodal", overrides=SMALL, progress=False, save=False)
+    a, b = finished.archive.data(), again.archive.data()
+    for field in a:
+        np.testing.assert_array_equal(a[field], b[field])
+    other = lfbd.run(
+        "planning-multimodal", overrides=SMALL, seed=1, progress=False, save=False
+    )
+    assert not np.array_equal(other.archive.data("objective"), a["objective"])
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["encoder.name=gmm-topm-likelihood", "archive.name=hashed"],
+        ["encoder.n_components=5", "encoder.m=2", "archive.name=grid"],
+        ["archive.name=cvt", "archive.centroids=200", "archive.samples=5000"],
+        [
+            "encoder.name=gmm-frequency",
+            "~encoder.m",
+            "encoder.n_components=4",
+            "archive.name=grid",
+            "archive.resolution=3",
+        ],
+        ["emitters=[{name: gaussian, sigma: 0.3}, {name: iso-line}, {name: cma-me}]"],
+    ],
+)
+def test_other_encoders_archives_and_emitters(overrides):
+    overrides = [o for o in overrides if not o.startswith("~")]
+    if "encoder.name=gmm-frequency" in overrides:
+        config = lfbd.load_config("planning-multimodal", SMALL)
+        raw = config.to_dict()
+        raw["encoder"] = {"name": "gmm-frequency", "n_components": 4}
+        raw["archive"] = {"name": "grid", "resolution": 3}
+        result = lfbd.run(raw, progress=False, save=False)
+    else:
+        result = lfbd.run(
+            "planning-multimodal",
+            overrides=SMALL + overrides,
+            progress=False,
+            save=False,
+        )
+    assert result.summary["evaluations"] == 4000
+    assert len(result.archive) > 10
+    assert set(result.archive.field_list) >= {"valid", "log_likelihood"}
