@@ -34,6 +34,20 @@ def _mean_std(values: list[float], digits: int = 0) -> str:
     return f"{np.mean(values):.{digits}f} ± {np.std(values):.{digits}f}"
 
 
+def _sides(run: lfbd.Run) -> dict[str, float]:
+    """Share of valid elites passing above the obstacle: all, and the likeliest 10%."""
+    data = run.archive.data(["solution", "valid", "log_likelihood"])
+    valid = data["valid"]
+    paths = run.environment.paths(data["solution"][valid])
+    above = run.environment.passing_side(paths) > 0
+    likelihood = data["log_likelihood"][valid]
+    likely = likelihood >= np.quantile(likelihood, 0.9)
+    return {
+        "valid_above_share": float(above.mean()),
+        "likely_above_share": float(above[likely].mean()),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -52,12 +66,15 @@ def main() -> None:
                 out=Path(args.out) / f"{name}-seed{seed}",
                 progress=False,
             )
-            results.setdefault(name, []).append(run.summary)
-            s = run.summary
+            summary = {**run.summary, **_sides(run)}
+            results.setdefault(name, []).append(summary)
+            s = summary
             print(
                 f"{name} seed {seed}: {s['total_solutions']} total, "
                 f"{s['valid_solutions']} valid, {s['wall_time_s']:.1f} s wall, "
-                f"{s['cpu_time_s']:.1f} s CPU",
+                f"{s['cpu_time_s']:.1f} s CPU; valid elites above the obstacle "
+                f"{s['valid_above_share']:.0%}, among the most likely tenth "
+                f"{s['likely_above_share']:.0%}",
                 flush=True,
             )
 
@@ -77,8 +94,11 @@ def main() -> None:
             f"| {_mean_std([s['wall_time_s'] for s in summaries], 1)} "
             f"| {_mean_std([s['cpu_time_s'] for s in summaries], 1)} | {wall} | {cpu} |"
         )
-    print(json.dumps({"seeds": args.seeds, "overrides": args.overrides,
-                      "results": results}))
+    print(
+        json.dumps(
+            {"seeds": args.seeds, "overrides": args.overrides, "results": results}
+        )
+    )
 
 
 if __name__ == "__main__":
