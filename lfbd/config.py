@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import difflib
 import inspect
+import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,7 +33,14 @@ from typing import Any
 import yaml
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
 
 from lfbd import plugins
 
@@ -197,6 +205,10 @@ def check_plugin_section(kind: str, section: PluginSection, where: str) -> Any:
                 f"{where}.{key} is not a parameter of {kind[:-1]} {section.name!r}."
                 f"{hint} Its parameters: {', '.join(sorted(user_accepted)) or 'none'}."
             )
+    hints = _type_hints(obj)
+    for key, value in section.kwargs.items():
+        if key in hints:
+            _check_type(hints[key], value, f"{where}.{key}")
     missing = sorted(required - supplied - set(section.kwargs))
     if missing:
         raise ConfigError(
@@ -204,6 +216,28 @@ def check_plugin_section(kind: str, section: PluginSection, where: str) -> Any:
             f"{kind[:-1]} {section.name!r}."
         )
     return obj
+
+
+def _type_hints(obj: Any) -> dict[str, Any]:
+    """Resolved parameter annotations of a plugin class (``__init__``) or factory."""
+    target = obj.__init__ if inspect.isclass(obj) else obj
+    try:
+        return typing.get_type_hints(target)
+    except Exception:  # unresolvable annotations: leave the checks to the plugin
+        return {}
+
+
+def _check_type(annotation: Any, value: Any, where: str) -> None:
+    """Raises ConfigError when ``value`` does not fit ``annotation`` (pydantic, lax)."""
+    try:
+        adapter = TypeAdapter(annotation)
+    except Exception:  # a type pydantic cannot validate (e.g. an ndarray)
+        return
+    try:
+        adapter.validate_python(value)
+    except ValidationError as error:
+        message = error.errors()[0]["msg"]
+        raise ConfigError(f"{where} = {value!r}: {message}.") from error
 
 
 # -- loading -----------------------------------------------------------------

@@ -66,6 +66,12 @@ def test_resolved_config_round_trips():
         (["emitters.0.seed=3"], r"emitters.0.seed is set by lfbd itself"),
         (["evaluator.name=ray"], r"unknown evaluator 'ray'"),
         (["oops"], r"not of the form key=value"),
+        (["encoder.m=abc"], r"encoder.m = 'abc': Input should be a valid integer"),
+        (
+            ["environment.demos=middle"],
+            r"environment.demos = 'middle': Input should be",
+        ),
+        (["emitters.0.sigma=[a]"], r"emitters.0.sigma"),
     ],
 )
 def test_bad_configs_get_one_sentence_naming_the_key(overrides, message):
