@@ -21,8 +21,13 @@ __all__ = ["cma_me", "gaussian", "iso_line"]
 
 
 def _centre(bounds: np.ndarray) -> np.ndarray:
-    bounds = np.asarray(bounds, dtype=np.float64)
-    return bounds.mean(axis=1)
+    """``(param_dim,)`` centre of ``(param_dim, 2)`` bounds."""
+    return np.asarray(bounds, dtype=np.float64).mean(axis=1)
+
+
+def _ribs_bounds(bounds: np.ndarray) -> list[tuple[float, float]]:
+    """``(param_dim, 2)`` bounds as the list of (low, high) pairs ribs takes."""
+    return [(float(low), float(high)) for low, high in np.asarray(bounds)]
 
 
 def gaussian(
@@ -39,7 +44,7 @@ def gaussian(
         archive,
         sigma=sigma,
         x0=_centre(bounds),
-        bounds=[tuple(b) for b in np.asarray(bounds).tolist()],
+        bounds=_ribs_bounds(bounds),
         batch_size=batch_size,
         seed=seed,
     )
@@ -63,7 +68,7 @@ def iso_line(
         iso_sigma=iso_sigma,
         line_sigma=line_sigma,
         x0=_centre(bounds),
-        bounds=[tuple(b) for b in np.asarray(bounds).tolist()],
+        bounds=_ribs_bounds(bounds),
         batch_size=batch_size,
         seed=seed,
     )
@@ -93,7 +98,7 @@ def cma_me(
         selection_rule=selection_rule,
         restart_rule=restart_rule,
         es=es,
-        bounds=[tuple(b) for b in np.asarray(bounds).tolist()],
+        bounds=_ribs_bounds(bounds),
         batch_size=batch_size,
         seed=seed,
     )

@@ -30,30 +30,20 @@ SENTINEL = -1
 _CHUNK_STATES = 1 << 15
 
 
-def _full_precision_cholesky(gmm: GaussianMixture) -> np.ndarray:
-    """``(K, d, d)`` precision Cholesky factors for any sklearn covariance type."""
-    k, d = gmm.means_.shape
-    chol = gmm.precisions_cholesky_
-    if gmm.covariance_type == "full":
-        return chol
-    if gmm.covariance_type == "tied":
-        return np.broadcast_to(chol, (k, d, d)).copy()
-    if gmm.covariance_type == "diag":
-        return chol[:, :, None] * np.eye(d)[None]
-    return chol[:, None, None] * np.eye(d)[None]  # spherical
+def _as_full(matrices: np.ndarray, covariance_type: str, k: int, d: int) -> np.ndarray:
+    """``(K, d, d)`` matrices from sklearn's per-covariance-type storage.
 
-
-def _full_covariances(gmm: GaussianMixture) -> np.ndarray:
-    """``(K, d, d)`` covariance matrices for any sklearn covariance type."""
-    k, d = gmm.means_.shape
-    cov = gmm.covariances_
-    if gmm.covariance_type == "full":
-        return cov
-    if gmm.covariance_type == "tied":
-        return np.broadcast_to(cov, (k, d, d)).copy()
-    if gmm.covariance_type == "diag":
-        return cov[:, :, None] * np.eye(d)[None]
-    return cov[:, None, None] * np.eye(d)[None]
+    ``matrices`` is a fitted mixture's ``covariances_`` or ``precisions_cholesky_``:
+    ``(K, d, d)`` for "full", ``(d, d)`` for "tied", ``(K, d)`` for "diag" and ``(K,)``
+    for "spherical".
+    """
+    if covariance_type == "full":
+        return matrices
+    if covariance_type == "tied":
+        return np.broadcast_to(matrices, (k, d, d)).copy()
+    if covariance_type == "diag":
+        return matrices[:, :, None] * np.eye(d)[None]
+    return matrices[:, None, None] * np.eye(d)[None]  # spherical
 
 
 def bhattacharyya_matrix(means: np.ndarray, covariances: np.ndarray) -> np.ndarray:
@@ -169,7 +159,9 @@ class GMMEncoderBase(Encoder):
         self.n_components_ = best
         self.bic_ = bic
         self.n_features_in_ = batch.state_dim
-        self._precision_cholesky = _full_precision_cholesky(self.gmm_)
+        k, d = self.gmm_.means_.shape
+        kind = self.gmm_.covariance_type
+        self._precision_cholesky = _as_full(self.gmm_.precisions_cholesky_, kind, k, d)
         self._log_det = np.sum(
             np.log(np.diagonal(self._precision_cholesky, axis1=1, axis2=2)), axis=1
         )
@@ -181,7 +173,7 @@ class GMMEncoderBase(Encoder):
         )
         self._log_weights = np.log(self.gmm_.weights_)
         self.bhattacharyya_ = bhattacharyya_matrix(
-            self.gmm_.means_, _full_covariances(self.gmm_)
+            self.gmm_.means_, _as_full(self.gmm_.covariances_, kind, k, d)
         )
         _, demo_log_likelihood = self._assign(batch)
         self.reference_log_likelihood_ = float(demo_log_likelihood.max())

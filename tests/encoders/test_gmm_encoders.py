@@ -80,10 +80,13 @@ def test_top_m_code_pads_when_m_exceeds_components():
     np.testing.assert_array_equal(code, [[1, SENTINEL, SENTINEL, SENTINEL]])
 
 
-def test_codes_and_likelihoods_match_sklearn_on_random_trajectories():
+@pytest.mark.parametrize("covariance_type", ["full", "tied", "diag", "spherical"])
+def test_codes_and_likelihoods_match_sklearn_on_random_trajectories(covariance_type):
     rng = np.random.default_rng(1)
     demos = [rng.normal(size=(50, 2)) * [3, 1] + [0, 2 * (i % 2)] for i in range(10)]
-    encoder = GMMTopMEncoder(n_components=8, m=4).fit(demos)
+    encoder = GMMTopMEncoder(n_components=8, m=4, covariance_type=covariance_type).fit(
+        demos
+    )
     trajs = [rng.normal(size=(int(rng.integers(1, 80)), 2)) * 3 for _ in range(40)]
     codes, log_likelihood = encoder.encode_and_score(trajs)
     for i, states in enumerate(trajs):
