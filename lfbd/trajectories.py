@@ -91,10 +91,6 @@ class TrajectoryBatch:
         """``(total_states,)`` index of the trajectory each state belongs to."""
         return np.repeat(np.arange(len(self)), self.lengths)
 
-    def select(self, indices: np.ndarray) -> TrajectoryBatch:
-        """A new batch holding the trajectories at ``indices`` (in that order)."""
-        return TrajectoryBatch.from_list([self[int(i)] for i in np.asarray(indices)])
-
     def to_padded(self, fill: float = np.nan) -> np.ndarray:
         """``(n, T_max, state_dim)`` array; shorter ones padded with ``fill``."""
         lengths = self.lengths

@@ -1,0 +1,46 @@
+"""TrajectoryBatch: flat storage of variable-length trajectories."""
+
+import numpy as np
+import pytest
+
+from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+
+
+def test_from_list_keeps_each_trajectory():
+    trajs = [np.arange(6.0).reshape(3, 2), np.arange(2.0).reshape(1, 2)]
+    batch = TrajectoryBatch.from_list(trajs)
+    assert len(batch) == 2 and batch.state_dim == 2
+    np.testing.assert_array_equal(batch.lengths, [3, 1])
+    np.testing.assert_array_equal(batch.offsets, [0, 3, 4])
+    np.testing.assert_array_equal(batch[0], trajs[0])
+    np.testing.assert_array_equal(batch[-1], trajs[1])
+    np.testing.assert_array_equal(batch.trajectory_index, [0, 0, 0, 1])
+    assert [len(t) for t in batch] == [3, 1]
+
+
+def test_padding_round_trip():
+    trajs = [np.ones((3, 2)), 2 * np.ones((1, 2))]
+    padded = TrajectoryBatch.from_list(trajs).to_padded(fill=-1.0)
+    assert padded.shape == (2, 3, 2)
+    np.testing.assert_array_equal(padded[1, 1:], -1.0)
+    again = TrajectoryBatch.from_array(np.ones((4, 5, 3)))
+    assert again.to_padded().shape == (4, 5, 3)
+
+
+def test_as_trajectory_batch_accepts_all_forms():
+    array = np.random.default_rng(0).normal(size=(3, 4, 2))
+    for form in (array, list(array), TrajectoryBatch.from_array(array)):
+        np.testing.assert_array_equal(
+            as_trajectory_batch(form).states, array.reshape(12, 2)
+        )
+
+
+def test_bad_shapes_are_named():
+    with pytest.raises(ValueError, match=r"Trajectory 1 has shape \(3,\)"):
+        TrajectoryBatch.from_list([np.zeros((2, 2)), np.zeros(3)])
+    with pytest.raises(ValueError, match="different state dimensions"):
+        TrajectoryBatch.from_list([np.zeros((2, 2)), np.zeros((2, 3))])
+    with pytest.raises(ValueError, match=r"\(n, T, state_dim\)"):
+        TrajectoryBatch.from_array(np.zeros((2, 2)))
+    with pytest.raises(IndexError):
+        TrajectoryBatch.from_array(np.zeros((2, 2, 2)))[2]
