@@ -18,6 +18,7 @@ from sklearn.mixture import GaussianMixture
 from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders._base import Encoder
+from lfbd.encoders._kernels import assign_trajectories
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 
 __all__ = ["SENTINEL", "GMMEncoderBase", "bhattacharyya_matrix"]
@@ -26,8 +27,10 @@ __all__ = ["SENTINEL", "GMMEncoderBase", "bhattacharyya_matrix"]
 #: components has its remaining top-m positions set to this value.
 SENTINEL = -1
 
-# States per chunk in the batched log-density (bounds the (chunk, K, d) temporary).
+# States per chunk of the numpy backend (bounds its (chunk, K, d) temporary).
 _CHUNK_STATES = 1 << 15
+
+_BACKENDS = ("numba", "numpy", "sklearn")
 
 
 def _as_full(matrices: np.ndarray, covariance_type: str, k: int, d: int) -> np.ndarray:
@@ -77,6 +80,11 @@ class GMMEncoderBase(Encoder):
         n_init: sklearn ``n_init``.
         max_iter: sklearn ``max_iter``.
         reg_covar: sklearn ``reg_covar``.
+        backend: How batches are assigned to components: ``"numba"`` (a fused,
+            parallel kernel; the default), ``"numpy"`` (chunked array arithmetic) or
+            ``"sklearn"`` (one trajectory at a time through ``predict`` and
+            ``score``; the slow reference). All three give the same codes and, to
+            1e-9, the same log-likelihoods.
 
     Attributes:
         gmm_: The fitted :class:`~sklearn.mixture.GaussianMixture`.
@@ -97,6 +105,7 @@ class GMMEncoderBase(Encoder):
         n_init: int = 1,
         max_iter: int = 200,
         reg_covar: float = 1e-6,
+        backend: str = "numba",
     ) -> None:
         self.n_components = n_components
         self.n_components_candidates = n_components_candidates
@@ -105,8 +114,15 @@ class GMMEncoderBase(Encoder):
         self.n_init = n_init
         self.max_iter = max_iter
         self.reg_covar = reg_covar
+        self.backend = backend
 
     # -- fitting --------------------------------------------------------------
+
+    def _check_backend(self) -> None:
+        if self.backend not in _BACKENDS:
+            raise ValueError(
+                f"backend must be one of {', '.join(_BACKENDS)}, got {self.backend!r}."
+            )
 
     def _candidates(self) -> list[int]:
         if isinstance(self.n_components, str):
@@ -129,6 +145,7 @@ class GMMEncoderBase(Encoder):
         return [int(self.n_components)]
 
     def _fit_mixture(self, demos) -> TrajectoryBatch:
+        self._check_backend()
         batch = as_trajectory_batch(demos)
         batch = self._as_batch(batch, batch.state_dim, "Demonstrations")
         if len(batch) == 0:
@@ -172,6 +189,7 @@ class GMMEncoderBase(Encoder):
             "kd,kde->ke", self.gmm_.means_, self._precision_cholesky
         )
         self._log_weights = np.log(self.gmm_.weights_)
+        self._constant = self._log_weights + self._log_det - 0.5 * d * np.log(2 * np.pi)
         self.bhattacharyya_ = bhattacharyya_matrix(
             self.gmm_.means_, _as_full(self.gmm_.covariances_, kind, k, d)
         )
@@ -193,9 +211,7 @@ class GMMEncoderBase(Encoder):
         projected = (states @ self._stacked_precision_cholesky).reshape(n, k, d)
         projected -= self._projected_means[None]
         squared = np.square(projected, out=projected).sum(axis=2)
-        return (
-            -0.5 * (d * np.log(2 * np.pi) + squared) + self._log_det + self._log_weights
-        )
+        return self._constant - 0.5 * squared
 
     def _assign(self, batch: TrajectoryBatch) -> tuple[np.ndarray, np.ndarray]:
         """Per-trajectory component counts and average log-likelihood.
@@ -205,6 +221,20 @@ class GMMEncoderBase(Encoder):
             trajectory assigned to each component (sklearn ``predict``), and ``(n,)``
             mean per-state log-density (sklearn ``score`` of each trajectory).
         """
+        self._check_backend()
+        if self.backend == "numba":
+            return assign_trajectories(
+                batch.states,
+                batch.offsets,
+                self._precision_cholesky,
+                self._projected_means,
+                self._constant,
+            )
+        if self.backend == "sklearn":
+            return self._assign_one_at_a_time(batch)
+        return self._assign_numpy(batch)
+
+    def _assign_numpy(self, batch: TrajectoryBatch) -> tuple[np.ndarray, np.ndarray]:
         n, k = len(batch), self.n_components_
         labels = np.empty(len(batch.states), dtype=np.int64)
         log_density = np.empty(len(batch.states))
@@ -217,6 +247,17 @@ class GMMEncoderBase(Encoder):
         counts = np.bincount(owner * k + labels, minlength=n * k).reshape(n, k)
         lengths = batch.lengths
         log_likelihood = np.bincount(owner, weights=log_density, minlength=n) / lengths
+        return counts, log_likelihood
+
+    def _assign_one_at_a_time(
+        self, batch: TrajectoryBatch
+    ) -> tuple[np.ndarray, np.ndarray]:
+        k = self.n_components_
+        counts = np.zeros((len(batch), k), dtype=np.int64)
+        log_likelihood = np.empty(len(batch))
+        for i, states in enumerate(batch):
+            counts[i] = np.bincount(self.gmm_.predict(states), minlength=k)
+            log_likelihood[i] = self.gmm_.score(states)
         return counts, log_likelihood
 
     def _check_batch(self, trajectories) -> TrajectoryBatch:

@@ -60,6 +60,7 @@ class GMMTopMEncoder(GMMEncoderBase):
         n_init: int = 1,
         max_iter: int = 200,
         reg_covar: float = 1e-6,
+        backend: str = "numba",
     ) -> None:
         super().__init__(
             n_components=n_components,
@@ -69,6 +70,7 @@ class GMMTopMEncoder(GMMEncoderBase):
             n_init=n_init,
             max_iter=max_iter,
             reg_covar=reg_covar,
+            backend=backend,
         )
         self.m = m
 
@@ -136,6 +138,7 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
         n_init: int = 1,
         max_iter: int = 200,
         reg_covar: float = 1e-6,
+        backend: str = "numba",
     ) -> None:
         super().__init__(
             m=m,
@@ -146,6 +149,7 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
             n_init=n_init,
             max_iter=max_iter,
             reg_covar=reg_covar,
+            backend=backend,
         )
         self.likelihood_bins = likelihood_bins
 

@@ -25,6 +25,7 @@ from scipy.interpolate import BSpline
 from scipy.special import comb
 
 from lfbd.envs._base import Environment, Rollouts
+from lfbd.envs._planning_kernels import score_paths
 from lfbd.trajectories import TrajectoryBatch
 
 __all__ = [
@@ -140,37 +141,22 @@ class PlanningEnvironment(Environment):
 
     def paths(self, params: np.ndarray) -> np.ndarray:
         """``(n, n_states, 2)`` states of the ``(n, 6)`` policies ``params``."""
-        return np.einsum("tc,ncd->ntd", self._design, self.control_points(params))
+        return np.matmul(self._design, self.control_points(params))
 
     # -- task -----------------------------------------------------------------
 
-    def segment_collisions(self, paths: np.ndarray) -> np.ndarray:
-        """``(n, T-1)`` bool: segment ``t`` of path ``i`` touches an obstacle."""
-        a, b = paths[:, :-1, None, :], paths[:, 1:, None, :]  # (n, T-1, 1, 2)
-        centres = self.obstacles[None, None, :, :2]  # (1, 1, n_obs, 2)
-        ab = b - a
-        length2 = np.maximum(np.sum(ab * ab, axis=-1), 1e-300)
-        t = np.clip(np.sum((centres - a) * ab, axis=-1) / length2, 0.0, 1.0)
-        closest = a + t[..., None] * ab
-        dist2 = np.sum((centres - closest) ** 2, axis=-1)
-        return np.any(dist2 < self.obstacles[None, None, :, 2] ** 2, axis=-1)
-
-    def out_of_bounds(self, paths: np.ndarray) -> np.ndarray:
-        """``(n, T)`` bool: state ``t`` of path ``i`` lies outside the workspace."""
-        low, high = self.workspace[:, 0], self.workspace[:, 1]
-        return np.any((paths < low) | (paths > high), axis=-1)
-
     def score(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
-        """Reward ``(n,)``, validity ``(n,)`` and info of ``(n, T, 2)`` paths."""
+        """Reward ``(n,)``, validity ``(n,)`` and info of ``(n, T, 2)`` paths.
+
+        ``info`` holds ``path_length`` and ``collisions`` (segments touching an
+        obstacle), each ``(n,)``.
+        """
         paths = np.asarray(paths, dtype=np.float64)
-        length = np.sum(np.linalg.norm(np.diff(paths, axis=1), axis=-1), axis=1)
-        hits = self.segment_collisions(paths)
-        outside = self.out_of_bounds(paths)
-        bad = hits | outside[:, 1:] | outside[:, :-1]
-        reward = -length - self.collision_penalty * bad.mean(axis=1)
-        valid = ~bad.any(axis=1)
-        info = {"path_length": length, "collisions": hits.sum(axis=1)}
-        return reward, valid, info
+        length, hits, bad = score_paths(paths, self.obstacles, self.workspace)
+        segments = paths.shape[1] - 1
+        reward = -length - self.collision_penalty * (bad / segments)
+        info = {"path_length": length, "collisions": hits}
+        return reward, bad == 0, info
 
     def evaluate(self, params: np.ndarray) -> Rollouts:
         """Rolls out ``(n, 6)`` policies; states are ``(n, n_states, 2)`` positions."""

@@ -96,6 +96,36 @@ def test_codes_and_likelihoods_match_sklearn_on_random_trajectories(covariance_t
         assert log_likelihood[i] == pytest.approx(encoder.gmm_.score(states), abs=1e-9)
 
 
+@pytest.mark.parametrize(
+    "encoder_cls", [GMMTopMEncoder, GMMTopMLikelihoodEncoder, GMMFrequencyEncoder]
+)
+def test_backends_agree_on_a_large_variable_length_batch(encoder_cls):
+    rng = np.random.default_rng(2)
+    demos = [
+        rng.normal(size=(60, 3)) + np.array([2.0 * (i % 3), 0, 0]) for i in range(9)
+    ]
+    trajs = [rng.normal(size=(int(rng.integers(1, 120)), 3)) * 2 for _ in range(300)]
+    results = {
+        backend: encoder_cls(n_components=12, backend=backend)
+        .fit(demos)
+        .encode_and_score(trajs)
+        for backend in ("numba", "numpy", "sklearn")
+    }
+    codes, log_likelihood = results["sklearn"]
+    for backend in ("numba", "numpy"):
+        np.testing.assert_array_equal(results[backend][0], codes)
+        np.testing.assert_allclose(
+            results[backend][1], log_likelihood, rtol=0, atol=1e-9
+        )
+
+
+def test_unknown_backend_is_named(demos):
+    with pytest.raises(
+        ValueError, match="backend must be one of numba, numpy, sklearn"
+    ):
+        GMMTopMEncoder(n_components=4, m=2, backend="cuda").fit(demos)
+
+
 def test_input_forms_agree(encoder):
     array = np.stack([trajectory([5, 2, 3, 0]), trajectory([1, 2, 3, 4])])
     from_array = encoder.encode(array)

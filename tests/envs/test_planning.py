@@ -1,5 +1,7 @@
 """The 2-D planning environment on hand-made paths."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -18,12 +20,22 @@ def straight(y, n=50):
 
 def test_a_path_through_the_obstacle_is_invalid_and_penalised(env):
     reward, valid, info = env.score(np.stack([straight(0.0), straight(3.0)]))
+    x = straight(0.0)[:, 0]
+    # Segments of the straight line y=0 that enter the circle of radius 1.5 at 0.
+    hits = sum(1 for a, b in itertools.pairwise(x) if b > -1.5 and a < 1.5)
     assert not valid[0] and valid[1]
-    assert info["collisions"][0] > 0 and info["collisions"][1] == 0
-    assert reward[0] == pytest.approx(
-        -8.0 - 10.0 * np.mean(env.segment_collisions(straight(0.0)[None])[0])
-    )
+    np.testing.assert_array_equal(info["collisions"], [hits, 0])
+    assert reward[0] == pytest.approx(-8.0 - 10.0 * hits / 49)
     assert reward[1] == pytest.approx(-8.0)
+    np.testing.assert_allclose(info["path_length"], [8.0, 8.0])
+
+
+def test_a_path_with_two_obstacles_counts_each_segment_once():
+    env = PlanningEnvironment(obstacles=[(0.0, 0.0, 1.5), (0.5, 0.0, 1.5)])
+    _, _, info = env.score(straight(0.0)[None])
+    x = straight(0.0)[:, 0]
+    hits = sum(1 for a, b in itertools.pairwise(x) if b > -1.5 and a < 2.0)
+    assert info["collisions"][0] == hits
 
 
 def test_shorter_valid_paths_score_higher(env):
