@@ -24,7 +24,7 @@ __all__ = ["assign_trajectories"]
 _NEGLIGIBLE = -40.0
 
 
-@numba.njit(parallel=True, cache=True, nogil=True)
+@numba.njit(parallel=True, cache=True, nogil=True, fastmath={"contract"})
 def _assign_kernel(
     states: np.ndarray,
     offsets: np.ndarray,
@@ -34,23 +34,28 @@ def _assign_kernel(
     counts: np.ndarray,
     log_likelihood: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    n_trajectories = offsets.shape[0] - 1
-    n_components, dim = projected_means.shape
-    for i in numba.prange(n_trajectories):
+    # precision_cholesky is (d, d, K) and projected_means (d, K): the innermost loops
+    # run over the K components, contiguously, so that they vectorise.
+    dim, n_components = projected_means.shape
+    for i in numba.prange(offsets.shape[0] - 1):
+        projected = np.empty(n_components)
         weighted = np.empty(n_components)
         total = 0.0
         for t in range(offsets[i], offsets[i + 1]):
+            weighted[:] = 0.0
+            for e in range(dim):
+                for k in range(n_components):
+                    projected[k] = -projected_means[e, k]
+                for j in range(e + 1):  # sklearn's precision Cholesky is upper
+                    x = states[t, j]
+                    for k in range(n_components):
+                        projected[k] += x * precision_cholesky[j, e, k]
+                for k in range(n_components):
+                    weighted[k] += projected[k] * projected[k]
             best = -np.inf
             best_k = 0
             for k in range(n_components):
-                squared = 0.0
-                for e in range(dim):
-                    y = 0.0
-                    for j in range(dim):
-                        y += states[t, j] * precision_cholesky[k, j, e]
-                    y -= projected_means[k, e]
-                    squared += y * y
-                value = constant[k] - 0.5 * squared
+                value = constant[k] - 0.5 * weighted[k]
                 weighted[k] = value
                 if value > best:
                     best = value
@@ -78,7 +83,8 @@ def assign_trajectories(
         states: ``(total_states, d)`` all states, trajectory ``i`` being
             ``states[offsets[i]:offsets[i+1]]`` (each non-empty).
         offsets: ``(n + 1,)`` trajectory boundaries.
-        precision_cholesky: ``(K, d, d)`` precision Cholesky factors.
+        precision_cholesky: ``(K, d, d)`` precision Cholesky factors (upper
+            triangular, as sklearn stores them).
         projected_means: ``(K, d)`` means multiplied by their precision Cholesky.
         constant: ``(K,)`` ``log w_k + log det(P_k) - d/2 log(2π)``.
 
@@ -91,8 +97,8 @@ def assign_trajectories(
     _assign_kernel(
         np.ascontiguousarray(states, dtype=np.float64),
         np.ascontiguousarray(offsets, dtype=np.int64),
-        np.ascontiguousarray(precision_cholesky, dtype=np.float64),
-        np.ascontiguousarray(projected_means, dtype=np.float64),
+        np.ascontiguousarray(np.transpose(precision_cholesky, (1, 2, 0)), np.float64),
+        np.ascontiguousarray(np.transpose(projected_means), dtype=np.float64),
         np.ascontiguousarray(constant, dtype=np.float64),
         counts,
         log_likelihood,
