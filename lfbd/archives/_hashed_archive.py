@@ -16,6 +16,38 @@ from ribs.typing import BatchData, FieldDesc, Int, SingleData
 __all__ = ["HashedArchive"]
 
 
+def _mixed_radix_strides(
+    low: np.ndarray, high: np.ndarray, measure_dim: int
+) -> np.ndarray:
+    """``(measure_dim,)`` int64 place values packing a code into one integer."""
+    if low.shape != (measure_dim,) or high.shape != (measure_dim,):
+        raise ValueError(
+            f"lower_bounds and upper_bounds must have {measure_dim} entries, got "
+            f"{low.shape} and {high.shape}."
+        )
+    if (
+        np.any(low != np.rint(low))
+        or np.any(high != np.rint(high))
+        or np.any(low > high)
+    ):
+        raise ValueError(
+            f"The bounds of a hashed archive must be integers with low <= high, got "
+            f"{low.tolist()} and {high.tolist()}."
+        )
+    radix = (high - low + 1).astype(object)  # Python ints: no overflow
+    total = 1
+    strides = []
+    for r in radix:
+        strides.append(total)
+        total *= int(r)
+    if total > np.iinfo(np.int64).max:
+        raise ValueError(
+            f"A hashed archive over these bounds has {total:.3g} possible codes, more "
+            "than an int64 key can number; narrow the bounds."
+        )
+    return np.array(strides, dtype=np.int64)
+
+
 class HashedArchive(ArchiveBase):
     """An unbounded archive with one cell per exact (discrete) measure vector.
 
@@ -30,19 +62,20 @@ class HashedArchive(ArchiveBase):
     elite's; within a batch only the best solution per cell is inserted, ties going
     to the first; ``status`` and ``value`` have GridArchive's meaning.
 
-    Two measure vectors fall in the same cell exactly when they are equal
-    element-wise (``-0.0`` equals ``0.0``). The stored fields are ``solution``,
-    ``objective``, ``measures``, ``index`` (cell index, in order of discovery) and
-    any ``extra_fields``.
+    Measures are discrete: every entry an integer within
+    ``[lower_bounds, upper_bounds]``. Each measure vector is packed into one int64
+    key (mixed radix), and cells are found with a binary search over the sorted keys,
+    so a batch is looked up without a Python loop. The stored fields are
+    ``solution``, ``objective``, ``measures``, ``index`` (cell index, in order of
+    discovery) and any ``extra_fields``.
 
     Args:
         solution_dim: Dimensionality of the solution space.
         measure_dim: Dimensionality of the measure (code) space.
         n_cells: Number of codes the encoder can produce, used for ``coverage`` and
             ``norm_qd_score`` in :attr:`stats`; None leaves both NaN.
-        lower_bounds: ``(measure_dim,)`` smallest measure values (used by rankers
-            that need the measure range); defaults to zeros.
-        upper_bounds: ``(measure_dim,)`` largest measure values; defaults to ones.
+        lower_bounds: ``(measure_dim,)`` smallest value of each (integer) measure.
+        upper_bounds: ``(measure_dim,)`` largest value of each measure.
         initial_capacity: Cells allocated up front; storage doubles when full.
         qd_score_offset: Subtracted from every objective in the QD score.
         seed: Seed of the generator used by :meth:`sample_elites`.
@@ -50,8 +83,9 @@ class HashedArchive(ArchiveBase):
         extra_fields: ``{name: (shape, dtype)}`` of additional per-elite fields.
 
     Raises:
-        ValueError: Invalid ``initial_capacity`` or a reserved name in
-            ``extra_fields``.
+        ValueError: Invalid ``initial_capacity``, bounds that are not integers with
+            low <= high, more possible codes than an int64 key can number, or a
+            reserved name in ``extra_fields``.
     """
 
     def __init__(
@@ -60,8 +94,8 @@ class HashedArchive(ArchiveBase):
         solution_dim: Int,
         measure_dim: Int,
         n_cells: Int | None = None,
-        lower_bounds: ArrayLike | None = None,
-        upper_bounds: ArrayLike | None = None,
+        lower_bounds: ArrayLike,
+        upper_bounds: ArrayLike,
         initial_capacity: Int = 1024,
         qd_score_offset: float = 0.0,
         seed: Int | None = None,
@@ -86,12 +120,11 @@ class HashedArchive(ArchiveBase):
             )
         self._rng = np.random.default_rng(seed)
         self._n_cells = None if n_cells is None else int(n_cells)
-        self._lower_bounds = (
-            np.zeros(measure_dim) if lower_bounds is None else np.asarray(lower_bounds)
-        ).astype(dtype)
-        self._upper_bounds = (
-            np.ones(measure_dim) if upper_bounds is None else np.asarray(upper_bounds)
-        ).astype(dtype)
+        self._lower_bounds = np.asarray(lower_bounds, dtype=dtype).reshape(-1)
+        self._upper_bounds = np.asarray(upper_bounds, dtype=dtype).reshape(-1)
+        self._strides = _mixed_radix_strides(
+            self._lower_bounds, self._upper_bounds, measure_dim
+        )
         self._qd_score_offset = np.asarray(qd_score_offset, dtype=dtype)
         self._initial_capacity = int(initial_capacity)
         self._store = ArrayStore(
@@ -103,8 +136,9 @@ class HashedArchive(ArchiveBase):
             },
             capacity=self._initial_capacity,
         )
-        self._key_dtype = np.dtype((np.void, np.dtype(dtype).itemsize * measure_dim))
-        self._cell_of_key: dict[bytes, int] = {}
+        # Sorted int64 keys of the cells and the cell index of each key.
+        self._sorted_keys = np.empty(0, dtype=np.int64)
+        self._sorted_cells = np.empty(0, dtype=np.int64)
         self._stats_reset()
 
     ## Properties ##
@@ -163,13 +197,28 @@ class HashedArchive(ArchiveBase):
 
     ## Cell lookup ##
 
-    def _keys(self, measures: np.ndarray) -> np.ndarray:
-        """``(n,)`` void keys: the raw bytes of each measure row."""
-        canonical = np.ascontiguousarray(measures + 0.0)  # -0.0 -> 0.0
-        return canonical.view(self._key_dtype).ravel()
+    def _pack(self, measures: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(n,)`` int64 keys and ``(n,)`` bool: which rows are valid codes."""
+        offset = measures - self._lower_bounds
+        representable = np.all(
+            (offset == np.rint(offset))
+            & (measures >= self._lower_bounds)
+            & (measures <= self._upper_bounds),
+            axis=1,
+        )
+        digits = np.where(representable[:, None], offset, 0).astype(np.int64)
+        return digits @ self._strides, representable
+
+    def _find(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions of ``keys`` among the sorted keys, and whether each is there."""
+        position = np.searchsorted(self._sorted_keys, keys)
+        found = np.zeros(len(keys), dtype=bool)
+        inside = position < len(self._sorted_keys)
+        found[inside] = self._sorted_keys[position[inside]] == keys[inside]
+        return position, found
 
     def index_of(self, measures: ArrayLike) -> np.ndarray:
-        """``(n,)`` cell index of each measure row, -1 where no cell exists yet.
+        """``(n,)`` cell index of each measure row, -1 where no cell exists.
 
         Raises:
             ValueError: ``measures`` is not ``(n, measure_dim)`` or is not finite.
@@ -177,36 +226,50 @@ class HashedArchive(ArchiveBase):
         measures = np.asarray(measures, dtype=self.dtypes["measures"])
         check_batch_shape(measures, "measures", self.measure_dim, "measure_dim")
         check_finite(measures, "measures")
-        unique, inverse = np.unique(self._keys(measures), return_inverse=True)
-        cell_of_key = self._cell_of_key
-        found = np.fromiter(
-            (cell_of_key.get(key.tobytes(), -1) for key in unique),
-            dtype=np.int64,
-            count=len(unique),
-        )
-        return found[inverse.ravel()]
+        keys, representable = self._pack(measures)
+        position, found = self._find(keys)
+        found &= representable
+        cells = np.full(len(keys), -1, dtype=np.int64)
+        cells[found] = self._sorted_cells[position[found]]
+        return cells
 
     def _index_of_or_new(self, measures: np.ndarray) -> np.ndarray:
-        """Like :meth:`index_of`, creating cells (and storage) for unseen codes."""
-        unique, first, inverse = np.unique(
-            self._keys(measures), return_index=True, return_inverse=True
-        )
-        cell_of_key = self._cell_of_key
-        indices = np.empty(len(unique), dtype=np.int64)
-        # New cells are numbered in order of first appearance in the batch.
-        for i in np.argsort(first, kind="stable"):
-            raw = unique[i].tobytes()
-            index = cell_of_key.get(raw)
-            if index is None:
-                index = cell_of_key[raw] = len(cell_of_key)
-            indices[i] = index
-        needed = len(cell_of_key)
-        if needed > self._store.capacity:
-            capacity = self._store.capacity
-            while capacity < needed:
-                capacity *= 2
-            self._store.resize(capacity)
-        return indices[inverse.ravel()]
+        """Like :meth:`index_of`, creating cells (and storage) for unseen codes.
+
+        Raises:
+            ValueError: A measure is not an integer within the bounds.
+        """
+        keys, representable = self._pack(measures)
+        if not np.all(representable):
+            row = int(np.flatnonzero(~representable)[0])
+            raise ValueError(
+                f"measures[{row}] = {measures[row].tolist()} is not a code of this "
+                "archive: every entry must be an integer between lower_bounds "
+                f"{self._lower_bounds.tolist()} and upper_bounds "
+                f"{self._upper_bounds.tolist()}."
+            )
+        unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        position, found = self._find(unique)
+        cells = np.empty(len(unique), dtype=np.int64)
+        if np.any(found):
+            cells[found] = self._sorted_cells[position[found]]
+        new = np.flatnonzero(~found)
+        if len(new):
+            # New cells are numbered in order of first appearance in the batch.
+            by_appearance = new[np.argsort(first[new], kind="stable")]
+            start = len(self._sorted_cells)
+            cells[by_appearance] = np.arange(start, start + len(new))
+            self._sorted_keys = np.insert(self._sorted_keys, position[new], unique[new])
+            self._sorted_cells = np.insert(
+                self._sorted_cells, position[new], cells[new]
+            )
+            needed = len(self._sorted_cells)
+            if needed > self._store.capacity:
+                capacity = self._store.capacity
+                while capacity < needed:
+                    capacity *= 2
+                self._store.resize(capacity)
+        return cells[inverse.ravel()]
 
     ## Writing ##
 
@@ -337,7 +400,8 @@ class HashedArchive(ArchiveBase):
         self._store = ArrayStore(
             field_desc=self._store.field_desc, capacity=self._initial_capacity
         )
-        self._cell_of_key = {}
+        self._sorted_keys = np.empty(0, dtype=np.int64)
+        self._sorted_cells = np.empty(0, dtype=np.int64)
         self._stats_reset()
 
     ## Reading ##

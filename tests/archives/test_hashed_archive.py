@@ -17,7 +17,13 @@ EXTRA = {"valid": ((), np.bool_), "log_likelihood": ((), np.float64)}
 
 def make_archive(measure_dim=2, **kwargs):
     return HashedArchive(
-        solution_dim=3, measure_dim=measure_dim, extra_fields=EXTRA, seed=0, **kwargs
+        solution_dim=3,
+        measure_dim=measure_dim,
+        lower_bounds=[-1] * measure_dim,
+        upper_bounds=[30] * measure_dim,
+        extra_fields=EXTRA,
+        seed=0,
+        **kwargs,
     )
 
 
@@ -209,6 +215,39 @@ def test_rejects_non_finite_measures():
     with pytest.raises(ValueError, match="measures"):
         make_archive().add(
             [[0, 0, 0]], [1.0], [[np.nan, 0]], valid=[True], log_likelihood=[0.0]
+        )
+
+
+@pytest.mark.parametrize("code", [[0.5, 1.0], [31.0, 0.0], [-2.0, 0.0]])
+def test_adding_a_code_outside_the_discrete_space_is_named(code):
+    with pytest.raises(ValueError, match=r"measures\[1\] = .* is not a code"):
+        make_archive().add(
+            [[0, 0, 0], [1, 1, 1]],
+            [1.0, 1.0],
+            [[0.0, 0.0], code],
+            valid=[True, True],
+            log_likelihood=[0.0, 0.0],
+        )
+
+
+def test_retrieving_a_code_outside_the_space_finds_nothing():
+    archive = make_archive()
+    archive.add([[0, 0, 0]], [1.0], [[0, 0]], valid=[True], log_likelihood=[0.0])
+    occupied, _ = archive.retrieve([[0.5, 0.0], [99.0, 0.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(occupied, [False, False, True])
+
+
+def test_bounds_must_be_integers_and_fit_an_int64_key():
+    with pytest.raises(ValueError, match="must be integers"):
+        HashedArchive(
+            solution_dim=1, measure_dim=1, lower_bounds=[0.5], upper_bounds=[3]
+        )
+    with pytest.raises(ValueError, match="more than an int64 key"):
+        HashedArchive(
+            solution_dim=1,
+            measure_dim=20,
+            lower_bounds=[0] * 20,
+            upper_bounds=[99] * 20,
         )
 
 
