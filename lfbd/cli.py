@@ -47,6 +47,20 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="replace the config's seed")
     run.add_argument("--out", default=None, help="run folder (default runs/<name>)")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    run.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="roll out on N Ray actors (sets evaluator.name=ray)",
+    )
+    run.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="join the Ray cluster at ADDR ('auto', 'host:port' or 'ray://host:port') "
+        "instead of starting an embedded one (sets evaluator.name=ray)",
+    )
 
     commands.add_parser("plugins", help="list every plugin name and its distribution")
     commands.add_parser("experiments", help="list the shipped experiment configs")
@@ -56,9 +70,16 @@ def _build_parser() -> argparse.ArgumentParser:
 def _cmd_run(args: argparse.Namespace) -> int:
     from lfbd.runner import run
 
+    overrides = list(args.overrides)
+    if args.workers is not None or args.ray_address is not None:
+        overrides.append("evaluator.name=ray")
+    if args.workers is not None:
+        overrides.append(f"evaluator.workers={args.workers}")
+    if args.ray_address is not None:
+        overrides.append(f"evaluator.address={args.ray_address}")
     result = run(
         args.config,
-        overrides=args.overrides,
+        overrides=overrides,
         out=args.out,
         seed=args.seed,
         progress=not args.no_progress,
@@ -96,10 +117,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         "experiments": _cmd_experiments,
     }
     from lfbd.config import ConfigError
+    from lfbd.evaluators import EvaluationError
 
     try:
         return handlers[args.command](args)
-    except (ConfigError, plugins.PluginError, ValueError, FileNotFoundError) as error:
+    except (
+        ConfigError,
+        plugins.PluginError,
+        EvaluationError,
+        ValueError,
+        FileNotFoundError,
+    ) as error:
         if args.debug:
             raise
         print(f"lfbd: error: {error}", file=sys.stderr)

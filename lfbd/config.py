@@ -83,7 +83,8 @@ class ExperimentConfig(BaseModel):
         batch_size: Policies evaluated per iteration, split evenly among emitters.
         environment, encoder, archive: Plugin sections.
         emitters: One or more emitter sections.
-        evaluator: Where rollouts run; ``local`` is in-process.
+        evaluator: Where rollouts run: ``local`` (in-process, the default) or
+            ``ray`` (actors; ``workers``, ``address``, ``chunk_size``, ...).
         plots: Whether to write PNG plots into the run folder.
     """
 
@@ -134,6 +135,7 @@ _SUPPLIED_BY_LFBD: dict[str, set[str]] = {
         "seed",
     },
     "emitters": {"archive", "bounds", "batch_size", "seed"},
+    "evaluators": {"spec"},
 }
 
 
@@ -383,9 +385,5 @@ def load_config(
     check_plugin_section("archives", experiment.archive, "archive")
     for i, emitter in enumerate(experiment.emitters):
         check_plugin_section("emitters", emitter, f"emitters.{i}")
-    if experiment.evaluator.name != "local":
-        raise ConfigError(
-            f"evaluator.name: unknown evaluator {experiment.evaluator.name!r}; "
-            "available: local."
-        )
+    check_plugin_section("evaluators", experiment.evaluator, "evaluator")
     return experiment

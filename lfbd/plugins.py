@@ -1,10 +1,10 @@
 """Plugin registry over Python entry points.
 
 Every name a user can write in a config (an environment, an encoder, an archive, an
-emitter) is looked up here. Built-ins and third-party plugins are found the same way:
-through the entry-point groups ``lfbd.environments``, ``lfbd.encoders``,
-``lfbd.archives`` and ``lfbd.emitters``. The core registers its own built-ins in its
-``pyproject.toml``.
+emitter, an evaluator) is looked up here. Built-ins and third-party plugins are found
+the same way: through the entry-point groups ``lfbd.environments``, ``lfbd.encoders``,
+``lfbd.archives``, ``lfbd.emitters`` and ``lfbd.evaluators``. The core registers its
+own built-ins in its ``pyproject.toml``.
 
 Example::
 
@@ -43,6 +43,7 @@ GROUPS: dict[str, str] = {
     "encoders": "lfbd.encoders",
     "archives": "lfbd.archives",
     "emitters": "lfbd.emitters",
+    "evaluators": "lfbd.evaluators",
 }
 
 # Plugins registered at run time with :func:`register`, by kind then name.

@@ -32,7 +32,7 @@ from lfbd import plugins
 from lfbd.config import ExperimentConfig, load_config
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment, EnvironmentSpec
-from lfbd.evaluators import LocalEvaluator
+from lfbd.evaluators import Evaluator, rollout_seeds
 from lfbd.storage import load_archive, save_archive
 
 __all__ = ["EXTRA_FIELDS", "Run", "load_run", "run"]
@@ -94,10 +94,11 @@ class _Loop:
     """The mutable state of one run; :func:`run` drives it."""
 
     def __init__(self, config: ExperimentConfig) -> None:
+        self.start_wall = time.perf_counter()
+        self.start_cpu = time.process_time()
         self.config = config
         spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
-        self.evaluator = LocalEvaluator(spec)
-        self.environment = self.evaluator.environment
+        self.environment = spec.make()
         self.demos = self.environment.demos()
         encoder_cls = plugins.load("encoders", config.encoder.name)
         self.encoder: Encoder = encoder_cls(**config.encoder.kwargs).fit(self.demos)
@@ -135,13 +136,17 @@ class _Loop:
                 )
             )
         self.scheduler = Scheduler(self.archive, emitters)
+        evaluator_factory = plugins.load("evaluators", config.evaluator.name)
+        self.evaluator: Evaluator = evaluator_factory(spec, **config.evaluator.kwargs)
+        self.rollout_time = 0.0
         self.evaluations = 0
         self.rows: list[dict[str, Any]] = []
-        self.start_wall = time.perf_counter()
-        self.start_cpu = time.process_time()
 
     def _evaluate(self, params: np.ndarray) -> dict[str, np.ndarray]:
-        rollouts = self.evaluator.evaluate(params)
+        seeds = rollout_seeds(self.config.seed, self.evaluations, len(params))
+        start = time.perf_counter()
+        rollouts = self.evaluator.evaluate(params, seeds)
+        self.rollout_time += time.perf_counter() - start
         codes, log_likelihood = self.encoder.encode_and_score(rollouts.states)
         self.evaluations += len(params)
         return {
@@ -196,7 +201,12 @@ class _Loop:
             "n_components": int(getattr(self.encoder, "n_components_", 0)) or None,
             "code_dim": self.measure_space.dim,
             "wall_time_s": time.perf_counter() - self.start_wall,
-            "cpu_time_s": time.process_time() - self.start_cpu,
+            "cpu_time_s": time.process_time()
+            - self.start_cpu
+            + self.evaluator.worker_cpu_time_s,
+            "evaluator": self.config.evaluator.name,
+            "workers": int(self.evaluator.workers),
+            "rollouts_per_s": self.evaluations / max(self.rollout_time, 1e-12),
         }
 
 

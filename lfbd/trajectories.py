@@ -62,6 +62,18 @@ class TrajectoryBatch:
         states = np.concatenate(arrays) if arrays else np.empty((0, dim))
         return cls(states, offsets)
 
+    @classmethod
+    def concatenate(cls, batches: Sequence[TrajectoryBatch]) -> TrajectoryBatch:
+        """One batch holding the trajectories of ``batches``, in order."""
+        if not batches:
+            raise ValueError("No trajectory batches to concatenate.")
+        starts = np.cumsum([0] + [len(b.states) for b in batches[:-1]])
+        offsets = np.concatenate(
+            [batches[0].offsets[:1]]
+            + [b.offsets[1:] + start for b, start in zip(batches, starts, strict=True)]
+        ).astype(np.int64)
+        return cls(np.concatenate([b.states for b in batches]), offsets)
+
     def __len__(self) -> int:
         return len(self.offsets) - 1
 

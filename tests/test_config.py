@@ -64,7 +64,8 @@ def test_resolved_config_round_trips():
         (["archive.name=hashd"], r"Did you mean 'hashed'"),
         (["emitters.0.name=gauss"], r"emitters.0.name"),
         (["emitters.0.seed=3"], r"emitters.0.seed is set by lfbd itself"),
-        (["evaluator.name=ray"], r"unknown evaluator 'ray'"),
+        (["evaluator.name=rya"], r"Unknown evaluator 'rya'. Did you mean 'ray'\?"),
+        (["evaluator.name=ray", "evaluator.workrs=2"], r"Did you mean .workers.\?"),
         (["oops"], r"not of the form key=value"),
         (["encoder.m=abc"], r"encoder.m = 'abc': Input should be a valid integer"),
         (

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +44,22 @@ class Rollouts:
     def __len__(self) -> int:
         return len(self.states)
 
+    @classmethod
+    def concatenate(cls, parts: Sequence[Rollouts]) -> Rollouts:
+        """One batch of the rollouts of ``parts``, in order."""
+        if not parts:
+            raise ValueError("No rollouts to concatenate.")
+        info_keys = set(parts[0].info)
+        for part in parts[1:]:
+            if set(part.info) != info_keys:
+                raise ValueError("Rollouts to concatenate carry different info keys.")
+        return cls(
+            states=TrajectoryBatch.concatenate([p.states for p in parts]),
+            reward=np.concatenate([p.reward for p in parts]),
+            valid=np.concatenate([p.valid for p in parts]),
+            info={k: np.concatenate([p.info[k] for p in parts]) for k in info_keys},
+        )
+
 
 class Environment(abc.ABC):
     """A simulator that rolls out a batch of parameterised policies at once.
@@ -63,11 +80,17 @@ class Environment(abc.ABC):
     qd_score_offset: float = 0.0
 
     @abc.abstractmethod
-    def evaluate(self, params: np.ndarray) -> Rollouts:
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
         """Rolls out a batch of policies.
 
         Args:
             params: ``(n, param_dim)`` policy parameters.
+            seeds: ``(n,)`` uint64 seed of each rollout, derived by the run from the
+                run seed and the rollout's position in the run. A stochastic
+                environment draws rollout ``i``'s randomness from
+                ``np.random.default_rng(seeds[i])`` only, so that results do not depend
+                on how a batch is split among workers. Deterministic environments
+                ignore it; None means "unseeded".
 
         Returns:
             :class:`Rollouts` with ``n`` trajectories, rewards and validity flags.

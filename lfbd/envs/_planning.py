@@ -158,8 +158,11 @@ class PlanningEnvironment(Environment):
         info = {"path_length": length, "collisions": hits}
         return reward, bad == 0, info
 
-    def evaluate(self, params: np.ndarray) -> Rollouts:
-        """Rolls out ``(n, 6)`` policies; states are ``(n, n_states, 2)`` positions."""
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
+        """Rolls out ``(n, 6)`` policies; states are ``(n, n_states, 2)`` positions.
+
+        The environment is deterministic: ``seeds`` is accepted and ignored.
+        """
         paths = self.paths(params)
         reward, valid, info = self.score(paths)
         return Rollouts(TrajectoryBatch.from_array(paths), reward, valid, info)

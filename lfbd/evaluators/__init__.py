@@ -4,8 +4,19 @@
 
     Evaluator
     LocalEvaluator
+    RayEvaluator
+    EvaluationError
+    rollout_seeds
 """
 
-from lfbd.evaluators._local import Evaluator, LocalEvaluator
+from lfbd.evaluators._base import Evaluator, rollout_seeds
+from lfbd.evaluators._local import LocalEvaluator
+from lfbd.evaluators._ray import EvaluationError, RayEvaluator
 
-__all__ = ["Evaluator", "LocalEvaluator"]
+__all__ = [
+    "EvaluationError",
+    "Evaluator",
+    "LocalEvaluator",
+    "RayEvaluator",
+    "rollout_seeds",
+]

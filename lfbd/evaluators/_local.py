@@ -2,30 +2,12 @@
 
 from __future__ import annotations
 
-import abc
-
 import numpy as np
 
 from lfbd.envs import EnvironmentSpec, Rollouts
+from lfbd.evaluators._base import Evaluator
 
-__all__ = ["Evaluator", "LocalEvaluator"]
-
-
-class Evaluator(abc.ABC):
-    """Evaluates batches of policy parameters; usable as a context manager."""
-
-    @abc.abstractmethod
-    def evaluate(self, params: np.ndarray) -> Rollouts:
-        """Rolls out ``(n, param_dim)`` policies and returns ``n`` rollouts in order."""
-
-    def close(self) -> None:  # noqa: B027 - optional hook
-        """Releases workers; the default holds none."""
-
-    def __enter__(self) -> Evaluator:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+__all__ = ["LocalEvaluator"]
 
 
 class LocalEvaluator(Evaluator):
@@ -39,5 +21,5 @@ class LocalEvaluator(Evaluator):
         self.spec = spec
         self.environment = spec.make()
 
-    def evaluate(self, params: np.ndarray) -> Rollouts:
-        return self.environment.evaluate(params)
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray) -> Rollouts:
+        return self.environment.evaluate(params, seeds)

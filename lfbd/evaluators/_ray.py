@@ -1,0 +1,242 @@
+"""Rollouts on a pool of Ray actors, each owning an environment built from the spec.
+
+A batch is cut into a few large chunks (one Ray call per rollout would cost more than
+the rollout), about two chunks are kept in flight per actor with ``ray.wait``, and the
+results are put back in order. An actor that dies mid-chunk is replaced and the chunk
+re-run, up to ``max_retries`` times per chunk; an exception raised by the environment
+itself is not retried. Ray is imported only when this evaluator is built.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from lfbd.envs import EnvironmentSpec, Rollouts
+from lfbd.evaluators._base import Evaluator
+
+__all__ = ["EvaluationError", "RayEvaluator"]
+
+#: Environment variables of every rollout actor: one thread per actor, since each
+#: actor holds one CPU.
+WORKER_ENV_VARS = {
+    "NUMBA_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+
+
+class EvaluationError(RuntimeError):
+    """A chunk of rollouts could not be evaluated; the message names it and why."""
+
+
+class _RolloutWorker:
+    """Body of a rollout actor: one environment, rebuilt from its spec."""
+
+    def __init__(self, name: str, kwargs: dict[str, Any]) -> None:
+        self.environment = EnvironmentSpec(name, kwargs).make()
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray) -> tuple[Rollouts, float]:
+        start = time.process_time()
+        rollouts = self.environment.evaluate(params, seeds)
+        return rollouts, time.process_time() - start
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError as error:  # pragma: no cover - depends on the install
+        raise ImportError(
+            "The 'ray' evaluator needs Ray: pip install 'lfbd[ray]'."
+        ) from error
+    return ray
+
+
+class RayEvaluator(Evaluator):
+    """Evaluates batches on ``workers`` Ray actors.
+
+    With no ``address``, an embedded local Ray is started with ``num_cpus=workers``
+    (no dashboard, usage statistics off, workers' logs kept out of the terminal) and
+    shut down by :meth:`close`; if this process is already connected to Ray (a
+    notebook, a test session), that connection is used and left open. With an
+    ``address`` (``"auto"``, ``"host:port"`` or ``"ray://host:port"``, the last
+    needing ``ray[client]``) the evaluator joins that cluster and leaves it running.
+
+    Args:
+        spec: The environment spec every actor builds its environment from.
+        workers: Number of actors (one CPU each). Default: the CPUs Ray reports.
+        address: Cluster to join, or None for an embedded local Ray.
+        chunk_size: Rollouts per Ray call. Default: a batch split into two chunks
+            per worker.
+        max_retries: Re-runs of a chunk whose actor died before the run fails.
+        object_store_memory_mb: Object store of an embedded Ray, in MiB.
+        inflight_per_worker: Chunks kept in flight per actor.
+    """
+
+    def __init__(
+        self,
+        spec: EnvironmentSpec,
+        *,
+        workers: int | None = None,
+        address: str | None = None,
+        chunk_size: int | None = None,
+        max_retries: int = 3,
+        object_store_memory_mb: int = 256,
+        inflight_per_worker: int = 2,
+    ) -> None:
+        if workers is not None and workers < 1:
+            raise ValueError(f"evaluator.workers must be at least 1, got {workers}.")
+        if chunk_size is not None and chunk_size < 1:
+            raise ValueError(
+                f"evaluator.chunk_size must be at least 1, got {chunk_size}."
+            )
+        if max_retries < 0:
+            raise ValueError(
+                f"evaluator.max_retries must be at least 0, got {max_retries}."
+            )
+        if inflight_per_worker < 1:
+            raise ValueError(
+                "evaluator.inflight_per_worker must be at least 1, got "
+                f"{inflight_per_worker}."
+            )
+        ray = self._ray = _import_ray()
+        self.spec = spec
+        self.address = address
+        self.chunk_size = chunk_size
+        self.max_retries = max_retries
+        self.inflight_per_worker = inflight_per_worker
+        self._owns_ray = False
+        if not ray.is_initialized():
+            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+            common = {"log_to_driver": False, "logging_level": "ERROR"}
+            if address is None:
+                ray.init(
+                    address="local",  # a new instance, never a `ray start` cluster
+                    num_cpus=workers or os.cpu_count() or 1,
+                    include_dashboard=False,
+                    object_store_memory=object_store_memory_mb * 2**20,
+                    **common,
+                )
+            else:
+                ray.init(address=address, **common)
+            self._owns_ray = True
+        self.workers = int(
+            workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        )
+        self._actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RolloutWorker)
+        self._actors = [self._new_actor() for _ in range(self.workers)]
+        self._cpu_time = 0.0
+        try:
+            ray.get([actor.pid.remote() for actor in self._actors])
+        except ray.exceptions.RayError as error:
+            self.close()
+            raise EvaluationError(
+                f"The rollout actors could not build environment {spec.name!r}: "
+                f"{_cause(error)}"
+            ) from error
+
+    def _new_actor(self):
+        return self._actor_class.options(
+            runtime_env={"env_vars": WORKER_ENV_VARS}
+        ).remote(self.spec.name, self.spec.kwargs)
+
+    @property
+    def worker_cpu_time_s(self) -> float:
+        return self._cpu_time
+
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray) -> Rollouts:
+        """Rolls out ``(n, param_dim)`` policies on the actors; results in order.
+
+        Raises:
+            EvaluationError: A chunk's actor died more than ``max_retries`` times,
+                or the environment raised; the message names the chunk and cause.
+        """
+        ray = self._ray
+        params = np.asarray(params, dtype=np.float64)
+        seeds = np.asarray(seeds)
+        n = len(params)
+        size = self.chunk_size or max(1, math.ceil(n / (2 * self.workers)))
+        bounds = [(start, min(start + size, n)) for start in range(0, n, size)]
+        pending = deque(range(len(bounds)))
+        attempts = [0] * len(bounds)
+        results: list[Rollouts | None] = [None] * len(bounds)
+        in_flight: dict[Any, tuple[int, int]] = {}  # ref -> (chunk, actor slot)
+        load = [0] * self.workers
+
+        while pending or in_flight:
+            for slot in range(self.workers):
+                while pending and load[slot] < self.inflight_per_worker:
+                    chunk = pending.popleft()
+                    a, b = bounds[chunk]
+                    ref = self._actors[slot].evaluate.remote(params[a:b], seeds[a:b])
+                    in_flight[ref] = (chunk, slot)
+                    load[slot] += 1
+            (ref,), _ = ray.wait(list(in_flight), num_returns=1)
+            chunk, slot = in_flight.pop(ref)
+            load[slot] -= 1
+            a, b = bounds[chunk]
+            try:
+                rollouts, cpu = ray.get(ref)
+            except (
+                ray.exceptions.RayActorError,
+                ray.exceptions.WorkerCrashedError,
+            ) as e:
+                attempts[chunk] += 1
+                if attempts[chunk] > self.max_retries:
+                    raise EvaluationError(
+                        f"Chunk {chunk} (rollouts {a}-{b - 1} of this batch) failed "
+                        f"{attempts[chunk]} times: its worker died ({_cause(e)}); "
+                        f"giving up after {self.max_retries} retries."
+                    ) from e
+                self._replace(slot)
+                pending.appendleft(chunk)
+                continue
+            except ray.exceptions.RayTaskError as e:
+                raise EvaluationError(
+                    f"Chunk {chunk} (rollouts {a}-{b - 1} of this batch) raised in "
+                    f"environment {self.spec.name!r}: {_cause(e)}"
+                ) from e
+            results[chunk] = rollouts
+            self._cpu_time += cpu
+        return Rollouts.concatenate(results)
+
+    def _replace(self, slot: int) -> None:
+        """Replaces the actor of ``slot`` unless a newer one already took its place."""
+        actor = self._actors[slot]
+        try:
+            alive = self._ray.get(actor.pid.remote(), timeout=5)
+        except Exception:
+            alive = None
+        if alive is None:
+            self._ray.kill(actor, no_restart=True)
+            self._actors[slot] = self._new_actor()
+
+    def close(self) -> None:
+        """Stops the actors; shuts down Ray if this evaluator started it."""
+        ray = self._ray
+        for actor in getattr(self, "_actors", []):
+            with contextlib.suppress(Exception):  # an actor that is already gone
+                ray.kill(actor, no_restart=True)
+        self._actors = []
+        if self._owns_ray and ray.is_initialized():
+            ray.shutdown()
+            self._owns_ray = False
+
+
+def _cause(error: BaseException) -> str:
+    """The first line of a Ray error, without Ray's traceback decoration."""
+    cause = getattr(error, "cause", None)
+    if isinstance(cause, BaseException):
+        return f"{type(cause).__name__}: {cause}"
+    text = str(error).strip().splitlines()
+    return text[0] if text else type(error).__name__

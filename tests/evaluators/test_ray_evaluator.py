@@ -1,0 +1,213 @@
+"""The Ray evaluator on a real local Ray: determinism, worker deaths, clusters."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import lfbd
+from lfbd.envs import EnvironmentSpec
+from lfbd.evaluators import EvaluationError, RayEvaluator, rollout_seeds
+
+SMALL = ["evaluations=3000", "initial_samples=1000", "batch_size=500"]
+
+
+def archive_arrays(result):
+    data = result.archive.data()
+    order = np.argsort(data["index"])
+    return {name: arr[order] for name, arr in data.items()}
+
+
+def assert_same_archive(a, b):
+    a, b = archive_arrays(a), archive_arrays(b)
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def run(overrides, **kwargs):
+    return lfbd.run(
+        "planning-multimodal",
+        overrides=SMALL + overrides,
+        progress=False,
+        save=False,
+        **kwargs,
+    )
+
+
+@pytest.fixture(scope="module")
+def local_run():
+    return run([])
+
+
+def test_local_ray1_and_ray2_give_the_same_archive(ray_session, local_run):
+    one = run(["evaluator.name=ray", "evaluator.workers=1"])
+    two = run(["evaluator.name=ray", "evaluator.workers=2", "evaluator.chunk_size=97"])
+    assert_same_archive(local_run, one)
+    assert_same_archive(local_run, two)
+    assert two.summary["evaluator"] == "ray" and two.summary["workers"] == 2
+    assert two.summary["rollouts_per_s"] > 0
+    assert ray_session.is_initialized()  # the session's Ray is left running
+
+
+def test_results_come_back_in_order(ray_session):
+    spec = EnvironmentSpec("planning")
+    params = np.random.default_rng(0).uniform(-5, 5, size=(101, 6))
+    with RayEvaluator(spec, workers=2, chunk_size=7) as evaluator:
+        rollouts = evaluator.evaluate(params, rollout_seeds(0, 0, 101))
+        assert evaluator.worker_cpu_time_s > 0
+    expected = spec.make().evaluate(params)
+    np.testing.assert_array_equal(rollouts.reward, expected.reward)
+    np.testing.assert_array_equal(rollouts.states.states, expected.states.states)
+
+
+def crashing(tmp_path, **kwargs):
+    marker = tmp_path / "crash"
+    marker.touch()
+    env = {
+        "name": "tests.helpers:CrashingPlanningEnvironment",
+        "crash_marker": str(marker),
+        "crash_at": 1700,
+        **kwargs,
+    }
+    return marker, [f"environment={env!r}".replace("'", '"')]
+
+
+def test_a_worker_death_is_survived_and_changes_nothing(
+    ray_session, local_run, tmp_path
+):
+    marker, env = crashing(tmp_path)
+    result = run([*env, "evaluator.name=ray", "evaluator.workers=2"])
+    assert not marker.exists()  # the worker really died once
+    assert result.summary["evaluations"] == local_run.summary["evaluations"]
+    assert_same_archive(local_run, result)
+
+
+def test_exhausted_retries_fail_naming_the_chunk(ray_session, tmp_path):
+    marker, env = crashing(tmp_path, crash_once=False)
+    with pytest.raises(
+        EvaluationError,
+        match=r"Chunk \d+ \(rollouts \d+-\d+ of this "
+        r"batch\) failed 2 times: its worker died.*after 1 retries",
+    ):
+        run(
+            [
+                *env,
+                "evaluator.name=ray",
+                "evaluator.workers=2",
+                "evaluator.max_retries=1",
+            ]
+        )
+    assert marker.exists()
+
+
+def test_an_environment_error_is_not_retried(ray_session):
+    env = [
+        'environment={"name": "tests.helpers:FailingPlanningEnvironment", '
+        '"fail_at": 2000}'
+    ]
+    with pytest.raises(
+        EvaluationError, match=r"raised in environment.*simulator exploded"
+    ):
+        run([*env, "evaluator.name=ray", "evaluator.workers=2"])
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_joining_a_running_cluster(tmp_path):
+    port = free_port()
+    environment = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    ray_bin = os.path.join(os.path.dirname(sys.executable), "ray")
+    head = subprocess.Popen(
+        [
+            ray_bin,
+            "start",
+            "--head",
+            "--node-ip-address",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--num-cpus",
+            "1",
+            "--include-dashboard",
+            "false",
+            "--disable-usage-stats",
+            "--block",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=environment,
+    )
+    try:
+        deadline = time.monotonic() + 90
+        while (
+            subprocess.run(
+                [ray_bin, "status", "--address", f"127.0.0.1:{port}"],
+                capture_output=True,
+                env=environment,
+                check=False,
+            ).returncode
+            != 0
+        ):
+            assert head.poll() is None, "ray start --head exited"
+            assert time.monotonic() < deadline, "the head node did not come up"
+            time.sleep(1)
+        out = tmp_path / "joined"
+        lfbd_bin = os.path.join(os.path.dirname(sys.executable), "lfbd")
+        done = subprocess.run(
+            [
+                lfbd_bin,
+                "run",
+                "planning-multimodal",
+                *[f"--set={o}" for o in SMALL],
+                "--ray-address",
+                f"127.0.0.1:{port}",
+                "--out",
+                str(out),
+                "--no-progress",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=240,
+            env=environment,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert '"evaluator": "ray"' in done.stdout
+        assert head.poll() is None  # the cluster outlives the run
+    finally:
+        head.terminate()
+        head.wait(timeout=60)
+
+
+def test_cli_workers_flag_starts_and_stops_an_embedded_ray(tmp_path):
+    lfbd_bin = os.path.join(os.path.dirname(sys.executable), "lfbd")
+    done = subprocess.run(
+        [
+            lfbd_bin,
+            "run",
+            "planning-upper",
+            *[f"--set={o}" for o in SMALL],
+            "--workers",
+            "2",
+            "--out",
+            str(tmp_path / "r"),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"},
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert '"workers": 2' in done.stdout
+    assert "Traceback" not in done.stderr

@@ -1,0 +1,62 @@
+"""Test-only environments, importable by Ray workers as ``tests.helpers:Class``."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from lfbd.envs import PlanningEnvironment, Rollouts
+
+
+def _inside_ray_actor() -> bool:
+    try:
+        import ray
+    except ImportError:
+        return False
+    return ray.is_initialized() and ray.get_runtime_context().get_actor_id() is not None
+
+
+class CrashingPlanningEnvironment(PlanningEnvironment):
+    """Planning whose worker process dies (``os._exit``) on the chunk that holds
+    rollout ``crash_at`` of the run, while the file ``crash_marker`` exists.
+
+    With ``crash_once`` the marker is removed before dying, so the re-run succeeds;
+    otherwise every attempt dies. Never crashes outside a Ray actor.
+    """
+
+    def __init__(
+        self, *, crash_marker: str, crash_at: int, crash_once: bool = True, **kwargs
+    ) -> None:
+        super().__init__(**kwargs)
+        self.crash_marker = Path(crash_marker)
+        self.crash_at = crash_at
+        self.crash_once = crash_once
+
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
+        positions = None if seeds is None else np.asarray(seeds) & np.uint64(2**32 - 1)
+        if (
+            positions is not None
+            and np.any(positions == self.crash_at)
+            and self.crash_marker.exists()
+            and _inside_ray_actor()
+        ):
+            if self.crash_once:
+                self.crash_marker.unlink()
+            os._exit(1)
+        return super().evaluate(params, seeds)
+
+
+class FailingPlanningEnvironment(PlanningEnvironment):
+    """Planning whose rollouts raise once the run reaches rollout ``fail_at``."""
+
+    def __init__(self, *, fail_at: int, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.fail_at = fail_at
+
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
+        positions = np.asarray(seeds) & np.uint64(2**32 - 1)
+        if np.any(positions >= self.fail_at):
+            raise RuntimeError("simulator exploded")
+        return super().evaluate(params, seeds)
