@@ -1,0 +1,10 @@
+# Highway overtaking, single-mode demonstrations (upper side; Fig. 9 C/D, Tables 2-3).
+base: multimodal.yaml
+name: highway-upper
+environment:
+  name: highway
+  demos: upper
+encoder:
+  name: gmm-topm
+  n_components: 10
+  m: 6

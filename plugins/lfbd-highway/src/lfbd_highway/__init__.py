@@ -1,0 +1,16 @@
+"""lfbd-highway: the paper's overtaking experiment on highway-env, as an lfbd plugin.
+
+Registered as the ``highway`` environment (entry-point group ``lfbd.environments``).
+"""
+
+from lfbd_highway._environment import HighwayOvertakingEnvironment
+from lfbd_highway._policy import PARAM_DIM, TanhPolicy
+from lfbd_highway._scene import EgoStateObservation, OvertakingScene
+
+__all__ = [
+    "PARAM_DIM",
+    "EgoStateObservation",
+    "HighwayOvertakingEnvironment",
+    "OvertakingScene",
+    "TanhPolicy",
+]

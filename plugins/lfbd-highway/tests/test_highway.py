@@ -1,0 +1,92 @@
+"""The highway plugin: discovery, demonstrations, validity, a small run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lfbd
+from lfbd import plugins
+from lfbd.envs import make
+from lfbd_highway import PARAM_DIM, HighwayOvertakingEnvironment, TanhPolicy
+
+
+@pytest.fixture(scope="module")
+def env():
+    return make("highway")
+
+
+def test_found_through_its_entry_point():
+    assert plugins.available("environments")["highway"].startswith("lfbd-highway ")
+    assert plugins.load("environments", "highway") is HighwayOvertakingEnvironment
+
+
+def test_policy_has_201_parameters_and_bounded_output():
+    assert PARAM_DIM == 201
+    policy = TanhPolicy(np.random.default_rng(0).uniform(-1, 1, PARAM_DIM))
+    assert -1 <= policy(np.array([0.5, -1.0, 1.0, 0.0])) <= 1
+    with pytest.raises(ValueError, match=r"expected \(201,\)"):
+        TanhPolicy(np.zeros(200))
+
+
+def test_demonstrations_are_valid_full_length_and_on_both_sides(env):
+    demos = env.demos()
+    assert len(demos) == 40
+    np.testing.assert_array_equal(demos.lengths, 151)
+    assert demos.state_dim == 4
+    sides = env.passing_side(demos)
+    assert (sides == 1).sum() == 20 and (sides == -1).sum() == 20
+    for states in demos:
+        _, valid, _ = env._score(states, crashed=False, off_road=False)
+        assert valid
+
+
+def test_single_mode_demo_sets():
+    upper = HighwayOvertakingEnvironment(demos="upper", n_demos_per_side=3).demos()
+    lower = HighwayOvertakingEnvironment(demos="lower", n_demos_per_side=3).demos()
+    env = HighwayOvertakingEnvironment()
+    assert set(env.passing_side(upper)) == {1}
+    assert set(env.passing_side(lower)) == {-1}
+
+
+def test_driving_straight_crashes_and_is_invalid(env):
+    rollouts = env.evaluate(np.zeros((1, PARAM_DIM)))
+    assert rollouts.info["crashed"][0]
+    assert not rollouts.valid[0]
+    assert rollouts.states.lengths[0] < 151  # the episode ends at the crash
+    assert rollouts.reward[0] < 0
+
+
+def test_batch_rollouts_are_deterministic(env):
+    params = np.random.default_rng(1).uniform(-1, 1, size=(5, PARAM_DIM))
+    a, b = env.evaluate(params), env.evaluate(params[::-1])
+    np.testing.assert_array_equal(a.reward, b.reward[::-1])
+    np.testing.assert_array_equal(a.states[0], b.states[4])
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(ValueError, match="demos must be"):
+        HighwayOvertakingEnvironment(demos="left")
+
+
+def test_small_run_finds_valid_elites_on_both_sides(tmp_path):
+    result = lfbd.run(
+        "highway-multimodal",
+        overrides=["evaluations=6000", "initial_samples=2000", "batch_size=500"],
+        out=tmp_path / "run",
+        progress=False,
+    )
+    data = result.archive.data()
+    valid = data["valid"]
+    assert valid.sum() >= 10
+    rollouts = result.environment.evaluate(data["solution"][valid])
+    sides = result.environment.passing_side(rollouts.states)
+    assert (sides == 1).sum() >= 3 and (sides == -1).sum() >= 3
+    assert (tmp_path / "run" / "trajectories.png").is_file()
+
+
+def test_render_frames(env):
+    frames = env.render_frames(np.zeros(PARAM_DIM))
+    assert len(frames) > 10
+    assert frames[0].ndim == 3 and frames[0].shape[2] == 3
+    assert frames[0].dtype == np.uint8
