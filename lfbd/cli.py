@@ -3,6 +3,7 @@
 ::
 
     lfbd run planning-multimodal --set evaluations=20000 --seed 1 --out runs/demo
+    lfbd render runs/highway-multimodal --elite 0
     lfbd plugins
     lfbd experiments
 """
@@ -62,6 +63,23 @@ def _build_parser() -> argparse.ArgumentParser:
         "instead of starting an embedded one (sets evaluator.name=ray)",
     )
 
+    render = commands.add_parser("render", help="write a GIF of one elite's rollout")
+    render.add_argument("run_dir", help="a run folder written by `lfbd run`")
+    render.add_argument(
+        "--elite",
+        type=int,
+        default=0,
+        metavar="N",
+        help="the elite with the N-th highest reward (0: the best)",
+    )
+    render.add_argument(
+        "--valid-only", action="store_true", help="rank valid elites only"
+    )
+    render.add_argument(
+        "--out", default=None, help="GIF path (default RUN/elite-N.gif)"
+    )
+    render.add_argument("--fps", type=float, default=10.0)
+
     commands.add_parser("plugins", help="list every plugin name and its distribution")
     commands.add_parser("experiments", help="list the shipped experiment configs")
     return parser
@@ -89,6 +107,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_render(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from lfbd.animation import render_elite
+    from lfbd.runner import load_run
+
+    run = load_run(args.run_dir)
+    out = Path(args.out) if args.out else Path(args.run_dir) / f"elite-{args.elite}.gif"
+    try:
+        render_elite(run, args.elite, out, valid_only=args.valid_only, fps=args.fps)
+    except NotImplementedError as error:
+        raise ValueError(str(error)) from error
+    print(f"Wrote {out}")
+    return 0
+
+
 def _cmd_plugins(_: argparse.Namespace) -> int:
     rows = [info for kind in plugins.GROUPS for info in plugins.describe(kind)]
     width = max((len(info.name) for info in rows), default=4)
@@ -113,6 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     handlers = {
         "run": _cmd_run,
+        "render": _cmd_render,
         "plugins": _cmd_plugins,
         "experiments": _cmd_experiments,
     }

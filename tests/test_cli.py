@@ -68,3 +68,29 @@ def test_console_script_is_installed():
         check=False,
     )
     assert result.returncode == 0 and "planning" in result.stdout
+
+
+def test_render_of_an_environment_without_frames_exits_2(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert (
+        main(
+            [
+                "run",
+                "planning-lower",
+                "--set",
+                "evaluations=1000",
+                "--set",
+                "initial_samples=1000",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert main(["render", str(out)]) == 2
+    assert "cannot render frames" in capsys.readouterr().err
+    assert main(["render", str(out), "--elite", "100000"]) == 2
+    assert "out of range" in capsys.readouterr().err
+    assert main(["render", str(tmp_path / "nothing")]) == 2
+    assert "not an lfbd run folder" in capsys.readouterr().err

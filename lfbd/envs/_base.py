@@ -109,6 +109,15 @@ class Environment(abc.ABC):
         The default draws nothing.
         """
 
+    def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
+        """RGB frames ``(H, W, 3)`` uint8 of one ``(param_dim,)`` policy's rollout.
+
+        Optional; the default says the environment cannot render.
+        """
+        raise NotImplementedError(
+            f"Environment {type(self).__name__} cannot render frames."
+        )
+
     def check_params(self, params: np.ndarray) -> np.ndarray:
         """Validates a parameter batch; returns an ``(n, param_dim)`` float array."""
         params = np.asarray(params, dtype=np.float64)

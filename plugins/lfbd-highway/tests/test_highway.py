@@ -90,3 +90,20 @@ def test_render_frames(env):
     assert len(frames) > 10
     assert frames[0].ndim == 3 and frames[0].shape[2] == 3
     assert frames[0].dtype == np.uint8
+    assert frames[0].std() > 0  # a drawn road, not a blank surface
+
+
+def test_cli_render_writes_a_gif(tmp_path):
+    from PIL import Image
+
+    from lfbd.cli import main
+
+    lfbd.run(
+        "highway-upper",
+        overrides=["evaluations=1000", "initial_samples=1000"],
+        out=tmp_path / "run",
+        progress=False,
+    )
+    assert main(["render", str(tmp_path / "run"), "--elite", "0"]) == 0
+    with Image.open(tmp_path / "run" / "elite-0.gif") as gif:
+        assert gif.n_frames > 1

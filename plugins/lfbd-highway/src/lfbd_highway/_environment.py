@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Callable
 from typing import Any, Literal
 
@@ -236,6 +238,10 @@ class HighwayOvertakingEnvironment(Environment):
 
     def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
         """RGB frames (``(H, W, 3)`` uint8) of one ``(201,)`` policy's episode."""
+        # Off-screen pygame: no audio device, and a runtime dir so that SDL does not
+        # complain on headless machines.
+        os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+        os.environ.setdefault("XDG_RUNTIME_DIR", tempfile.gettempdir())
         scene = self.scene(render_mode="rgb_array")
         policy = TanhPolicy(np.asarray(params, dtype=np.float64))
         frames: list[np.ndarray] = []
