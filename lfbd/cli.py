@@ -4,6 +4,10 @@
 
     lfbd run planning-multimodal --set evaluations=20000 --seed 1 --out runs/demo
     lfbd render runs/highway-multimodal --elite 0
+    lfbd search runs/planning-multimodal --constraint planning-second-obstacle
+    lfbd search runs/planning-multimodal --match-demo demo.csv --n 5
+    lfbd search runs/planning-multimodal --likelihood most --n 10
+    lfbd analyse runs/planning-multimodal
     lfbd plugins
     lfbd experiments
 """
@@ -80,6 +84,52 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     render.add_argument("--fps", type=float, default=10.0)
 
+    search = commands.add_parser("search", help="post-hoc search over a run's archive")
+    search.add_argument("run_dir", help="a run folder written by `lfbd run`")
+    query = search.add_mutually_exclusive_group(required=True)
+    query.add_argument(
+        "--constraint",
+        metavar="SPEC",
+        help="elites still valid in this environment (a registry name such as "
+        "planning-second-obstacle, or a JSON/YAML mapping {name: ..., ...})",
+    )
+    query.add_argument(
+        "--match-demo",
+        metavar="FILE",
+        help="elites closest to the state trajectory in FILE (.npy, .npz or .csv)",
+    )
+    query.add_argument(
+        "--likelihood",
+        choices=["most", "least"],
+        help="the most or least likely elites",
+    )
+    search.add_argument(
+        "--n",
+        type=int,
+        default=None,
+        help="how many elites (default 5 for --match-demo, 10 for "
+        "--likelihood, all for --constraint)",
+    )
+    search.add_argument(
+        "--distance",
+        default="bhattacharyya",
+        choices=["bhattacharyya", "euclidean", "hamming"],
+    )
+    search.add_argument(
+        "--all",
+        dest="valid_only",
+        action="store_false",
+        help="search invalid elites too (--likelihood, --match-demo)",
+    )
+    search.add_argument(
+        "--out", default=None, help="output folder (default RUN/search)"
+    )
+
+    analyse = commands.add_parser(
+        "analyse", help="demonstration coverage and modes of a run's archive"
+    )
+    analyse.add_argument("run_dir", help="a run folder written by `lfbd run`")
+
     commands.add_parser("plugins", help="list every plugin name and its distribution")
     commands.add_parser("experiments", help="list the shipped experiment configs")
     return parser
@@ -123,6 +173,98 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_search(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import numpy as np
+    import yaml
+
+    from lfbd import search
+    from lfbd.plots import plot_search
+    from lfbd.runner import load_run
+
+    run = load_run(args.run_dir)
+    out = Path(args.out) if args.out else Path(args.run_dir) / "search"
+    out.mkdir(parents=True, exist_ok=True)
+    query_states = None
+    environment = run.environment
+    if args.constraint is not None:
+        spec = yaml.safe_load(args.constraint)
+        frame = search.by_constraint(run, spec)
+        if args.n is not None:
+            frame = frame.head(args.n)
+        environment = search.as_environment(spec)
+        stem, title = "constraint", f"{len(frame)} elites valid in {args.constraint}"
+        values, label = frame["constraint_reward"].to_numpy(), "reward there"
+    elif args.match_demo is not None:
+        from lfbd.trajectory_files import load_trajectory
+
+        query_states = load_trajectory(args.match_demo, run.environment.state_dim)
+        frame = search.closest_to_demo(
+            run,
+            query_states,
+            n=args.n or 5,
+            distance=args.distance,
+            valid_only=args.valid_only,
+        )
+        stem, title = "match-demo", f"{len(frame)} elites closest to {args.match_demo}"
+        values, label = frame["distance"].to_numpy(), f"{args.distance} distance"
+    else:
+        frame = search.by_likelihood(
+            run,
+            n=args.n or 10,
+            most=args.likelihood == "most",
+            valid_only=args.valid_only,
+        )
+        stem, title = (
+            f"likelihood-{args.likelihood}",
+            f"{args.likelihood} likely elites",
+        )
+        values, label = frame["log_likelihood"].to_numpy(), "average log-likelihood"
+    frame.to_csv(out / f"{stem}.csv", index=False)
+    (out / f"{stem}.json").write_text(frame.to_json(orient="records", indent=1))
+    found = search.trajectories(run, frame, environment) if len(frame) else []
+    plot_search(
+        environment,
+        found,
+        out / f"{stem}.png",
+        values=values,
+        value_label=label,
+        query=query_states,
+        title=title,
+    )
+    shown = [
+        c
+        for c in (
+            "index",
+            "objective",
+            "valid",
+            "log_likelihood",
+            "constraint_reward",
+            "distance",
+        )
+        if c in frame.columns
+    ]
+    with np.printoptions(precision=4):
+        print(frame[shown].head(20).to_string(index=False))
+    print(f"{len(frame)} elites; wrote {out / stem}.csv, .json and .png")
+    return 0
+
+
+def _cmd_analyse(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from lfbd.analysis import analyse
+    from lfbd.runner import load_run
+
+    result = analyse(load_run(args.run_dir))
+    path = Path(args.run_dir) / "analysis.json"
+    path.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+    print(f"Wrote {path}")
+    return 0
+
+
 def _cmd_plugins(_: argparse.Namespace) -> int:
     rows = [info for kind in plugins.GROUPS for info in plugins.describe(kind)]
     width = max((len(info.name) for info in rows), default=4)
@@ -148,6 +290,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers = {
         "run": _cmd_run,
         "render": _cmd_render,
+        "search": _cmd_search,
+        "analyse": _cmd_analyse,
         "plugins": _cmd_plugins,
         "experiments": _cmd_experiments,
     }

@@ -86,6 +86,8 @@ class ExperimentConfig(BaseModel):
         evaluator: Where rollouts run: ``local`` (in-process, the default) or
             ``ray`` (actors; ``workers``, ``address``, ``chunk_size``, ...).
         plots: Whether to write PNG plots into the run folder.
+        analysis: Whether to add the coverage / modes analysis
+            (:func:`lfbd.analysis.analyse`) to the summary.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -101,6 +103,7 @@ class ExperimentConfig(BaseModel):
     emitters: list[PluginSection] = Field(min_length=1)
     evaluator: PluginSection = PluginSection(name="local")
     plots: bool = True
+    analysis: bool = True
 
     @model_validator(mode="after")
     def _check_budget(self) -> ExperimentConfig:

@@ -16,7 +16,7 @@ from matplotlib.collections import LineCollection
 if TYPE_CHECKING:
     from lfbd.runner import Run
 
-__all__ = ["plot_archive_growth", "plot_run", "plot_trajectories"]
+__all__ = ["plot_archive_growth", "plot_run", "plot_search", "plot_trajectories"]
 
 #: At most this many elite trajectories are drawn (a seeded random subset).
 MAX_TRAJECTORIES = 4000
@@ -115,6 +115,48 @@ def plot_archive_growth(run: Run, path: str | Path) -> Path:
     ax.set_title(f"{run.config.name}: archive growth")
     ax.grid(alpha=0.3)
     ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_search(
+    environment,
+    trajectories,
+    path: str | Path,
+    *,
+    values: np.ndarray | None = None,
+    value_label: str = "",
+    query: np.ndarray | None = None,
+    title: str = "",
+) -> Path:
+    """Found trajectories over the environment's map (Fig. 10), the query on top.
+
+    Args:
+        environment: Draws the scene (``plot_background``).
+        trajectories: The found trajectories (first two state dimensions drawn).
+        values: ``(n,)`` colour values (e.g. distances), or None for one colour.
+        query: A ``(T, d)`` query demonstration drawn in black, or None.
+    """
+    path = Path(path)
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    environment.plot_background(ax)
+    segments = [t[:, :2] for t in trajectories]
+    if values is not None and len(segments):
+        lines = LineCollection(
+            segments, array=np.asarray(values), cmap="viridis_r", lw=1.0, alpha=0.8
+        )
+        ax.add_collection(lines)
+        fig.colorbar(lines, ax=ax, label=value_label)
+    else:
+        ax.add_collection(
+            LineCollection(segments, colors="tab:blue", lw=0.6, alpha=0.6)
+        )
+    if query is not None:
+        ax.plot(query[:, 0], query[:, 1], "k--", lw=2.0, label="query", zorder=5)
+        ax.legend(loc="upper right")
+    ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

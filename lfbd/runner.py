@@ -274,6 +274,10 @@ def run(
         path=path if save else None,
         demos=loop.demos,
     )
+    if config.analysis:
+        from lfbd.analysis import analyse
+
+        result.summary["analysis"] = analyse(result)
     if save:
         _write_run(result, path)
     return result

@@ -109,6 +109,15 @@ class Environment(abc.ABC):
         The default draws nothing.
         """
 
+    def modes(self, trajectories: TrajectoryBatch) -> np.ndarray | None:
+        """``(n,)`` string label of the way each trajectory solves the task, or None.
+
+        Optional: environments whose solutions fall into known modes (which side of
+        an obstacle a path passes) label them, so that the analysis can count
+        elites per mode. The default has no labeller.
+        """
+        return None
+
     def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
         """RGB frames ``(H, W, 3)`` uint8 of one ``(param_dim,)`` policy's rollout.
 

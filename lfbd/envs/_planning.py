@@ -26,7 +26,7 @@ from scipy.special import comb
 
 from lfbd.envs._base import Environment, Rollouts
 from lfbd.envs._planning_kernels import score_paths
-from lfbd.trajectories import TrajectoryBatch
+from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 
 __all__ = [
     "DEFAULT_OBSTACLES",
@@ -175,9 +175,14 @@ class PlanningEnvironment(Environment):
         """
         paths = np.asarray(paths, dtype=np.float64)
         cx, cy = self.obstacles[0, :2]
-        nearest = np.argmin(np.abs(paths[..., 0] - cx), axis=1)
+        nearest = np.nanargmin(np.abs(paths[..., 0] - cx), axis=1)
         y = paths[np.arange(len(paths)), nearest, 1]
         return np.where(y >= cy, 1, -1)
+
+    def modes(self, trajectories: TrajectoryBatch) -> np.ndarray:
+        """``(n,)`` ``"above"`` or ``"below"``: the side of the first obstacle."""
+        paths = as_trajectory_batch(trajectories).to_padded(fill=np.nan)
+        return np.where(self.passing_side(paths) > 0, "above", "below")
 
     # -- demonstrations -------------------------------------------------------
 

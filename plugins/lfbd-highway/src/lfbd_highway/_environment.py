@@ -170,6 +170,10 @@ class HighwayOvertakingEnvironment(Environment):
             sides.append(1 if states[nearest, 1] < MIDDLE_Y else -1)
         return np.array(sides)
 
+    def modes(self, trajectories: TrajectoryBatch) -> np.ndarray:
+        """``(n,)`` ``"left"`` (upper) or ``"right"`` (lower): the side it passes on."""
+        return np.where(self.passing_side(trajectories) > 0, "left", "right")
+
     # -- demonstrations ---------------------------------------------------------
 
     def _driver(self, rng: np.random.Generator, side: int) -> Controller:

@@ -1,0 +1,116 @@
+"""How well an archive covers the demonstrations, and what it holds beyond them.
+
+- **Demonstration coverage:** for each demonstration, the distance to the nearest
+  valid elite's trajectory (mean point-wise Euclidean distance after resampling both
+  to a common length) and to the valid elite whose code is closest (the search of
+  Alg. 3); mean and max over demonstrations.
+- **Modes:** with an environment that labels modes (``Environment.modes``), valid
+  elites per mode, and per mode among the most likely tenth (Fig. 1D in numbers).
+- **Beyond the demonstrations:** valid elites less likely than the least likely
+  demonstration (solutions the demonstrations did not show, Sec. 5).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lfbd.search import code_distances
+from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+
+__all__ = ["analyse", "demo_distances", "resample"]
+
+#: Common length trajectories are resampled to before point-wise comparison.
+RESAMPLE_LENGTH = 50
+
+
+def resample(trajectories, length: int = RESAMPLE_LENGTH) -> np.ndarray:
+    """``(n, length, d)``: every trajectory linearly resampled to ``length`` states.
+
+    Time is normalised per trajectory, so trajectories of different lengths are
+    compared state ``k`` of ``length`` to state ``k`` of ``length``.
+    """
+    batch = as_trajectory_batch(trajectories)
+    lengths = batch.lengths
+    u = np.linspace(0.0, 1.0, length)[None, :] * (lengths[:, None] - 1)  # (n, L)
+    low = np.floor(u).astype(np.int64)
+    high = np.minimum(low + 1, lengths[:, None] - 1)
+    weight = (u - low)[..., None]
+    start = batch.offsets[:-1, None]
+    return (1 - weight) * batch.states[start + low] + weight * batch.states[
+        start + high
+    ]
+
+
+def demo_distances(demo: np.ndarray, resampled: np.ndarray) -> np.ndarray:
+    """``(n,)`` mean point-wise distance from one resampled ``(L, d)`` demo to
+    ``(n, L, d)`` resampled trajectories."""
+    return np.linalg.norm(resampled - demo[None], axis=2).mean(axis=1)
+
+
+def _mode_counts(labels: np.ndarray | None) -> dict[str, int] | None:
+    if labels is None:
+        return None
+    names, counts = np.unique(np.asarray(labels, dtype=str), return_counts=True)
+    return {str(k): int(v) for k, v in zip(names, counts, strict=True)}
+
+
+def analyse(run, *, top_fraction: float = 0.1) -> dict[str, Any]:
+    """Coverage, mode and beyond-the-demonstrations figures of a run's archive.
+
+    Valid elites are re-simulated once to get their trajectories.
+
+    Returns:
+        A JSON-ready dict (see the module docstring), also stored under
+        ``"analysis"`` in every run's ``summary.json``.
+    """
+    env, encoder = run.environment, run.encoder
+    demos = run.demos if run.demos is not None else env.demos()
+    data = run.archive.data(["solution", "measures", "valid", "log_likelihood"])
+    valid = data["valid"].astype(bool)
+    demo_log_likelihood = encoder.log_likelihood(demos)
+    result: dict[str, Any] = {
+        "valid_elites": int(valid.sum()),
+        "demo_log_likelihood_min": float(demo_log_likelihood.min()),
+        "beyond_demonstrations": int(
+            np.sum(data["log_likelihood"][valid] < demo_log_likelihood.min())
+        ),
+    }
+    if not valid.any():
+        result.update(coverage=None, modes=None)
+        return result
+
+    elites: TrajectoryBatch = env.evaluate(data["solution"][valid]).states
+    resampled = resample(elites)
+    demo_codes = encoder.encode(demos)
+    valid_codes = data["measures"][valid]
+    nearest, matched = [], []
+    for demo, code in zip(resample(demos), demo_codes, strict=True):
+        distances = demo_distances(demo, resampled)
+        nearest.append(float(distances.min()))
+        by_code = code_distances(run, valid_codes, code)
+        matched.append(float(distances[np.argmin(by_code)]))
+    result["coverage"] = {
+        "nearest_valid_mean": float(np.mean(nearest)),
+        "nearest_valid_max": float(np.max(nearest)),
+        "closest_code_mean": float(np.mean(matched)),
+        "closest_code_max": float(np.max(matched)),
+        "per_demo_nearest_valid": nearest,
+        "per_demo_closest_code": matched,
+    }
+
+    labels = env.modes(elites)
+    if labels is None:
+        result["modes"] = None
+        return result
+    likelihood = data["log_likelihood"][valid]
+    top = likelihood >= np.quantile(likelihood, 1 - top_fraction)
+    result["modes"] = {
+        "demonstrations": _mode_counts(env.modes(demos)),
+        "valid_elites": _mode_counts(labels),
+        f"valid_elites_top_{round(100 * top_fraction)}pct_likelihood": _mode_counts(
+            labels[top]
+        ),
+    }
+    return result

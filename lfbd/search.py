@@ -1,0 +1,177 @@
+"""Post-hoc search over a trained archive (Sec. 4.2, Sec. 5, Fig. 10, App. A.3.2).
+
+Each search takes a :class:`~lfbd.runner.Run` (what :func:`lfbd.load_run` returns) and
+returns a pandas DataFrame of elites in the layout of ribs' ``ArchiveDataFrame``
+(``solution_*``, ``objective``, ``measures_*``, ``valid``, ``log_likelihood``,
+``index``), best first, plus the columns the search adds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+
+from lfbd.envs import Environment, EnvironmentSpec
+from lfbd.trajectories import TrajectoryBatch
+from lfbd.trajectory_files import load_trajectory, validate_trajectory
+
+__all__ = [
+    "DISTANCES",
+    "as_environment",
+    "by_constraint",
+    "by_likelihood",
+    "closest_to_demo",
+    "solutions",
+    "trajectories",
+]
+
+#: Distances between codes that :func:`closest_to_demo` understands.
+DISTANCES = ("bhattacharyya", "euclidean", "hamming")
+
+
+def _frame(run) -> pd.DataFrame:
+    return pd.DataFrame(run.archive.data(return_type="pandas"))
+
+
+def solutions(frame: pd.DataFrame) -> np.ndarray:
+    """``(n, solution_dim)`` solutions of a search result (``solution_*`` columns)."""
+    columns = sorted(
+        (c for c in frame.columns if c.startswith("solution_")),
+        key=lambda c: int(c.rsplit("_", 1)[1]),
+    )
+    return frame[columns].to_numpy()
+
+
+def _measures(frame: pd.DataFrame) -> np.ndarray:
+    columns = sorted(
+        (c for c in frame.columns if c.startswith("measures_")),
+        key=lambda c: int(c.rsplit("_", 1)[1]),
+    )
+    return frame[columns].to_numpy()
+
+
+def trajectories(run, frame: pd.DataFrame, environment=None) -> TrajectoryBatch:
+    """The state trajectories of a search result's elites, re-simulated."""
+    env = as_environment(environment) if environment is not None else run.environment
+    return env.evaluate(solutions(frame)).states
+
+
+def as_environment(
+    environment: Environment | EnvironmentSpec | str | Mapping,
+) -> Environment:
+    """An environment from itself, a spec, a registry name or ``{name: ..., **kw}``."""
+    if isinstance(environment, Environment):
+        return environment
+    if isinstance(environment, EnvironmentSpec):
+        return environment.make()
+    if isinstance(environment, str):
+        return EnvironmentSpec(environment).make()
+    spec = dict(environment)
+    name = spec.pop("name")
+    return EnvironmentSpec(name, spec).make()
+
+
+def by_constraint(
+    run, environment: Environment | EnvironmentSpec | str | Mapping[str, Any]
+) -> pd.DataFrame:
+    """Elites still valid in a modified environment (a new constraint).
+
+    Every elite is re-simulated in ``environment`` (an environment, a spec, a registry
+    name such as ``"planning-second-obstacle"`` or ``{"name": ..., **kwargs}``).
+
+    Returns:
+        The elites valid there, with ``constraint_reward`` (their reward in the new
+        environment), ordered by it, best first.
+    """
+    env = as_environment(environment)
+    frame = _frame(run)
+    if env.param_dim != run.environment.param_dim:
+        raise ValueError(
+            f"The constraint environment takes {env.param_dim} parameters; the "
+            f"archive's policies have {run.environment.param_dim}."
+        )
+    if frame.empty:
+        return frame.assign(constraint_reward=pd.Series(dtype=float))
+    rollouts = env.evaluate(solutions(frame))
+    frame = frame.assign(constraint_reward=rollouts.reward)[rollouts.valid]
+    return frame.sort_values("constraint_reward", ascending=False, kind="stable")
+
+
+def code_distances(
+    run, codes: np.ndarray, query: np.ndarray, distance: str = "bhattacharyya"
+) -> np.ndarray:
+    """``(n,)`` distances from ``(n, d_z)`` codes to one ``(d_z,)`` query code."""
+    if distance == "bhattacharyya":
+        return np.asarray(run.encoder.distance(codes, query[None, :]))
+    if distance == "euclidean":
+        return np.linalg.norm(codes - query[None, :], axis=1)
+    if distance == "hamming":
+        return np.mean(codes != query[None, :], axis=1)
+    raise ValueError(
+        f"Unknown distance {distance!r}; choose one of {', '.join(DISTANCES)}."
+    )
+
+
+def closest_to_demo(
+    run,
+    demo: np.ndarray | str | Path,
+    n: int = 5,
+    *,
+    distance: Literal["bhattacharyya", "euclidean", "hamming"] = "bhattacharyya",
+    valid_only: bool = False,
+) -> pd.DataFrame:
+    """The ``n`` elites whose codes are closest to a demonstration's (Alg. 3).
+
+    Args:
+        run: A loaded run.
+        demo: A ``(T, state_dim)`` state trajectory, or a ``.npy`` / ``.npz`` /
+            ``.csv`` file holding one.
+        n: Number of elites returned.
+        distance: ``"bhattacharyya"`` (the encoder's distance: Bhattacharyya between
+            matched mixture components), ``"euclidean"`` or ``"hamming"`` on the code.
+        valid_only: Search valid elites only.
+
+    Returns:
+        The closest elites with a ``distance`` column, closest first (ties: higher
+        objective first). ``frame.attrs["query_code"]`` holds the demo's code.
+
+    Raises:
+        lfbd.trajectory_files.TrajectoryFileError: The demonstration is malformed.
+    """
+    if n < 1:
+        raise ValueError(f"n must be at least 1, got {n}.")
+    state_dim = run.environment.state_dim
+    if isinstance(demo, str | Path):
+        states = load_trajectory(demo, state_dim)
+    else:
+        states = validate_trajectory(demo, state_dim, "the demonstration")
+    query = run.encoder.encode([states])[0]
+    frame = _frame(run)
+    if valid_only:
+        frame = frame[frame["valid"]]
+    frame = frame.assign(
+        distance=code_distances(run, _measures(frame), query, distance)
+    )
+    frame = frame.sort_values(
+        ["distance", "objective"], ascending=[True, False], kind="stable"
+    ).head(n)
+    frame.attrs["query_code"] = query.tolist()
+    return frame
+
+
+def by_likelihood(
+    run, n: int = 10, most: bool = True, valid_only: bool = True
+) -> pd.DataFrame:
+    """The ``n`` most (or least) likely elites under the demonstrations' mixture."""
+    if n < 1:
+        raise ValueError(f"n must be at least 1, got {n}.")
+    frame = _frame(run)
+    if valid_only:
+        frame = frame[frame["valid"]]
+    return frame.sort_values("log_likelihood", ascending=not most, kind="stable").head(
+        n
+    )

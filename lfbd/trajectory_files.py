@@ -1,0 +1,120 @@
+"""Reading state-only trajectories from files, with one-sentence errors.
+
+Accepted: ``.npy`` (a ``(T, d)`` array), ``.npz`` (one ``(T, d)`` array, or the array
+named ``states``), ``.csv`` (one state per row, an optional header row).
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["TrajectoryFileError", "load_trajectory", "validate_trajectory"]
+
+
+class TrajectoryFileError(ValueError):
+    """A trajectory file is unreadable or malformed; the message names the file."""
+
+
+def validate_trajectory(
+    states: np.ndarray, state_dim: int | None, source: str
+) -> np.ndarray:
+    """Checks a ``(T, d)`` trajectory and returns it as float64.
+
+    Raises:
+        TrajectoryFileError: Not 2-D, fewer than 2 states, wrong state dimension, or
+            NaN/inf values; the message names ``source``.
+    """
+    try:
+        states = np.asarray(states, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise TrajectoryFileError(
+            f"{source}: values are not numbers ({error})."
+        ) from error
+    if states.ndim == 1 and state_dim == 1:
+        states = states[:, None]
+    if states.ndim != 2:
+        raise TrajectoryFileError(
+            f"{source}: expected one state per row, a (T, d) array, got shape "
+            f"{states.shape}."
+        )
+    if len(states) < 2:
+        raise TrajectoryFileError(
+            f"{source}: a trajectory needs at least 2 states, got {len(states)}."
+        )
+    if state_dim is not None and states.shape[1] != state_dim:
+        raise TrajectoryFileError(
+            f"{source}: states have dimension {states.shape[1]}, but the environment's "
+            f"states have dimension {state_dim}."
+        )
+    bad = ~np.isfinite(states)
+    if bad.any():
+        row, col = (int(i) for i in np.argwhere(bad)[0])
+        raise TrajectoryFileError(
+            f"{source}: state {row}, entry {col} is {states[row, col]} (NaN or inf)."
+        )
+    return states
+
+
+def _read_csv(path: Path) -> np.ndarray:
+    with open(path, newline="") as handle:
+        rows = [
+            row for row in csv.reader(handle) if row and any(c.strip() for c in row)
+        ]
+    if not rows:
+        return np.empty((0, 0))
+    try:
+        [float(value) for value in rows[0]]
+    except ValueError:
+        rows = rows[1:]  # a header row
+    widths = {len(row) for row in rows}
+    if len(widths) > 1:
+        raise TrajectoryFileError(
+            f"{path}: rows have different numbers of values {sorted(widths)}."
+        )
+    try:
+        return np.array([[float(value) for value in row] for row in rows])
+    except ValueError as error:
+        raise TrajectoryFileError(f"{path}: {error}.") from error
+
+
+def load_trajectory(path: str | Path, state_dim: int | None = None) -> np.ndarray:
+    """Reads one ``(T, d)`` state trajectory from ``.npy``, ``.npz`` or ``.csv``.
+
+    Raises:
+        TrajectoryFileError: Missing, empty, unreadable or malformed file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise TrajectoryFileError(f"{path}: no such file.")
+    if path.stat().st_size == 0:
+        raise TrajectoryFileError(f"{path}: the file is empty.")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npy":
+            states = np.load(path, allow_pickle=False)
+        elif suffix == ".npz":
+            with np.load(path, allow_pickle=False) as npz:
+                names = list(npz.files)
+                if "states" in names:
+                    states = npz["states"]
+                elif len(names) == 1:
+                    states = npz[names[0]]
+                else:
+                    raise TrajectoryFileError(
+                        f"{path}: holds {len(names)} arrays {names}; name the "
+                        "trajectory 'states' or keep one array."
+                    )
+        elif suffix == ".csv":
+            states = _read_csv(path)
+        else:
+            raise TrajectoryFileError(
+                f"{path}: unknown trajectory format {suffix!r}; use .npy, .npz or .csv."
+            )
+    except TrajectoryFileError:
+        raise
+    except (OSError, ValueError) as error:
+        raise TrajectoryFileError(f"{path}: cannot be read ({error}).") from error
+    return validate_trajectory(states, state_dim, str(path))

@@ -1,0 +1,179 @@
+"""Post-hoc search and analysis on a small planning run."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import lfbd
+from lfbd import search
+from lfbd.analysis import analyse, resample
+from lfbd.cli import main
+from lfbd.envs import PlanningEnvironment, SecondObstaclePlanningEnvironment
+from lfbd.trajectory_files import TrajectoryFileError, load_trajectory
+
+SMALL = ["evaluations=4000", "initial_samples=1000", "batch_size=500"]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("search") / "run"
+    lfbd.run("planning-multimodal", overrides=SMALL, out=out, progress=False)
+    return lfbd.load_run(out)
+
+
+def test_constraint_search_returns_only_elites_valid_there(run):
+    found = search.by_constraint(run, "planning-second-obstacle")
+    assert 0 < len(found) < len(run.archive)
+    rollouts = SecondObstaclePlanningEnvironment().evaluate(search.solutions(found))
+    assert rollouts.valid.all()
+    np.testing.assert_allclose(found["constraint_reward"], rollouts.reward)
+    assert found["constraint_reward"].is_monotonic_decreasing
+    everything = search.by_constraint(run, {"name": "planning"})
+    assert len(everything) == int(run.archive.data("valid").sum())
+
+
+def test_closest_to_a_demo_taken_from_the_archive_returns_that_elite_first(run):
+    data = run.archive.data()
+    i = int(np.flatnonzero(data["valid"])[7])
+    states = run.environment.evaluate(data["solution"][i : i + 1]).states[0]
+    for distance in search.DISTANCES:
+        found = search.closest_to_demo(run, states, n=5, distance=distance)
+        assert len(found) == 5
+        assert found["distance"].iloc[0] == 0.0
+        assert found["distance"].is_monotonic_increasing
+        np.testing.assert_array_equal(search._measures(found)[0], data["measures"][i])
+    assert found.attrs["query_code"] == list(data["measures"][i])
+
+
+def test_closest_to_demo_reads_files(run, tmp_path):
+    demo = PlanningEnvironment(demo_seed=99).demos()[3]
+    np.save(tmp_path / "d.npy", demo)
+    np.savez(tmp_path / "d.npz", states=demo)
+    np.savetxt(tmp_path / "d.csv", demo, delimiter=",", header="x,y", comments="")
+    results = [
+        search.closest_to_demo(run, tmp_path / f"d.{ext}", n=3)
+        for ext in ("npy", "npz", "csv")
+    ]
+    for other in results[1:]:
+        np.testing.assert_array_equal(other["index"], results[0]["index"])
+
+
+def test_by_likelihood_orders_and_filters(run):
+    most = search.by_likelihood(run, n=10)
+    least = search.by_likelihood(run, n=10, most=False, valid_only=False)
+    assert most["valid"].all() and len(most) == 10
+    assert most["log_likelihood"].is_monotonic_decreasing
+    assert least["log_likelihood"].is_monotonic_increasing
+    assert least["log_likelihood"].iloc[0] == run.archive.data("log_likelihood").min()
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (
+            np.zeros((10, 3)),
+            "dimension 3, but the environment's states have dimension 2",
+        ),
+        (np.array([[0.0, 1.0], [np.nan, 2.0]]), "state 1, entry 0 is nan"),
+        (np.zeros((1, 2)), "at least 2 states, got 1"),
+        (np.zeros(5), r"expected one state per row"),
+    ],
+)
+def test_bad_query_arrays_and_files_fail_with_one_sentence(
+    run, tmp_path, content, message
+):
+    with pytest.raises(TrajectoryFileError, match=message):
+        search.closest_to_demo(run, content)
+    path = tmp_path / "q.npy"
+    np.save(path, content)
+    with pytest.raises(TrajectoryFileError, match=message):
+        load_trajectory(path, 2)
+
+
+def test_bad_files(tmp_path):
+    empty = tmp_path / "e.csv"
+    empty.write_text("")
+    with pytest.raises(TrajectoryFileError, match="empty"):
+        load_trajectory(empty)
+    ragged = tmp_path / "r.csv"
+    ragged.write_text("1,2\n3\n")
+    with pytest.raises(TrajectoryFileError, match="different numbers of values"):
+        load_trajectory(ragged)
+    with pytest.raises(TrajectoryFileError, match="no such file"):
+        load_trajectory(tmp_path / "missing.npy")
+    (tmp_path / "x.txt").write_text("1 2")
+    with pytest.raises(TrajectoryFileError, match="unknown trajectory format"):
+        load_trajectory(tmp_path / "x.txt")
+
+
+def test_cli_search_writes_results_and_rejects_bad_queries(run, tmp_path, capsys):
+    folder = str(run.path)
+    assert (
+        main(
+            [
+                "search",
+                folder,
+                "--likelihood",
+                "most",
+                "--n",
+                "4",
+                "--out",
+                str(tmp_path / "s"),
+            ]
+        )
+        == 0
+    )
+    rows = json.loads((tmp_path / "s" / "likelihood-most.json").read_text())
+    assert len(rows) == 4 and (tmp_path / "s" / "likelihood-most.png").is_file()
+    assert (
+        main(
+            [
+                "search",
+                folder,
+                "--constraint",
+                "planning-second-obstacle",
+                "--out",
+                str(tmp_path / "s"),
+            ]
+        )
+        == 0
+    )
+    assert (tmp_path / "s" / "constraint.csv").is_file()
+    demo = tmp_path / "demo.csv"
+    np.savetxt(demo, PlanningEnvironment(demo_seed=5).demos()[0], delimiter=",")
+    assert (
+        main(
+            ["search", folder, "--match-demo", str(demo), "--out", str(tmp_path / "s")]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("1,2,3\n4,5,6\n")
+    assert main(["search", folder, "--match-demo", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.csv: states have dimension 3" in err and "Traceback" not in err
+
+
+def test_resample_keeps_ends_and_interpolates():
+    traj = np.array([[0.0, 0.0], [1.0, 2.0], [2.0, 4.0]])
+    out = resample([traj, traj[:2]], length=5)
+    assert out.shape == (2, 5, 2)
+    np.testing.assert_allclose(out[0, :, 0], [0, 0.5, 1, 1.5, 2])
+    np.testing.assert_allclose(out[1, -1], [1.0, 2.0])
+
+
+def test_analysis_in_the_summary(run):
+    analysis = run.summary["analysis"]
+    assert analysis == analyse(run)
+    modes = analysis["modes"]
+    assert modes["demonstrations"] == {"above": 14, "below": 14}
+    assert set(modes["valid_elites"]) == {"above", "below"}
+    assert sum(modes["valid_elites"].values()) == analysis["valid_elites"]
+    coverage = analysis["coverage"]
+    assert len(coverage["per_demo_nearest_valid"]) == 28
+    assert coverage["nearest_valid_mean"] <= coverage["closest_code_mean"]
+    assert 0 < analysis["beyond_demonstrations"] < analysis["valid_elites"]
