@@ -8,6 +8,7 @@
     lfbd search runs/planning-multimodal --match-demo demo.csv --n 5
     lfbd search runs/planning-multimodal --likelihood most --n 10
     lfbd analyse runs/planning-multimodal
+    lfbd ablate encodings --seeds 0 1 --set evaluations=20000
     lfbd plugins
     lfbd experiments
 """
@@ -129,6 +130,37 @@ def _build_parser() -> argparse.ArgumentParser:
         "analyse", help="demonstration coverage and modes of a run's archive"
     )
     analyse.add_argument("run_dir", help="a run folder written by `lfbd run`")
+
+    ablate = commands.add_parser("ablate", help="run every (cell, seed) of a sweep")
+    ablate.add_argument("sweep", help="a sweep YAML file or a shipped sweep's name")
+    ablate.add_argument(
+        "--parallel",
+        type=int,
+        default=1,
+        metavar="N",
+        help="runs side by side (a process pool)",
+    )
+    ablate.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="every run rolls out on the Ray cluster at ADDR",
+    )
+    ablate.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key of every run (repeatable)",
+    )
+    ablate.add_argument(
+        "--seeds", type=int, nargs="+", default=None, help="replace the sweep's seeds"
+    )
+    ablate.add_argument("--out", default=None, help="folder (default ablations/<name>)")
+    ablate.add_argument(
+        "--dry-run", action="store_true", help="list the runs without running them"
+    )
 
     commands.add_parser("plugins", help="list every plugin name and its distribution")
     commands.add_parser("experiments", help="list the shipped experiment configs")
@@ -265,6 +297,34 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_ablate(args: argparse.Namespace) -> int:
+    from lfbd.ablation import load_sweep, plan, run_sweep
+
+    sweep = load_sweep(args.sweep)
+    overrides = list(args.overrides)
+    if args.ray_address is not None:
+        overrides += ["evaluator.name=ray", f"evaluator.address={args.ray_address}"]
+    if args.parallel < 1:
+        raise ValueError(f"--parallel must be at least 1, got {args.parallel}.")
+    if args.dry_run:
+        planned = plan(sweep, args.out, args.seeds)
+        for p in planned:
+            state = "done" if p.finished else "to run"
+            print(f"{p.label} seed {p.seed} -> {p.path} ({state})")
+        print(f"{len(planned)} runs, {sum(not p.finished for p in planned)} to run")
+        return 0
+    results = run_sweep(
+        sweep,
+        out=args.out,
+        seeds=args.seeds,
+        overrides=overrides,
+        parallel=args.parallel,
+    )
+    counts = results["status"].value_counts().to_dict()
+    print(", ".join(f"{n} {s}" for s, n in counts.items()))
+    return 0
+
+
 def _cmd_plugins(_: argparse.Namespace) -> int:
     rows = [info for kind in plugins.GROUPS for info in plugins.describe(kind)]
     width = max((len(info.name) for info in rows), default=4)
@@ -292,6 +352,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "render": _cmd_render,
         "search": _cmd_search,
         "analyse": _cmd_analyse,
+        "ablate": _cmd_ablate,
         "plugins": _cmd_plugins,
         "experiments": _cmd_experiments,
     }

@@ -248,7 +248,8 @@ def _check_type(annotation: Any, value: Any, where: str) -> None:
 # -- loading -----------------------------------------------------------------
 
 
-def _experiment_dirs() -> list[Path]:
+def experiment_dirs() -> list[Path]:
+    """Where shipped configs are looked for: ``./experiments``, the repository's."""
     here = Path.cwd() / "experiments"
     repository = Path(__file__).resolve().parents[1] / "experiments"
     return [d for d in dict.fromkeys([here, repository]) if d.is_dir()]
@@ -258,8 +259,10 @@ def experiment_names() -> dict[str, Path]:
     """Short names of the shipped configs: ``experiments/<group>/<file>.yaml`` is
     ``<group>-<file>`` (e.g. ``planning-multimodal``)."""
     names: dict[str, Path] = {}
-    for root in _experiment_dirs():
+    for root in experiment_dirs():
         for path in sorted(root.glob("*/*.yaml")):
+            if path.parent.name == "ablations":  # sweep files, not experiments
+                continue
             names.setdefault(f"{path.parent.name}-{path.stem}", path)
     return names
 

@@ -308,11 +308,12 @@ def _write_run(result: Run, path: Path) -> None:
     with open(path / "encoder.pkl", "wb") as handle:
         pickle.dump(result.encoder, handle)
     result.metrics.to_csv(path / "metrics.csv", index=False)
-    (path / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
     if config.plots:
         from lfbd.plots import plot_run
 
         plot_run(result, path)
+    # Written last: a run folder with a summary is a finished run.
+    (path / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
 
 
 def load_run(path: str | Path) -> Run:

@@ -1,0 +1,400 @@
+"""Ablation sweeps: every (cell, seed) of a grid of config overrides, tabulated.
+
+A sweep file (YAML)::
+
+    name: encodings
+    base: planning-multimodal        # experiment name, or YAML path next to the file
+    grid:                            # cartesian product of these keys
+      experiment: [planning-multimodal, planning-upper]   # `experiment` picks the base
+      encoder.n_components: [10, 20]
+    cells:                           # and/or an explicit list of cells
+      - {label: k5, encoder.n_components: 5, encoder.m: 3}   # `label` names the cell
+    seeds: [0, 1, 2]                 # default [0, 1, 2]
+    set: {evaluations: 100000}       # overrides applied to every run
+    metrics: [total_solutions, valid_solutions, wall_time_s, cpu_time_s]
+
+:func:`run_sweep` runs every (cell, seed) into
+``ablations/<name>/runs/<cell>/seed<k>``, skipping runs that already finished (their
+``summary.json`` exists), recording a run that fails with its error and carrying on,
+and reporting cells whose plugins are not installed as skipped. It writes
+``results.csv`` (one row per run), ``table.md`` (one row per cell, mean ± std over
+seeds) and one bar plot per metric.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import re
+import time
+import traceback
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from lfbd import plugins
+from lfbd.config import ConfigError, experiment_dirs, load_config
+
+__all__ = [
+    "PlannedRun",
+    "Sweep",
+    "load_sweep",
+    "plan",
+    "run_sweep",
+    "summarise",
+    "sweep_names",
+]
+
+DEFAULT_METRICS = ["total_solutions", "valid_solutions", "wall_time_s", "cpu_time_s"]
+
+
+class Sweep(BaseModel):
+    """A validated sweep file (see the module docstring)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(min_length=1)
+    base: str | None = None
+    grid: dict[str, list[Any]] = Field(default_factory=dict)
+    cells: list[dict[str, Any]] = Field(default_factory=list)
+    seeds: list[int] = Field(default_factory=lambda: [0, 1, 2], min_length=1)
+    set: dict[str, Any] = Field(default_factory=dict)
+    metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
+    folder: Path = Field(default=Path("."), exclude=True)
+
+    def cell_overrides(self) -> list[dict[str, Any]]:
+        """Every cell as a dict of dotted-key overrides (grid product, then cells)."""
+        keys = list(self.grid)
+        product = (
+            [
+                dict(zip(keys, values, strict=True))
+                for values in itertools.product(*(self.grid[k] for k in keys))
+            ]
+            if keys
+            else []
+        )
+        cells = product + [dict(c) for c in self.cells]
+        return cells or [{}]
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One (cell, seed) of a sweep.
+
+    Attributes:
+        cell: The cell's overrides (``experiment`` included when it has one).
+        label: A folder-safe name of the cell.
+        seed: The run seed.
+        path: The run folder.
+    """
+
+    cell: dict[str, Any]
+    label: str
+    seed: int
+    path: Path
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run folder holds a finished run (``summary.json``)."""
+        return (self.path / "summary.json").is_file()
+
+
+def sweep_names() -> dict[str, Path]:
+    """Short names of the shipped sweeps, ``experiments/ablations/<name>.yaml``."""
+    names: dict[str, Path] = {}
+    for root in experiment_dirs():
+        for path in sorted((root / "ablations").glob("*.yaml")):
+            names.setdefault(path.stem, path)
+    return names
+
+
+def load_sweep(source: str | Path) -> Sweep:
+    """Reads and validates a sweep file (a path or a shipped sweep's short name).
+
+    Raises:
+        ConfigError: One sentence naming the file and the key at fault.
+    """
+    path = Path(source)
+    if not path.is_file():
+        names = sweep_names()
+        if str(source) not in names:
+            raise ConfigError(
+                f"{str(source)!r} is neither a sweep file nor a shipped sweep; "
+                "shipped: "
+                f"{', '.join(sorted(names)) or 'none'}."
+            )
+        path = names[str(source)]
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ConfigError(
+            f"Sweep file {str(path)!r} is not valid YAML: {error}"
+        ) from error
+    if not isinstance(raw, dict):
+        raise ConfigError(f"Sweep file {str(path)!r} must hold a mapping.")
+    try:
+        sweep = Sweep.model_validate({**raw, "folder": path.parent})
+    except ValidationError as error:
+        first = error.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        raise ConfigError(f"{path}: sweep key {where!r}: {first['msg']}.") from error
+    for cell in sweep.cell_overrides():
+        if "experiment" not in cell and sweep.base is None:
+            raise ConfigError(
+                f"{path}: cell {cell} names no `experiment` and the sweep has no "
+                "`base`."
+            )
+    return sweep
+
+
+def _slug(cell: dict[str, Any]) -> str:
+    """A folder-safe cell name: its ``label``, else ``experiment,key=value,...``."""
+    if "label" in cell:
+        return re.sub(r"[^A-Za-z0-9_.=+-]+", "_", str(cell["label"]))
+    parts = [
+        str(value) if key == "experiment" else f"{key.split('.')[-1]}={value}"
+        for key, value in cell.items()
+    ]
+    return re.sub(r"[^A-Za-z0-9_.=+-]+", "_", ",".join(parts)).strip("_,") or "base"
+
+
+def plan(
+    sweep: Sweep, out: str | Path | None = None, seeds: Sequence[int] | None = None
+) -> list[PlannedRun]:
+    """Every (cell, seed) of ``sweep``, cells in file order, seeds innermost."""
+    root = Path(out) if out is not None else Path("ablations") / sweep.name
+    runs = []
+    for cell in sweep.cell_overrides():
+        label = _slug(cell)
+        for seed in seeds if seeds is not None else sweep.seeds:
+            runs.append(
+                PlannedRun(
+                    cell, label, int(seed), root / "runs" / label / f"seed{seed}"
+                )
+            )
+    return runs
+
+
+def _base_of(sweep: Sweep, cell: dict[str, Any]) -> str:
+    base = str(cell.get("experiment", sweep.base))
+    candidate = sweep.folder / base
+    return str(candidate) if candidate.suffix in {".yaml", ".yml"} else base
+
+
+def _execute(sweep: Sweep, planned: PlannedRun, overrides: list[str]) -> dict[str, Any]:
+    """Runs one (cell, seed); returns its results row (never raises)."""
+    from lfbd.runner import run
+
+    row: dict[str, Any] = {"cell": planned.label, **planned.cell, "seed": planned.seed}
+    cell_overrides = {
+        k: v for k, v in planned.cell.items() if k not in ("experiment", "label")
+    }
+    cell_overrides.update(sweep.set)
+    text_overrides = [f"{k}={json.dumps(v)}" for k, v in cell_overrides.items()]
+    text_overrides += overrides
+    start_wall, start_cpu = time.perf_counter(), time.process_time()
+    try:
+        config = load_config(
+            _base_of(sweep, planned.cell), text_overrides, seed=planned.seed
+        )
+    except ConfigError as error:
+        missing = isinstance(error.__cause__, plugins.PluginError) and (
+            "Unknown" in str(error) or "Could not load" in str(error)
+        )
+        return {
+            **row,
+            "status": "skipped" if missing else "failed",
+            "error": str(error),
+        }
+    try:
+        result = run(config, out=planned.path, progress=False)
+    except Exception as error:  # a failing run is recorded; the sweep goes on
+        last = traceback.format_exception_only(type(error), error)[-1].strip()
+        return {**row, "status": "failed", "error": last}
+    return {
+        **row,
+        **_flatten(result.summary),
+        "status": "done",
+        "error": "",
+        "sweep_wall_s": time.perf_counter() - start_wall,
+        "sweep_cpu_s": time.process_time() - start_cpu,
+    }
+
+
+def _flatten(summary: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Scalar figures of a summary; nested ones as ``analysis.coverage.x`` keys."""
+    flat: dict[str, Any] = {}
+    for key, value in summary.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        elif isinstance(value, int | float | str) or value is None:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _finished_row(planned: PlannedRun) -> dict[str, Any]:
+    summary = json.loads((planned.path / "summary.json").read_text())
+    return {
+        "cell": planned.label,
+        **planned.cell,
+        "seed": planned.seed,
+        **_flatten(summary),
+        "status": "done",
+        "error": "",
+    }
+
+
+def _metric_column(results: pd.DataFrame, metric: str) -> str | None:
+    """The results column of a metric: its exact name or a nested ``...metric``."""
+    if metric in results.columns:
+        return metric
+    nested = [c for c in results.columns if c.endswith(f".{metric}")]
+    return nested[0] if nested else None
+
+
+def run_sweep(
+    sweep: Sweep,
+    *,
+    out: str | Path | None = None,
+    seeds: Sequence[int] | None = None,
+    overrides: Sequence[str] = (),
+    parallel: int = 1,
+    log=print,
+) -> pd.DataFrame:
+    """Runs every unfinished (cell, seed) of ``sweep`` and writes the outputs.
+
+    Args:
+        sweep: A loaded sweep.
+        out: Output folder (default ``ablations/<name>``).
+        seeds: Replaces the sweep's seeds.
+        overrides: ``key=value`` overrides applied to every run, after the sweep's.
+        parallel: Runs executed side by side (a process pool).
+        log: Called with one line per run.
+
+    Returns:
+        The results table (one row per run), as written to ``results.csv``.
+    """
+    root = Path(out) if out is not None else Path("ablations") / sweep.name
+    planned = plan(sweep, root, seeds)
+    rows: dict[int, dict[str, Any]] = {}
+    todo = []
+    for i, p in enumerate(planned):
+        if p.finished:
+            rows[i] = _finished_row(p)
+            log(f"[{i + 1}/{len(planned)}] {p.label} seed {p.seed}: already done")
+        else:
+            todo.append(i)
+    overrides = list(overrides)
+    if parallel > 1 and len(todo) > 1:
+        with ProcessPoolExecutor(parallel, mp_context=get_context("spawn")) as pool:
+            futures = {
+                i: pool.submit(_execute, sweep, planned[i], overrides) for i in todo
+            }
+            for i, future in futures.items():
+                rows[i] = future.result()
+                _log_row(log, i, len(planned), rows[i])
+    else:
+        for i in todo:
+            rows[i] = _execute(sweep, planned[i], overrides)
+            _log_row(log, i, len(planned), rows[i])
+    results = pd.DataFrame([rows[i] for i in range(len(planned))])
+    root.mkdir(parents=True, exist_ok=True)
+    results.to_csv(root / "results.csv", index=False)
+    table = summarise(results, sweep)
+    (root / "table.md").write_text(_markdown(table, results, sweep))
+    _plot(table, sweep, root)
+    return results
+
+
+def _log_row(log, i: int, total: int, row: dict[str, Any]) -> None:
+    status = row["status"]
+    detail = f": {row['error']}" if row.get("error") else ""
+    log(f"[{i + 1}/{total}] {row['cell']} seed {row['seed']}: {status}{detail}")
+
+
+def summarise(results: pd.DataFrame, sweep: Sweep) -> pd.DataFrame:
+    """One row per cell: mean and std over finished seeds of every metric."""
+    done = results[results["status"] == "done"]
+    rows = []
+    for label in dict.fromkeys(results["cell"]):
+        cell = done[done["cell"] == label]
+        row: dict[str, Any] = {"cell": label, "runs": len(cell)}
+        for metric in sweep.metrics:
+            column = _metric_column(results, metric)
+            values = pd.to_numeric(
+                cell[column] if column else pd.Series(dtype=float), errors="coerce"
+            ).dropna()
+            row[f"{metric}_mean"] = float(values.mean()) if len(values) else np.nan
+            row[f"{metric}_std"] = float(values.std(ddof=0)) if len(values) else np.nan
+        statuses = results[results["cell"] == label]["status"]
+        row["status"] = ", ".join(
+            f"{n} {s}" for s, n in statuses.value_counts().items()
+        )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _format(mean: float, std: float) -> str:
+    if np.isnan(mean):
+        return "—"
+    digits = 0 if abs(mean) >= 100 else 2
+    return f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def _markdown(table: pd.DataFrame, results: pd.DataFrame, sweep: Sweep) -> str:
+    header = ["cell", "runs", *sweep.metrics, "status"]
+    lines = [
+        f"# {sweep.name}",
+        "",
+        "Mean ± std over seeds of the finished runs.",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
+    for _, row in table.iterrows():
+        values = [_format(row[f"{m}_mean"], row[f"{m}_std"]) for m in sweep.metrics]
+        lines.append(
+            f"| {row['cell']} | {row['runs']} | "
+            + " | ".join(values)
+            + f" | {row['status']} |"
+        )
+    problems = results[results["status"] != "done"]
+    if len(problems):
+        lines += ["", "Not finished:", ""]
+        lines += [
+            f"- {r['cell']} seed {r['seed']}: {r['status']} ({r['error']})"
+            for _, r in problems.iterrows()
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def _plot(table: pd.DataFrame, sweep: Sweep, root: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    for metric in sweep.metrics:
+        fig, ax = plt.subplots(figsize=(max(5, 0.9 * len(table) + 2), 4))
+        ax.bar(
+            range(len(table)),
+            table[f"{metric}_mean"],
+            yerr=table[f"{metric}_std"],
+            capsize=4,
+            color="tab:blue",
+        )
+        ax.set_xticks(range(len(table)), table["cell"], rotation=30, ha="right")
+        ax.set_ylabel(metric)
+        ax.set_title(f"{sweep.name}: {metric} (mean ± std over seeds)")
+        ax.grid(axis="y", alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(root / f"{metric}.png", dpi=110)
+        plt.close(fig)

@@ -1,0 +1,133 @@
+"""Ablation sweeps: tables, resumption, skipped and failed cells."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lfbd.ablation import load_sweep, plan, run_sweep, sweep_names
+from lfbd.cli import main
+from lfbd.config import ConfigError
+
+TINY = "{evaluations: 600, initial_samples: 300, batch_size: 300, plots: false}"
+
+
+@pytest.fixture
+def sweep_file(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(
+        f"""
+name: tiny
+base: planning-lower
+grid:
+  encoder.n_components: [6, 8]
+cells:
+  - {{label: missing-plugin, environment: {{name: no-such-environment}}}}
+  - {{label: broken, environment: {{name: "tests.helpers:FailingPlanningEnvironment",
+                                   fail_at: 0}}}}
+seeds: [0, 1]
+set: {TINY}
+metrics: [total_solutions, valid_solutions, nearest_valid_mean]
+"""
+    )
+    return path
+
+
+def test_sweep_runs_tabulates_and_resumes(sweep_file, tmp_path):
+    out = tmp_path / "out"
+    sweep = load_sweep(sweep_file)
+    lines: list[str] = []
+    results = run_sweep(sweep, out=out, log=lines.append)
+    assert len(results) == 8
+    by_cell = results.groupby("cell")["status"].agg(set).to_dict()
+    assert by_cell == {
+        "n_components=6": {"done"},
+        "n_components=8": {"done"},
+        "missing-plugin": {"skipped"},
+        "broken": {"failed"},
+    }
+    assert (
+        results[results.cell == "broken"]["error"]
+        .str.contains("simulator exploded")
+        .all()
+    )
+    assert (
+        results[results.cell == "missing-plugin"]["error"]
+        .str.contains("no-such-environment")
+        .all()
+    )
+
+    csv = pd.read_csv(out / "results.csv")
+    table = (out / "table.md").read_text()
+    rows = [line for line in table.splitlines() if line.startswith("| n_components")]
+    assert len(rows) == 2
+    for label, line in zip(["n_components=6", "n_components=8"], rows, strict=True):
+        values = csv[(csv.cell == label) & (csv.status == "done")]["total_solutions"]
+        mean, std = (float(v) for v in line.split(" | ")[2].split(" ± "))
+        assert mean == pytest.approx(values.mean(), abs=0.01)
+        assert std == pytest.approx(np.std(values), abs=0.01)
+    assert "missing-plugin" in table and "skipped" in table
+    assert (out / "total_solutions.png").is_file()
+    nested = csv["analysis.coverage.nearest_valid_mean"].dropna()
+    assert len(nested) == 4
+
+    again: list[str] = []
+    second = run_sweep(sweep, out=out, log=again.append)
+    assert sum("already done" in line for line in again) == 4
+    pd.testing.assert_series_equal(
+        second[second.status == "done"]["total_solutions"].reset_index(drop=True),
+        results[results.status == "done"]["total_solutions"].reset_index(drop=True),
+    )
+
+
+def test_plan_and_dry_run(sweep_file, tmp_path, capsys):
+    sweep = load_sweep(sweep_file)
+    planned = plan(sweep, tmp_path, seeds=[5])
+    assert [p.seed for p in planned] == [5, 5, 5, 5]
+    assert planned[0].path == tmp_path / "runs" / "n_components=6" / "seed5"
+    assert (
+        main(
+            [
+                "ablate",
+                str(sweep_file),
+                "--dry-run",
+                "--seeds",
+                "0",
+                "1",
+                "--out",
+                str(tmp_path / "x"),
+            ]
+        )
+        == 0
+    )
+    assert "8 runs, 8 to run" in capsys.readouterr().out
+    assert not (tmp_path / "x").exists()
+
+
+def test_shipped_sweeps_load_and_plan():
+    names = sweep_names()
+    assert {
+        "encodings",
+        "timing",
+        "gmm-components",
+        "archives",
+        "emitters",
+        "highway-encodings",
+    } <= set(names)
+    for name in names:
+        sweep = load_sweep(name)
+        assert len(plan(sweep)) == len(sweep.cell_overrides()) * len(sweep.seeds)
+    assert len(plan(load_sweep("encodings"))) == 18
+
+
+def test_bad_sweeps(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\ngrid: {encoder.m: [1]}\nseedz: [1]\n")
+    with pytest.raises(ConfigError, match="sweep key 'seedz'"):
+        load_sweep(bad)
+    bad.write_text("name: x\ngrid: {encoder.m: [1]}\n")
+    with pytest.raises(ConfigError, match="names no `experiment`"):
+        load_sweep(bad)
+    with pytest.raises(ConfigError, match="neither a sweep file nor a shipped sweep"):
+        load_sweep("no-such-sweep")
