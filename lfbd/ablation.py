@@ -103,8 +103,11 @@ class PlannedRun:
 
     @property
     def finished(self) -> bool:
-        """Whether the run folder holds a finished run (``summary.json``)."""
-        return (self.path / "summary.json").is_file()
+        """Whether the run folder holds a completed run (its ``summary.json``)."""
+        summary = self.path / "summary.json"
+        if not summary.is_file():
+            return False
+        return json.loads(summary.read_text()).get("completed", True) is not False
 
 
 def sweep_names() -> dict[str, Path]:

@@ -40,7 +40,16 @@ def _build_parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="run one experiment")
     run.add_argument(
-        "config", help="a YAML file or an experiment name (see `lfbd experiments`)"
+        "config",
+        nargs="?",
+        default=None,
+        help="a YAML file or an experiment name (see `lfbd experiments`)",
+    )
+    run.add_argument(
+        "--resume",
+        default=None,
+        metavar="RUN_DIR",
+        help="continue the run in RUN_DIR from its newest checkpoint",
     )
     run.add_argument(
         "--set",
@@ -168,7 +177,20 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from lfbd.runner import run
+    from lfbd.runner import resume, run
+
+    if args.resume is not None:
+        if args.config or args.overrides or args.seed is not None or args.out:
+            raise ValueError(
+                "--resume continues a run with its own config; give no config, "
+                "--set, --seed or --out with it."
+            )
+        result = resume(args.resume, progress=not args.no_progress)
+        print(json.dumps(result.summary, indent=2))
+        print(f"Run folder: {result.path}")
+        return 0
+    if args.config is None:
+        raise ValueError("lfbd run needs a config (a YAML file or an experiment name).")
 
     overrides = list(args.overrides)
     if args.workers is not None or args.ray_address is not None:
@@ -356,6 +378,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "plugins": _cmd_plugins,
         "experiments": _cmd_experiments,
     }
+    from lfbd.checkpoints import CheckpointError
     from lfbd.config import ConfigError
     from lfbd.evaluators import EvaluationError
 
@@ -365,6 +388,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ConfigError,
         plugins.PluginError,
         EvaluationError,
+        CheckpointError,
         ValueError,
         FileNotFoundError,
     ) as error:
@@ -372,8 +396,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"lfbd: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("lfbd: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as interrupt:
+        print(f"lfbd: {interrupt or 'interrupted'}", file=sys.stderr)
         return 130
 
 

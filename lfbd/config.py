@@ -45,7 +45,9 @@ from pydantic import (
 from lfbd import plugins
 
 __all__ = [
+    "CheckpointSection",
     "ConfigError",
+    "DemosSection",
     "ExperimentConfig",
     "PluginSection",
     "experiment_names",
@@ -71,6 +73,29 @@ class PluginSection(BaseModel):
         return dict(self.model_extra or {})
 
 
+class DemosSection(BaseModel):
+    """``demos: {path: ...}``: the user's own demonstrations instead of the
+    environment's (see :func:`lfbd.trajectory_files.load_demos` for the formats)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    path: str = Field(min_length=1)
+
+
+class CheckpointSection(BaseModel):
+    """``checkpoint: {every_iterations: N, every_seconds: T, keep: K}``.
+
+    A checkpoint is written after every ``every_iterations`` batches and/or when
+    ``every_seconds`` have passed since the last one; the newest ``keep`` are kept.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    every_iterations: int | None = Field(default=None, gt=0)
+    every_seconds: float | None = Field(default=None, gt=0)
+    keep: int = Field(default=2, ge=1)
+
+
 class ExperimentConfig(BaseModel):
     """A fully resolved experiment.
 
@@ -88,6 +113,8 @@ class ExperimentConfig(BaseModel):
         plots: Whether to write PNG plots into the run folder.
         analysis: Whether to add the coverage / modes analysis
             (:func:`lfbd.analysis.analyse`) to the summary.
+        demos: The user's own demonstrations, or None for the environment's.
+        checkpoint: When to write resumable checkpoints, or None for never.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -104,6 +131,8 @@ class ExperimentConfig(BaseModel):
     evaluator: PluginSection = PluginSection(name="local")
     plots: bool = True
     analysis: bool = True
+    demos: DemosSection | None = None
+    checkpoint: CheckpointSection | None = None
 
     @model_validator(mode="after")
     def _check_budget(self) -> ExperimentConfig:
@@ -337,7 +366,11 @@ def _describe_validation_error(error: ValidationError, source: str) -> str:
     first = error.errors()[0]
     location = ".".join(str(part) for part in first["loc"]) or "config"
     if first["type"] == "extra_forbidden":
-        known = sorted(ExperimentConfig.model_fields)
+        sections = {"checkpoint": CheckpointSection, "demos": DemosSection}
+        model = sections.get(str(first["loc"][0]), ExperimentConfig)
+        if len(first["loc"]) == 1:
+            model = ExperimentConfig
+        known = sorted(model.model_fields)
         key = str(first["loc"][-1])
         close = difflib.get_close_matches(key, known, n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""

@@ -13,8 +13,12 @@ PNG plots; :func:`load_run` reads it back.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import pickle
+import signal
+import sys
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -29,13 +33,16 @@ from ribs.schedulers import Scheduler
 from tqdm.auto import tqdm
 
 from lfbd import plugins
+from lfbd.checkpoints import latest_checkpoint, write_checkpoint
 from lfbd.config import ExperimentConfig, load_config
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.evaluators import Evaluator, rollout_seeds
 from lfbd.storage import load_archive, save_archive
+from lfbd.trajectories import TrajectoryBatch
+from lfbd.trajectory_files import load_demos
 
-__all__ = ["EXTRA_FIELDS", "Run", "load_run", "run"]
+__all__ = ["EXTRA_FIELDS", "Run", "RunInterrupted", "load_run", "resume", "run"]
 
 #: Fields every elite stores besides solution, objective and measures.
 EXTRA_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
@@ -99,7 +106,7 @@ class _Loop:
         self.config = config
         spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
         self.environment = spec.make()
-        self.demos = self.environment.demos()
+        self.demos = _demos_of(config, self.environment)
         encoder_cls = plugins.load("encoders", config.encoder.name)
         self.encoder: Encoder = encoder_cls(**config.encoder.kwargs).fit(self.demos)
         self.measure_space = self.encoder.measure_space
@@ -140,7 +147,68 @@ class _Loop:
         self.evaluator: Evaluator = evaluator_factory(spec, **config.evaluator.kwargs)
         self.rollout_time = 0.0
         self.evaluations = 0
+        self.initial_remaining = config.initial_samples
         self.rows: list[dict[str, Any]] = []
+        # Wall / CPU time of earlier sessions of a resumed run.
+        self.wall_before = self.cpu_before = 0.0
+
+    @property
+    def done(self) -> bool:
+        """Whether the budget is spent."""
+        return (
+            self.initial_remaining == 0 and self.evaluations >= self.config.evaluations
+        )
+
+    def step(self) -> None:
+        """One batch: uniform initial samples first, then emitter rounds."""
+        if self.initial_remaining > 0:
+            n = min(self.initial_remaining, self.config.batch_size)
+            self.initial_step(n)
+            self.initial_remaining -= n
+        else:
+            self.mutation_step()
+
+    def wall_time(self) -> float:
+        return self.wall_before + time.perf_counter() - self.start_wall
+
+    def cpu_time(self) -> float:
+        return (
+            self.cpu_before
+            + time.process_time()
+            - self.start_cpu
+            + self.evaluator.worker_cpu_time_s
+        )
+
+    def state(self) -> dict[str, Any]:
+        """Everything a resumed run needs to continue exactly (picklable)."""
+        return {
+            "format_version": 1,
+            "config": self.config.to_dict(),
+            "archive_and_scheduler": (self.archive, self.scheduler),
+            "encoder": self.encoder,
+            "rng": self.rng,
+            "evaluations": self.evaluations,
+            "initial_remaining": self.initial_remaining,
+            "rows": self.rows,
+            "rollout_time": self.rollout_time,
+            "wall_time_s": self.wall_time(),
+            "cpu_time_s": self.cpu_time(),
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Continues from :meth:`state` (of a run with the same config)."""
+        self.archive, self.scheduler = state["archive_and_scheduler"]
+        self.encoder = state["encoder"]
+        self.measure_space = self.encoder.measure_space
+        self.rng = state["rng"]
+        self.evaluations = state["evaluations"]
+        self.initial_remaining = state["initial_remaining"]
+        self.rows = list(state["rows"])
+        self.rollout_time = state["rollout_time"]
+        self.start_wall = time.perf_counter()
+        self.start_cpu = time.process_time()
+        self.wall_before = state["wall_time_s"]
+        self.cpu_before = state["cpu_time_s"]
 
     def _evaluate(self, params: np.ndarray) -> dict[str, np.ndarray]:
         seeds = rollout_seeds(self.config.seed, self.evaluations, len(params))
@@ -182,7 +250,7 @@ class _Loop:
                 "best_reward": float("nan")
                 if stats.obj_max is None
                 else float(stats.obj_max),
-                "wall_time_s": time.perf_counter() - self.start_wall,
+                "wall_time_s": self.wall_time(),
             }
         )
 
@@ -200,10 +268,9 @@ class _Loop:
             "best_reward": last.get("best_reward", float("nan")),
             "n_components": int(getattr(self.encoder, "n_components_", 0)) or None,
             "code_dim": self.measure_space.dim,
-            "wall_time_s": time.perf_counter() - self.start_wall,
-            "cpu_time_s": time.process_time()
-            - self.start_cpu
-            + self.evaluator.worker_cpu_time_s,
+            "completed": self.done,
+            "wall_time_s": self.wall_time(),
+            "cpu_time_s": self.cpu_time(),
             "evaluator": self.config.evaluator.name,
             "workers": int(self.evaluator.workers),
             "rollouts_per_s": self.evaluations / max(self.rollout_time, 1e-12),
@@ -244,23 +311,119 @@ def run(
         config = load_config(config, overrides, seed=seed)
     path = Path(out) if out is not None else Path("runs") / config.name
     loop = _Loop(config)
+    if save:
+        path.mkdir(parents=True, exist_ok=True)
+        _write_config(config, path)
+        if config.demos is not None:
+            _save_demos(loop.demos, path / "demos.npz")
+    return _drive(loop, path if save else None, progress)
+
+
+def resume(path: str | Path, *, progress: bool = True) -> Run:
+    """Continues the run in ``path`` from its newest intact checkpoint.
+
+    The result is the same as that of an uninterrupted run with the same config
+    and seed.
+
+    Raises:
+        lfbd.checkpoints.CheckpointError: The folder holds no intact checkpoint.
+        FileNotFoundError: ``path`` has no ``config.yaml``.
+    """
+    path = Path(path)
+    if not (path / "config.yaml").is_file():
+        raise FileNotFoundError(
+            f"{str(path)!r} is not an lfbd run folder: no config.yaml."
+        )
+    state, checkpoint = latest_checkpoint(path / "checkpoints", warn=_warn)
+    config = load_config(state["config"])
+    loop = _Loop(config)
+    loop.restore(state)
+    _warn(
+        f"lfbd: resuming {config.name} from {checkpoint.name} "
+        f"({loop.evaluations} evaluations done)."
+    )
+    return _drive(loop, path, progress)
+
+
+def _warn(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C after checkpointing; ``path`` resumes it."""
+
+    def __init__(self, path: Path | None) -> None:
+        super().__init__(
+            f"Interrupted; resume with: lfbd run --resume {path}"
+            if path is not None
+            else "Interrupted."
+        )
+        self.path = path
+
+
+@contextlib.contextmanager
+def _interrupt_guard():
+    """First SIGINT sets the returned flag (the batch in flight finishes); a second
+    one raises KeyboardInterrupt at once. Only in the main thread."""
+    flag = {"stop": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(signum, frame):
+        if flag["stop"]:
+            raise KeyboardInterrupt
+        flag["stop"] = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _drive(loop: _Loop, path: Path | None, progress: bool) -> Run:
+    """Runs ``loop`` to the end of its budget, checkpointing as configured."""
+    config = loop.config
+    every = config.checkpoint
     bar = tqdm(
         total=config.evaluations,
+        initial=loop.evaluations,
         unit="eval",
         disable=not progress,
         dynamic_ncols=True,
         desc=config.name,
     )
+    last_checkpoint = time.perf_counter()
+    interrupted = False
     try:
-        remaining = config.initial_samples
-        while remaining > 0:
-            n = min(remaining, config.batch_size)
-            loop.initial_step(n)
-            remaining -= n
-            _advance(bar, loop)
-        while loop.evaluations < config.evaluations:
-            loop.mutation_step()
-            _advance(bar, loop)
+        with _interrupt_guard() as flag:
+            while not loop.done:
+                loop.step()
+                _advance(bar, loop)
+                if flag["stop"]:
+                    interrupted = True
+                    break
+                due = (
+                    every is not None
+                    and path is not None
+                    and (
+                        (
+                            every.every_iterations
+                            and len(loop.rows) % every.every_iterations == 0
+                        )
+                        or (
+                            every.every_seconds
+                            and time.perf_counter() - last_checkpoint
+                            >= every.every_seconds
+                        )
+                    )
+                )
+                if due and not loop.done:
+                    _checkpoint(loop, path)
+                    last_checkpoint = time.perf_counter()
+            if interrupted and path is not None:
+                _checkpoint(loop, path)
     finally:
         bar.close()
         loop.evaluator.close()
@@ -271,16 +434,35 @@ def run(
         archive=loop.archive,
         metrics=pd.DataFrame(loop.rows, columns=_METRIC_COLUMNS),
         summary=loop.summary(),
-        path=path if save else None,
+        path=path,
         demos=loop.demos,
     )
-    if config.analysis:
+    if config.analysis and not interrupted:
         from lfbd.analysis import analyse
 
         result.summary["analysis"] = analyse(result)
-    if save:
+    if path is not None:
         _write_run(result, path)
+    if interrupted:
+        raise RunInterrupted(path)
     return result
+
+
+def _checkpoint(loop: _Loop, path: Path) -> None:
+    keep = loop.config.checkpoint.keep if loop.config.checkpoint else 2
+    write_checkpoint(path / "checkpoints", len(loop.rows), loop.state(), keep=keep)
+
+
+def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryBatch:
+    """The environment's demonstrations, or the user's from ``demos.path``."""
+    if config.demos is None:
+        return environment.demos()
+    demos = load_demos(config.demos.path, environment.state_dim)
+    return TrajectoryBatch.from_list(demos)
+
+
+def _save_demos(demos: TrajectoryBatch, path: Path) -> None:
+    np.savez_compressed(path, **{f"demo_{i:04d}": d for i, d in enumerate(demos)})
 
 
 def _advance(bar: tqdm, loop: _Loop) -> None:
@@ -291,10 +473,14 @@ def _advance(bar: tqdm, loop: _Loop) -> None:
     )
 
 
+def _write_config(config: ExperimentConfig, path: Path) -> None:
+    (path / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+
+
 def _write_run(result: Run, path: Path) -> None:
     path.mkdir(parents=True, exist_ok=True)
     config = result.config
-    (path / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+    _write_config(config, path)
     save_archive(
         path / "archive.npz",
         result.archive,
@@ -348,5 +534,7 @@ def load_run(path: str | Path) -> Run:
         metrics=pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame(),
         summary=json.loads(summary_path.read_text()) if summary_path.is_file() else {},
         path=path,
-        demos=environment.demos(),
+        demos=TrajectoryBatch.from_list(load_demos(path / "demos.npz"))
+        if (path / "demos.npz").is_file()
+        else environment.demos(),
     )

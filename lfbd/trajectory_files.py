@@ -1,7 +1,14 @@
 """Reading state-only trajectories from files, with one-sentence errors.
 
-Accepted: ``.npy`` (a ``(T, d)`` array), ``.npz`` (one ``(T, d)`` array, or the array
-named ``states``), ``.csv`` (one state per row, an optional header row).
+One trajectory (:func:`load_trajectory`, e.g. a search query): ``.npy`` (a ``(T, d)``
+array), ``.npz`` (one ``(T, d)`` array, or the array named ``states``), ``.csv`` (one
+state per row, an optional header row).
+
+A set of demonstrations (:func:`load_demos`, the config's ``demos: {path: ...}``):
+``.npz`` (one ``(T_i, d)`` array per demonstration, in key order), ``.npy`` (an
+``(n, T, d)`` array or an object array of ``(T_i, d)`` arrays), or a folder of ``.csv``
+files (one demonstration each, in file-name order). Lengths may differ. An object
+``.npy`` is unpickled: load only files you trust.
 """
 
 from __future__ import annotations
@@ -11,7 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["TrajectoryFileError", "load_trajectory", "validate_trajectory"]
+__all__ = [
+    "TrajectoryFileError",
+    "load_demos",
+    "load_trajectory",
+    "validate_trajectory",
+]
 
 
 class TrajectoryFileError(ValueError):
@@ -115,6 +127,65 @@ def load_trajectory(path: str | Path, state_dim: int | None = None) -> np.ndarra
             )
     except TrajectoryFileError:
         raise
-    except (OSError, ValueError) as error:
-        raise TrajectoryFileError(f"{path}: cannot be read ({error}).") from error
+    except Exception as error:  # whatever a malformed file makes numpy raise
+        raise TrajectoryFileError(
+            f"{path}: cannot be read ({type(error).__name__}: {error})."
+        ) from error
     return validate_trajectory(states, state_dim, str(path))
+
+
+def load_demos(path: str | Path, state_dim: int | None = None) -> list[np.ndarray]:
+    """Reads a set of demonstrations (see the module docstring).
+
+    Returns:
+        ``n`` arrays of shape ``(T_i, state_dim)``.
+
+    Raises:
+        TrajectoryFileError: Missing, empty, unreadable or malformed file; the
+            message names the file and, for one bad demonstration, which one.
+    """
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.csv"))
+        if not files:
+            raise TrajectoryFileError(f"{path}: the folder holds no .csv files.")
+        return [load_trajectory(f, state_dim) for f in files]
+    if not path.is_file():
+        raise TrajectoryFileError(f"{path}: no such file or folder.")
+    if path.stat().st_size == 0:
+        raise TrajectoryFileError(f"{path}: the file is empty.")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npz":
+            with np.load(path, allow_pickle=False) as npz:
+                named = [(key, npz[key]) for key in npz.files]
+        elif suffix == ".npy":
+            array = np.load(path, allow_pickle=True)
+            if array.dtype == object:
+                named = [(str(i), np.asarray(a)) for i, a in enumerate(array.ravel())]
+            elif array.ndim == 3:
+                named = [(str(i), a) for i, a in enumerate(array)]
+            else:
+                raise TrajectoryFileError(
+                    f"{path}: expected an (n, T, d) array or an object array of "
+                    f"(T, d) arrays, got shape {array.shape}."
+                )
+        elif suffix == ".csv":
+            return [load_trajectory(path, state_dim)]
+        else:
+            raise TrajectoryFileError(
+                f"{path}: unknown demonstrations format {suffix!r}; use .npz, .npy or "
+                "a folder of .csv files."
+            )
+    except TrajectoryFileError:
+        raise
+    except Exception as error:  # whatever a malformed file makes numpy raise
+        raise TrajectoryFileError(
+            f"{path}: cannot be read ({type(error).__name__}: {error})."
+        ) from error
+    if not named:
+        raise TrajectoryFileError(f"{path}: holds no demonstrations.")
+    return [
+        validate_trajectory(states, state_dim, f"{path} [demonstration {key!r}]")
+        for key, states in named
+    ]

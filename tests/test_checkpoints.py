@@ -1,0 +1,157 @@
+"""Checkpoint / resume: SIGKILL, SIGINT, corrupt checkpoints."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lfbd
+from lfbd.checkpoints import (
+    CheckpointError,
+    latest_checkpoint,
+    list_checkpoints,
+    write_checkpoint,
+)
+
+BUDGET = ["evaluations=150000", "initial_samples=10000", "batch_size=1000"]
+LFBD = os.path.join(os.path.dirname(sys.executable), "lfbd")
+
+
+def arrays(run):
+    data = run.archive.data()
+    order = np.argsort(data["index"])
+    return {name: arr[order] for name, arr in data.items()}
+
+
+def assert_same_archive(a, b):
+    a, b = arrays(a), arrays(b)
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted():
+    return lfbd.run("planning-multimodal", overrides=BUDGET, progress=False, save=False)
+
+
+def start(out: Path, every: int = 3) -> subprocess.Popen:
+    return subprocess.Popen(
+        [
+            LFBD,
+            "run",
+            "planning-multimodal",
+            *[f"--set={o}" for o in BUDGET],
+            f"--set=checkpoint.every_iterations={every}",
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for_checkpoint(out: Path, process: subprocess.Popen, timeout=120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not list_checkpoints(out / "checkpoints"):
+        assert process.poll() is None, process.communicate()[1][-2000:]
+        assert time.monotonic() < deadline, "no checkpoint appeared"
+        time.sleep(0.005)
+
+
+def test_sigkill_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupted):
+    out = tmp_path / "run"
+    process = start(out)
+    wait_for_checkpoint(out, process)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=60)
+    assert process.returncode == -signal.SIGKILL
+    assert not (out / "summary.json").exists()
+    resumed = subprocess.run(
+        [LFBD, "run", "--resume", str(out), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert "resuming planning-multimodal" in resumed.stderr
+    assert_same_archive(uninterrupted, lfbd.load_run(out))
+    assert lfbd.load_run(out).summary["evaluations"] == 150_000
+
+
+def test_sigint_checkpoints_exits_130_and_resumes(tmp_path, uninterrupted):
+    out = tmp_path / "run"
+    process = start(out, every=1000)  # no periodic checkpoint: only the one of Ctrl-C
+    deadline = time.monotonic() + 120
+    while not (out / "config.yaml").exists():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    time.sleep(0.5)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr[-2000:]
+    assert "resume with: lfbd run --resume" in stderr
+    assert "Traceback" not in stderr
+    summary = lfbd.load_run(out).summary
+    assert summary["completed"] is False and summary["evaluations"] < 150_000
+    assert len(list_checkpoints(out / "checkpoints")) == 1
+    result = lfbd.runner.resume(out, progress=False)
+    assert result.summary["completed"] is True
+    assert_same_archive(uninterrupted, result)
+
+
+def test_a_truncated_checkpoint_falls_back_to_the_previous_one(
+    tmp_path, uninterrupted, capsys
+):
+    out = tmp_path / "run"
+    lfbd.run(
+        "planning-multimodal",
+        overrides=[*BUDGET, "checkpoint.every_iterations=40"],
+        out=out,
+        progress=False,
+    )
+    newest, previous = list_checkpoints(out / "checkpoints")
+    newest.write_bytes(newest.read_bytes()[:1000])
+    result = lfbd.runner.resume(out, progress=False)
+    err = capsys.readouterr().err
+    assert f"{newest} is corrupt or truncated" in err
+    assert f"resuming planning-multimodal from {previous.name}" in err
+    assert_same_archive(uninterrupted, result)
+
+
+def test_checkpoint_files(tmp_path):
+    folder = tmp_path / "ck"
+    for i in range(4):
+        write_checkpoint(folder, i, {"i": i}, keep=2)
+    assert [p.name for p in list_checkpoints(folder)] == [
+        "checkpoint-0000003.pkl",
+        "checkpoint-0000002.pkl",
+    ]
+    assert latest_checkpoint(folder)[0] == {"i": 3}
+    for path in list_checkpoints(folder):
+        path.write_bytes(b"garbage")
+    with pytest.raises(CheckpointError, match="Every checkpoint"):
+        latest_checkpoint(folder, warn=lambda _: None)
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        latest_checkpoint(tmp_path / "none")
+
+
+def test_resume_errors_exit_2(tmp_path, capsys):
+    from lfbd.cli import main
+
+    assert main(["run", "--resume", str(tmp_path)]) == 2
+    assert "no config.yaml" in capsys.readouterr().err
+    (tmp_path / "config.yaml").write_text("name: x\n")
+    assert main(["run", "--resume", str(tmp_path)]) == 2
+    assert "no checkpoint to resume from" in capsys.readouterr().err
+    assert main(["run", "planning-upper", "--resume", str(tmp_path)]) == 2
+    assert "--resume continues a run" in capsys.readouterr().err
