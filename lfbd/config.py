@@ -363,7 +363,9 @@ def _apply_overrides(
 
 
 def _describe_validation_error(error: ValidationError, source: str) -> str:
-    first = error.errors()[0]
+    # A misspelt key also makes the key it stood for "missing": name the misspelling.
+    errors = sorted(error.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    first = errors[0]
     location = ".".join(str(part) for part in first["loc"]) or "config"
     if first["type"] == "extra_forbidden":
         sections = {"checkpoint": CheckpointSection, "demos": DemosSection}

@@ -1,0 +1,77 @@
+"""A big planning archive: peak memory of the run and the time to load it back.
+
+Runs planning-multimodal with 10^6 evaluations (targets: >= 10^5 elites, peak resident
+memory <= 2 GiB) in a child process, then times ``lfbd.load_run`` on the result (target
+<= 5 s). Prints a table and one JSON line::
+
+    python benchmarks/scale.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+CHILD = """
+import json, resource, sys, time
+import lfbd
+start = time.perf_counter()
+result = lfbd.run("planning-multimodal", overrides=sys.argv[2:], out=sys.argv[1],
+                  progress=False)
+print(json.dumps({
+    "run_wall_s": time.perf_counter() - start,
+    "elites": len(result.archive),
+    "valid_elites": result.summary["valid_solutions"],
+    "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+}))
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--evaluations", type=int, default=1_000_000)
+    parser.add_argument("--out", default=None, help="run folder (default: a temp dir)")
+    args = parser.parse_args()
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(args.out) if args.out else Path(tmp) / "scale"
+        done = subprocess.run(
+            [sys.executable, "-c", CHILD, str(out), f"evaluations={args.evaluations}"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        figures = json.loads(done.stdout.strip().splitlines()[-1])
+        import lfbd
+
+        start = time.perf_counter()
+        loaded = lfbd.load_run(out)
+        figures["load_run_s"] = time.perf_counter() - start
+        figures["loaded_elites"] = len(loaded.archive)
+        figures["archive_file_mib"] = (out / "archive.npz").stat().st_size / 2**20
+        figures["loader_peak_rss_mib"] = (
+            resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        )
+    figures["evaluations"] = args.evaluations
+    rows = [
+        ("evaluations", f"{args.evaluations:,}", ""),
+        ("elites", f"{figures['elites']:,}", ">= 100,000"),
+        ("valid elites", f"{figures['valid_elites']:,}", ""),
+        ("run wall time", f"{figures['run_wall_s']:.1f} s", ""),
+        ("run peak RSS", f"{figures['peak_rss_mib']:.0f} MiB", "<= 2048 MiB"),
+        ("archive.npz", f"{figures['archive_file_mib']:.1f} MiB", ""),
+        ("lfbd.load_run", f"{figures['load_run_s']:.2f} s", "<= 5 s"),
+    ]
+    for name, value, target in rows:
+        print(f"| {name:<16} | {value:>14} | {target:>12} |")
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()
