@@ -10,6 +10,21 @@ import numpy as np
 from lfbd.envs import PlanningEnvironment, Rollouts
 
 
+def archive_arrays(run) -> dict[str, np.ndarray]:
+    """Every field of a run's archive, rows in cell-index order."""
+    data = run.archive.data()
+    order = np.argsort(data["index"])
+    return {name: arr[order] for name, arr in data.items()}
+
+
+def assert_same_archive(a, b) -> None:
+    """Two runs hold the same archive: same cells, same elites, bit for bit."""
+    a, b = archive_arrays(a), archive_arrays(b)
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
 def _inside_ray_actor() -> bool:
     try:
         import ray

@@ -9,7 +9,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import lfbd
@@ -19,22 +18,10 @@ from lfbd.checkpoints import (
     list_checkpoints,
     write_checkpoint,
 )
+from tests.helpers import assert_same_archive
 
 BUDGET = ["evaluations=150000", "initial_samples=10000", "batch_size=1000"]
 LFBD = os.path.join(os.path.dirname(sys.executable), "lfbd")
-
-
-def arrays(run):
-    data = run.archive.data()
-    order = np.argsort(data["index"])
-    return {name: arr[order] for name, arr in data.items()}
-
-
-def assert_same_archive(a, b):
-    a, b = arrays(a), arrays(b)
-    assert a.keys() == b.keys()
-    for name in a:
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 
 @pytest.fixture(scope="module")

@@ -14,21 +14,9 @@ import pytest
 import lfbd
 from lfbd.envs import EnvironmentSpec
 from lfbd.evaluators import EvaluationError, RayEvaluator, rollout_seeds
+from tests.helpers import assert_same_archive
 
 SMALL = ["evaluations=3000", "initial_samples=1000", "batch_size=500"]
-
-
-def archive_arrays(result):
-    data = result.archive.data()
-    order = np.argsort(data["index"])
-    return {name: arr[order] for name, arr in data.items()}
-
-
-def assert_same_archive(a, b):
-    a, b = archive_arrays(a), archive_arrays(b)
-    assert a.keys() == b.keys()
-    for name in a:
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 
 def run(overrides, **kwargs):
