@@ -131,3 +131,20 @@ def test_bad_sweeps(tmp_path):
         load_sweep(bad)
     with pytest.raises(ConfigError, match="neither a sweep file nor a shipped sweep"):
         load_sweep("no-such-sweep")
+
+
+def test_parallel_runs_give_the_same_results(tmp_path):
+    path = tmp_path / "two.yaml"
+    path.write_text(
+        f"name: two\nbase: planning-upper\ngrid: {{encoder.n_components: [6, 8]}}\n"
+        f"seeds: [3]\nset: {TINY}\n"
+    )
+    sweep = load_sweep(path)
+    serial = run_sweep(sweep, out=tmp_path / "serial", log=lambda _: None)
+    parallel = run_sweep(
+        sweep, out=tmp_path / "parallel", parallel=2, log=lambda _: None
+    )
+    assert (parallel["status"] == "done").all()
+    pd.testing.assert_series_equal(
+        serial["total_solutions"], parallel["total_solutions"]
+    )
