@@ -346,10 +346,14 @@ def summarise(results: pd.DataFrame, sweep: Sweep) -> pd.DataFrame:
 
 
 def _format(mean: float, std: float) -> str:
+    """``mean ± std`` with as many digits as the magnitude deserves."""
     if np.isnan(mean):
         return "—"
-    digits = 0 if abs(mean) >= 100 else 2
-    return f"{mean:.{digits}f} ± {std:.{digits}f}"
+    if abs(mean) >= 100:
+        return f"{mean:.0f} ± {std:.0f}"
+    if abs(mean) >= 1:
+        return f"{mean:.2f} ± {std:.2f}"
+    return f"{mean:.3g} ± {std:.2g}"
 
 
 def _markdown(table: pd.DataFrame, results: pd.DataFrame, sweep: Sweep) -> str:

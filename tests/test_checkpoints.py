@@ -20,7 +20,7 @@ from lfbd.checkpoints import (
 )
 from tests.helpers import assert_same_archive
 
-BUDGET = ["evaluations=150000", "initial_samples=10000", "batch_size=1000"]
+BUDGET = ["evaluations=300000", "initial_samples=10000", "batch_size=1000"]
 LFBD = os.path.join(os.path.dirname(sys.executable), "lfbd")
 
 
@@ -72,7 +72,7 @@ def test_sigkill_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupte
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert "resuming planning-multimodal" in resumed.stderr
     assert_same_archive(uninterrupted, lfbd.load_run(out))
-    assert lfbd.load_run(out).summary["evaluations"] == 150_000
+    assert lfbd.load_run(out).summary["evaluations"] == 300_000
 
 
 def test_sigint_checkpoints_exits_130_and_resumes(tmp_path, uninterrupted):
@@ -89,7 +89,7 @@ def test_sigint_checkpoints_exits_130_and_resumes(tmp_path, uninterrupted):
     assert "resume with: lfbd run --resume" in stderr
     assert "Traceback" not in stderr
     summary = lfbd.load_run(out).summary
-    assert summary["completed"] is False and summary["evaluations"] < 150_000
+    assert summary["completed"] is False and summary["evaluations"] < 300_000
     assert len(list_checkpoints(out / "checkpoints")) == 1
     result = lfbd.runner.resume(out, progress=False)
     assert result.summary["completed"] is True

@@ -78,6 +78,12 @@ class GMMTopMEncoder(GMMEncoderBase):
         """Fits the mixture on all demonstration states; returns ``self``."""
         if int(self.m) < 1:
             raise ValueError(f"m must be at least 1, got {self.m}.")
+        if not isinstance(self.n_components, str) and self.m > int(self.n_components):
+            # Checked before the (costly) mixture fit when K is fixed.
+            raise ValueError(
+                f"m={self.m} exceeds the number of mixture components "
+                f"K={self.n_components}; choose m <= K."
+            )
         self._fit_mixture(demos)
         if self.m > self.n_components_:
             raise ValueError(
