@@ -1,0 +1,13 @@
+# Tables 2 and 3, planning rows: top-m vs top-m + likelihood on multimodal / upper /
+# lower demonstrations, paper budget, 3 seeds. The highway rows: highway-encodings.yaml.
+name: encodings
+grid:
+  experiment:
+    - planning-multimodal
+    - planning-upper
+    - planning-lower
+    - planning-multimodal-likelihood
+    - planning-upper-likelihood
+    - planning-lower-likelihood
+seeds: [0, 1, 2]
+metrics: [total_solutions, valid_solutions, qd_score, wall_time_s, cpu_time_s]

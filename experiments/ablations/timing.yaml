@@ -1,0 +1,7 @@
+# Table 1: wall and CPU time per experiment (planning; the highway experiments need the
+# plugin and are skipped without it).
+name: timing
+grid:
+  experiment: [planning-multimodal, planning-upper, planning-lower, highway-multimodal]
+seeds: [0, 1, 2]
+metrics: [wall_time_s, cpu_time_s, rollouts_per_s, evaluations]
