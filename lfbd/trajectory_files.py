@@ -13,6 +13,7 @@ files (one demonstration each, in file-name order). Lengths may differ. An objec
 
 from __future__ import annotations
 
+import contextlib
 import csv
 from pathlib import Path
 
@@ -70,6 +71,26 @@ def validate_trajectory(
     return states
 
 
+def _check_file(path: Path) -> None:
+    if not path.is_file():
+        raise TrajectoryFileError(f"{path}: no such file.")
+    if path.stat().st_size == 0:
+        raise TrajectoryFileError(f"{path}: the file is empty.")
+
+
+@contextlib.contextmanager
+def _reading(path: Path):
+    """Turns whatever a malformed file makes numpy raise into one sentence."""
+    try:
+        yield
+    except TrajectoryFileError:
+        raise
+    except Exception as error:
+        raise TrajectoryFileError(
+            f"{path}: cannot be read ({type(error).__name__}: {error})."
+        ) from error
+
+
 def _read_csv(path: Path) -> np.ndarray:
     with open(path, newline="") as handle:
         rows = [
@@ -99,12 +120,9 @@ def load_trajectory(path: str | Path, state_dim: int | None = None) -> np.ndarra
         TrajectoryFileError: Missing, empty, unreadable or malformed file.
     """
     path = Path(path)
-    if not path.is_file():
-        raise TrajectoryFileError(f"{path}: no such file.")
-    if path.stat().st_size == 0:
-        raise TrajectoryFileError(f"{path}: the file is empty.")
+    _check_file(path)
     suffix = path.suffix.lower()
-    try:
+    with _reading(path):
         if suffix == ".npy":
             states = np.load(path, allow_pickle=False)
         elif suffix == ".npz":
@@ -125,12 +143,6 @@ def load_trajectory(path: str | Path, state_dim: int | None = None) -> np.ndarra
             raise TrajectoryFileError(
                 f"{path}: unknown trajectory format {suffix!r}; use .npy, .npz or .csv."
             )
-    except TrajectoryFileError:
-        raise
-    except Exception as error:  # whatever a malformed file makes numpy raise
-        raise TrajectoryFileError(
-            f"{path}: cannot be read ({type(error).__name__}: {error})."
-        ) from error
     return validate_trajectory(states, state_dim, str(path))
 
 
@@ -150,12 +162,9 @@ def load_demos(path: str | Path, state_dim: int | None = None) -> list[np.ndarra
         if not files:
             raise TrajectoryFileError(f"{path}: the folder holds no .csv files.")
         return [load_trajectory(f, state_dim) for f in files]
-    if not path.is_file():
-        raise TrajectoryFileError(f"{path}: no such file or folder.")
-    if path.stat().st_size == 0:
-        raise TrajectoryFileError(f"{path}: the file is empty.")
+    _check_file(path)
     suffix = path.suffix.lower()
-    try:
+    with _reading(path):
         if suffix == ".npz":
             with np.load(path, allow_pickle=False) as npz:
                 named = [(key, npz[key]) for key in npz.files]
@@ -177,12 +186,6 @@ def load_demos(path: str | Path, state_dim: int | None = None) -> list[np.ndarra
                 f"{path}: unknown demonstrations format {suffix!r}; use .npz, .npy or "
                 "a folder of .csv files."
             )
-    except TrajectoryFileError:
-        raise
-    except Exception as error:  # whatever a malformed file makes numpy raise
-        raise TrajectoryFileError(
-            f"{path}: cannot be read ({type(error).__name__}: {error})."
-        ) from error
     if not named:
         raise TrajectoryFileError(f"{path}: holds no demonstrations.")
     return [
