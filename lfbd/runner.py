@@ -34,7 +34,7 @@ from tqdm.auto import tqdm
 
 from lfbd import plugins
 from lfbd.checkpoints import latest_checkpoint, write_checkpoint
-from lfbd.config import ExperimentConfig, load_config
+from lfbd.config import CheckpointSection, ExperimentConfig, load_config
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.evaluators import Evaluator, rollout_seeds
@@ -401,25 +401,13 @@ def _drive(loop: _Loop, path: Path | None, progress: bool) -> Run:
             while not loop.done:
                 loop.step()
                 _advance(bar, loop)
+                if loop.done:
+                    break
                 if flag["stop"]:
                     interrupted = True
                     break
-                due = (
-                    every is not None
-                    and path is not None
-                    and (
-                        (
-                            every.every_iterations
-                            and len(loop.rows) % every.every_iterations == 0
-                        )
-                        or (
-                            every.every_seconds
-                            and time.perf_counter() - last_checkpoint
-                            >= every.every_seconds
-                        )
-                    )
-                )
-                if due and not loop.done:
+                since = time.perf_counter() - last_checkpoint
+                if path is not None and _checkpoint_due(every, len(loop.rows), since):
                     _checkpoint(loop, path)
                     last_checkpoint = time.perf_counter()
             if interrupted and path is not None:
@@ -446,6 +434,17 @@ def _drive(loop: _Loop, path: Path | None, progress: bool) -> Run:
     if interrupted:
         raise RunInterrupted(path)
     return result
+
+
+def _checkpoint_due(
+    every: CheckpointSection | None, iteration: int, seconds_since: float
+) -> bool:
+    """Whether the checkpoint schedule asks for one after ``iteration`` batches."""
+    if every is None:
+        return False
+    by_count = bool(every.every_iterations) and iteration % every.every_iterations == 0
+    by_time = bool(every.every_seconds) and seconds_since >= every.every_seconds
+    return by_count or by_time
 
 
 def _checkpoint(loop: _Loop, path: Path) -> None:
