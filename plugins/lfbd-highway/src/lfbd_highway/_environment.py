@@ -10,7 +10,7 @@ from typing import Any, Literal
 import numpy as np
 
 from lfbd.envs import Environment, Rollouts
-from lfbd.trajectories import TrajectoryBatch
+from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 from lfbd_highway._policy import PARAM_DIM, TanhPolicy
 from lfbd_highway._scene import LANE_WIDTH, LANES, MIDDLE_Y, OvertakingScene
 
@@ -162,13 +162,17 @@ class HighwayOvertakingEnvironment(Environment):
             {"crashed": np.array(crashed), "passed": np.array(passed)},
         )
 
-    def passing_side(self, paths: np.ndarray | TrajectoryBatch) -> np.ndarray:
-        """``(n,)`` +1 where the ego passes on the upper (left) side, -1 lower."""
-        sides = []
-        for states in paths:
-            nearest = int(np.argmin(np.abs(states[:, 0] - self.obstacle_x)))
-            sides.append(1 if states[nearest, 1] < MIDDLE_Y else -1)
-        return np.array(sides)
+    def passing_side(self, paths) -> np.ndarray:
+        """``(n,)`` +1 where the ego passes on the upper (left) side, -1 lower.
+
+        The side is read at each trajectory's state nearest to the obstacle along x.
+        """
+        batch = as_trajectory_batch(paths)
+        owner = batch.trajectory_index
+        gap = np.abs(batch.states[:, 0] - self.obstacle_x)
+        order = np.lexsort((gap, owner))  # by trajectory, then by gap (stable)
+        nearest = order[np.searchsorted(owner[order], np.arange(len(batch)))]
+        return np.where(batch.states[nearest, 1] < MIDDLE_Y, 1, -1)
 
     def modes(self, trajectories: TrajectoryBatch) -> np.ndarray:
         """``(n,)`` ``"left"`` (upper) or ``"right"`` (lower): the side it passes on."""
