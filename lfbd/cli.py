@@ -176,6 +176,15 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _compact(value):
+    """A summary without its per-demonstration lists (they stay in summary.json)."""
+    if isinstance(value, dict):
+        return {
+            k: _compact(v) for k, v in value.items() if not k.startswith("per_demo")
+        }
+    return value
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from lfbd.runner import resume, run
 
@@ -186,7 +195,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 "--set, --seed or --out with it."
             )
         result = resume(args.resume, progress=not args.no_progress)
-        print(json.dumps(result.summary, indent=2))
+        print(json.dumps(_compact(result.summary), indent=2))
         print(f"Run folder: {result.path}")
         return 0
     if args.config is None:
@@ -206,7 +215,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed=args.seed,
         progress=not args.no_progress,
     )
-    print(json.dumps(result.summary, indent=2))
+    print(json.dumps(_compact(result.summary), indent=2))
     print(f"Run folder: {result.path}")
     return 0
 
@@ -314,7 +323,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     result = analyse(load_run(args.run_dir))
     path = Path(args.run_dir) / "analysis.json"
     path.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    print(json.dumps(_compact(result), indent=2))
     print(f"Wrote {path}")
     return 0
 
