@@ -81,7 +81,7 @@ def analyse(run, *, top_fraction: float = 0.1) -> dict[str, Any]:
         result.update(coverage=None, modes=None)
         return result
 
-    elites: TrajectoryBatch = env.evaluate(data["solution"][valid]).states
+    elites: TrajectoryBatch = run.valid_trajectories()
     resampled = resample(elites)
     demo_codes = encoder.encode(demos)
     valid_codes = data["measures"][valid]

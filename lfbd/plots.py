@@ -22,16 +22,23 @@ __all__ = ["plot_archive_growth", "plot_run", "plot_search", "plot_trajectories"
 MAX_TRAJECTORIES = 4000
 
 
-def _elite_subset(run: Run, valid_only: bool) -> dict[str, np.ndarray]:
+def _elite_subset(run: Run, valid_only: bool) -> tuple[dict[str, np.ndarray], list]:
+    """A seeded subset of (valid) elites, least likely first, and their states."""
     data = run.archive.data(["solution", "log_likelihood", "valid"])
-    keep = data["valid"] if valid_only else np.ones(len(data["valid"]), bool)
+    valid = data["valid"].astype(bool)
+    keep = valid if valid_only else np.ones(len(valid), bool)
     chosen = np.flatnonzero(keep)
     if len(chosen) > MAX_TRAJECTORIES:
         rng = np.random.default_rng(0)
         chosen = np.sort(rng.choice(chosen, MAX_TRAJECTORIES, replace=False))
     # Least likely first, so that the likely ones are drawn on top.
     chosen = chosen[np.argsort(data["log_likelihood"][chosen], kind="stable")]
-    return {name: arr[chosen] for name, arr in data.items()}
+    elites = {name: arr[chosen] for name, arr in data.items()}
+    if valid_only:  # reuse the run's (cached) re-simulation of its valid elites
+        cached = run.valid_trajectories()
+        positions = np.searchsorted(np.flatnonzero(valid), chosen)
+        return elites, [cached[int(i)] for i in positions]
+    return elites, list(run.environment.evaluate(elites["solution"]).states)
 
 
 def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) -> Path:
@@ -41,7 +48,7 @@ def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) ->
     The first two state dimensions are drawn.
     """
     path = Path(path)
-    elites = _elite_subset(run, valid_only)
+    elites, elite_states = _elite_subset(run, valid_only)
     env = run.environment
     has_points = hasattr(env, "control_points")
     n_panels = 3 if has_points else 2
@@ -60,9 +67,8 @@ def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) ->
         *(np.percentile(likelihood, [1, 100]) if len(likelihood) else (0, 1))
     )
     if len(likelihood):
-        states = env.evaluate(elites["solution"]).states
         lines = LineCollection(
-            [s[:, :2] for s in states],
+            [s[:, :2] for s in elite_states],
             array=likelihood,
             cmap="viridis",
             norm=norm,

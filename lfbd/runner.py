@@ -74,6 +74,7 @@ class Run:
         metrics: One row per iteration (see ``metrics.csv``).
         summary: The figures of ``summary.json``.
         path: The run folder, or None for a run kept in memory only.
+        demos: The demonstrations the encoder was fitted on.
     """
 
     config: ExperimentConfig
@@ -84,6 +85,19 @@ class Run:
     summary: dict[str, Any]
     path: Path | None = None
     demos: Any = field(default=None, repr=False)
+    _valid_states: TrajectoryBatch | None = field(default=None, repr=False)
+
+    def valid_trajectories(self) -> TrajectoryBatch:
+        """States of every valid elite, in the order of ``archive.data()``.
+
+        The elites are re-simulated on the first call and the result is kept, so the
+        analysis and the plots of a run simulate them once.
+        """
+        if self._valid_states is None:
+            data = self.archive.data(["solution", "valid"])
+            solutions = data["solution"][data["valid"].astype(bool)]
+            self._valid_states = self.environment.evaluate(solutions).states
+        return self._valid_states
 
 
 def _seeds(seed: int, n: int) -> list[int]:

@@ -38,6 +38,14 @@ def test_stored_fields_agree_with_a_fresh_rollout(finished):
     np.testing.assert_allclose(data["log_likelihood"], log_likelihood)
 
 
+def test_valid_trajectories_are_simulated_once(finished):
+    data = finished.archive.data()
+    states = finished.valid_trajectories()
+    assert states is finished.valid_trajectories()
+    expected = finished.environment.evaluate(data["solution"][data["valid"]]).states
+    np.testing.assert_array_equal(states.states, expected.states)
+
+
 def test_run_folder_contents(finished):
     path = finished.path
     for name in (
