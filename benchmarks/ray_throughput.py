@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import time
@@ -25,7 +24,12 @@ import numpy as np
 import ray
 
 from lfbd.envs import EnvironmentSpec
-from lfbd.evaluators import LocalEvaluator, RayEvaluator, rollout_seeds
+from lfbd.evaluators import (
+    LocalEvaluator,
+    RayEvaluator,
+    init_local_ray,
+    rollout_seeds,
+)
 
 HERE = Path(__file__).resolve().parent
 
@@ -50,17 +54,7 @@ def main() -> None:
     args = parser.parse_args()
 
     sys.path.insert(0, str(HERE))
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    pythonpath = os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])
-    ray.init(
-        address="local",
-        num_cpus=2,
-        include_dashboard=False,
-        object_store_memory=256 * 2**20,
-        log_to_driver=False,
-        logging_level="ERROR",
-        runtime_env={"env_vars": {"PYTHONPATH": pythonpath}},
-    )
+    init_local_ray(2, pythonpath=[HERE])
     rng = np.random.default_rng(0)
     try:
         costly = EnvironmentSpec(

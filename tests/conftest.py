@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -17,19 +16,9 @@ def ray_session():
     Workers get the repository on ``PYTHONPATH`` so that ``tests.helpers``
     environments can be built from their ``"tests.helpers:Class"`` spec.
     """
-    ray = pytest.importorskip("ray")
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    pythonpath = os.pathsep.join(
-        p for p in (str(REPOSITORY), os.environ.get("PYTHONPATH", "")) if p
-    )
-    ray.init(
-        address="local",
-        num_cpus=2,
-        include_dashboard=False,
-        object_store_memory=256 * 2**20,
-        log_to_driver=False,
-        logging_level="ERROR",
-        runtime_env={"env_vars": {"PYTHONPATH": pythonpath}},
-    )
+    pytest.importorskip("ray")
+    from lfbd.evaluators import init_local_ray
+
+    ray = init_local_ray(2, pythonpath=[REPOSITORY])
     yield ray
     ray.shutdown()

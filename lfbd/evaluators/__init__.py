@@ -6,17 +6,19 @@
     LocalEvaluator
     RayEvaluator
     EvaluationError
+    init_local_ray
     rollout_seeds
 """
 
 from lfbd.evaluators._base import Evaluator, rollout_seeds
 from lfbd.evaluators._local import LocalEvaluator
-from lfbd.evaluators._ray import EvaluationError, RayEvaluator
+from lfbd.evaluators._ray import EvaluationError, RayEvaluator, init_local_ray
 
 __all__ = [
     "EvaluationError",
     "Evaluator",
     "LocalEvaluator",
     "RayEvaluator",
+    "init_local_ray",
     "rollout_seeds",
 ]

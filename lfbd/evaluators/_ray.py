@@ -14,6 +14,7 @@ import math
 import os
 import time
 from collections import deque
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ import numpy as np
 from lfbd.envs import EnvironmentSpec, Rollouts
 from lfbd.evaluators._base import Evaluator
 
-__all__ = ["EvaluationError", "RayEvaluator"]
+__all__ = ["EvaluationError", "RayEvaluator", "init_local_ray"]
 
 #: Environment variables of every rollout actor: one thread per actor, since each
 #: actor holds one CPU.
@@ -59,6 +60,46 @@ def _import_ray():
         raise ImportError(
             "The 'ray' evaluator needs Ray: pip install 'lfbd[ray]'."
         ) from error
+    return ray
+
+
+_QUIET = {"log_to_driver": False, "logging_level": "ERROR"}
+
+
+def init_local_ray(
+    num_cpus: int,
+    *,
+    object_store_memory_mb: int = 256,
+    pythonpath: Sequence[str | os.PathLike] = (),
+):
+    """Starts a new local Ray instance, quietly, and returns the ``ray`` module.
+
+    ``address="local"`` always starts a fresh instance: a plain ``ray.init()`` would
+    silently join (or fail on a stale) cluster left by ``ray start`` on the machine.
+    No dashboard, usage statistics off, workers' logs kept out of the terminal.
+
+    Args:
+        num_cpus: CPUs the instance offers (one per rollout actor).
+        object_store_memory_mb: Object store size, small enough for containers.
+        pythonpath: Folders put first on the workers' ``PYTHONPATH`` (e.g. where
+            test or benchmark environments live).
+    """
+    ray = _import_ray()
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    kwargs: dict[str, Any] = {}
+    if pythonpath:
+        paths = [str(p) for p in pythonpath]
+        if os.environ.get("PYTHONPATH"):
+            paths.append(os.environ["PYTHONPATH"])
+        kwargs["runtime_env"] = {"env_vars": {"PYTHONPATH": os.pathsep.join(paths)}}
+    ray.init(
+        address="local",
+        num_cpus=num_cpus,
+        include_dashboard=False,
+        object_store_memory=object_store_memory_mb * 2**20,
+        **_QUIET,
+        **kwargs,
+    )
     return ray
 
 
@@ -117,18 +158,14 @@ class RayEvaluator(Evaluator):
         self.inflight_per_worker = inflight_per_worker
         self._owns_ray = False
         if not ray.is_initialized():
-            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-            common = {"log_to_driver": False, "logging_level": "ERROR"}
             if address is None:
-                ray.init(
-                    address="local",  # a new instance, never a `ray start` cluster
-                    num_cpus=workers or os.cpu_count() or 1,
-                    include_dashboard=False,
-                    object_store_memory=object_store_memory_mb * 2**20,
-                    **common,
+                init_local_ray(
+                    workers or os.cpu_count() or 1,
+                    object_store_memory_mb=object_store_memory_mb,
                 )
             else:
-                ray.init(address=address, **common)
+                os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+                ray.init(address=address, **_QUIET)
             self._owns_ray = True
         self.workers = int(
             workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
