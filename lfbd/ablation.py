@@ -37,11 +37,15 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from lfbd import plugins
-from lfbd.config import ConfigError, experiment_dirs, load_config
+from lfbd.config import (
+    ConfigError,
+    experiment_dirs,
+    load_config,
+    read_yaml_mapping,
+)
 
 __all__ = [
     "PlannedRun",
@@ -135,14 +139,7 @@ def load_sweep(source: str | Path) -> Sweep:
                 f"{', '.join(sorted(names)) or 'none'}."
             )
         path = names[str(source)]
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise ConfigError(
-            f"Sweep file {str(path)!r} is not valid YAML: {error}"
-        ) from error
-    if not isinstance(raw, dict):
-        raise ConfigError(f"Sweep file {str(path)!r} must hold a mapping.")
+    raw = read_yaml_mapping(path, "Sweep file")
     try:
         sweep = Sweep.model_validate({**raw, "folder": path.parent})
     except ValidationError as error:

@@ -53,6 +53,7 @@ __all__ = [
     "experiment_names",
     "load_config",
     "plugin_parameters",
+    "read_yaml_mapping",
 ]
 
 
@@ -313,22 +314,29 @@ def _resolve_path(source: str | Path) -> Path:
     )
 
 
+def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
+    """The top-level mapping of a YAML file.
+
+    Raises:
+        ConfigError: Invalid YAML, an empty file or a top level that is not a mapping;
+            the message starts with ``what`` and the path.
+    """
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{what} {str(path)!r} is not valid YAML: {error}") from error
+    if raw is None:
+        raise ConfigError(f"{what} {str(path)!r} is empty.")
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{what} {str(path)!r} must hold a mapping at top level.")
+    return raw
+
+
 def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> DictConfig:
     path = path.resolve()
     if path in seen:
         raise ConfigError(f"Config {str(path)!r} includes itself through 'base'.")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise ConfigError(
-            f"Config file {str(path)!r} is not valid YAML: {error}"
-        ) from error
-    if raw is None:
-        raise ConfigError(f"Config file {str(path)!r} is empty.")
-    if not isinstance(raw, dict):
-        raise ConfigError(
-            f"Config file {str(path)!r} must hold a mapping at top level."
-        )
+    raw = read_yaml_mapping(path)
     base = raw.pop("base", None)
     config = OmegaConf.create(raw)
     if base is not None:

@@ -129,6 +129,12 @@ def test_bad_sweeps(tmp_path):
     bad.write_text("name: x\ngrid: {encoder.m: [1]}\n")
     with pytest.raises(ConfigError, match="names no `experiment`"):
         load_sweep(bad)
+    bad.write_text("")
+    with pytest.raises(ConfigError, match=r"Sweep file .*bad.yaml.* is empty"):
+        load_sweep(bad)
+    bad.write_text("- a list\n")
+    with pytest.raises(ConfigError, match="must hold a mapping"):
+        load_sweep(bad)
     with pytest.raises(ConfigError, match="neither a sweep file nor a shipped sweep"):
         load_sweep("no-such-sweep")
 
