@@ -25,6 +25,8 @@ __all__ = [
     "by_constraint",
     "by_likelihood",
     "closest_to_demo",
+    "code_distances",
+    "measures",
     "solutions",
     "trajectories",
 ]
@@ -37,21 +39,23 @@ def _frame(run) -> pd.DataFrame:
     return pd.DataFrame(run.archive.data(return_type="pandas"))
 
 
+def _field(frame: pd.DataFrame, field: str) -> np.ndarray:
+    """``(n, dim)`` array of a vector field from its ``field_0 .. field_k`` columns."""
+    columns = sorted(
+        (c for c in frame.columns if c.startswith(f"{field}_")),
+        key=lambda c: int(c.rsplit("_", 1)[1]),
+    )
+    return frame[columns].to_numpy()
+
+
 def solutions(frame: pd.DataFrame) -> np.ndarray:
     """``(n, solution_dim)`` solutions of a search result (``solution_*`` columns)."""
-    columns = sorted(
-        (c for c in frame.columns if c.startswith("solution_")),
-        key=lambda c: int(c.rsplit("_", 1)[1]),
-    )
-    return frame[columns].to_numpy()
+    return _field(frame, "solution")
 
 
-def _measures(frame: pd.DataFrame) -> np.ndarray:
-    columns = sorted(
-        (c for c in frame.columns if c.startswith("measures_")),
-        key=lambda c: int(c.rsplit("_", 1)[1]),
-    )
-    return frame[columns].to_numpy()
+def measures(frame: pd.DataFrame) -> np.ndarray:
+    """``(n, d_z)`` codes of a search result (``measures_*`` columns)."""
+    return _field(frame, "measures")
 
 
 def trajectories(run, frame: pd.DataFrame, environment=None) -> TrajectoryBatch:
@@ -153,9 +157,7 @@ def closest_to_demo(
     frame = _frame(run)
     if valid_only:
         frame = frame[frame["valid"]]
-    frame = frame.assign(
-        distance=code_distances(run, _measures(frame), query, distance)
-    )
+    frame = frame.assign(distance=code_distances(run, measures(frame), query, distance))
     frame = frame.sort_values(
         ["distance", "objective"], ascending=[True, False], kind="stable"
     ).head(n)

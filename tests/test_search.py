@@ -44,7 +44,7 @@ def test_closest_to_a_demo_taken_from_the_archive_returns_that_elite_first(run):
         assert len(found) == 5
         assert found["distance"].iloc[0] == 0.0
         assert found["distance"].is_monotonic_increasing
-        np.testing.assert_array_equal(search._measures(found)[0], data["measures"][i])
+        np.testing.assert_array_equal(search.measures(found)[0], data["measures"][i])
     assert found.attrs["query_code"] == list(data["measures"][i])
 
 
