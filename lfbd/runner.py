@@ -491,9 +491,8 @@ def _write_config(config: ExperimentConfig, path: Path) -> None:
 
 
 def _write_run(result: Run, path: Path) -> None:
-    path.mkdir(parents=True, exist_ok=True)
+    """Writes the outputs of a run whose folder and ``config.yaml`` already exist."""
     config = result.config
-    _write_config(config, path)
     save_archive(
         path / "archive.npz",
         result.archive,
