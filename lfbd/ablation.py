@@ -46,6 +46,7 @@ from lfbd.config import (
     load_config,
     read_yaml_mapping,
 )
+from lfbd.overrides import OverrideError, as_overrides
 
 __all__ = [
     "PlannedRun",
@@ -73,6 +74,7 @@ class Sweep(BaseModel):
     set: dict[str, Any] = Field(default_factory=dict)
     metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
     folder: Path = Field(default=Path("."), exclude=True)
+    source: str = Field(default="sweep", exclude=True)
 
     def cell_overrides(self) -> list[dict[str, Any]]:
         """Every cell as a dict of dotted-key overrides (grid product, then cells)."""
@@ -141,7 +143,9 @@ def load_sweep(source: str | Path) -> Sweep:
         path = names[str(source)]
     raw = read_yaml_mapping(path, "Sweep file")
     try:
-        sweep = Sweep.model_validate({**raw, "folder": path.parent})
+        sweep = Sweep.model_validate(
+            {**raw, "folder": path.parent, "source": str(path)}
+        )
     except ValidationError as error:
         first = error.errors()[0]
         where = ".".join(str(p) for p in first["loc"])
@@ -194,18 +198,19 @@ def _execute(sweep: Sweep, planned: PlannedRun, overrides: list[str]) -> dict[st
     from lfbd.runner import run
 
     row: dict[str, Any] = {"cell": planned.label, **planned.cell, "seed": planned.seed}
-    cell_overrides = {
-        k: v for k, v in planned.cell.items() if k not in ("experiment", "label")
-    }
-    cell_overrides.update(sweep.set)
-    text_overrides = [f"{k}={json.dumps(v)}" for k, v in cell_overrides.items()]
-    text_overrides += overrides
+    cell = {k: v for k, v in planned.cell.items() if k not in ("experiment", "label")}
+    where = f"{sweep.source} cell {planned.label!r}:"
     start_wall, start_cpu = time.perf_counter(), time.process_time()
     try:
+        all_overrides = [
+            *as_overrides(cell, where),
+            *as_overrides(sweep.set, f"{sweep.source} set:"),
+            *as_overrides(overrides, "--set"),
+        ]
         config = load_config(
-            _base_of(sweep, planned.cell), text_overrides, seed=planned.seed
+            _base_of(sweep, planned.cell), all_overrides, seed=planned.seed
         )
-    except ConfigError as error:
+    except (ConfigError, OverrideError) as error:
         missing = isinstance(error.__cause__, plugins.PluginError) and (
             "Unknown" in str(error) or "Could not load" in str(error)
         )

@@ -186,6 +186,7 @@ def _compact(value):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from lfbd.overrides import Override, as_overrides
     from lfbd.runner import resume, run
 
     if args.resume is not None:
@@ -201,13 +202,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.config is None:
         raise ValueError("lfbd run needs a config (a YAML file or an experiment name).")
 
-    overrides = list(args.overrides)
+    overrides = as_overrides(args.overrides, "--set")
     if args.workers is not None or args.ray_address is not None:
-        overrides.append("evaluator.name=ray")
+        flag = "--workers" if args.workers is not None else "--ray-address"
+        overrides.append(Override("evaluator.name", "ray", source=flag))
     if args.workers is not None:
-        overrides.append(f"evaluator.workers={args.workers}")
+        overrides.append(
+            Override("evaluator.workers", args.workers, source="--workers")
+        )
     if args.ray_address is not None:
-        overrides.append(f"evaluator.address={args.ray_address}")
+        overrides.append(
+            Override("evaluator.address", args.ray_address, source="--ray-address")
+        )
     result = run(
         args.config,
         overrides=overrides,

@@ -1,6 +1,6 @@
-"""Experiment configs: YAML files merged and overridden with OmegaConf, validated
-into typed pydantic models, plugin sections checked against each plugin's own
-parameters.
+"""Experiment configs: YAML files merged and overridden (:mod:`lfbd.overrides`),
+validated into typed pydantic models, plugin sections checked against each plugin's
+own parameters.
 
 A config looks like::
 
@@ -16,23 +16,28 @@ A config looks like::
     evaluator: {name: local}
 
 Every plugin section is ``{name: <registry name>, **kwargs}``. A file may start from
-another with ``base: other.yaml`` (a path relative to the file); its keys are merged
-over the base's. Overrides are dotted keys, ``encoder.m=4`` or
-``emitters.0.sigma=0.3``, with YAML values.
+another with ``base: other.yaml`` (a path relative to the file, or a shipped
+experiment's name); its keys are merged over the base's. Overrides are dotted keys,
+``encoder.m=4`` or ``emitters.0.sigma=0.3``, with YAML values, ``~encoder.m`` to
+remove a key. A plugin section whose ``name`` changes starts empty, as a config group
+does in Hydra (see :mod:`lfbd.overrides`).
+
+YAML is read with :func:`lfbd.safe_yaml.load`: plain data only, bounded nesting and
+alias expansion, and no interpolation (a shared file cannot pull environment
+variables or other files into a config).
 """
 
 from __future__ import annotations
 
+import copy
 import difflib
 import inspect
+import re
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -42,7 +47,14 @@ from pydantic import (
     model_validator,
 )
 
-from lfbd import plugins
+from lfbd import plugins, safe_yaml
+from lfbd.overrides import (
+    Override,
+    OverrideError,
+    apply_overrides,
+    as_overrides,
+    merge,
+)
 
 __all__ = [
     "CheckpointSection",
@@ -58,7 +70,17 @@ __all__ = [
 
 
 class ConfigError(ValueError):
-    """A config is malformed; the message is one sentence naming the key or file."""
+    """A config is malformed; the message is one sentence naming the key or file.
+
+    Attributes:
+        key: Where in the section at fault the error lies, when known (e.g.
+            ``("m",)`` for ``encoder.m``), so that the caller can name the override
+            that set it.
+    """
+
+    def __init__(self, message: str, *, key: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.key = key
 
 
 class PluginSection(BaseModel):
@@ -121,7 +143,7 @@ class ExperimentConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     name: str = Field(min_length=1)
-    seed: int = 0
+    seed: int = Field(default=0, ge=0)
     evaluations: int = Field(gt=0)
     initial_samples: int = Field(ge=0)
     batch_size: int = Field(gt=0)
@@ -224,26 +246,31 @@ def check_plugin_section(kind: str, section: PluginSection, where: str) -> Any:
     try:
         obj = plugins.load(kind, section.name)
     except plugins.PluginError as error:
-        raise ConfigError(f"{where}.name: {error}") from error
+        raise ConfigError(f"{where}.name: {error}", key=("name",)) from error
     accepted, required, open_ended = plugin_parameters(obj)
     supplied = _SUPPLIED_BY_LFBD[kind]
     user_accepted = accepted - supplied
     for key in section.kwargs:
         if key in supplied:
             raise ConfigError(
-                f"{where}.{key} is set by lfbd itself and cannot be configured."
+                f"{where}.{key} is set by lfbd itself and cannot be configured.",
+                key=(key,),
             )
         if not open_ended and key not in accepted:
             close = difflib.get_close_matches(key, sorted(user_accepted), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ConfigError(
                 f"{where}.{key} is not a parameter of {kind[:-1]} {section.name!r}."
-                f"{hint} Its parameters: {', '.join(sorted(user_accepted)) or 'none'}."
+                f"{hint} Its parameters: {', '.join(sorted(user_accepted)) or 'none'}.",
+                key=(key,),
             )
     hints = _type_hints(obj)
     for key, value in section.kwargs.items():
         if key in hints:
-            _check_type(hints[key], value, f"{where}.{key}")
+            try:
+                _check_type(hints[key], value, f"{where}.{key}")
+            except ConfigError as error:
+                raise ConfigError(str(error), key=(key,)) from error
     missing = sorted(required - supplied - set(section.kwargs))
     if missing:
         raise ConfigError(
@@ -257,7 +284,7 @@ def _type_hints(obj: Any) -> dict[str, Any]:
     """Resolved parameter annotations of a plugin class (``__init__``) or factory."""
     target = obj.__init__ if inspect.isclass(obj) else obj
     try:
-        return typing.get_type_hints(target)
+        return typing.get_type_hints(target, include_extras=True)
     except Exception:  # unresolvable annotations: leave the checks to the plugin
         return {}
 
@@ -300,6 +327,8 @@ def experiment_names() -> dict[str, Path]:
 def _resolve_path(source: str | Path) -> Path:
     path = Path(source)
     if path.suffix in {".yaml", ".yml"} or path.exists():
+        if path.is_dir():
+            raise ConfigError(f"Config {str(path)!r} is a folder, not a YAML file.")
         if not path.is_file():
             raise ConfigError(f"Config file {str(path)!r} does not exist.")
         return path
@@ -315,124 +344,166 @@ def _resolve_path(source: str | Path) -> Path:
 
 
 def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
-    """The top-level mapping of a YAML file.
+    """The top-level mapping of a YAML file, read with :func:`lfbd.safe_yaml.load`.
 
     Raises:
-        ConfigError: Invalid YAML, an empty file or a top level that is not a mapping;
-            the message starts with ``what`` and the path.
+        ConfigError: An unreadable file, invalid YAML, nesting or aliases beyond the
+            limits of :mod:`lfbd.safe_yaml`, an empty file or a top level that is
+            not a mapping; the message starts with ``what`` and the path.
     """
+    label = f"{what} {str(path)!r}"
+    if path.is_dir():
+        raise ConfigError(f"{label} is a folder, not a YAML file.")
     try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise ConfigError(f"{what} {str(path)!r} is not valid YAML: {error}") from error
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{label} is not a UTF-8 text file.") from error
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise ConfigError(f"{label} cannot be read: {reason}.") from error
+    try:
+        raw = safe_yaml.load(text, label)
+    except safe_yaml.UnsafeYAMLError as error:
+        raise ConfigError(str(error)) from error
     if raw is None:
-        raise ConfigError(f"{what} {str(path)!r} is empty.")
+        raise ConfigError(f"{label} is empty.")
     if not isinstance(raw, dict):
-        raise ConfigError(f"{what} {str(path)!r} must hold a mapping at top level.")
+        raise ConfigError(f"{label} must hold a mapping at top level.")
     return raw
 
 
-def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> DictConfig:
+def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """A config file with its ``base:`` chain merged (see :func:`overrides.merge`)."""
     path = path.resolve()
     if path in seen:
         raise ConfigError(f"Config {str(path)!r} includes itself through 'base'.")
     raw = read_yaml_mapping(path)
     base = raw.pop("base", None)
-    config = OmegaConf.create(raw)
-    if base is not None:
-        parent = _load_yaml(path.parent / str(base), (*seen, path))
-        config = OmegaConf.merge(parent, config)
-    return config
+    if base is None:
+        return raw
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"{str(path)!r}: 'base' must be a file name, got {base!r}.")
+    parent_path = path.parent / base
+    if not parent_path.is_file() and not parent_path.is_dir():
+        # `base: planning-multimodal` names a shipped experiment.
+        names = experiment_names()
+        if base in names:
+            parent_path = names[base]
+    if parent_path.is_dir():
+        raise ConfigError(f"{str(path)!r}: base {base!r} is a folder, not a YAML file.")
+    if not parent_path.is_file():
+        raise ConfigError(
+            f"{str(path)!r}: base {base!r} is neither a file next to it nor a known "
+            "experiment."
+        )
+    return merge(_load_yaml(parent_path, (*seen, path)), raw)
 
 
-def _apply_overrides(
-    config: DictConfig, overrides: Mapping[str, Any] | Sequence[str] | None
-) -> DictConfig:
-    if not overrides:
-        return config
-    items: list[tuple[str, Any]]
-    if isinstance(overrides, Mapping):
-        items = list(overrides.items())
-    else:
-        items = []
-        for text in overrides:
-            key, sep, value = str(text).partition("=")
-            if not sep or not key.strip():
-                raise ConfigError(f"Override {text!r} is not of the form key=value.")
-            items.append((key.strip(), yaml.safe_load(value) if value else None))
-    for key, value in items:
-        try:
-            OmegaConf.update(config, key, value, merge=True, force_add=True)
-        except (OmegaConfBaseException, ValueError, IndexError, KeyError) as error:
-            raise ConfigError(
-                f"Cannot apply override {key}={value!r}: {error}"
-            ) from error
-    return config
-
-
-def _describe_validation_error(error: ValidationError, source: str) -> str:
+def _describe_validation_error(
+    error: ValidationError, source: Callable[[tuple[str, ...], str], str]
+) -> str:
     # A misspelt key also makes the key it stood for "missing": name the misspelling.
     errors = sorted(error.errors(), key=lambda e: e["type"] != "extra_forbidden")
     first = errors[0]
-    location = ".".join(str(part) for part in first["loc"]) or "config"
+    loc = tuple(str(part) for part in first["loc"])
+    location = ".".join(loc) or "config"
     if first["type"] == "extra_forbidden":
         sections = {"checkpoint": CheckpointSection, "demos": DemosSection}
-        model = sections.get(str(first["loc"][0]), ExperimentConfig)
-        if len(first["loc"]) == 1:
+        model = sections.get(loc[0], ExperimentConfig)
+        if len(loc) == 1:
             model = ExperimentConfig
         known = sorted(model.model_fields)
-        key = str(first["loc"][-1])
-        close = difflib.get_close_matches(key, known, n=1)
+        close = difflib.get_close_matches(loc[-1], known, n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
-        return f"{source}: unknown config key {location!r}.{hint}"
+        return f"{source(loc, '')}: unknown config key {location!r}.{hint}"
     if first["type"] == "missing":
-        return f"{source}: required config key {location!r} is missing."
+        return f"{source(loc, '')}: required config key {location!r} is missing."
     value = first.get("input")
     message = first["msg"].removeprefix("Value error, ")
     if first["type"].startswith("value_error") or location == "config":
-        return f"{source}: {message}."
-    return f"{source}: config key {location!r} = {value!r}: {message}."
+        return f"{source(loc, message)}: {message}."
+    return f"{source(loc, message)}: config key {location!r} = {value!r}: {message}."
+
+
+def _attribution(
+    label: str, overrides: Sequence[Override]
+) -> Callable[[tuple[str, ...], str], str]:
+    """Names what caused an error at a config location: the last override that set
+    that location (or a key above or below it), else the config's file."""
+
+    def source(loc: tuple[str, ...], message: str) -> str:
+        for override in reversed(overrides):
+            path = override.path
+            n = min(len(path), len(loc))
+            if loc and path[:n] == loc[:n]:
+                return override.describe()
+            if not loc and re.search(rf"\b{re.escape(path[0])}\b", message):
+                return override.describe()
+        return label
+
+    return source
 
 
 def load_config(
     source: str | Path | Mapping[str, Any],
-    overrides: Mapping[str, Any] | Sequence[str] | None = None,
+    overrides: Mapping[str, Any] | Sequence[str | Override] | None = None,
     *,
     seed: int | None = None,
 ) -> ExperimentConfig:
     """Loads, merges, overrides and validates an experiment config.
 
+    Plugin sections follow config-group semantics (:mod:`lfbd.overrides`): a
+    section whose ``name`` changes starts empty.
+
     Args:
         source: A YAML path, a short experiment name (``planning-multimodal``) or a
             dict.
-        overrides: ``["key.sub=value", ...]`` or ``{"key.sub": value}``.
+        overrides: ``["key.sub=value", "~key", ...]``, ``{"key.sub": value}`` or
+            :class:`~lfbd.overrides.Override` objects (which name their source, such
+            as ``--set key=value``, in messages).
         seed: Replaces the config's ``seed``.
 
     Raises:
-        ConfigError: One sentence naming the file, key or value at fault.
+        ConfigError: One sentence naming the file, override, key or value at fault.
     """
     if isinstance(source, Mapping):
         label = "config"
-        config = OmegaConf.create(dict(source))
+        tree = copy.deepcopy(dict(source))
     else:
         path = _resolve_path(source)
         label = str(path)
-        config = _load_yaml(path)
-    config = _apply_overrides(config, overrides)
-    if seed is not None:
-        config.seed = int(seed)
+        tree = _load_yaml(path)
     try:
-        plain = OmegaConf.to_container(config, resolve=True)
-    except OmegaConfBaseException as error:
-        raise ConfigError(f"{label}: {error}") from error
+        applied = as_overrides(overrides)
+        if seed is not None:
+            applied.append(Override("seed", int(seed), source=f"seed {seed}"))
+        apply_overrides(tree, applied)
+    except OverrideError as error:
+        raise ConfigError(str(error)) from error
+    source_of = _attribution(label, applied)
     try:
-        experiment = ExperimentConfig.model_validate(plain)
+        experiment = ExperimentConfig.model_validate(tree)
     except ValidationError as error:
-        raise ConfigError(_describe_validation_error(error, label)) from error
-    check_plugin_section("environments", experiment.environment, "environment")
-    check_plugin_section("encoders", experiment.encoder, "encoder")
-    check_plugin_section("archives", experiment.archive, "archive")
-    for i, emitter in enumerate(experiment.emitters):
-        check_plugin_section("emitters", emitter, f"emitters.{i}")
-    check_plugin_section("evaluators", experiment.evaluator, "evaluator")
+        raise ConfigError(_describe_validation_error(error, source_of)) from error
+    sections = [
+        ("environments", experiment.environment, ("environment",)),
+        ("encoders", experiment.encoder, ("encoder",)),
+        ("archives", experiment.archive, ("archive",)),
+        *(
+            ("emitters", emitter, ("emitters", str(i)))
+            for i, emitter in enumerate(experiment.emitters)
+        ),
+        ("evaluators", experiment.evaluator, ("evaluator",)),
+    ]
+    for kind, section, where in sections:
+        try:
+            check_plugin_section(kind, section, ".".join(where))
+        except ConfigError as error:
+            loc = (*where, *error.key)
+            culprit = source_of(loc, str(error))
+            if culprit == label and not isinstance(source, Mapping):
+                raise ConfigError(f"{label}: {error}") from error.__cause__
+            if culprit != label:
+                raise ConfigError(f"{culprit}: {error}") from error.__cause__
+            raise
     return experiment

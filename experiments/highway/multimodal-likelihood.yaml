@@ -2,5 +2,7 @@
 base: multimodal.yaml
 name: highway-multimodal-likelihood
 encoder:
-  name: gmm-topm-likelihood
+  name: gmm-topm-likelihood   # a new encoder: its section starts empty
+  n_components: 20
+  m: 6
   likelihood_bins: 10

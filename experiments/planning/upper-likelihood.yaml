@@ -2,5 +2,7 @@
 base: upper.yaml
 name: planning-upper-likelihood
 encoder:
-  name: gmm-topm-likelihood
+  name: gmm-topm-likelihood   # a new encoder: its section starts empty
+  n_components: 10
+  m: 6
   likelihood_bins: 10

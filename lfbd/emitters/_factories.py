@@ -13,11 +13,17 @@ ever mutate elites.
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
+from pydantic import Field
 from ribs.archives import ArchiveBase
 from ribs.emitters import EvolutionStrategyEmitter, GaussianEmitter, IsoLineEmitter
 
-__all__ = ["cma_me", "gaussian", "iso_line"]
+__all__ = ["PositiveFinite", "cma_me", "gaussian", "iso_line"]
+
+#: A step size: finite and greater than 0 (checked when a config is validated).
+PositiveFinite = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 
 
 def _centre(bounds: np.ndarray) -> np.ndarray:
@@ -36,7 +42,7 @@ def gaussian(
     bounds: np.ndarray,
     batch_size: int,
     seed: int | None = None,
-    sigma: float | list[float] = 0.5,
+    sigma: PositiveFinite | list[PositiveFinite] = 0.5,
 ) -> GaussianEmitter:
     """The paper's mutation: Gaussian noise (std ``sigma``) on uniformly chosen elites,
     clipped to the parameter bounds (:class:`ribs.emitters.GaussianEmitter`)."""
@@ -56,8 +62,8 @@ def iso_line(
     bounds: np.ndarray,
     batch_size: int,
     seed: int | None = None,
-    iso_sigma: float = 0.1,
-    line_sigma: float = 0.2,
+    iso_sigma: PositiveFinite = 0.1,
+    line_sigma: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.2,
 ) -> IsoLineEmitter:
     """Iso+line-DD variation (Vassiliades & Mouret 2018).
 
@@ -80,7 +86,7 @@ def cma_me(
     bounds: np.ndarray,
     batch_size: int,
     seed: int | None = None,
-    sigma0: float = 0.5,
+    sigma0: PositiveFinite = 0.5,
     ranker: str = "2imp",
     selection_rule: str = "filter",
     restart_rule: str | int = "no_improvement",

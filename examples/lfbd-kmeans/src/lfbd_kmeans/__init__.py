@@ -1,0 +1,82 @@
+"""Top-m k-means codes: an example third-party encoder for lfbd."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from sklearn.cluster import KMeans
+from sklearn.utils.validation import check_is_fitted
+
+from lfbd.encoders import SENTINEL, Encoder, MeasureSpace, top_m_code
+from lfbd.trajectories import as_trajectory_batch
+
+__all__ = ["KMeansTopMEncoder"]
+
+
+class KMeansTopMEncoder(Encoder):
+    """Code = the ``m`` k-means clusters most of a trajectory's states fall into.
+
+    Args:
+        n_clusters: Number of k-means clusters K.
+        m: Code length.
+        n_init: k-means restarts (scikit-learn's ``n_init``).
+        random_state: Seed of the k-means initialisation.
+    """
+
+    def __init__(
+        self,
+        *,
+        n_clusters: int = 20,
+        m: int = 6,
+        n_init: int = 4,
+        random_state: int = 0,
+    ) -> None:
+        self.n_clusters = n_clusters
+        self.m = m
+        self.n_init = n_init
+        self.random_state = random_state
+
+    def fit(self, demos) -> KMeansTopMEncoder:
+        """Clusters every demonstration state; returns ``self``."""
+        if not 1 <= self.m <= self.n_clusters:
+            raise ValueError(
+                f"m must lie in [1, n_clusters={self.n_clusters}], got {self.m}."
+            )
+        batch = as_trajectory_batch(demos)
+        self.kmeans_ = KMeans(
+            n_clusters=self.n_clusters,
+            n_init=self.n_init,
+            random_state=self.random_state,
+        ).fit(batch.states)
+        self.state_dim_ = batch.state_dim
+        return self
+
+    def encode_and_score(self, trajectories) -> tuple[np.ndarray, np.ndarray]:
+        """``(n, m)`` codes and ``(n,)`` minus mean squared distances to the centres."""
+        check_is_fitted(self, "kmeans_")
+        batch = self._as_batch(trajectories, self.state_dim_, "Trajectories")
+        centres = self.kmeans_.cluster_centers_
+        squared = ((batch.states[:, None, :] - centres[None]) ** 2).sum(axis=2)
+        nearest = squared.argmin(axis=1)
+        owner = np.repeat(np.arange(len(batch)), batch.lengths)
+        counts = np.zeros((len(batch), self.n_clusters), dtype=np.int64)
+        np.add.at(counts, (owner, nearest), 1)
+        closeness = -np.bincount(owner, squared.min(axis=1), minlength=len(batch))
+        score = closeness / np.maximum(batch.lengths, 1)
+        return top_m_code(counts, self.m).astype(np.float64), score
+
+    @property
+    def measure_space(self) -> MeasureSpace:
+        """``m`` integer dimensions in ``[-1, K-1]``; K!/(K-m)! full codes."""
+        check_is_fitted(self, "kmeans_")
+        return MeasureSpace(
+            low=np.full(self.m, float(SENTINEL)),
+            high=np.full(self.m, float(self.n_clusters - 1)),
+            discrete=True,
+            n_codes=math.perm(self.n_clusters, self.m),
+        )
+
+    def distance(self, z_a: np.ndarray, z_b: np.ndarray) -> np.ndarray:
+        """Share of code positions that differ (0 for equal codes, 1 at most)."""
+        return np.mean(np.asarray(z_a) != np.asarray(z_b), axis=-1)

@@ -1,0 +1,112 @@
+"""YAML from strangers: ``yaml.safe_load`` plus limits on nesting and expanded size.
+
+``yaml.safe_load`` builds no Python objects beyond plain data, but it keeps aliases as
+shared references, so a few hundred bytes of nested aliases (a "billion laughs" file)
+stand for a document of billions of nodes: anything that copies or walks the result
+(merging, validation, ``yaml.safe_dump``) then runs out of memory. Deep nesting makes
+PyYAML's recursive composer raise ``RecursionError``. :func:`load` refuses both with
+one sentence before the document is used.
+
+Example::
+
+    from lfbd.safe_yaml import load
+
+    load("{name: gmm-topm, m: 4}", "--set encoder=...")   # {'name': 'gmm-topm', 'm': 4}
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import yaml
+
+__all__ = ["MAX_DEPTH", "MAX_NODES", "UnsafeYAMLError", "load"]
+
+#: Deepest nesting of mappings and lists accepted.
+MAX_DEPTH = 64
+#: Most nodes (scalars, mappings, lists) accepted, with every alias expanded.
+MAX_NODES = 200_000
+
+
+class UnsafeYAMLError(ValueError):
+    """A YAML text is invalid, nested too deeply or expands too far."""
+
+
+class _TooDeep(yaml.YAMLError):
+    pass
+
+
+class _LimitedLoader(yaml.SafeLoader):
+    """A SafeLoader whose composer refuses nesting beyond :data:`MAX_DEPTH`."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):  # type: ignore[override]
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise _TooDeep(f"line {mark.line + 1}")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _expanded_size(value: Any) -> int:
+    """Nodes of ``value`` with shared sub-trees counted once per use.
+
+    Each distinct container is sized once (memoised by identity), so a document of
+    10^9 expanded nodes is measured in time linear in its text.
+    """
+    sizes: dict[int, int] = {}
+
+    def size(node: Any) -> int:
+        if isinstance(node, dict):
+            children = [*node.keys(), *node.values()]
+        elif isinstance(node, list):
+            children = node
+        else:
+            return 1
+        key = id(node)
+        if key not in sizes:
+            sizes[key] = 1 + sum(size(child) for child in children)
+        return sizes[key]
+
+    return size(value)
+
+
+def load(text: str, source: str) -> Any:
+    """Parses ``text`` as YAML into plain data (dicts, lists, scalars).
+
+    Args:
+        text: The YAML text.
+        source: What the text is (a file name, ``--set key=value``) for messages.
+
+    Raises:
+        UnsafeYAMLError: Invalid YAML, nesting deeper than :data:`MAX_DEPTH` or more
+            than :data:`MAX_NODES` nodes once aliases are expanded; the message
+            names ``source``.
+    """
+    loader = _LimitedLoader(text)
+    try:
+        value = loader.get_single_data()
+    except _TooDeep as error:
+        raise UnsafeYAMLError(
+            f"{source} is nested deeper than {MAX_DEPTH} levels ({error}); "
+            "refusing to load it."
+        ) from error
+    except yaml.YAMLError as error:
+        raise UnsafeYAMLError(f"{source} is not valid YAML: {error}") from error
+    except RecursionError as error:  # pragma: no cover - the depth limit comes first
+        raise UnsafeYAMLError(f"{source} is nested too deeply.") from error
+    finally:
+        loader.dispose()
+    nodes = _expanded_size(value)
+    if nodes > MAX_NODES:
+        raise UnsafeYAMLError(
+            f"{source} expands to more than {MAX_NODES} values (aliases included); "
+            "refusing to load it."
+        )
+    return value
