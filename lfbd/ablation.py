@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import re
 import time
 import traceback
@@ -109,11 +110,18 @@ class PlannedRun:
 
     @property
     def finished(self) -> bool:
-        """Whether the run folder holds a completed run (its ``summary.json``)."""
+        """Whether the run folder holds a completed run whose post-run steps
+        (analysis, plots) are done too (its ``summary.json``)."""
         summary = self.path / "summary.json"
         if not summary.is_file():
             return False
-        return json.loads(summary.read_text()).get("completed", True) is not False
+        try:
+            figures = json.loads(summary.read_text())
+        except ValueError:
+            return False
+        return figures.get("completed", True) is not False and not figures.get(
+            "pending"
+        )
 
 
 def sweep_names() -> dict[str, Path]:
@@ -220,7 +228,8 @@ def _execute(sweep: Sweep, planned: PlannedRun, overrides: list[str]) -> dict[st
             "error": str(error),
         }
     try:
-        result = run(config, out=planned.path, progress=False)
+        # An unfinished earlier attempt in this folder is lfbd's own: start afresh.
+        result = run(config, out=planned.path, progress=False, overwrite=True)
     except Exception as error:  # a failing run is recorded; the sweep goes on
         last = traceback.format_exception_only(type(error), error)[-1].strip()
         return {**row, "status": "failed", "error": last}
@@ -299,7 +308,13 @@ def run_sweep(
             todo.append(i)
     overrides = list(overrides)
     if parallel > 1 and len(todo) > 1:
-        with ProcessPoolExecutor(parallel, mp_context=get_context("spawn")) as pool:
+        threads = max(1, (os.cpu_count() or 1) // parallel)
+        with ProcessPoolExecutor(
+            parallel,
+            mp_context=get_context("spawn"),
+            initializer=_limit_threads,
+            initargs=(threads,),
+        ) as pool:
             futures = {
                 i: pool.submit(_execute, sweep, planned[i], overrides) for i in todo
             }
@@ -317,6 +332,18 @@ def run_sweep(
     (root / "table.md").write_text(_markdown(table, results, sweep))
     _plot(table, sweep, root)
     return results
+
+
+def _limit_threads(threads: int) -> None:
+    """Caps a sweep worker's numba and BLAS/OpenMP threads, so that ``parallel``
+    processes share the cores instead of each using all of them."""
+    for name in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ[name] = str(threads)
+    import numba
+    from threadpoolctl import threadpool_limits
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    threadpool_limits(threads)
 
 
 def _log_row(log, i: int, total: int, row: dict[str, Any]) -> None:

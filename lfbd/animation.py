@@ -8,10 +8,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lfbd.run_folder import atomic_path
+
 if TYPE_CHECKING:
     from lfbd.runner import Run
 
-__all__ = ["elite_by_rank", "render_elite", "write_gif"]
+__all__ = ["elite_by_index", "elite_by_rank", "render_elite", "write_gif"]
 
 
 def elite_by_rank(run: Run, rank: int, *, valid_only: bool = False) -> dict:
@@ -32,6 +34,22 @@ def elite_by_rank(run: Run, rank: int, *, valid_only: bool = False) -> dict:
     return {name: arr[order[rank]] for name, arr in data.items()}
 
 
+def elite_by_index(run: Run, index: int) -> dict:
+    """The elite in archive cell ``index`` (the ``index`` column of search results).
+
+    Raises:
+        ValueError: No elite occupies that cell.
+    """
+    data = run.archive.data()
+    rows = np.flatnonzero(data["index"] == index)
+    if len(rows) == 0:
+        raise ValueError(
+            f"--index {index}: no elite has archive index {index} (see the 'index' "
+            "column of `lfbd search` results)."
+        )
+    return {name: arr[rows[0]] for name, arr in data.items()}
+
+
 def write_gif(frames: Sequence[np.ndarray], path: str | Path, fps: float = 10) -> Path:
     """Writes ``(H, W, 3)`` uint8 frames as a looping GIF (Pillow)."""
     from PIL import Image
@@ -40,20 +58,32 @@ def write_gif(frames: Sequence[np.ndarray], path: str | Path, fps: float = 10) -
         raise ValueError("No frames to write.")
     images = [Image.fromarray(np.asarray(frame, dtype=np.uint8)) for frame in frames]
     path = Path(path)
-    images[0].save(
-        path,
-        save_all=True,
-        append_images=images[1:],
-        duration=int(1000 / fps),
-        loop=0,
-    )
+    with atomic_path(path) as tmp:
+        images[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(1000 / fps),
+            loop=0,
+        )
     return path
 
 
 def render_elite(
-    run: Run, rank: int, path: str | Path, *, valid_only: bool = False, fps: float = 10
+    run: Run,
+    rank: int,
+    path: str | Path,
+    *,
+    valid_only: bool = False,
+    fps: float = 10,
+    index: int | None = None,
 ) -> Path:
-    """Renders the ``rank``-th best elite's rollout to a GIF at ``path``."""
-    elite = elite_by_rank(run, rank, valid_only=valid_only)
+    """Renders the ``rank``-th best elite's rollout (or, with ``index``, the elite
+    of that archive cell) to a GIF at ``path``."""
+    if index is not None:
+        elite = elite_by_index(run, index)
+    else:
+        elite = elite_by_rank(run, rank, valid_only=valid_only)
     frames = run.environment.render_frames(elite["solution"])
     return write_gif(frames, path, fps)

@@ -8,6 +8,7 @@
     lfbd search runs/planning-multimodal --match-demo demo.csv --n 5
     lfbd search runs/planning-multimodal --likelihood most --n 10
     lfbd analyse runs/planning-multimodal
+    lfbd plot runs/planning-multimodal
     lfbd ablate encodings --seeds 0 1 --set evaluations=20000
     lfbd plugins
     lfbd experiments
@@ -25,6 +26,8 @@ from lfbd import plugins
 __all__ = ["main"]
 
 EXIT_BAD_INPUT = 2
+#: ``lfbd ablate``: some runs failed or some cells were skipped.
+EXIT_RUNS_FAILED = 1
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -63,6 +66,11 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=None, help="run folder (default runs/<name>)")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     run.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="empty the run folder first when it holds an earlier lfbd run",
+    )
+    run.add_argument(
         "--workers",
         type=int,
         default=None,
@@ -85,6 +93,13 @@ def _build_parser() -> argparse.ArgumentParser:
         default=0,
         metavar="N",
         help="the elite with the N-th highest reward (0: the best)",
+    )
+    render.add_argument(
+        "--index",
+        type=int,
+        default=None,
+        metavar="I",
+        help="the elite in archive cell I (the 'index' column of `lfbd search`)",
     )
     render.add_argument(
         "--valid-only", action="store_true", help="rank valid elites only"
@@ -122,8 +137,19 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     search.add_argument(
         "--distance",
-        default="bhattacharyya",
-        choices=["bhattacharyya", "euclidean", "hamming"],
+        default="encoder",
+        choices=["encoder", "hamming", "euclidean"],
+        help="how codes are compared (--match-demo): 'encoder' is the encoder's own "
+        "distance (for the GMM encoders the mean Bhattacharyya distance between "
+        "position-matched mixture components), 'hamming' the share of code "
+        "positions that differ, 'euclidean' the straight-line distance, for "
+        "continuous codes only (such as gmm-frequency's visitation fractions)",
+    )
+    search.add_argument(
+        "--name",
+        default=None,
+        help="file name stem of this search's outputs (default: from the query); "
+        "an existing name gets a numbered suffix, so no search overwrites another",
     )
     search.add_argument(
         "--all",
@@ -139,6 +165,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "analyse", help="demonstration coverage and modes of a run's archive"
     )
     analyse.add_argument("run_dir", help="a run folder written by `lfbd run`")
+
+    plot = commands.add_parser("plot", help="(re)draw a run's plots")
+    plot.add_argument("run_dir", help="a run folder written by `lfbd run`")
 
     ablate = commands.add_parser("ablate", help="run every (cell, seed) of a sweep")
     ablate.add_argument("sweep", help="a sweep YAML file or a shipped sweep's name")
@@ -190,10 +219,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from lfbd.runner import resume, run
 
     if args.resume is not None:
-        if args.config or args.overrides or args.seed is not None or args.out:
+        if (
+            args.config
+            or args.overrides
+            or args.seed is not None
+            or args.out
+            or args.overwrite
+        ):
             raise ValueError(
                 "--resume continues a run with its own config; give no config, "
-                "--set, --seed or --out with it."
+                "--set, --seed, --out or --overwrite with it."
             )
         result = resume(args.resume, progress=not args.no_progress)
         print(json.dumps(_compact(result.summary), indent=2))
@@ -220,6 +255,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out=args.out,
         seed=args.seed,
         progress=not args.no_progress,
+        overwrite=args.overwrite,
     )
     print(json.dumps(_compact(result.summary), indent=2))
     print(f"Run folder: {result.path}")
@@ -233,9 +269,19 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from lfbd.runner import load_run
 
     run = load_run(args.run_dir)
-    out = Path(args.out) if args.out else Path(args.run_dir) / f"elite-{args.elite}.gif"
+    default = (
+        f"elite-{args.elite}.gif" if args.index is None else f"index-{args.index}.gif"
+    )
+    out = Path(args.out) if args.out else Path(args.run_dir) / default
     try:
-        render_elite(run, args.elite, out, valid_only=args.valid_only, fps=args.fps)
+        render_elite(
+            run,
+            args.elite,
+            out,
+            valid_only=args.valid_only,
+            fps=args.fps,
+            index=args.index,
+        )
     except NotImplementedError as error:
         raise ValueError(str(error)) from error
     print(f"Wrote {out}")
@@ -246,24 +292,26 @@ def _cmd_search(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     import numpy as np
-    import yaml
 
-    from lfbd import search
+    from lfbd import safe_yaml, search
     from lfbd.plots import plot_search
+    from lfbd.run_folder import atomic_path, atomic_write_text
     from lfbd.runner import load_run
 
+    if args.n is not None and args.n < 1:
+        raise ValueError(f"--n must be at least 1, got {args.n}.")
     run = load_run(args.run_dir)
     out = Path(args.out) if args.out else Path(args.run_dir) / "search"
-    out.mkdir(parents=True, exist_ok=True)
     query_states = None
     environment = run.environment
     if args.constraint is not None:
-        spec = yaml.safe_load(args.constraint)
-        frame = search.by_constraint(run, spec)
+        spec = safe_yaml.load(args.constraint, "--constraint")
+        environment = search.as_environment(spec)
+        frame = search.by_constraint(run, environment)
         if args.n is not None:
             frame = frame.head(args.n)
-        environment = search.as_environment(spec)
-        stem, title = "constraint", f"{len(frame)} elites valid in {args.constraint}"
+        stem = f"constraint-{_slug(args.constraint)}"
+        title = f"{len(frame)} elites valid in {args.constraint}"
         values, label = frame["constraint_reward"].to_numpy(), "reward there"
     elif args.match_demo is not None:
         from lfbd.trajectory_files import load_trajectory
@@ -276,7 +324,8 @@ def _cmd_search(args: argparse.Namespace) -> int:
             distance=args.distance,
             valid_only=args.valid_only,
         )
-        stem, title = "match-demo", f"{len(frame)} elites closest to {args.match_demo}"
+        stem = f"match-demo-{_slug(Path(args.match_demo).stem)}"
+        title = f"{len(frame)} elites closest to {args.match_demo}"
         values, label = frame["distance"].to_numpy(), f"{args.distance} distance"
     else:
         frame = search.by_likelihood(
@@ -290,8 +339,11 @@ def _cmd_search(args: argparse.Namespace) -> int:
             f"{args.likelihood} likely elites",
         )
         values, label = frame["log_likelihood"].to_numpy(), "average log-likelihood"
-    frame.to_csv(out / f"{stem}.csv", index=False)
-    (out / f"{stem}.json").write_text(frame.to_json(orient="records", indent=1))
+    out.mkdir(parents=True, exist_ok=True)
+    stem = _free_stem(out, _slug(args.name) if args.name else stem)
+    with atomic_path(out / f"{stem}.csv") as tmp:
+        frame.to_csv(tmp, index=False)
+    atomic_write_text(out / f"{stem}.json", frame.to_json(orient="records", indent=1))
     found = search.trajectories(run, frame, environment) if len(frame) else []
     plot_search(
         environment,
@@ -320,17 +372,60 @@ def _cmd_search(args: argparse.Namespace) -> int:
     return 0
 
 
+def _slug(text: str) -> str:
+    """A file-name-safe version of ``text``."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9_.=+-]+", "_", text).strip("_.")[:80] or "query"
+
+
+def _free_stem(folder, stem: str) -> str:
+    """``stem``, or ``stem-2``, ``stem-3``, ... if files of that stem exist."""
+    candidate, k = stem, 1
+    while any(folder.glob(f"{candidate}.*")):
+        k += 1
+        candidate = f"{stem}-{k}"
+    return candidate
+
+
 def _cmd_analyse(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from lfbd.analysis import analyse
-    from lfbd.runner import load_run
+    from lfbd.run_folder import RunFolder, atomic_write_text
+    from lfbd.runner import load_run, write_summary
 
-    result = analyse(load_run(args.run_dir))
-    path = Path(args.run_dir) / "analysis.json"
-    path.write_text(json.dumps(result, indent=2) + "\n")
+    run = load_run(args.run_dir)
+    result = analyse(run)
+    with RunFolder.open(args.run_dir) as folder:
+        path = folder.path / "analysis.json"
+        atomic_write_text(path, json.dumps(result, indent=2) + "\n")
+        if run.summary:  # the summary of the run carries its analysis too
+            run.summary["analysis"] = result
+            _done(run.summary, "analysis")
+            write_summary(run.summary, folder.path)
     print(json.dumps(_compact(result), indent=2))
     print(f"Wrote {path}")
+    return 0
+
+
+def _done(summary: dict, step: str) -> None:
+    """Removes ``step`` from the summary's list of post-run steps still to do."""
+    if step in summary.get("pending", []):
+        summary["pending"] = [p for p in summary["pending"] if p != step]
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from lfbd.plots import plot_run
+    from lfbd.run_folder import RunFolder
+    from lfbd.runner import load_run, write_summary
+
+    run = load_run(args.run_dir)
+    with RunFolder.open(args.run_dir) as folder:
+        written = plot_run(run, folder.path)
+        if run.summary:
+            _done(run.summary, "plots")
+            write_summary(run.summary, folder.path)
+    for path in written:
+        print(f"Wrote {path}")
     return 0
 
 
@@ -359,7 +454,26 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     )
     counts = results["status"].value_counts().to_dict()
     print(", ".join(f"{n} {s}" for s, n in counts.items()))
+    problems = results[results["status"] != "done"]
+    if len(problems):
+        for _, row in problems.iterrows():
+            print(
+                f"lfbd: {row['cell']} seed {row['seed']} {row['status']}: "
+                f"{row['error']}",
+                file=sys.stderr,
+            )
+        return EXIT_RUNS_FAILED
     return 0
+
+
+def _plugin_problem(kind: str, name: str) -> str:
+    """Why a listed plugin cannot be used, or "" when it can."""
+    try:
+        obj = plugins.load(kind, name)
+    except plugins.PluginError as error:
+        return f"unavailable: {str(error).split(': ', 1)[-1]}"
+    missing = plugins.missing_requirements(obj)
+    return f"missing: {', '.join(missing)}" if missing else ""
 
 
 def _cmd_plugins(_: argparse.Namespace) -> int:
@@ -368,15 +482,30 @@ def _cmd_plugins(_: argparse.Namespace) -> int:
     for kind in plugins.GROUPS:
         print(f"{kind}:")
         for info in plugins.describe(kind):
-            print(f"  {info.name:<{width}}  {info.distribution:<20}  {info.target}")
+            problem = _plugin_problem(kind, info.name)
+            mark = f"  [{problem}]" if problem else ""
+            print(
+                f"  {info.name:<{width}}  {info.distribution:<20}  {info.target}{mark}"
+            )
     return 0
 
 
 def _cmd_experiments(_: argparse.Namespace) -> int:
-    from lfbd.config import experiment_names
+    from lfbd.config import ConfigError, experiment_names, load_config_tree
 
+    installed = plugins.available("environments")
+    shipped = plugins.shipped_plugins("environments")
     for name, path in experiment_names().items():
-        print(f"{name:<32} {path}")
+        mark = ""
+        try:
+            environment = load_config_tree(path).get("environment", {}).get("name")
+        except (ConfigError, AttributeError):
+            environment = None
+        if environment is not None and environment not in installed:
+            where = shipped.get(environment)
+            install = f": pip install -e {where}" if where else ""
+            mark = f"  [needs environment {environment!r}{install}]"
+        print(f"{name:<32} {path}{mark}")
     return 0
 
 
@@ -389,6 +518,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "render": _cmd_render,
         "search": _cmd_search,
         "analyse": _cmd_analyse,
+        "plot": _cmd_plot,
         "ablate": _cmd_ablate,
         "plugins": _cmd_plugins,
         "experiments": _cmd_experiments,

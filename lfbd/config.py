@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import copy
 import difflib
+import hashlib
 import inspect
+import json
 import re
 import typing
 from collections.abc import Callable, Mapping, Sequence
@@ -64,6 +66,7 @@ __all__ = [
     "PluginSection",
     "experiment_names",
     "load_config",
+    "load_config_tree",
     "plugin_parameters",
     "read_yaml_mapping",
 ]
@@ -110,6 +113,7 @@ class CheckpointSection(BaseModel):
 
     A checkpoint is written after every ``every_iterations`` batches and/or when
     ``every_seconds`` have passed since the last one; the newest ``keep`` are kept.
+    A run that completes removes its checkpoints unless ``keep_after_completion``.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -117,6 +121,7 @@ class CheckpointSection(BaseModel):
     every_iterations: int | None = Field(default=None, gt=0)
     every_seconds: float | None = Field(default=None, gt=0)
     keep: int = Field(default=2, ge=1)
+    keep_after_completion: bool = False
 
 
 class ExperimentConfig(BaseModel):
@@ -174,6 +179,13 @@ class ExperimentConfig(BaseModel):
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (plugin kwargs inlined), as written to ``config.yaml``."""
         return self.model_dump(mode="json")
+
+    @property
+    def identity(self) -> str:
+        """SHA-256 of the resolved config (key order does not matter): what ties a
+        checkpoint to the run it belongs to."""
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
 
 
 # -- plugin parameters ---------------------------------------------------------
@@ -247,6 +259,13 @@ def check_plugin_section(kind: str, section: PluginSection, where: str) -> Any:
         obj = plugins.load(kind, section.name)
     except plugins.PluginError as error:
         raise ConfigError(f"{where}.name: {error}", key=("name",)) from error
+    missing = plugins.missing_requirements(obj)
+    if missing:
+        raise ConfigError(
+            f"{where}.name: {kind[:-1]} {section.name!r} needs "
+            f"{', '.join(missing)}, which is not installed.",
+            key=("name",),
+        )
     accepted, required, open_ended = plugin_parameters(obj)
     supplied = _SUPPLIED_BY_LFBD[kind]
     user_accepted = accepted - supplied
@@ -372,8 +391,9 @@ def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
     return raw
 
 
-def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
-    """A config file with its ``base:`` chain merged (see :func:`overrides.merge`)."""
+def load_config_tree(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """A config file as a plain dict, its ``base:`` chain merged (see
+    :func:`lfbd.overrides.merge`), not yet validated."""
     path = path.resolve()
     if path in seen:
         raise ConfigError(f"Config {str(path)!r} includes itself through 'base'.")
@@ -396,7 +416,7 @@ def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
             f"{str(path)!r}: base {base!r} is neither a file next to it nor a known "
             "experiment."
         )
-    return merge(_load_yaml(parent_path, (*seen, path)), raw)
+    return merge(load_config_tree(parent_path, (*seen, path)), raw)
 
 
 def _describe_validation_error(
@@ -472,7 +492,7 @@ def load_config(
     else:
         path = _resolve_path(source)
         label = str(path)
-        tree = _load_yaml(path)
+        tree = load_config_tree(path)
     try:
         applied = as_overrides(overrides)
         if seed is not None:

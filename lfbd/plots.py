@@ -13,6 +13,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
 
+from lfbd.run_folder import atomic_path
+
 if TYPE_CHECKING:
     from lfbd.runner import Run
 
@@ -39,6 +41,13 @@ def _elite_subset(run: Run, valid_only: bool) -> tuple[dict[str, np.ndarray], li
         positions = np.searchsorted(np.flatnonzero(valid), chosen)
         return elites, [cached[int(i)] for i in positions]
     return elites, list(run.environment.evaluate(elites["solution"]).states)
+
+
+def _save(fig, path: Path) -> None:
+    """Saves ``fig`` to ``path`` atomically (format from the suffix); closes it."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+    plt.close(fig)
 
 
 def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) -> Path:
@@ -77,8 +86,15 @@ def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) ->
         )
         ax.add_collection(lines)
         fig.colorbar(lines, ax=ax, label="average log-likelihood")
-    kind = "valid" if valid_only else "all"
-    ax.set_title(f"B. {len(likelihood)} {kind} elite trajectories")
+    data = run.archive.data("valid")
+    n_pool = int(np.count_nonzero(data)) if valid_only else len(data)
+    pool = f"{n_pool} valid elites" if valid_only else f"{n_pool} elites"
+    shown = (
+        f"all {pool}"
+        if len(likelihood) == n_pool
+        else f"{len(likelihood)} of {pool} (random subset)"
+    )
+    ax.set_title(f"B. {shown}")
 
     if has_points:
         ax = axes[2]
@@ -104,8 +120,7 @@ def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) ->
 
     fig.suptitle(run.config.name)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return path
 
 
@@ -122,8 +137,7 @@ def plot_archive_growth(run: Run, path: str | Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return path
 
 
@@ -164,8 +178,7 @@ def plot_search(
         ax.legend(loc="upper right")
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return path
 
 

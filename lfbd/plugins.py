@@ -24,6 +24,7 @@ import difflib
 import importlib
 import importlib.metadata as metadata
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 __all__ = [
@@ -33,7 +34,9 @@ __all__ = [
     "available",
     "describe",
     "load",
+    "missing_requirements",
     "register",
+    "shipped_plugins",
     "unregister",
 ]
 
@@ -175,12 +178,69 @@ def load(kind: str, name: str) -> Any:
     if ":" in name:
         return _load_target(name, f"{kind[:-1]} {name!r}")
     names = sorted(set(eps) | set(_REGISTERED[kind]))
+    shipped = shipped_plugins(kind).get(name)
+    if shipped is not None:
+        raise PluginError(
+            f"Unknown {kind[:-1]} {name!r}: it is provided by the plugin package in "
+            f"{shipped}, which is not installed: pip install -e {shipped}"
+        )
     close = difflib.get_close_matches(name, names, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
     raise PluginError(
         f"Unknown {kind[:-1]} {name!r}.{hint} Available: {', '.join(names) or 'none'}"
         " (or give an explicit 'package.module:Class')."
     )
+
+
+def shipped_plugins(kind: str) -> dict[str, str]:
+    """Names of a kind that the plugin packages shipped with lfbd's source
+    (``plugins/*``, ``examples/*``) provide, mapped to the package's folder.
+
+    Read from their ``pyproject.toml`` files, whether installed or not; empty when
+    lfbd is not run from a source checkout (or on Python 3.10, without tomllib).
+    """
+    group = _check_kind(kind)
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        return {}
+    root = Path(__file__).resolve().parents[1]
+    found: dict[str, str] = {}
+    for pyproject in sorted(root.glob("*/*/pyproject.toml")):
+        if pyproject.parent.parent.name not in ("plugins", "examples"):
+            continue
+        try:
+            data = tomllib.loads(pyproject.read_text())
+        except (OSError, ValueError):
+            continue
+        entry_points = data.get("project", {}).get("entry-points", {}).get(group, {})
+        folder = pyproject.parent.relative_to(root).as_posix()
+        for name in entry_points:
+            found.setdefault(name, folder)
+    return found
+
+
+def missing_requirements(obj: Any) -> list[str]:
+    """What a loaded plugin needs but cannot import, as ``"module (install hint)"``.
+
+    A plugin states its extra needs in a ``requires`` attribute, a mapping of module
+    name to the command that installs it (``{"ray": "pip install 'lfbd[ray]'"}``);
+    nothing is imported to check them.
+    """
+    import importlib.util
+
+    requires = getattr(obj, "requires", None)
+    if not isinstance(requires, dict):
+        return []
+    missing = []
+    for module, hint in requires.items():
+        try:
+            found = importlib.util.find_spec(str(module)) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            missing.append(f"{module} ({hint})" if hint else str(module))
+    return missing
 
 
 def register(kind: str, name: str, obj: Any, *, overwrite: bool = False) -> None:

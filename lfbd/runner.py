@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import pickle
+import shutil
 import signal
 import sys
 import threading
@@ -34,15 +36,26 @@ from tqdm.auto import tqdm
 
 from lfbd import plugins
 from lfbd.checkpoints import latest_checkpoint, write_checkpoint
-from lfbd.config import CheckpointSection, ExperimentConfig, load_config
+from lfbd.config import CheckpointSection, ConfigError, ExperimentConfig, load_config
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.evaluators import Evaluator, rollout_seeds
+from lfbd.overrides import Override
+from lfbd.run_folder import RunFolder, RunFolderError, atomic_path, atomic_write_text
 from lfbd.storage import load_archive, save_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
 
-__all__ = ["EXTRA_FIELDS", "Run", "RunInterrupted", "load_run", "resume", "run"]
+__all__ = [
+    "EXTRA_FIELDS",
+    "Run",
+    "RunInterrupted",
+    "check_batch_memory",
+    "load_run",
+    "resume",
+    "run",
+    "write_summary",
+]
 
 #: Fields every elite stores besides solution, objective and measures.
 EXTRA_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
@@ -114,15 +127,22 @@ def _split(total: int, parts: int) -> list[int]:
 class _Loop:
     """The mutable state of one run; :func:`run` drives it."""
 
-    def __init__(self, config: ExperimentConfig) -> None:
-        self.start_wall = time.perf_counter()
-        self.start_cpu = time.process_time()
+    def __init__(
+        self,
+        config: ExperimentConfig,
+        environment: Environment,
+        demos: TrajectoryBatch,
+        encoder: Encoder,
+        start_wall: float,
+        start_cpu: float,
+    ) -> None:
+        self.start_wall = start_wall
+        self.start_cpu = start_cpu
         self.config = config
         spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
-        self.environment = spec.make()
-        self.demos = _demos_of(config, self.environment)
-        encoder_cls = plugins.load("encoders", config.encoder.name)
-        self.encoder: Encoder = encoder_cls(**config.encoder.kwargs).fit(self.demos)
+        self.environment = environment
+        self.demos = demos
+        self.encoder = encoder
         self.measure_space = self.encoder.measure_space
 
         n_emitters = len(config.emitters)
@@ -293,70 +313,116 @@ class _Loop:
 
 def run(
     config: str | Path | Mapping[str, Any] | ExperimentConfig,
-    overrides: Mapping[str, Any] | Sequence[str] | None = None,
+    overrides: Mapping[str, Any] | Sequence[str | Override] | None = None,
     out: str | Path | None = None,
     seed: int | None = None,
     *,
     progress: bool = True,
     save: bool = True,
+    overwrite: bool = False,
 ) -> Run:
     """Runs one LfBD experiment.
 
     Args:
         config: A YAML path, a short name (``"planning-multimodal"``), a dict or an
             :class:`~lfbd.config.ExperimentConfig`.
-        overrides: Dotted-key overrides, ``["encoder.m=4"]`` or ``{"encoder.m": 4}``.
+        overrides: Dotted-key overrides, ``["encoder.m=4", "~encoder.m"]`` or
+            ``{"encoder.m": 4}`` (see :mod:`lfbd.overrides`).
         out: Run folder; default ``runs/<name>``.
         seed: Replaces the config's seed.
         progress: Show a tqdm progress bar.
         save: Write the run folder (config, archive, encoder, metrics, summary,
             plots).
+        overwrite: Empty ``out`` first when it holds an earlier lfbd run; without
+            it a folder that holds files is refused.
 
     Returns:
         The finished :class:`Run`.
 
     Raises:
         lfbd.config.ConfigError: The config is invalid (nothing has been computed).
+        lfbd.run_folder.RunFolderError: ``out`` cannot be used (it holds files, is
+            in use by another run, is a file or is not writable).
+        RunInterrupted: Ctrl-C; the message says what was saved.
     """
+    start_wall, start_cpu = time.perf_counter(), time.process_time()
     if isinstance(config, ExperimentConfig):
         if overrides or seed is not None:
             config = load_config(config.to_dict(), overrides, seed=seed)
     else:
         config = load_config(config, overrides, seed=seed)
     path = Path(out) if out is not None else Path("runs") / config.name
-    loop = _Loop(config)
-    if save:
-        path.mkdir(parents=True, exist_ok=True)
-        _write_config(config, path)
-        if config.demos is not None:
-            _save_demos(loop.demos, path / "demos.npz")
-    return _drive(loop, path if save else None, progress)
+    spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
+    environment = spec.make()
+    demos = _demos_of(config, environment)
+    check_batch_memory(config, environment, demos)
+    folder = RunFolder.create(path, overwrite=overwrite) if save else None
+    try:
+        try:
+            encoder_cls = plugins.load("encoders", config.encoder.name)
+            encoder = encoder_cls(**config.encoder.kwargs).fit(demos)
+            loop = _Loop(config, environment, demos, encoder, start_wall, start_cpu)
+        except BaseException as error:
+            if folder is not None:  # nothing was computed: leave no trace
+                folder.discard()
+            if isinstance(error, KeyboardInterrupt):
+                raise RunInterrupted(
+                    None,
+                    "Interrupted before the search started; nothing was computed yet.",
+                ) from None
+            raise
+        if folder is not None:
+            _write_config(config, folder.path)
+            _save_demos(demos, folder.path / "demos.npz")
+        return _drive(loop, folder, progress)
+    finally:
+        if folder is not None:
+            folder.release()
 
 
 def resume(path: str | Path, *, progress: bool = True) -> Run:
     """Continues the run in ``path`` from its newest intact checkpoint.
 
-    The result is the same as that of an uninterrupted run with the same config
-    and seed.
+    Only the run folder is used: its ``config.yaml``, its copy of the
+    demonstrations and the encoder saved in the checkpoint (no refit), so moving or
+    editing the original demonstration file changes nothing. The result is the
+    same as that of an uninterrupted run with the same config and seed.
 
     Raises:
-        lfbd.checkpoints.CheckpointError: The folder holds no intact checkpoint.
-        FileNotFoundError: ``path`` has no ``config.yaml``.
+        lfbd.checkpoints.CheckpointError: The folder holds no intact checkpoint of
+            the config in its ``config.yaml``.
+        lfbd.run_folder.RunFolderError: ``path`` is not a run folder or is in use.
     """
-    path = Path(path)
-    if not (path / "config.yaml").is_file():
-        raise FileNotFoundError(
-            f"{str(path)!r} is not an lfbd run folder: no config.yaml."
+    start_wall, start_cpu = time.perf_counter(), time.process_time()
+    folder = RunFolder.open(path)
+    try:
+        config = load_config(folder.path / "config.yaml")
+        state, checkpoint = latest_checkpoint(
+            folder.path / "checkpoints", identity=config.identity, warn=_warn
         )
-    state, checkpoint = latest_checkpoint(path / "checkpoints", warn=_warn)
-    config = load_config(state["config"])
-    loop = _Loop(config)
-    loop.restore(state)
-    _warn(
-        f"lfbd: resuming {config.name} from {checkpoint.name} "
-        f"({loop.evaluations} evaluations done)."
-    )
-    return _drive(loop, path, progress)
+        spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
+        environment = spec.make()
+        demos_path = folder.path / "demos.npz"
+        if demos_path.is_file():
+            demos = TrajectoryBatch.from_list(load_demos(demos_path))
+        elif config.demos is None:  # a folder from before demos.npz was always kept
+            demos = environment.demos()
+        else:
+            raise RunFolderError(
+                f"{str(demos_path)!r} is missing: the run's own copy of its "
+                "demonstrations is needed to resume it."
+            )
+        loop = _Loop(
+            config, environment, demos, state["encoder"], start_wall, start_cpu
+        )
+        loop.restore(state)
+        _warn(
+            f"lfbd: resuming {config.name} from {checkpoint.name} "
+            f"({loop.evaluations} evaluations done)."
+        )
+        return _drive(loop, folder, progress)
+    finally:
+        folder.release()
 
 
 def _warn(message: str) -> None:
@@ -364,20 +430,26 @@ def _warn(message: str) -> None:
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """A run stopped by Ctrl-C after checkpointing; ``path`` resumes it."""
+    """A run stopped by Ctrl-C; the message says what was saved and how to go on.
 
-    def __init__(self, path: Path | None) -> None:
-        super().__init__(
-            f"Interrupted; resume with: lfbd run --resume {path}"
-            if path is not None
-            else "Interrupted."
-        )
+    Attributes:
+        path: The run folder, or None when nothing was written.
+    """
+
+    def __init__(self, path: Path | None, message: str | None = None) -> None:
+        if message is None:
+            message = (
+                f"Interrupted; resume with: lfbd run --resume {path}"
+                if path is not None
+                else "Interrupted."
+            )
+        super().__init__(message)
         self.path = path
 
 
 @contextlib.contextmanager
 def _interrupt_guard():
-    """First SIGINT sets the returned flag (the batch in flight finishes); a second
+    """First SIGINT sets the returned flag (the work in flight finishes); a second
     one raises KeyboardInterrupt at once. Only in the main thread."""
     flag = {"stop": False}
     if threading.current_thread() is not threading.main_thread():
@@ -396,9 +468,48 @@ def _interrupt_guard():
         signal.signal(signal.SIGINT, previous)
 
 
-def _drive(loop: _Loop, path: Path | None, progress: bool) -> Run:
-    """Runs ``loop`` to the end of its budget, checkpointing as configured."""
+def check_batch_memory(
+    config: ExperimentConfig, environment: Environment, demos: TrajectoryBatch
+) -> None:
+    """Refuses a ``batch_size`` whose rollout buffers cannot fit in memory.
+
+    A batch holds, per rollout, its parameters and its states (estimated from the
+    longest demonstration), several times over while it is rolled out, encoded and
+    added to the archive. More than half the machine's available memory is refused.
+
+    Raises:
+        ConfigError: Naming ``batch_size`` and the estimate.
+    """
+    longest = int(demos.lengths.max()) if len(demos) else 1
+    per_rollout = 8 * (4 * longest * environment.state_dim + 4 * environment.param_dim)
+    need = config.batch_size * (per_rollout + 256)
+    available = _available_memory()
+    if available is not None and need > available / 2:
+        raise ConfigError(
+            f"batch_size = {config.batch_size} needs about {need / 2**30:.1f} GiB for "
+            f"its rollout buffers ({longest} states of dimension "
+            f"{environment.state_dim} per rollout), more than half the "
+            f"{available / 2**30:.1f} GiB of memory available; lower batch_size."
+        )
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux), else total memory."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    with contextlib.suppress(AttributeError, ValueError, OSError):
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return None
+
+
+def _drive(loop: _Loop, folder: RunFolder | None, progress: bool) -> Run:
+    """Runs ``loop`` to the end of its budget, checkpointing as configured, then
+    writes the outputs: first what the search produced, then the analysis and the
+    plots, so that a Ctrl-C in the later steps never loses the search."""
     config = loop.config
+    path = folder.path if folder is not None else None
     every = config.checkpoint
     bar = tqdm(
         total=config.evaluations,
@@ -439,14 +550,54 @@ def _drive(loop: _Loop, path: Path | None, progress: bool) -> Run:
         path=path,
         demos=loop.demos,
     )
-    if config.analysis and not interrupted:
-        from lfbd.analysis import analyse
-
-        result.summary["analysis"] = analyse(result)
+    pending = [step for step in ("analysis", "plots") if getattr(config, step)]
+    if interrupted:
+        pending = []  # the search itself is unfinished: resume first
+    result.summary["pending"] = pending  # shrinks as the post-run steps finish
     if path is not None:
-        _write_run(result, path)
+        with _interrupt_guard() as flag:  # a Ctrl-C now waits for the files
+            _write_search_outputs(result, path)
+        interrupted_writing = flag["stop"]
+    else:
+        interrupted_writing = False
     if interrupted:
         raise RunInterrupted(path)
+    step = "writing"
+    try:
+        if interrupted_writing:
+            raise KeyboardInterrupt
+        if config.analysis:
+            step = "analysis"
+            from lfbd.analysis import analyse
+
+            result.summary["analysis"] = analyse(result)
+            pending.remove("analysis")
+            if path is not None:
+                write_summary(result.summary, path)
+        if config.plots and path is not None:
+            step = "plots"
+            from lfbd.plots import plot_run
+
+            plot_run(result, path)
+            pending.remove("plots")
+            write_summary(result.summary, path)
+    except KeyboardInterrupt:
+        if path is None:
+            raise RunInterrupted(None, f"Interrupted during the {step}.") from None
+        finish = " && ".join(
+            {"analysis": f"lfbd analyse {path}", "plots": f"lfbd plot {path}"}[p]
+            for p in pending
+        )
+        raise RunInterrupted(
+            path,
+            f"Interrupted during the {step}; the search is complete and saved in "
+            f"{path} (archive, encoder, metrics, summary)."
+            + (f" Finish with: {finish}" if finish else ""),
+        ) from None
+    if path is not None and loop.done:
+        keep = config.checkpoint is not None and config.checkpoint.keep_after_completion
+        if not keep:
+            shutil.rmtree(path / "checkpoints", ignore_errors=True)
     return result
 
 
@@ -463,7 +614,13 @@ def _checkpoint_due(
 
 def _checkpoint(loop: _Loop, path: Path) -> None:
     keep = loop.config.checkpoint.keep if loop.config.checkpoint else 2
-    write_checkpoint(path / "checkpoints", len(loop.rows), loop.state(), keep=keep)
+    write_checkpoint(
+        path / "checkpoints",
+        len(loop.rows),
+        loop.state(),
+        identity=loop.config.identity,
+        keep=keep,
+    )
 
 
 def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryBatch:
@@ -475,7 +632,8 @@ def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryB
 
 
 def _save_demos(demos: TrajectoryBatch, path: Path) -> None:
-    np.savez_compressed(path, **{f"demo_{i:04d}": d for i, d in enumerate(demos)})
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, **{f"demo_{i:04d}": d for i, d in enumerate(demos)})
 
 
 def _advance(bar: tqdm, loop: _Loop) -> None:
@@ -487,11 +645,18 @@ def _advance(bar: tqdm, loop: _Loop) -> None:
 
 
 def _write_config(config: ExperimentConfig, path: Path) -> None:
-    (path / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+    atomic_write_text(
+        path / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False)
+    )
 
 
-def _write_run(result: Run, path: Path) -> None:
-    """Writes the outputs of a run whose folder and ``config.yaml`` already exist."""
+def write_summary(summary: dict[str, Any], path: Path) -> None:
+    """Writes ``summary.json`` into the run folder ``path`` atomically."""
+    atomic_write_text(path / "summary.json", json.dumps(summary, indent=2) + "\n")
+
+
+def _write_search_outputs(result: Run, path: Path) -> None:
+    """Writes what the search produced: archive, encoder, metrics, then summary."""
     config = result.config
     save_archive(
         path / "archive.npz",
@@ -503,15 +668,12 @@ def _write_run(result: Run, path: Path) -> None:
         extra_fields=EXTRA_FIELDS,
         qd_score_offset=result.environment.qd_score_offset,
     )
-    with open(path / "encoder.pkl", "wb") as handle:
+    with atomic_path(path / "encoder.pkl") as tmp, open(tmp, "wb") as handle:
         pickle.dump(result.encoder, handle)
-    result.metrics.to_csv(path / "metrics.csv", index=False)
-    if config.plots:
-        from lfbd.plots import plot_run
-
-        plot_run(result, path)
-    # Written last: a run folder with a summary is a finished run.
-    (path / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
+    with atomic_path(path / "metrics.csv") as tmp:
+        result.metrics.to_csv(tmp, index=False)
+    # Written last: a run folder with a summary holds a whole search.
+    write_summary(result.summary, path)
 
 
 def load_run(path: str | Path) -> Run:
@@ -524,6 +686,9 @@ def load_run(path: str | Path) -> Run:
 
     Raises:
         FileNotFoundError: ``path`` is not a run folder.
+        lfbd.run_folder.RunFolderError: A file of the folder is damaged (truncated,
+            empty or of another kind); the message names it.
+        lfbd.config.ConfigError: ``config.yaml`` is not a valid config.
     """
     path = Path(path)
     for name in ("config.yaml", "archive.npz", "encoder.pkl"):
@@ -531,22 +696,57 @@ def load_run(path: str | Path) -> Run:
             raise FileNotFoundError(
                 f"{str(path)!r} is not an lfbd run folder: no {name}."
             )
-    config = load_config(yaml.safe_load((path / "config.yaml").read_text()))
+    config = load_config(path / "config.yaml")
     environment = EnvironmentSpec(
         config.environment.name, config.environment.kwargs
     ).make()
-    with open(path / "encoder.pkl", "rb") as handle:
-        encoder = pickle.load(handle)
+    encoder = _read_encoder(path / "encoder.pkl")
+    try:
+        archive = load_archive(path / "archive.npz")
+    except Exception as error:  # any damage of the file is reported by name
+        raise RunFolderError(
+            f"{str(path / 'archive.npz')!r} is damaged or not an lfbd archive "
+            f"({type(error).__name__}: {error})."
+        ) from error
     metrics_path, summary_path = path / "metrics.csv", path / "summary.json"
+    try:
+        metrics = (
+            pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame()
+        )
+    except (ValueError, OSError) as error:
+        raise RunFolderError(f"{str(metrics_path)!r} is damaged: {error}") from error
+    try:
+        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    except (ValueError, OSError) as error:
+        raise RunFolderError(
+            f"{str(summary_path)!r} is not valid JSON: {error}"
+        ) from error
+    demos_path = path / "demos.npz"
     return Run(
         config=config,
         environment=environment,
         encoder=encoder,
-        archive=load_archive(path / "archive.npz"),
-        metrics=pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame(),
-        summary=json.loads(summary_path.read_text()) if summary_path.is_file() else {},
+        archive=archive,
+        metrics=metrics,
+        summary=summary,
         path=path,
-        demos=TrajectoryBatch.from_list(load_demos(path / "demos.npz"))
-        if (path / "demos.npz").is_file()
+        demos=TrajectoryBatch.from_list(load_demos(demos_path))
+        if demos_path.is_file()
         else environment.demos(),
     )
+
+
+def _read_encoder(path: Path) -> Encoder:
+    try:
+        with open(path, "rb") as handle:
+            encoder = pickle.load(handle)
+    except Exception as error:  # truncated, empty or not a pickle at all
+        raise RunFolderError(
+            f"{str(path)!r} is empty, truncated or not an lfbd encoder "
+            f"({type(error).__name__})."
+        ) from error
+    if not isinstance(encoder, Encoder):
+        raise RunFolderError(
+            f"{str(path)!r} holds a {type(encoder).__name__}, not an lfbd encoder."
+        )
+    return encoder

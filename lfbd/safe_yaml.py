@@ -77,6 +77,17 @@ def _expanded_size(value: Any) -> int:
     return size(value)
 
 
+def _one_line(error: yaml.YAMLError) -> str:
+    """PyYAML's multi-line message as one clause: the problem and where it is."""
+    problem = getattr(error, "problem", None)
+    mark = getattr(error, "problem_mark", None)
+    if problem is None:
+        return " ".join(str(error).split())
+    where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+    context = getattr(error, "context", None)
+    return f"{context + ': ' if context else ''}{problem}{where}"
+
+
 def load(text: str, source: str) -> Any:
     """Parses ``text`` as YAML into plain data (dicts, lists, scalars).
 
@@ -98,7 +109,9 @@ def load(text: str, source: str) -> Any:
             "refusing to load it."
         ) from error
     except yaml.YAMLError as error:
-        raise UnsafeYAMLError(f"{source} is not valid YAML: {error}") from error
+        raise UnsafeYAMLError(
+            f"{source} is not valid YAML: {_one_line(error)}."
+        ) from error
     except RecursionError as error:  # pragma: no cover - the depth limit comes first
         raise UnsafeYAMLError(f"{source} is nested too deeply.") from error
     finally:

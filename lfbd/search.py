@@ -14,7 +14,9 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
+from pydantic import ValidationError
 
+from lfbd.config import PluginSection, check_plugin_section
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_trajectory, validate_trajectory
@@ -32,7 +34,9 @@ __all__ = [
 ]
 
 #: Distances between codes that :func:`closest_to_demo` understands.
-DISTANCES = ("bhattacharyya", "euclidean", "hamming")
+#: How codes can be compared: the encoder's own distance, the share of differing
+#: positions, or (continuous codes only) the straight-line distance.
+DISTANCES = ("encoder", "hamming", "euclidean")
 
 
 def _frame(run) -> pd.DataFrame:
@@ -73,10 +77,25 @@ def as_environment(
     if isinstance(environment, EnvironmentSpec):
         return environment.make()
     if isinstance(environment, str):
-        return EnvironmentSpec(environment).make()
-    spec = dict(environment)
-    name = spec.pop("name")
-    return EnvironmentSpec(name, spec).make()
+        environment = {"name": environment}
+    if not isinstance(environment, Mapping):
+        raise ValueError(
+            "A constraint environment is a registry name or a mapping "
+            f"{{name: ..., ...}}, not a {type(environment).__name__} ({environment!r})."
+        )
+    if "name" not in environment:
+        raise ValueError(
+            f"The constraint environment {dict(environment)!r} names no environment "
+            "('name' is missing)."
+        )
+    try:
+        section = PluginSection(**{str(k): v for k, v in environment.items()})
+    except ValidationError as error:
+        raise ValueError(
+            f"Constraint environment {dict(environment)!r}: {error.errors()[0]['msg']}."
+        ) from error
+    check_plugin_section("environments", section, "constraint")
+    return EnvironmentSpec(section.name, section.kwargs).make()
 
 
 def by_constraint(
@@ -106,12 +125,18 @@ def by_constraint(
 
 
 def code_distances(
-    run, codes: np.ndarray, query: np.ndarray, distance: str = "bhattacharyya"
+    run, codes: np.ndarray, query: np.ndarray, distance: str = "encoder"
 ) -> np.ndarray:
     """``(n,)`` distances from ``(n, d_z)`` codes to one ``(d_z,)`` query code."""
-    if distance == "bhattacharyya":
+    if distance == "encoder":
         return np.asarray(run.encoder.distance(codes, query[None, :]))
     if distance == "euclidean":
+        if run.encoder.measure_space.discrete:
+            raise ValueError(
+                f"The euclidean distance compares continuous codes; the codes of "
+                f"encoder {run.config.encoder.name!r} are discrete (component "
+                "indices), so use distance 'encoder' or 'hamming'."
+            )
         return np.linalg.norm(codes - query[None, :], axis=1)
     if distance == "hamming":
         return np.mean(codes != query[None, :], axis=1)
@@ -125,7 +150,7 @@ def closest_to_demo(
     demo: np.ndarray | str | Path,
     n: int = 5,
     *,
-    distance: Literal["bhattacharyya", "euclidean", "hamming"] = "bhattacharyya",
+    distance: Literal["encoder", "hamming", "euclidean"] = "encoder",
     valid_only: bool = False,
 ) -> pd.DataFrame:
     """The ``n`` elites whose codes are closest to a demonstration's (Alg. 3).
@@ -135,8 +160,11 @@ def closest_to_demo(
         demo: A ``(T, state_dim)`` state trajectory, or a ``.npy`` / ``.npz`` /
             ``.csv`` file holding one.
         n: Number of elites returned.
-        distance: ``"bhattacharyya"`` (the encoder's distance: Bhattacharyya between
-            matched mixture components), ``"euclidean"`` or ``"hamming"`` on the code.
+        distance: ``"encoder"`` (the encoder's own distance; for the GMM encoders
+            the mean Bhattacharyya distance between position-matched mixture
+            components), ``"hamming"`` (share of code positions that differ) or
+            ``"euclidean"`` (continuous codes only: on component indices it would
+            mean nothing).
         valid_only: Search valid elites only.
 
     Returns:

@@ -75,3 +75,15 @@ class FailingPlanningEnvironment(PlanningEnvironment):
         if np.any(positions >= self.fail_at):
             raise RuntimeError("simulator exploded")
         return super().evaluate(params, seeds)
+
+
+class DyingOnStartEnvironment(PlanningEnvironment):
+    """Planning whose Ray actor process dies (``os._exit``) while it is built, or,
+    with ``raise_instead``, whose constructor raises. Harmless outside an actor."""
+
+    def __init__(self, *, raise_instead: bool = False, **kwargs) -> None:
+        super().__init__(**kwargs)
+        if _inside_ray_actor():
+            if raise_instead:
+                raise RuntimeError("no licence for this simulator")
+            os._exit(1)

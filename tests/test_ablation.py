@@ -154,3 +154,38 @@ def test_parallel_runs_give_the_same_results(tmp_path):
     pd.testing.assert_series_equal(
         serial["total_solutions"], parallel["total_solutions"]
     )
+
+
+def test_ablate_exits_non_zero_listing_failed_and_skipped_runs(
+    sweep_file, tmp_path, capsys
+):
+    code = main(["ablate", str(sweep_file), "--seeds", "0", "--out", str(tmp_path)])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert "2 done" in captured.out
+    err = captured.err
+    assert "missing-plugin seed 0 skipped: " in err
+    assert "broken seed 0 failed: " in err and "simulator exploded" in err
+
+
+def test_parallel_workers_share_the_cores():
+    """Each of N sweep processes gets cores // N numba and BLAS threads."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    from lfbd.ablation import _limit_threads
+
+    with ProcessPoolExecutor(
+        1, mp_context=get_context("spawn"), initializer=_limit_threads, initargs=(1,)
+    ) as pool:
+        numba_threads, blas = pool.submit(_thread_counts).result()
+    assert numba_threads == 1
+    assert all(n == 1 for n in blas)
+
+
+def _thread_counts():
+    import numba
+    import numpy  # noqa: F401 - loads the BLAS whose pool is checked
+    from threadpoolctl import threadpool_info
+
+    return numba.get_num_threads(), [i["num_threads"] for i in threadpool_info()]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 
 import numpy as np
@@ -201,3 +202,305 @@ def test_generated_demo_files_only_raise_the_documented_error(
     for states in demos:
         assert states.ndim == 2 and states.shape[1] == 2 and len(states) >= 2
         assert np.isfinite(states).all()
+
+
+# -- cases that used to crash or hang -----------------------------------------------
+
+SMALL_RUN = [
+    "--set",
+    "evaluations=1000",
+    "--set",
+    "initial_samples=500",
+    "--set",
+    "batch_size=500",
+    "--no-progress",
+]
+
+
+def one_line_exit_2(args, capsys, *needles):
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("lfbd: error: ") and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+def test_ray_missing(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` fails
+    monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: None)
+    one_line_exit_2(
+        ["run", "planning-lower", "--workers", "2", "--out", str(tmp_path / "r")],
+        capsys,
+        "needs ray (pip install 'lfbd[ray]'), which is not installed",
+    )
+    assert not (tmp_path / "r").exists()
+
+
+def test_unreachable_ray_address_gives_up_naming_it(tmp_path):
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    with socket.socket() as probe:  # a port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    start = time.monotonic()
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lfbd.cli",
+            "run",
+            "planning-lower",
+            *SMALL_RUN,
+            "--ray-address",
+            f"127.0.0.1:{port}",
+            "--set",
+            "evaluator.connect_timeout_s=5",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2, result.stderr[-2000:]
+    assert f"Cannot reach the Ray cluster at '127.0.0.1:{port}'" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert time.monotonic() - start < 60
+
+
+def _alias_bomb(levels: int = 9) -> str:
+    """A few hundred bytes that expand to 9**levels values ("billion laughs")."""
+    names = [chr(97 + i) for i in range(levels)]
+    lines = ["a: &a [x, x, x, x, x, x, x, x, x]"]
+    for previous, name in itertools.pairwise(names):
+        lines.append(f"{name}: &{name} [{', '.join(['*' + previous] * 9)}]")
+    return "\n".join(lines) + "\n"
+
+
+ALIAS_BOMB = _alias_bomb()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (ALIAS_BOMB, "expands to more than"),
+        ("x: " + "[" * 10_000 + "]" * 10_000 + "\n", "nested deeper than 64"),
+        ("name: [unclosed\n", "is not valid YAML"),
+    ],
+    ids=["alias-bomb", "deep-nesting", "invalid"],
+)
+def test_hostile_yaml_files(tmp_path, capsys, text, message):
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    one_line_exit_2(["run", str(path), "--out", str(tmp_path / "r")], capsys, message)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("encoder={name: [x", "--set encoder={name: [x is not valid YAML"),
+        ("x=" + "[" * 200 + "]" * 200, "nested deeper than 64"),
+        ("~", "a removal is written ~key"),
+    ],
+)
+def test_bad_yaml_inside_set(tmp_path, capsys, override, message):
+    one_line_exit_2(
+        ["run", "planning-lower", "--set", override, "--out", str(tmp_path / "r")],
+        capsys,
+        message,
+    )
+
+
+def test_base_naming_a_folder_and_unreadable_files(tmp_path, capsys, monkeypatch):
+    (tmp_path / "folder.yaml").mkdir()
+    child = tmp_path / "child.yaml"
+    child.write_text("base: folder.yaml\n")
+    one_line_exit_2(["run", str(child)], capsys, "base 'folder.yaml' is a folder")
+    one_line_exit_2(
+        ["run", str(tmp_path / "folder.yaml")], capsys, "is a folder, not a YAML file"
+    )
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    one_line_exit_2(["run", str(binary)], capsys, "is not a UTF-8 text file")
+    locked = tmp_path / "locked.yaml"
+    locked.write_text("name: x\n")
+    original = type(locked).read_text
+
+    def refuse(self, *args, **kwargs):
+        if self.name == "locked.yaml":
+            raise PermissionError(13, "Permission denied")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(type(locked), "read_text", refuse)
+    one_line_exit_2(["run", str(locked)], capsys, "cannot be read: Permission denied")
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("finished") / "run"
+    lfbd.run(
+        "planning-lower",
+        overrides=["evaluations=1000", "initial_samples=500", "batch_size=500"],
+        out=out,
+        progress=False,
+    )
+    return out
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (
+            lambda p: p.joinpath("archive.npz").write_bytes(b"PK\x03\x04trunc"),
+            "archive.npz' is damaged",
+        ),
+        (
+            lambda p: p.joinpath("encoder.pkl").write_bytes(b""),
+            "encoder.pkl' is empty, truncated",
+        ),
+        (
+            lambda p: p.joinpath("encoder.pkl").write_bytes(
+                __import__("pickle").dumps({"a": 1})
+            ),
+            "holds a dict, not an lfbd encoder",
+        ),
+        (
+            lambda p: p.joinpath("config.yaml").write_text("name: [x\n"),
+            "config.yaml' is not valid YAML",
+        ),
+        (
+            lambda p: p.joinpath("config.yaml").write_text("name: x\n"),
+            "config.yaml: required config key",
+        ),
+        (
+            lambda p: p.joinpath("summary.json").write_text("{"),
+            "summary.json' is not valid JSON",
+        ),
+    ],
+    ids=[
+        "truncated-archive",
+        "empty-encoder",
+        "foreign-encoder",
+        "bad-yaml",
+        "bad-config",
+        "bad-summary",
+    ],
+)
+def test_a_damaged_run_folder_names_the_file(
+    finished_run, tmp_path, capsys, damage, message
+):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(finished_run, copy)
+    damage(copy)
+    one_line_exit_2(["analyse", str(copy)], capsys, message)
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("{name: [x", "--constraint is not valid YAML"),
+        ("[planning, planning-second-obstacle]", "not a list"),
+        (
+            "{name: planning-second-obstacle, radius: 3}",
+            "constraint.radius is not a parameter",
+        ),
+        ("{obstacles: 2}", "'name' is missing"),
+        ("nowhere", "Unknown environment 'nowhere'"),
+    ],
+)
+def test_search_constraint_specs(finished_run, capsys, spec, message):
+    one_line_exit_2(
+        ["search", str(finished_run), "--constraint", spec], capsys, message
+    )
+
+
+def test_search_n_zero_and_euclidean_on_discrete_codes(finished_run, tmp_path, capsys):
+    demo = tmp_path / "demo.npy"
+    np.save(demo, lfbd.envs.make("planning", demos="lower").demos()[0])
+    one_line_exit_2(
+        ["search", str(finished_run), "--likelihood", "most", "--n", "0"],
+        capsys,
+        "--n must be at least 1",
+    )
+    one_line_exit_2(
+        [
+            "search",
+            str(finished_run),
+            "--match-demo",
+            str(demo),
+            "--distance",
+            "euclidean",
+        ],
+        capsys,
+        "codes of encoder 'gmm-topm' are discrete",
+    )
+
+
+def test_a_batch_that_cannot_fit_in_memory_is_refused(tmp_path, capsys):
+    one_line_exit_2(
+        [
+            "run",
+            "planning-lower",
+            "--set",
+            "batch_size=2000000000",
+            "--set",
+            "evaluations=4000000000",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        capsys,
+        "batch_size = 2000000000 needs about",
+        "lower batch_size",
+    )
+    assert not (tmp_path / "r").exists()
+
+
+def test_negative_seed_and_bad_sigma_are_named_before_any_compute(tmp_path, capsys):
+    one_line_exit_2(
+        ["run", "planning-lower", "--seed", "-1", "--out", str(tmp_path / "r")],
+        capsys,
+        "'seed' = -1",
+    )
+    for sigma in ("0", "-1", ".nan"):
+        one_line_exit_2(
+            [
+                "run",
+                "planning-lower",
+                "--set",
+                f"emitters.0.sigma={sigma}",
+                "--out",
+                str(tmp_path / "r"),
+            ],
+            capsys,
+            f"--set emitters.0.sigma={sigma}: emitters.0.sigma",
+        )
+    assert not (tmp_path / "r").exists()
+
+
+def test_identical_demonstrations_cannot_be_fitted(tmp_path, capsys):
+    demos = tmp_path / "flat.npz"
+    np.savez(demos, a=np.ones((50, 2)), b=np.ones((50, 2)))
+    one_line_exit_2(
+        [
+            "run",
+            "planning-lower",
+            "--set",
+            f"demos.path={demos}",
+            *SMALL_RUN,
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        capsys,
+        "only 1 distinct ones",
+    )
+    assert not (tmp_path / "r").exists()

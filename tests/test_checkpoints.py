@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 import lfbd
 from lfbd.checkpoints import (
@@ -102,7 +103,11 @@ def test_a_truncated_checkpoint_falls_back_to_the_previous_one(
     out = tmp_path / "run"
     lfbd.run(
         "planning-multimodal",
-        overrides=[*BUDGET, "checkpoint.every_iterations=40"],
+        overrides=[
+            *BUDGET,
+            "checkpoint.every_iterations=40",
+            "checkpoint.keep_after_completion=true",
+        ],
         out=out,
         progress=False,
     )
@@ -118,18 +123,42 @@ def test_a_truncated_checkpoint_falls_back_to_the_previous_one(
 def test_checkpoint_files(tmp_path):
     folder = tmp_path / "ck"
     for i in range(4):
-        write_checkpoint(folder, i, {"i": i}, keep=2)
+        write_checkpoint(folder, i, {"i": i}, identity="abc", keep=2)
     assert [p.name for p in list_checkpoints(folder)] == [
         "checkpoint-0000003.pkl",
         "checkpoint-0000002.pkl",
     ]
     assert latest_checkpoint(folder)[0] == {"i": 3}
+    assert latest_checkpoint(folder, identity="abc")[0] == {"i": 3}
     for path in list_checkpoints(folder):
         path.write_bytes(b"garbage")
-    with pytest.raises(CheckpointError, match="Every checkpoint"):
+    with pytest.raises(CheckpointError, match=r"No checkpoint in .* is intact"):
         latest_checkpoint(folder, warn=lambda _: None)
     with pytest.raises(CheckpointError, match="no checkpoint"):
         latest_checkpoint(tmp_path / "none")
+
+
+def test_stray_files_are_ignored_with_a_warning(tmp_path):
+    folder = tmp_path / "ck"
+    write_checkpoint(folder, 228, {"i": 1}, identity="abc")
+    (folder / "checkpoint-0000228-old.pkl").write_bytes(b"x")
+    (folder / "notes.txt").write_text("mine")
+    warnings = []
+    state, path = latest_checkpoint(folder, warn=warnings.append)
+    assert state == {"i": 1} and path.name == "checkpoint-0000228.pkl"
+    assert len(warnings) == 2 and all("ignoring" in w for w in warnings)
+
+
+def test_a_checkpoint_of_another_config_is_refused(tmp_path):
+    folder = tmp_path / "ck"
+    write_checkpoint(folder, 9, {"i": 9}, identity="other")
+    write_checkpoint(folder, 3, {"i": 3}, identity="mine")
+    warnings = []
+    state, _ = latest_checkpoint(folder, identity="mine", warn=warnings.append)
+    assert state == {"i": 3}
+    assert "belongs to another run's config" in warnings[0]
+    with pytest.raises(CheckpointError, match="belongs to this run's config"):
+        latest_checkpoint(folder, identity="third", warn=lambda _: None)
 
 
 def test_resume_errors_exit_2(tmp_path, capsys):
@@ -137,7 +166,8 @@ def test_resume_errors_exit_2(tmp_path, capsys):
 
     assert main(["run", "--resume", str(tmp_path)]) == 2
     assert "no config.yaml" in capsys.readouterr().err
-    (tmp_path / "config.yaml").write_text("name: x\n")
+    config = lfbd.load_config("planning-upper")
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config.to_dict()))
     assert main(["run", "--resume", str(tmp_path)]) == 2
     assert "no checkpoint to resume from" in capsys.readouterr().err
     assert main(["run", "planning-upper", "--resume", str(tmp_path)]) == 2

@@ -94,3 +94,54 @@ def test_render_of_an_environment_without_frames_exits_2(tmp_path, capsys):
     assert "out of range" in capsys.readouterr().err
     assert main(["render", str(tmp_path / "nothing")]) == 2
     assert "not an lfbd run folder" in capsys.readouterr().err
+
+
+def test_plugins_marks_missing_dependencies(capsys, monkeypatch):
+    monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: None)
+    assert main(["plugins"]) == 0
+    line = next(
+        line for line in capsys.readouterr().out.splitlines() if " ray " in line
+    )
+    assert "[missing: ray (pip install 'lfbd[ray]')]" in line
+
+
+def test_experiments_mark_a_missing_environment_plugin(capsys, monkeypatch):
+    from lfbd import plugins
+
+    real = plugins.available
+
+    def without_highway(kind):
+        names = real(kind)
+        return {k: v for k, v in names.items() if k != "highway"}
+
+    monkeypatch.setattr(plugins, "available", without_highway)
+    assert main(["experiments"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    highway = next(line for line in out if line.startswith("highway-multimodal "))
+    assert (
+        "[needs environment 'highway': pip install -e plugins/lfbd-highway]" in highway
+    )
+    planning = next(line for line in out if line.startswith("planning-multimodal "))
+    assert "needs" not in planning
+
+
+def test_an_unknown_environment_of_a_shipped_plugin_suggests_installing_it(
+    monkeypatch,
+):
+    from lfbd import plugins
+
+    monkeypatch.setattr(plugins, "_entry_points", lambda kind: {})
+    with pytest.raises(
+        plugins.PluginError, match="pip install -e plugins/lfbd-highway"
+    ):
+        plugins.load("environments", "highway")
+
+
+def test_render_by_archive_index(tmp_path, capsys):
+    out = tmp_path / "r"
+    args = ["--set", "evaluations=1000", "--set", "initial_samples=1000"]
+    assert (
+        main(["run", "planning-lower", *args, "--out", str(out), "--no-progress"]) == 0
+    )
+    assert main(["render", str(out), "--index", "-5"]) == 2
+    assert "no elite has archive index -5" in capsys.readouterr().err

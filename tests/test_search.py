@@ -39,7 +39,9 @@ def test_closest_to_a_demo_taken_from_the_archive_returns_that_elite_first(run):
     data = run.archive.data()
     i = int(np.flatnonzero(data["valid"])[7])
     states = run.environment.evaluate(data["solution"][i : i + 1]).states[0]
-    for distance in search.DISTANCES:
+    with pytest.raises(ValueError, match="codes of encoder 'gmm-topm' are discrete"):
+        search.closest_to_demo(run, states, distance="euclidean")
+    for distance in ("encoder", "hamming"):
         found = search.closest_to_demo(run, states, n=5, distance=distance)
         assert len(found) == 5
         assert found["distance"].iloc[0] == 0.0
@@ -141,7 +143,18 @@ def test_cli_search_writes_results_and_rejects_bad_queries(run, tmp_path, capsys
         )
         == 0
     )
-    assert (tmp_path / "s" / "constraint.csv").is_file()
+    assert (tmp_path / "s" / "constraint-planning-second-obstacle.csv").is_file()
+    # The same search again, and one with a name: nothing is overwritten.
+    for extra in ([], ["--name", "second obstacle"]):
+        args = ["search", folder, "--constraint", "planning-second-obstacle", *extra]
+        assert main([*args, "--out", str(tmp_path / "s")]) == 0
+    names = sorted(p.name for p in (tmp_path / "s").glob("*.csv"))
+    assert names == [
+        "constraint-planning-second-obstacle-2.csv",
+        "constraint-planning-second-obstacle.csv",
+        "likelihood-most.csv",
+        "second_obstacle.csv",
+    ]
     demo = tmp_path / "demo.csv"
     np.savetxt(demo, PlanningEnvironment(demo_seed=5).demos()[0], delimiter=",")
     assert (
@@ -150,6 +163,7 @@ def test_cli_search_writes_results_and_rejects_bad_queries(run, tmp_path, capsys
         )
         == 0
     )
+    assert (tmp_path / "s" / "match-demo-demo.csv").is_file()
     capsys.readouterr()
     bad = tmp_path / "bad.csv"
     bad.write_text("1,2,3\n4,5,6\n")

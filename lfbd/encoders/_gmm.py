@@ -151,14 +151,17 @@ class GMMEncoderBase(Encoder):
         if len(batch) == 0:
             raise ValueError("No demonstrations to fit the encoder on.")
         states = batch.states
+        distinct = len(np.unique(states, axis=0))
         fits: dict[int, GaussianMixture] = {}
         bic: dict[int, float] = {}
         for k in self._candidates():
-            if k > len(states):
-                if len(fits) == 0 and not isinstance(self.n_components, str):
+            if k > distinct:
+                if not isinstance(self.n_components, str):
                     raise ValueError(
-                        f"n_components={k} exceeds the {len(states)} demonstration "
-                        "states."
+                        f"The demonstrations hold {len(states)} states but only "
+                        f"{distinct} distinct ones, too few for a mixture of "
+                        f"n_components={k} (are the demonstrations constant or all "
+                        "the same?)."
                     )
                 continue
             gmm = GaussianMixture(
@@ -171,6 +174,11 @@ class GMMEncoderBase(Encoder):
             ).fit(states)
             fits[k] = gmm
             bic[k] = float(gmm.bic(states))
+        if not bic:
+            raise ValueError(
+                f"The demonstrations hold only {distinct} distinct states, too few "
+                f"for any of n_components_candidates {list(self._candidates())}."
+            )
         best = min(bic, key=bic.get)
         self.gmm_ = fits[best]
         self.n_components_ = best

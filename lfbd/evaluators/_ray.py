@@ -12,10 +12,12 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
+import socket
 import time
 from collections import deque
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -56,9 +58,10 @@ class _RolloutWorker:
 def _import_ray():
     try:
         import ray
-    except ImportError as error:  # pragma: no cover - depends on the install
-        raise ImportError(
-            "The 'ray' evaluator needs Ray: pip install 'lfbd[ray]'."
+    except ImportError as error:
+        raise EvaluationError(
+            "The 'ray' evaluator needs Ray, which is not installed: "
+            "pip install 'lfbd[ray]'."
         ) from error
     return ray
 
@@ -103,6 +106,36 @@ def init_local_ray(
     return ray
 
 
+def _join_cluster(ray, address: str, timeout_s: float) -> None:
+    """``ray.init(address)``, giving up after ``timeout_s`` with one sentence.
+
+    A ``host:port`` address is probed over TCP first: Ray itself keeps retrying an
+    unreachable address for minutes. Ray's own connection attempts are bounded by
+    the same time (``RAY_gcs_server_request_timeout_seconds``).
+    """
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if sep and port.isdigit() and host:
+        try:
+            socket.create_connection((host, int(port)), timeout=timeout_s).close()
+        except OSError as error:
+            raise EvaluationError(
+                f"Cannot reach the Ray cluster at {address!r} within {timeout_s:g} s: "
+                f"{error.strerror or error}. Is `ray start --head` running there? "
+                "(evaluator.connect_timeout_s sets the wait.)"
+            ) from error
+    os.environ.setdefault(
+        "RAY_gcs_server_request_timeout_seconds", str(max(1, int(timeout_s)))
+    )
+    try:
+        ray.init(address=address, **_QUIET)
+    except (ConnectionError, TimeoutError, RuntimeError, ValueError) as error:
+        raise EvaluationError(
+            f"Cannot join the Ray cluster at {address!r}: {_cause(error)}"
+        ) from error
+
+
 class RayEvaluator(Evaluator):
     """Evaluates batches on ``workers`` Ray actors.
 
@@ -122,7 +155,13 @@ class RayEvaluator(Evaluator):
         max_retries: Re-runs of a chunk whose actor died before the run fails.
         object_store_memory_mb: Object store of an embedded Ray, in MiB.
         inflight_per_worker: Chunks kept in flight per actor.
+        connect_timeout_s: How long to try reaching the cluster at ``address``
+            before giving up with an error naming it.
     """
+
+    #: Modules this plugin needs beyond lfbd's own, with the command that installs
+    #: them (checked when a config is validated and by ``lfbd plugins``).
+    requires: ClassVar[dict[str, str]] = {"ray": "pip install 'lfbd[ray]'"}
 
     def __init__(
         self,
@@ -134,6 +173,7 @@ class RayEvaluator(Evaluator):
         max_retries: int = 3,
         object_store_memory_mb: int = 256,
         inflight_per_worker: int = 2,
+        connect_timeout_s: float = 30.0,
     ) -> None:
         if workers is not None and workers < 1:
             raise ValueError(f"evaluator.workers must be at least 1, got {workers}.")
@@ -164,8 +204,7 @@ class RayEvaluator(Evaluator):
                     object_store_memory_mb=object_store_memory_mb,
                 )
             else:
-                os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-                ray.init(address=address, **_QUIET)
+                _join_cluster(ray, address, connect_timeout_s)
             self._owns_ray = True
         self.workers = int(
             workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
@@ -177,8 +216,16 @@ class RayEvaluator(Evaluator):
             ray.get([actor.pid.remote() for actor in self._actors])
         except ray.exceptions.RayError as error:
             self.close()
+            if getattr(error, "actor_init_failed", False) or isinstance(
+                error, ray.exceptions.RayTaskError
+            ):
+                raise EvaluationError(
+                    f"The rollout actors could not build environment {spec.name!r}: "
+                    f"{_cause(error)}"
+                ) from error
             raise EvaluationError(
-                f"The rollout actors could not build environment {spec.name!r}: "
+                "A rollout actor's process died while it was starting (killed or "
+                f"crashed, not an error of environment {spec.name!r}): "
                 f"{_cause(error)}"
             ) from error
 
@@ -275,5 +322,14 @@ def _cause(error: BaseException) -> str:
     cause = getattr(error, "cause", None)
     if isinstance(cause, BaseException):
         return f"{type(cause).__name__}: {cause}"
-    text = str(error).strip().splitlines()
-    return text[0] if text else type(error).__name__
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(error))  # Ray's terminal colours
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    # An error raised inside an actor's constructor ends Ray's text with its
+    # traceback; its last line ("RuntimeError: ...") is the message a user needs.
+    raised = [line for line in lines if _RAISED.match(line)]
+    if raised:
+        return raised[-1]
+    return lines[0] if lines else type(error).__name__
+
+
+_RAISED = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Warning|Exit)(: |$)")

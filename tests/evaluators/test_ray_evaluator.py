@@ -199,3 +199,20 @@ def test_cli_workers_flag_starts_and_stops_an_embedded_ray(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     assert '"workers": 2' in done.stdout
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(
+    ("raise_instead", "message"),
+    [
+        (False, r"process died while it was starting \(killed or crashed, not an"),
+        (True, "could not build environment .*no licence for this simulator"),
+    ],
+)
+def test_an_actor_dying_at_start_is_told_apart_from_a_broken_environment(
+    ray_session, raise_instead, message
+):
+    spec = EnvironmentSpec(
+        "tests.helpers:DyingOnStartEnvironment", {"raise_instead": raise_instead}
+    )
+    with pytest.raises(EvaluationError, match=message):
+        RayEvaluator(spec, workers=1)
