@@ -1,8 +1,10 @@
-"""A big planning archive: peak memory of the run and the time to load it back.
+"""A big planning archive: peak memory of the run, its checkpoint size and the time to
+load it back.
 
 Runs planning-multimodal with 10^6 evaluations (targets: >= 10^5 elites, peak resident
-memory <= 2 GiB) in a child process, then times ``lfbd.load_run`` on the result (target
-<= 5 s). Prints a table and one JSON line::
+memory <= 2 GiB) in a child process, with one checkpoint written one batch before the
+end and kept, then times ``lfbd.load_run`` on the result (target <= 5 s). Prints a table
+and one JSON line::
 
     python benchmarks/scale.py
 """
@@ -16,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zlib
 from pathlib import Path
 
 CHILD = """
@@ -41,8 +44,17 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "scale"
+        iterations = args.evaluations // 1000  # batch_size 1000
         done = subprocess.run(
-            [sys.executable, "-c", CHILD, str(out), f"evaluations={args.evaluations}"],
+            [
+                sys.executable,
+                "-c",
+                CHILD,
+                str(out),
+                f"evaluations={args.evaluations}",
+                f"checkpoint.every_iterations={iterations - 1}",
+                "checkpoint.keep_after_completion=true",
+            ],
             capture_output=True,
             text=True,
             check=True,
@@ -55,6 +67,10 @@ def main() -> None:
         figures["load_run_s"] = time.perf_counter() - start
         figures["loaded_elites"] = len(loaded.archive)
         figures["archive_file_mib"] = (out / "archive.npz").stat().st_size / 2**20
+        (checkpoint,) = (out / "checkpoints").glob("checkpoint-*.pkl")
+        figures["checkpoint_file_mib"] = checkpoint.stat().st_size / 2**20
+        payload = checkpoint.read_bytes().partition(b"\n")[2]
+        figures["checkpoint_uncompressed_mib"] = len(zlib.decompress(payload)) / 2**20
         figures["loader_peak_rss_mib"] = (
             resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         )
@@ -66,6 +82,12 @@ def main() -> None:
         ("run wall time", f"{figures['run_wall_s']:.1f} s", ""),
         ("run peak RSS", f"{figures['peak_rss_mib']:.0f} MiB", "<= 2048 MiB"),
         ("archive.npz", f"{figures['archive_file_mib']:.1f} MiB", ""),
+        ("checkpoint", f"{figures['checkpoint_file_mib']:.1f} MiB", ""),
+        (
+            "  uncompressed",
+            f"{figures['checkpoint_uncompressed_mib']:.1f} MiB",
+            "",
+        ),
         ("lfbd.load_run", f"{figures['load_run_s']:.2f} s", "<= 5 s"),
     ]
     for name, value, target in rows:

@@ -35,7 +35,12 @@ from ribs.schedulers import Scheduler
 from tqdm.auto import tqdm
 
 from lfbd import plugins
-from lfbd.checkpoints import latest_checkpoint, write_checkpoint
+from lfbd.checkpoints import (
+    CheckpointError,
+    latest_checkpoint,
+    list_checkpoints,
+    write_checkpoint,
+)
 from lfbd.config import CheckpointSection, ConfigError, ExperimentConfig, load_config
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment, EnvironmentSpec
@@ -397,6 +402,12 @@ def resume(path: str | Path, *, progress: bool = True) -> Run:
     folder = RunFolder.open(path)
     try:
         config = load_config(folder.path / "config.yaml")
+        if not list_checkpoints(folder.path / "checkpoints") and _completed(
+            folder.path
+        ):
+            raise CheckpointError(
+                f"The run in {folder.path} is complete; there is nothing to resume."
+            )
         state, checkpoint = latest_checkpoint(
             folder.path / "checkpoints", identity=config.identity, warn=_warn
         )
@@ -423,6 +434,14 @@ def resume(path: str | Path, *, progress: bool = True) -> Run:
         return _drive(loop, folder, progress)
     finally:
         folder.release()
+
+
+def _completed(path: Path) -> bool:
+    """Whether ``path/summary.json`` says the search completed."""
+    try:
+        return json.loads((path / "summary.json").read_text()).get("completed") is True
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def _warn(message: str) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import re
 
@@ -241,15 +242,48 @@ def test_ray_missing(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "r").exists()
 
 
-def test_unreachable_ray_address_gives_up_naming_it(tmp_path):
+@pytest.fixture
+def silent_port():
+    """A loopback port that accepts connections and never says a word."""
     import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)
+    server.settimeout(0.2)
+    held, stop = [], threading.Event()
+
+    def accept():
+        while not stop.is_set():
+            with contextlib.suppress(OSError):  # the accept timeout
+                held.append(server.accept()[0])
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    yield server.getsockname()[1]
+    stop.set()
+    thread.join()
+    for connection in held:
+        connection.close()
+    server.close()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as probe:  # bound, then closed: nobody listens there
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.mark.parametrize("kind", ["closed", "silent"])
+def test_an_unreachable_ray_address_gives_up_naming_it(tmp_path, request, kind):
     import subprocess
     import sys
     import time
 
-    with socket.socket() as probe:  # a port nobody listens on
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = _free_port() if kind == "closed" else request.getfixturevalue("silent_port")
     start = time.monotonic()
     result = subprocess.run(
         [
@@ -271,9 +305,15 @@ def test_unreachable_ray_address_gives_up_naming_it(tmp_path):
         timeout=120,
     )
     assert result.returncode == 2, result.stderr[-2000:]
-    assert f"Cannot reach the Ray cluster at '127.0.0.1:{port}'" in result.stderr
+    expected = (
+        "Cannot reach the Ray cluster at"
+        if kind == "closed"
+        else "did not answer within 5 s"
+    )
+    assert f"{expected}" in result.stderr and f"'127.0.0.1:{port}'" in result.stderr
     assert "Traceback" not in result.stderr
     assert time.monotonic() - start < 60
+    assert not (tmp_path / "r").exists()
 
 
 def _alias_bomb(levels: int = 9) -> str:

@@ -142,9 +142,11 @@ def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
 
 
-def test_checkpoints_go_when_a_run_completes_unless_kept(tmp_path):
+def test_checkpoints_go_when_a_run_completes_unless_kept(tmp_path, capsys):
     gone = small_run(tmp_path / "a", "checkpoint.every_iterations=1")
     assert not (gone.path / "checkpoints").exists()
+    assert main(["run", "--resume", str(gone.path)]) == 2
+    assert "is complete; there is nothing to resume" in capsys.readouterr().err
     kept = small_run(
         tmp_path / "b",
         "checkpoint.every_iterations=1",
@@ -243,3 +245,26 @@ def test_ctrl_c_during_the_fit_saves_nothing_and_leaves_no_folder(
     assert main(["run", "planning-lower", *CLI_SMALL, "--out", str(out)]) == 130
     assert "nothing was computed yet" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_trajectory_plot_says_how_many_elites_it_draws(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    from lfbd import plots
+
+    titles = []
+    original = matplotlib.axes.Axes.set_title
+    monkeypatch.setattr(
+        matplotlib.axes.Axes,
+        "set_title",
+        lambda self, text, *a, **k: (
+            titles.append(text) or original(self, text, *a, **k)
+        ),
+    )
+    run = small_run(tmp_path / "run", "plots=false", "analysis=false")
+    valid = int(run.archive.data("valid").sum())
+    plots.plot_trajectories(run, tmp_path / "all.png")
+    assert f"B. all {valid} valid elites" in titles
+    monkeypatch.setattr(plots, "MAX_TRAJECTORIES", 5)
+    plots.plot_trajectories(run, tmp_path / "some.png")
+    assert f"B. 5 of {valid} valid elites (random subset)" in titles

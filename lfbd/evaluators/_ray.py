@@ -14,6 +14,7 @@ import math
 import os
 import re
 import socket
+import threading
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -109,28 +110,48 @@ def init_local_ray(
 def _join_cluster(ray, address: str, timeout_s: float) -> None:
     """``ray.init(address)``, giving up after ``timeout_s`` with one sentence.
 
-    A ``host:port`` address is probed over TCP first: Ray itself keeps retrying an
-    unreachable address for minutes. Ray's own connection attempts are bounded by
-    the same time (``RAY_gcs_server_request_timeout_seconds``).
+    A ``host:port`` address is probed over TCP first (Ray itself keeps retrying an
+    unreachable address for minutes); then ``ray.init`` runs in a helper thread that
+    is abandoned after ``timeout_s``, for an address where something listens but
+    never answers as a Ray head.
     """
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    target = address.removeprefix("ray://")
-    host, sep, port = target.rpartition(":")
+    os.environ.setdefault("RAY_BACKEND_LOG_LEVEL", "error")  # no retry chatter
+    hint = (
+        "Is `ray start --head` running there? (evaluator.connect_timeout_s sets the "
+        "wait.)"
+    )
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
     if sep and port.isdigit() and host:
         try:
             socket.create_connection((host, int(port)), timeout=timeout_s).close()
         except OSError as error:
             raise EvaluationError(
                 f"Cannot reach the Ray cluster at {address!r} within {timeout_s:g} s: "
-                f"{error.strerror or error}. Is `ray start --head` running there? "
-                "(evaluator.connect_timeout_s sets the wait.)"
+                f"{error.strerror or error}. {hint}"
             ) from error
     os.environ.setdefault(
         "RAY_gcs_server_request_timeout_seconds", str(max(1, int(timeout_s)))
     )
-    try:
-        ray.init(address=address, **_QUIET)
-    except (ConnectionError, TimeoutError, RuntimeError, ValueError) as error:
+    outcome: dict[str, BaseException | bool] = {}
+
+    def join() -> None:
+        try:
+            ray.init(address=address, **_QUIET)
+            outcome["joined"] = True
+        except BaseException as error:  # handed to the calling thread
+            outcome["error"] = error
+
+    joiner = threading.Thread(target=join, name="lfbd-ray-join", daemon=True)
+    joiner.start()
+    joiner.join(timeout_s)
+    if joiner.is_alive():
+        raise EvaluationError(
+            f"The Ray cluster at {address!r} did not answer within {timeout_s:g} s "
+            f"(something listens there, but not a Ray head?). {hint}"
+        )
+    error = outcome.get("error")
+    if isinstance(error, BaseException):
         raise EvaluationError(
             f"Cannot join the Ray cluster at {address!r}: {_cause(error)}"
         ) from error
