@@ -6,9 +6,12 @@ emitters (through a ribs :class:`~ribs.schedulers.Scheduler`) for batches of mut
 elites until the evaluation budget is spent. Every batch is rolled out, encoded and
 told to the archive with the extra fields ``valid`` and ``log_likelihood``.
 
-A run folder holds ``config.yaml`` (fully resolved), ``archive.npz``,
-``encoder.pkl``, ``metrics.csv`` (one row per iteration), ``summary.json`` and
-PNG plots; :func:`load_run` reads it back.
+A run folder (see :mod:`lfbd.run_folder` for its layout, lock and atomic writes) holds
+``config.yaml`` (fully resolved), ``demos.npz``, ``archive.npz``, ``encoder.pkl``,
+``metrics.csv`` (one row per iteration), ``summary.json`` and PNG plots;
+:func:`load_run` reads it back. The search's outputs are written before the post-run
+steps (analysis, plots), which ``summary.json`` lists in ``pending`` until they are
+done, so an interruption there never loses the search.
 """
 
 from __future__ import annotations
