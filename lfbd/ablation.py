@@ -38,11 +38,12 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lfbd import plugins
 from lfbd.config import (
     ConfigError,
+    check_folder_name,
     experiment_dirs,
     load_config,
     read_yaml_mapping,
@@ -76,6 +77,12 @@ class Sweep(BaseModel):
     metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
     folder: Path = Field(default=Path("."), exclude=True)
     source: str = Field(default="sweep", exclude=True)
+
+    @field_validator("name")
+    @classmethod
+    def _name_is_a_folder_name(cls, name: str) -> str:
+        check_folder_name(name, "sweep name")
+        return name
 
     def cell_overrides(self) -> list[dict[str, Any]]:
         """Every cell as a dict of dotted-key overrides (grid product, then cells)."""
@@ -170,12 +177,15 @@ def load_sweep(source: str | Path) -> Sweep:
 def _slug(cell: dict[str, Any]) -> str:
     """A folder-safe cell name: its ``label``, else ``experiment,key=value,...``."""
     if "label" in cell:
-        return re.sub(r"[^A-Za-z0-9_.=+-]+", "_", str(cell["label"]))
-    parts = [
-        str(value) if key == "experiment" else f"{key.split('.')[-1]}={value}"
-        for key, value in cell.items()
-    ]
-    return re.sub(r"[^A-Za-z0-9_.=+-]+", "_", ",".join(parts)).strip("_,") or "base"
+        text = str(cell["label"])
+    else:
+        text = ",".join(
+            str(value) if key == "experiment" else f"{key.split('.')[-1]}={value}"
+            for key, value in cell.items()
+        )
+    # One folder name: no separators, and no leading dot (so never "." or "..").
+    slug = re.sub(r"[^A-Za-z0-9_.=+-]+", "_", text).strip("_,").lstrip(".")
+    return slug or "base"
 
 
 def plan(
@@ -201,7 +211,12 @@ def _base_of(sweep: Sweep, cell: dict[str, Any]) -> str:
     return str(candidate) if candidate.suffix in {".yaml", ".yml"} else base
 
 
-def _execute(sweep: Sweep, planned: PlannedRun, overrides: list[str]) -> dict[str, Any]:
+def _execute(
+    sweep: Sweep,
+    planned: PlannedRun,
+    overrides: list[str],
+    allow_import_targets: bool = False,
+) -> dict[str, Any]:
     """Runs one (cell, seed); returns its results row (never raises)."""
     from lfbd.runner import run
 
@@ -216,7 +231,10 @@ def _execute(sweep: Sweep, planned: PlannedRun, overrides: list[str]) -> dict[st
             *as_overrides(overrides, "--set"),
         ]
         config = load_config(
-            _base_of(sweep, planned.cell), all_overrides, seed=planned.seed
+            _base_of(sweep, planned.cell),
+            all_overrides,
+            seed=planned.seed,
+            allow_import_targets=allow_import_targets,
         )
     except (ConfigError, OverrideError) as error:
         missing = isinstance(error.__cause__, plugins.PluginError) and (
@@ -229,7 +247,13 @@ def _execute(sweep: Sweep, planned: PlannedRun, overrides: list[str]) -> dict[st
         }
     try:
         # An unfinished earlier attempt in this folder is lfbd's own: start afresh.
-        result = run(config, out=planned.path, progress=False, overwrite=True)
+        result = run(
+            config,
+            out=planned.path,
+            progress=False,
+            overwrite=True,
+            allow_import_targets=allow_import_targets,
+        )
     except Exception as error:  # a failing run is recorded; the sweep goes on
         last = traceback.format_exception_only(type(error), error)[-1].strip()
         return {**row, "status": "failed", "error": last}
@@ -282,6 +306,7 @@ def run_sweep(
     overrides: Sequence[str] = (),
     parallel: int = 1,
     log=print,
+    allow_import_targets: bool = False,
 ) -> pd.DataFrame:
     """Runs every unfinished (cell, seed) of ``sweep`` and writes the outputs.
 
@@ -292,6 +317,8 @@ def run_sweep(
         overrides: ``key=value`` overrides applied to every run, after the sweep's.
         parallel: Runs executed side by side (a process pool).
         log: Called with one line per run.
+        allow_import_targets: Let the sweep's configs name ``"module:attr"`` import
+            targets (sweeps you wrote yourself only).
 
     Returns:
         The results table (one row per run), as written to ``results.csv``.
@@ -316,14 +343,17 @@ def run_sweep(
             initargs=(threads,),
         ) as pool:
             futures = {
-                i: pool.submit(_execute, sweep, planned[i], overrides) for i in todo
+                i: pool.submit(
+                    _execute, sweep, planned[i], overrides, allow_import_targets
+                )
+                for i in todo
             }
             for i, future in futures.items():
                 rows[i] = future.result()
                 _log_row(log, i, len(planned), rows[i])
     else:
         for i in todo:
-            rows[i] = _execute(sweep, planned[i], overrides)
+            rows[i] = _execute(sweep, planned[i], overrides, allow_import_targets)
             _log_row(log, i, len(planned), rows[i])
     results = pd.DataFrame([rows[i] for i in range(len(planned))])
     root.mkdir(parents=True, exist_ok=True)

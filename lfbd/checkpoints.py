@@ -1,11 +1,18 @@
-"""Resumable checkpoints of a run, written atomically and checked on reading.
+"""Resumable checkpoints of a run, written atomically, signed and checked on reading.
 
 A checkpoint file ``RUN_DIR/checkpoints/checkpoint-<iteration>.pkl`` starts with one
-header line, ``lfbd-checkpoint 2 <payload sha256> <config identity>``, followed by
-the payload: the zlib-compressed pickle of the run loop's state (archive, scheduler
-with its emitters, every RNG, the metrics so far). The config identity
+header line, ``lfbd-checkpoint 3 <payload sha256> <config identity> <signature>``,
+followed by the payload: the zlib-compressed pickle of the run loop's state (archive,
+scheduler with its emitters, every RNG, the metrics so far). The config identity
 (:attr:`lfbd.config.ExperimentConfig.identity`) ties the checkpoint to its run, so a
 checkpoint left by another config is never resumed.
+
+A pickle can run any code when it is loaded, and anyone can compute a SHA-256, so the
+checksum only detects damage. The signature is an HMAC-SHA256 of the header's fields
+under a secret key kept in this user's config directory (:func:`key_path`, created on
+first use with mode 0600, as Jupyter keeps its notebook-trust secret): a checkpoint is
+unpickled only when its signature matches, that is, when this user wrote it, unless
+the caller says it trusts the file (``lfbd run --resume RUN --trust-checkpoint``).
 
 A checkpoint is written to a temporary file, fsynced and renamed, and the previous
 checkpoints are deleted only once the new one is complete, so a kill at any moment
@@ -17,9 +24,11 @@ folder that are not named like checkpoints are ignored with a warning.
 from __future__ import annotations
 
 import hashlib
+import hmac
 import os
 import pickle
 import re
+import secrets
 import zlib
 from collections.abc import Callable
 from pathlib import Path
@@ -27,18 +36,59 @@ from typing import Any
 
 __all__ = [
     "CheckpointError",
+    "CheckpointSignatureError",
+    "key_path",
     "latest_checkpoint",
     "list_checkpoints",
     "write_checkpoint",
 ]
 
 _MAGIC = b"lfbd-checkpoint"
-_FORMAT = b"2"
+_FORMAT = b"3"
 _NAME = re.compile(r"checkpoint-(\d+)\.pkl")
 
 
 class CheckpointError(RuntimeError):
     """No usable checkpoint; the message says where and why."""
+
+
+class CheckpointSignatureError(CheckpointError):
+    """A checkpoint intact by its checksum but not signed with this user's key."""
+
+
+def key_path() -> Path:
+    """Where this user's checkpoint-signing key lives: ``$LFBD_CONFIG_DIR``, else
+    ``$XDG_CONFIG_HOME/lfbd``, else ``~/.config/lfbd``; file ``checkpoint.key``."""
+    folder = os.environ.get("LFBD_CONFIG_DIR")
+    if not folder:
+        base = os.environ.get("XDG_CONFIG_HOME") or os.path.join(
+            os.path.expanduser("~"), ".config"
+        )
+        folder = os.path.join(base, "lfbd")
+    return Path(folder) / "checkpoint.key"
+
+
+def _key() -> bytes:
+    """This user's signing key, created (mode 0600) on first use."""
+    path = key_path()
+    if not path.is_file():
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:  # another process made it meanwhile
+            pass
+        else:
+            with os.fdopen(fd, "w") as handle:
+                handle.write(secrets.token_hex(32) + "\n")
+    key = path.read_text().strip()
+    if len(key) < 32:
+        raise CheckpointError(f"The checkpoint key {path} is damaged; delete it.")
+    return key.encode()
+
+
+def _signature(digest: str, identity: str) -> str:
+    message = b" ".join([_MAGIC, _FORMAT, digest.encode(), identity.encode()])
+    return hmac.new(_key(), message, hashlib.sha256).hexdigest()
 
 
 def list_checkpoints(
@@ -83,7 +133,10 @@ def write_checkpoint(
     folder.mkdir(parents=True, exist_ok=True)
     payload = zlib.compress(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL), 1)
     digest = hashlib.sha256(payload).hexdigest()
-    header = b" ".join([_MAGIC, _FORMAT, digest.encode(), identity.encode()])
+    signature = _signature(digest, identity)
+    header = b" ".join(
+        [_MAGIC, _FORMAT, digest.encode(), identity.encode(), signature.encode()]
+    )
     path = folder / f"checkpoint-{iteration:07d}.pkl"
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as handle:
@@ -102,25 +155,33 @@ def write_checkpoint(
     return path
 
 
-def _header(raw: bytes, path: Path) -> tuple[str, str, bytes]:
-    """``(payload digest, config identity, payload)`` of a checkpoint's bytes."""
+def _header(raw: bytes, path: Path) -> tuple[str, str, str, bytes]:
+    """``(payload digest, config identity, signature, payload)`` of a checkpoint."""
     line, sep, payload = raw.partition(b"\n")
     parts = line.split(b" ")
-    if not sep or len(parts) != 4 or parts[0] != _MAGIC:
+    if not sep or len(parts) < 2 or parts[0] != _MAGIC:
         raise CheckpointError(f"{path} has no lfbd checkpoint header (truncated?)")
-    if parts[1] != _FORMAT:
+    if parts[1] != _FORMAT or len(parts) != 5:
         raise CheckpointError(
             f"{path} was written by another lfbd version (format {parts[1].decode()})"
         )
-    return parts[2].decode(), parts[3].decode(), payload
+    digest, identity, signature = (part.decode() for part in parts[2:])
+    return digest, identity, signature, payload
 
 
-def _read(path: Path, identity: str | None) -> dict[str, Any]:
-    digest, owner, payload = _header(path.read_bytes(), path)
+def _read(path: Path, identity: str | None, trust: bool) -> dict[str, Any]:
+    digest, owner, signature, payload = _header(path.read_bytes(), path)
     if identity is not None and owner != identity:
         raise CheckpointError(f"{path} belongs to another run's config")
     if hashlib.sha256(payload).hexdigest() != digest:
         raise CheckpointError(f"{path} is corrupt or truncated (checksum mismatch)")
+    if not trust and not hmac.compare_digest(signature, _signature(digest, owner)):
+        raise CheckpointSignatureError(
+            f"Checkpoint {path} is not signed with your key ({key_path()}): another "
+            "user or machine wrote it (or it was altered), and unpickling it could "
+            "run arbitrary code, so it was not opened. If you trust it, resume with "
+            "--trust-checkpoint."
+        )
     return pickle.loads(zlib.decompress(payload))
 
 
@@ -129,14 +190,18 @@ def latest_checkpoint(
     *,
     identity: str | None = None,
     warn: Callable[[str], None] = print,
+    trust: bool = False,
 ) -> tuple[dict[str, Any], Path]:
     """The newest intact checkpoint of ``folder`` (of the config ``identity``, when
     given) and its path.
 
     A corrupt, truncated or foreign checkpoint is reported through ``warn`` and
-    skipped.
+    skipped. An intact one that this user did not sign stops the search: nothing is
+    unpickled unless ``trust``.
 
     Raises:
+        CheckpointSignatureError: The newest intact checkpoint is not signed with
+            this user's key (and ``trust`` is False).
         CheckpointError: No such checkpoint exists.
     """
     files = list_checkpoints(folder, warn=warn)
@@ -144,7 +209,9 @@ def latest_checkpoint(
         raise CheckpointError(f"{folder} holds no checkpoint to resume from.")
     for path in files:
         try:
-            state = _read(path, identity)
+            state = _read(path, identity, trust)
+        except CheckpointSignatureError:
+            raise
         except (CheckpointError, pickle.UnpicklingError, EOFError, zlib.error) as error:
             warn(f"lfbd: warning: {error}; trying the previous checkpoint.")
             continue

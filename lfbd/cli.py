@@ -40,8 +40,15 @@ def _build_parser() -> argparse.ArgumentParser:
         "--debug", action="store_true", help="show full tracebacks on errors"
     )
     commands = parser.add_subparsers(dest="command", required=True)
+    trusting = argparse.ArgumentParser(add_help=False)
+    trusting.add_argument(
+        "--allow-import-targets",
+        action="store_true",
+        help="let the config name 'package.module:Attr' import targets besides "
+        "registered plugins (only for files you wrote yourself: importing runs code)",
+    )
 
-    run = commands.add_parser("run", help="run one experiment")
+    run = commands.add_parser("run", help="run one experiment", parents=[trusting])
     run.add_argument(
         "config",
         nargs="?",
@@ -66,6 +73,12 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=None, help="run folder (default runs/<name>)")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     run.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="with --resume: open a checkpoint that your key did not sign (another "
+        "user's or machine's); unpickling it can run any code it holds",
+    )
+    run.add_argument(
         "--overwrite",
         action="store_true",
         help="empty the run folder first when it holds an earlier lfbd run",
@@ -85,7 +98,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "instead of starting an embedded one (sets evaluator.name=ray)",
     )
 
-    render = commands.add_parser("render", help="write a GIF of one elite's rollout")
+    render = commands.add_parser(
+        "render", help="write a GIF of one elite's rollout", parents=[trusting]
+    )
     render.add_argument("run_dir", help="a run folder written by `lfbd run`")
     render.add_argument(
         "--elite",
@@ -109,7 +124,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     render.add_argument("--fps", type=float, default=10.0)
 
-    search = commands.add_parser("search", help="post-hoc search over a run's archive")
+    search = commands.add_parser(
+        "search", help="post-hoc search over a run's archive", parents=[trusting]
+    )
     search.add_argument("run_dir", help="a run folder written by `lfbd run`")
     query = search.add_mutually_exclusive_group(required=True)
     query.add_argument(
@@ -162,14 +179,20 @@ def _build_parser() -> argparse.ArgumentParser:
     )
 
     analyse = commands.add_parser(
-        "analyse", help="demonstration coverage and modes of a run's archive"
+        "analyse",
+        help="demonstration coverage and modes of a run's archive",
+        parents=[trusting],
     )
     analyse.add_argument("run_dir", help="a run folder written by `lfbd run`")
 
-    plot = commands.add_parser("plot", help="(re)draw a run's plots")
+    plot = commands.add_parser(
+        "plot", help="(re)draw a run's plots", parents=[trusting]
+    )
     plot.add_argument("run_dir", help="a run folder written by `lfbd run`")
 
-    ablate = commands.add_parser("ablate", help="run every (cell, seed) of a sweep")
+    ablate = commands.add_parser(
+        "ablate", help="run every (cell, seed) of a sweep", parents=[trusting]
+    )
     ablate.add_argument("sweep", help="a sweep YAML file or a shipped sweep's name")
     ablate.add_argument(
         "--parallel",
@@ -198,6 +221,17 @@ def _build_parser() -> argparse.ArgumentParser:
     ablate.add_argument("--out", default=None, help="folder (default ablations/<name>)")
     ablate.add_argument(
         "--dry-run", action="store_true", help="list the runs without running them"
+    )
+
+    convert = commands.add_parser(
+        "convert-run",
+        help="rewrite the pickled encoder of a run folder from an older lfbd",
+    )
+    convert.add_argument("run_dir", help="a run folder you made yourself")
+    convert.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="required: you vouch that you made this folder (unpickling can run code)",
     )
 
     commands.add_parser("plugins", help="list every plugin name and its distribution")
@@ -230,12 +264,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 "--resume continues a run with its own config; give no config, "
                 "--set, --seed, --out or --overwrite with it."
             )
-        result = resume(args.resume, progress=not args.no_progress)
+        result = resume(
+            args.resume,
+            progress=not args.no_progress,
+            trust_checkpoint=args.trust_checkpoint,
+            allow_import_targets=args.allow_import_targets,
+        )
         print(json.dumps(_compact(result.summary), indent=2))
         print(f"Run folder: {result.path}")
         return 0
     if args.config is None:
         raise ValueError("lfbd run needs a config (a YAML file or an experiment name).")
+    if args.trust_checkpoint:
+        raise ValueError("--trust-checkpoint goes with --resume only.")
 
     overrides = as_overrides(args.overrides, "--set")
     if args.workers is not None or args.ray_address is not None:
@@ -256,6 +297,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed=args.seed,
         progress=not args.no_progress,
         overwrite=args.overwrite,
+        allow_import_targets=args.allow_import_targets,
     )
     print(json.dumps(_compact(result.summary), indent=2))
     print(f"Run folder: {result.path}")
@@ -268,7 +310,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from lfbd.animation import render_elite
     from lfbd.runner import load_run
 
-    run = load_run(args.run_dir)
+    run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     default = (
         f"elite-{args.elite}.gif" if args.index is None else f"index-{args.index}.gif"
     )
@@ -300,13 +342,15 @@ def _cmd_search(args: argparse.Namespace) -> int:
 
     if args.n is not None and args.n < 1:
         raise ValueError(f"--n must be at least 1, got {args.n}.")
-    run = load_run(args.run_dir)
+    run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     out = Path(args.out) if args.out else Path(args.run_dir) / "search"
     query_states = None
     environment = run.environment
     if args.constraint is not None:
         spec = safe_yaml.load(args.constraint, "--constraint")
-        environment = search.as_environment(spec)
+        environment = search.as_environment(
+            spec, allow_import_targets=args.allow_import_targets
+        )
         frame = search.by_constraint(run, environment)
         if args.n is not None:
             frame = frame.head(args.n)
@@ -393,7 +437,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     from lfbd.run_folder import RunFolder, atomic_write_text
     from lfbd.runner import load_run, write_summary
 
-    run = load_run(args.run_dir)
+    run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     result = analyse(run)
     with RunFolder.open(args.run_dir) as folder:
         path = folder.path / "analysis.json"
@@ -418,7 +462,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from lfbd.run_folder import RunFolder
     from lfbd.runner import load_run, write_summary
 
-    run = load_run(args.run_dir)
+    run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     with RunFolder.open(args.run_dir) as folder:
         written = plot_run(run, folder.path)
         if run.summary:
@@ -451,6 +495,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         seeds=args.seeds,
         overrides=overrides,
         parallel=args.parallel,
+        allow_import_targets=args.allow_import_targets,
     )
     counts = results["status"].value_counts().to_dict()
     print(", ".join(f"{n} {s}" for s, n in counts.items()))
@@ -474,6 +519,19 @@ def _plugin_problem(kind: str, name: str) -> str:
         return f"unavailable: {str(error).split(': ', 1)[-1]}"
     missing = plugins.missing_requirements(obj)
     return f"missing: {', '.join(missing)}" if missing else ""
+
+
+def _cmd_convert_run(args: argparse.Namespace) -> int:
+    from lfbd.runner import convert_pickled_run
+
+    if not args.trust_pickle:
+        raise ValueError(
+            "lfbd convert-run unpickles the folder's encoder.pkl, which runs any code "
+            "it holds; pass --trust-pickle to confirm you made this folder yourself."
+        )
+    folder = convert_pickled_run(args.run_dir)
+    print(f"Converted {folder}: encoder.pkl -> encoder.json + encoder.npz")
+    return 0
 
 
 def _cmd_plugins(_: argparse.Namespace) -> int:
@@ -519,6 +577,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "search": _cmd_search,
         "analyse": _cmd_analyse,
         "plot": _cmd_plot,
+        "convert-run": _cmd_convert_run,
         "ablate": _cmd_ablate,
         "plugins": _cmd_plugins,
         "experiments": _cmd_experiments,

@@ -46,6 +46,7 @@ from pydantic import (
     Field,
     TypeAdapter,
     ValidationError,
+    field_validator,
     model_validator,
 )
 
@@ -64,6 +65,7 @@ __all__ = [
     "DemosSection",
     "ExperimentConfig",
     "PluginSection",
+    "check_folder_name",
     "experiment_names",
     "load_config",
     "load_config_tree",
@@ -84,6 +86,25 @@ class ConfigError(ValueError):
     def __init__(self, message: str, *, key: tuple[str, ...] = ()) -> None:
         super().__init__(message)
         self.key = key
+
+
+def check_folder_name(name: str, what: str) -> None:
+    """Refuses a name that is not one plain folder name (it becomes a folder under
+    ``runs/`` or ``ablations/``, and must not point anywhere else).
+
+    Raises:
+        ValueError: A separator, ``..``, a leading dot or a control character.
+    """
+    if (
+        "/" in name
+        or "\\" in name
+        or name.startswith(".")
+        or any(ord(c) < 32 for c in name)
+    ):
+        raise ValueError(
+            f"{what} {name!r} must be a plain folder name (no '/', '\\', leading "
+            "'.' or '..'): it names the output folder"
+        )
 
 
 class PluginSection(BaseModel):
@@ -161,6 +182,12 @@ class ExperimentConfig(BaseModel):
     analysis: bool = True
     demos: DemosSection | None = None
     checkpoint: CheckpointSection | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _name_is_a_folder_name(cls, name: str) -> str:
+        check_folder_name(name, "name")
+        return name
 
     @model_validator(mode="after")
     def _check_budget(self) -> ExperimentConfig:
@@ -246,15 +273,42 @@ def plugin_parameters(obj: Any) -> tuple[set[str], set[str], bool]:
     return accepted, required, True
 
 
-def check_plugin_section(kind: str, section: PluginSection, where: str) -> Any:
+def check_plugin_section(
+    kind: str,
+    section: PluginSection,
+    where: str,
+    *,
+    allow_import_targets: bool = False,
+) -> Any:
     """Loads the plugin of ``section`` and checks its keyword arguments.
+
+    Args:
+        kind: The plugin kind (``"encoders"``, ...).
+        section: The config section.
+        where: Its place in the config, for messages (``"encoder"``).
+        allow_import_targets: Accept a ``"package.module:Attr"`` name that is not a
+            registered plugin (it is imported). Off for anything read from a file:
+            a shared config must not import arbitrary code.
 
     Returns:
         The loaded plugin object (class or factory).
 
     Raises:
-        ConfigError: Unknown plugin name, unknown or missing keyword argument.
+        ConfigError: Unknown plugin name, an import target without the opt-in,
+            unknown or missing keyword argument.
     """
+    if (
+        ":" in section.name
+        and not allow_import_targets
+        and section.name not in plugins.available(kind)
+    ):
+        raise ConfigError(
+            f"{where}.name = {section.name!r} is an import target, not a registered "
+            f"{kind[:-1]} name: a config may name only registered plugins (see `lfbd "
+            "plugins`). For a config you wrote yourself, pass --allow-import-targets "
+            "(allow_import_targets=True in Python).",
+            key=("name",),
+        )
     try:
         obj = plugins.load(kind, section.name)
     except plugins.PluginError as error:
@@ -469,6 +523,7 @@ def load_config(
     overrides: Mapping[str, Any] | Sequence[str | Override] | None = None,
     *,
     seed: int | None = None,
+    allow_import_targets: bool = False,
 ) -> ExperimentConfig:
     """Loads, merges, overrides and validates an experiment config.
 
@@ -482,6 +537,9 @@ def load_config(
             :class:`~lfbd.overrides.Override` objects (which name their source, such
             as ``--set key=value``, in messages).
         seed: Replaces the config's ``seed``.
+        allow_import_targets: Let plugin sections name ``"package.module:Attr"``
+            import targets besides registered plugins (configs you wrote yourself
+            only: importing runs the module's code).
 
     Raises:
         ConfigError: One sentence naming the file, override, key or value at fault.
@@ -517,7 +575,12 @@ def load_config(
     ]
     for kind, section, where in sections:
         try:
-            check_plugin_section(kind, section, ".".join(where))
+            check_plugin_section(
+                kind,
+                section,
+                ".".join(where),
+                allow_import_targets=allow_import_targets,
+            )
         except ConfigError as error:
             loc = (*where, *error.key)
             culprit = source_of(loc, str(error))

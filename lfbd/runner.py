@@ -45,7 +45,7 @@ from lfbd.checkpoints import (
     write_checkpoint,
 )
 from lfbd.config import CheckpointSection, ConfigError, ExperimentConfig, load_config
-from lfbd.encoders import Encoder
+from lfbd.encoders import Encoder, EncoderFileError, load_encoder, save_encoder
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.evaluators import Evaluator, rollout_seeds
 from lfbd.overrides import Override
@@ -59,6 +59,7 @@ __all__ = [
     "Run",
     "RunInterrupted",
     "check_batch_memory",
+    "convert_pickled_run",
     "load_run",
     "resume",
     "run",
@@ -328,6 +329,7 @@ def run(
     progress: bool = True,
     save: bool = True,
     overwrite: bool = False,
+    allow_import_targets: bool = False,
 ) -> Run:
     """Runs one LfBD experiment.
 
@@ -343,6 +345,8 @@ def run(
             plots).
         overwrite: Empty ``out`` first when it holds an earlier lfbd run; without
             it a folder that holds files is refused.
+        allow_import_targets: Let the config name ``"module:attr"`` import targets
+            besides registered plugins (configs you wrote yourself only).
 
     Returns:
         The finished :class:`Run`.
@@ -356,9 +360,16 @@ def run(
     start_wall, start_cpu = time.perf_counter(), time.process_time()
     if isinstance(config, ExperimentConfig):
         if overrides or seed is not None:
-            config = load_config(config.to_dict(), overrides, seed=seed)
+            config = load_config(
+                config.to_dict(),
+                overrides,
+                seed=seed,
+                allow_import_targets=allow_import_targets,
+            )
     else:
-        config = load_config(config, overrides, seed=seed)
+        config = load_config(
+            config, overrides, seed=seed, allow_import_targets=allow_import_targets
+        )
     path = Path(out) if out is not None else Path("runs") / config.name
     spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
     environment = spec.make()
@@ -388,13 +399,22 @@ def run(
             folder.release()
 
 
-def resume(path: str | Path, *, progress: bool = True) -> Run:
+def resume(
+    path: str | Path,
+    *,
+    progress: bool = True,
+    trust_checkpoint: bool = False,
+    allow_import_targets: bool = False,
+) -> Run:
     """Continues the run in ``path`` from its newest intact checkpoint.
 
     Only the run folder is used: its ``config.yaml``, its copy of the
     demonstrations and the encoder saved in the checkpoint (no refit), so moving or
     editing the original demonstration file changes nothing. The result is the
     same as that of an uninterrupted run with the same config and seed.
+
+    A checkpoint is a pickle, and is unpickled only when it carries this user's
+    signature (see :mod:`lfbd.checkpoints`), unless ``trust_checkpoint``.
 
     Raises:
         lfbd.checkpoints.CheckpointError: The folder holds no intact checkpoint of
@@ -404,7 +424,9 @@ def resume(path: str | Path, *, progress: bool = True) -> Run:
     start_wall, start_cpu = time.perf_counter(), time.process_time()
     folder = RunFolder.open(path)
     try:
-        config = load_config(folder.path / "config.yaml")
+        config = load_config(
+            folder.path / "config.yaml", allow_import_targets=allow_import_targets
+        )
         if not list_checkpoints(folder.path / "checkpoints") and _completed(
             folder.path
         ):
@@ -412,7 +434,10 @@ def resume(path: str | Path, *, progress: bool = True) -> Run:
                 f"The run in {folder.path} is complete; there is nothing to resume."
             )
         state, checkpoint = latest_checkpoint(
-            folder.path / "checkpoints", identity=config.identity, warn=_warn
+            folder.path / "checkpoints",
+            identity=config.identity,
+            warn=_warn,
+            trust=trust_checkpoint,
         )
         spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
         environment = spec.make()
@@ -690,16 +715,24 @@ def _write_search_outputs(result: Run, path: Path) -> None:
         extra_fields=EXTRA_FIELDS,
         qd_score_offset=result.environment.qd_score_offset,
     )
-    with atomic_path(path / "encoder.pkl") as tmp, open(tmp, "wb") as handle:
-        pickle.dump(result.encoder, handle)
+    save_encoder(result.encoder, config.encoder.name, path, writer=atomic_path)
     with atomic_path(path / "metrics.csv") as tmp:
         result.metrics.to_csv(tmp, index=False)
     # Written last: a run folder with a summary holds a whole search.
     write_summary(result.summary, path)
 
 
-def load_run(path: str | Path) -> Run:
+def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
     """Reads a run folder written by :func:`run`.
+
+    Nothing in the folder can make Python run code: the config is YAML and must name
+    registered plugins, the encoder is JSON plus ``.npz`` (:func:`load_encoder`),
+    the archive and demonstrations ``.npz`` read with ``allow_pickle=False``.
+
+    Args:
+        path: The run folder.
+        allow_import_targets: Let its ``config.yaml`` name ``"module:attr"`` import
+            targets (only for folders you made yourself).
 
     Returns:
         A :class:`Run` whose ``archive`` is a ribs archive with fields ``valid`` and
@@ -709,20 +742,37 @@ def load_run(path: str | Path) -> Run:
     Raises:
         FileNotFoundError: ``path`` is not a run folder.
         lfbd.run_folder.RunFolderError: A file of the folder is damaged (truncated,
-            empty or of another kind); the message names it.
+            empty or of another kind), or the folder comes from an lfbd that pickled
+            its encoder; the message names the file.
         lfbd.config.ConfigError: ``config.yaml`` is not a valid config.
     """
     path = Path(path)
-    for name in ("config.yaml", "archive.npz", "encoder.pkl"):
+    if not (path / "config.yaml").is_file():
+        raise FileNotFoundError(
+            f"{str(path)!r} is not an lfbd run folder: no config.yaml."
+        )
+    if not (path / "encoder.json").is_file() and (path / "encoder.pkl").is_file():
+        raise RunFolderError(
+            f"{str(path)!r} was written by an older lfbd that saved its encoder as a "
+            "pickle (encoder.pkl), which can run arbitrary code when opened, so lfbd "
+            "no longer opens it. If you made this folder yourself, convert it with: "
+            f"lfbd convert-run {path} --trust-pickle"
+        )
+    for name in ("archive.npz", "encoder.json"):
         if not (path / name).is_file():
             raise FileNotFoundError(
                 f"{str(path)!r} is not an lfbd run folder: no {name}."
             )
-    config = load_config(path / "config.yaml")
+    config = load_config(
+        path / "config.yaml", allow_import_targets=allow_import_targets
+    )
     environment = EnvironmentSpec(
         config.environment.name, config.environment.kwargs
     ).make()
-    encoder = _read_encoder(path / "encoder.pkl")
+    try:
+        encoder = load_encoder(path)
+    except EncoderFileError as error:
+        raise RunFolderError(str(error)) from error
     try:
         archive = load_archive(path / "archive.npz")
     except Exception as error:  # any damage of the file is reported by name
@@ -758,17 +808,29 @@ def load_run(path: str | Path) -> Run:
     )
 
 
-def _read_encoder(path: Path) -> Encoder:
-    try:
-        with open(path, "rb") as handle:
-            encoder = pickle.load(handle)
-    except Exception as error:  # truncated, empty or not a pickle at all
-        raise RunFolderError(
-            f"{str(path)!r} is empty, truncated or not an lfbd encoder "
-            f"({type(error).__name__})."
-        ) from error
-    if not isinstance(encoder, Encoder):
-        raise RunFolderError(
-            f"{str(path)!r} holds a {type(encoder).__name__}, not an lfbd encoder."
-        )
-    return encoder
+def convert_pickled_run(path: str | Path) -> Path:
+    """Rewrites the ``encoder.pkl`` of a run folder made by an older lfbd as
+    ``encoder.json`` + ``encoder.npz`` and removes the pickle.
+
+    Unpickling runs whatever code the file holds: call this only on folders you made
+    yourself (``lfbd convert-run RUN --trust-pickle``).
+
+    Returns:
+        The folder.
+    """
+    with RunFolder.open(path) as folder:
+        pickled = folder.path / "encoder.pkl"
+        if not pickled.is_file():
+            raise RunFolderError(
+                f"{str(folder.path)!r} holds no encoder.pkl to convert."
+            )
+        config = load_config(folder.path / "config.yaml")
+        with open(pickled, "rb") as handle:
+            encoder = pickle.load(handle)  # the user vouched for this file
+        if not isinstance(encoder, Encoder):
+            raise RunFolderError(
+                f"{str(pickled)!r} holds a {type(encoder).__name__}, not an encoder."
+            )
+        save_encoder(encoder, config.encoder.name, folder.path, writer=atomic_path)
+        pickled.unlink()
+        return folder.path

@@ -70,8 +70,15 @@ def trajectories(run, frame: pd.DataFrame, environment=None) -> TrajectoryBatch:
 
 def as_environment(
     environment: Environment | EnvironmentSpec | str | Mapping,
+    *,
+    allow_import_targets: bool = False,
 ) -> Environment:
-    """An environment from itself, a spec, a registry name or ``{name: ..., **kw}``."""
+    """An environment from itself, a spec, a registry name or ``{name: ..., **kw}``.
+
+    A name (or mapping) is checked like a config section: registered environments
+    only, unless ``allow_import_targets``; its keys against the environment's
+    parameters.
+    """
     if isinstance(environment, Environment):
         return environment
     if isinstance(environment, EnvironmentSpec):
@@ -94,7 +101,12 @@ def as_environment(
         raise ValueError(
             f"Constraint environment {dict(environment)!r}: {error.errors()[0]['msg']}."
         ) from error
-    check_plugin_section("environments", section, "constraint")
+    check_plugin_section(
+        "environments",
+        section,
+        "constraint",
+        allow_import_targets=allow_import_targets,
+    )
     return EnvironmentSpec(section.name, section.kwargs).make()
 
 

@@ -5,10 +5,13 @@ array), ``.npz`` (one ``(T, d)`` array, or the array named ``states``), ``.csv``
 state per row, an optional header row).
 
 A set of demonstrations (:func:`load_demos`, the config's ``demos: {path: ...}``):
-``.npz`` (one ``(T_i, d)`` array per demonstration, in key order), ``.npy`` (an
-``(n, T, d)`` array or an object array of ``(T_i, d)`` arrays), or a folder of ``.csv``
-files (one demonstration each, in file-name order). Lengths may differ. An object
-``.npy`` is unpickled: load only files you trust.
+``.npz`` (one ``(T_i, d)`` array per demonstration, in key order; lengths may differ),
+``.npy`` (an ``(n, T, d)`` array of equal lengths), or a folder of ``.csv`` files (one
+demonstration each, in file-name order).
+
+No file is ever unpickled (numpy's ``allow_pickle=False`` throughout): an object
+array, the only way to put demonstrations of different lengths in one ``.npy``, is
+refused with a sentence saying to use ``.npz`` or CSV files instead.
 """
 
 from __future__ import annotations
@@ -85,6 +88,18 @@ def _reading(path: Path):
         yield
     except TrajectoryFileError:
         raise
+    except ValueError as error:
+        if "Object arrays" not in str(error):
+            # Also numpy's answer to a file that is no .npy/.npz at all: it would
+            # have to be unpickled.
+            raise TrajectoryFileError(
+                f"{path}: cannot be read as plain numpy data (ValueError: {error})."
+            ) from error
+        raise TrajectoryFileError(
+            f"{path}: holds an object array, which only unpickling could read, and "
+            "lfbd never unpickles a file; save demonstrations of different lengths "
+            "as .npz (one array per demonstration) or a folder of .csv files."
+        ) from error
     except Exception as error:
         raise TrajectoryFileError(
             f"{path}: cannot be read ({type(error).__name__}: {error})."
@@ -169,16 +184,13 @@ def load_demos(path: str | Path, state_dim: int | None = None) -> list[np.ndarra
             with np.load(path, allow_pickle=False) as npz:
                 named = [(key, npz[key]) for key in npz.files]
         elif suffix == ".npy":
-            array = np.load(path, allow_pickle=True)
-            if array.dtype == object:
-                named = [(str(i), np.asarray(a)) for i, a in enumerate(array.ravel())]
-            elif array.ndim == 3:
-                named = [(str(i), a) for i, a in enumerate(array)]
-            else:
+            array = np.load(path, allow_pickle=False)
+            if array.ndim != 3:
                 raise TrajectoryFileError(
-                    f"{path}: expected an (n, T, d) array or an object array of "
-                    f"(T, d) arrays, got shape {array.shape}."
+                    f"{path}: expected an (n, T, d) array, got shape {array.shape} "
+                    "(demonstrations of different lengths go in an .npz)."
                 )
+            named = [(str(i), a) for i, a in enumerate(array)]
         elif suffix == ".csv":
             return [load_trajectory(path, state_dim)]
         else:

@@ -2,11 +2,26 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 REPOSITORY = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def checkpoint_key_folder(tmp_path_factory):
+    """Checkpoint-signing keys of the tests live in a temporary config folder (also
+    for the ``lfbd`` subprocesses the tests start), never in the user's own."""
+    folder = tmp_path_factory.mktemp("lfbd-config")
+    previous = os.environ.get("LFBD_CONFIG_DIR")
+    os.environ["LFBD_CONFIG_DIR"] = str(folder)
+    yield folder
+    if previous is None:
+        os.environ.pop("LFBD_CONFIG_DIR", None)
+    else:
+        os.environ["LFBD_CONFIG_DIR"] = previous
 
 
 @pytest.fixture(scope="session")

@@ -38,7 +38,7 @@ def test_sweep_runs_tabulates_and_resumes(sweep_file, tmp_path):
     out = tmp_path / "out"
     sweep = load_sweep(sweep_file)
     lines: list[str] = []
-    results = run_sweep(sweep, out=out, log=lines.append)
+    results = run_sweep(sweep, out=out, log=lines.append, allow_import_targets=True)
     assert len(results) == 8
     by_cell = results.groupby("cell")["status"].agg(set).to_dict()
     assert by_cell == {
@@ -73,7 +73,7 @@ def test_sweep_runs_tabulates_and_resumes(sweep_file, tmp_path):
     assert len(nested) == 4
 
     again: list[str] = []
-    second = run_sweep(sweep, out=out, log=again.append)
+    second = run_sweep(sweep, out=out, log=again.append, allow_import_targets=True)
     assert sum("already done" in line for line in again) == 4
     pd.testing.assert_series_equal(
         second[second.status == "done"]["total_solutions"].reset_index(drop=True),
@@ -159,7 +159,17 @@ def test_parallel_runs_give_the_same_results(tmp_path):
 def test_ablate_exits_non_zero_listing_failed_and_skipped_runs(
     sweep_file, tmp_path, capsys
 ):
-    code = main(["ablate", str(sweep_file), "--seeds", "0", "--out", str(tmp_path)])
+    code = main(
+        [
+            "ablate",
+            str(sweep_file),
+            "--seeds",
+            "0",
+            "--out",
+            str(tmp_path),
+            "--allow-import-targets",
+        ]
+    )
     captured = capsys.readouterr()
     assert code == 1
     assert "2 done" in captured.out

@@ -59,7 +59,7 @@ BAD_DEMOS = [
         "demonstration 'arr_1'.*state 7, entry 1 is nan",
     ),
     ("dim.npz", write_npz([np.zeros((10, 3))]), "dimension 3, but the environment"),
-    ("ragged.npy", write_object_npy([GOOD, np.zeros((10, 3))]), "demonstration '1'"),
+    ("ragged.npy", write_object_npy([GOOD, GOOD[:5]]), "holds an object array"),
     ("short.npz", write_npz([GOOD, GOOD[:1]]), "at least 2 states, got 1"),
     ("none.npz", write_npz([]), "holds no demonstrations"),
     ("flat.npy", lambda p: np.save(p, np.zeros(5)), r"expected an \(n, T, d\) array"),
@@ -403,14 +403,18 @@ def finished_run(tmp_path_factory):
             "archive.npz' is damaged",
         ),
         (
-            lambda p: p.joinpath("encoder.pkl").write_bytes(b""),
-            "encoder.pkl' is empty, truncated",
+            lambda p: p.joinpath("encoder.json").write_bytes(b""),
+            "encoder.json' is not valid JSON",
         ),
         (
-            lambda p: p.joinpath("encoder.pkl").write_bytes(
-                __import__("pickle").dumps({"a": 1})
+            lambda p: p.joinpath("encoder.npz").write_bytes(b"PK\x03\x04"),
+            "encoder.npz' is missing, damaged or not a plain .npz file",
+        ),
+        (
+            lambda p: p.joinpath("encoder.json").write_text(
+                '{"format": 1, "encoder": "gmm-topm", "params": {}, "state": {}}'
             ),
-            "holds a dict, not an lfbd encoder",
+            "does not hold a valid 'gmm-topm' encoder",
         ),
         (
             lambda p: p.joinpath("config.yaml").write_text("name: [x\n"),
@@ -428,6 +432,7 @@ def finished_run(tmp_path_factory):
     ids=[
         "truncated-archive",
         "empty-encoder",
+        "damaged-encoder-arrays",
         "foreign-encoder",
         "bad-yaml",
         "bad-config",

@@ -51,13 +51,16 @@ def test_run_folder_contents(finished):
     for name in (
         "config.yaml",
         "archive.npz",
-        "encoder.pkl",
+        "encoder.json",
+        "encoder.npz",
+        "demos.npz",
         "metrics.csv",
         "summary.json",
         "trajectories.png",
         "archive_growth.png",
     ):
         assert (path / name).is_file(), name
+    assert not list(path.glob("*.pkl"))  # no pickle in a run folder
     summary = json.loads((path / "summary.json").read_text())
     assert summary["evaluations"] == 4000
     assert summary["total_solutions"] == len(finished.archive)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator
@@ -96,6 +97,52 @@ class Encoder(BaseEstimator, abc.ABC):
             ``(...)`` non-negative distances, 0 for equal codes.
         """
 
+    # -- persistence (no pickle: see lfbd.encoders.save_encoder) ----------------
+
+    def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """What ``fit`` learned, as plain data: JSON-ready values and named arrays.
+
+        With the hyper-parameters (``get_params()``), this rebuilds the fitted
+        encoder through :meth:`set_state`; :func:`lfbd.encoders.save_encoder` writes
+        it as JSON plus ``.npz`` (never a pickle). The default covers every fitted
+        attribute (public, trailing underscore) that is a numpy array, a number, a
+        string, a bool, None, or a list / dict of those. An encoder whose fitted
+        state holds other objects (a scikit-learn estimator, a torch module)
+        overrides both methods.
+
+        Returns:
+            ``(meta, arrays)``: ``{attribute: JSON value}`` and
+            ``{attribute: ndarray}`` (numeric or bool dtypes only).
+
+        Raises:
+            TypeError: A fitted attribute of another type (override the hook).
+        """
+        meta: dict[str, Any] = {}
+        arrays: dict[str, np.ndarray] = {}
+        for name, value in vars(self).items():
+            if not name.endswith("_") or name.startswith("_"):
+                continue
+            if isinstance(value, np.ndarray):
+                arrays[name] = value
+            elif _is_plain(value):
+                meta[name] = value.item() if isinstance(value, np.generic) else value
+            else:
+                raise TypeError(
+                    f"{type(self).__name__}.{name} is a {type(value).__name__}, "
+                    "which the default get_state cannot save as plain data; "
+                    "override get_state() and set_state()."
+                )
+        return meta, arrays
+
+    def set_state(self, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> Encoder:
+        """Restores what :meth:`get_state` returned on an encoder built with the same
+        hyper-parameters; returns ``self``."""
+        for name, value in {**meta, **arrays}.items():
+            if not name.endswith("_") or name.startswith("_"):
+                raise ValueError(f"{name!r} is not a fitted attribute name.")
+            setattr(self, name, value)
+        return self
+
     @staticmethod
     def _as_batch(trajectories, state_dim: int, what: str) -> TrajectoryBatch:
         batch = as_trajectory_batch(trajectories)
@@ -110,3 +157,14 @@ class Encoder(BaseEstimator, abc.ABC):
         if not np.all(np.isfinite(batch.states)):
             raise ValueError(f"{what} contain NaN or inf states.")
         return batch
+
+
+def _is_plain(value: Any) -> bool:
+    """Whether ``value`` is JSON data (numpy scalars included)."""
+    if value is None or isinstance(value, bool | int | float | str | np.generic):
+        return not isinstance(value, np.generic) or value.dtype.kind in "biuf"
+    if isinstance(value, list | tuple):
+        return all(_is_plain(v) for v in value)
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _is_plain(v) for k, v in value.items())
+    return False

@@ -11,6 +11,7 @@ all states of the batch at once, in chunks that bound memory.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from scipy.special import logsumexp
@@ -47,6 +48,15 @@ def _as_full(matrices: np.ndarray, covariance_type: str, k: int, d: int) -> np.n
     if covariance_type == "diag":
         return matrices[:, :, None] * np.eye(d)[None]
     return matrices[:, None, None] * np.eye(d)[None]  # spherical
+
+
+def _precisions(precisions_cholesky: np.ndarray, covariance_type: str) -> np.ndarray:
+    """sklearn's ``precisions_`` from its ``precisions_cholesky_`` (same layout)."""
+    if covariance_type == "full":
+        return np.einsum("kij,klj->kil", precisions_cholesky, precisions_cholesky)
+    if covariance_type == "tied":
+        return precisions_cholesky @ precisions_cholesky.T
+    return precisions_cholesky**2  # diag, spherical
 
 
 def bhattacharyya_matrix(means: np.ndarray, covariances: np.ndarray) -> np.ndarray:
@@ -184,6 +194,18 @@ class GMMEncoderBase(Encoder):
         self.n_components_ = best
         self.bic_ = bic
         self.n_features_in_ = batch.state_dim
+        self._prepare()
+        k, d = self.gmm_.means_.shape
+        self.bhattacharyya_ = bhattacharyya_matrix(
+            self.gmm_.means_,
+            _as_full(self.gmm_.covariances_, self.gmm_.covariance_type, k, d),
+        )
+        _, demo_log_likelihood = self._assign(batch)
+        self.reference_log_likelihood_ = float(demo_log_likelihood.max())
+        return batch
+
+    def _prepare(self) -> None:
+        """The kernels' precomputed arrays, from the fitted mixture."""
         k, d = self.gmm_.means_.shape
         kind = self.gmm_.covariance_type
         self._precision_cholesky = _as_full(self.gmm_.precisions_cholesky_, kind, k, d)
@@ -191,19 +213,76 @@ class GMMEncoderBase(Encoder):
             np.log(np.diagonal(self._precision_cholesky, axis1=1, axis2=2)), axis=1
         )
         self._stacked_precision_cholesky = np.ascontiguousarray(
-            self._precision_cholesky.transpose(1, 0, 2).reshape(batch.state_dim, -1)
+            self._precision_cholesky.transpose(1, 0, 2).reshape(d, -1)
         )
         self._projected_means = np.einsum(
             "kd,kde->ke", self.gmm_.means_, self._precision_cholesky
         )
         self._log_weights = np.log(self.gmm_.weights_)
         self._constant = self._log_weights + self._log_det - 0.5 * d * np.log(2 * np.pi)
-        self.bhattacharyya_ = bhattacharyya_matrix(
-            self.gmm_.means_, _as_full(self.gmm_.covariances_, kind, k, d)
+
+    # -- persistence ----------------------------------------------------------------
+
+    _MIXTURE_ARRAYS = ("weights_", "means_", "covariances_", "precisions_cholesky_")
+
+    def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The fitted mixture as plain arrays plus JSON (see :meth:`Encoder.get_state`).
+
+        Arrays: the mixture's ``gmm.weights_``, ``gmm.means_``, ``gmm.covariances_``,
+        ``gmm.precisions_cholesky_`` and ``bhattacharyya_``; JSON: ``n_components_``,
+        ``bic_`` (as ``[[K, BIC], ...]``), ``n_features_in_``,
+        ``reference_log_likelihood_`` and the mixture's convergence figures.
+        """
+        check_is_fitted(self, "gmm_")
+        gmm = self.gmm_
+        meta = {
+            "n_components_": int(self.n_components_),
+            "bic_": [[int(k), float(v)] for k, v in self.bic_.items()],
+            "n_features_in_": int(self.n_features_in_),
+            "reference_log_likelihood_": float(self.reference_log_likelihood_),
+            "gmm": {
+                "converged_": bool(gmm.converged_),
+                "n_iter_": int(gmm.n_iter_),
+                "lower_bound_": float(gmm.lower_bound_),
+            },
+        }
+        arrays = {f"gmm.{name}": getattr(gmm, name) for name in self._MIXTURE_ARRAYS}
+        arrays["bhattacharyya_"] = self.bhattacharyya_
+        return meta, arrays
+
+    def set_state(
+        self, meta: dict[str, Any], arrays: dict[str, np.ndarray]
+    ) -> GMMEncoderBase:
+        """Rebuilds the fitted mixture from :meth:`get_state`'s data."""
+        k = int(meta["n_components_"])
+        gmm = GaussianMixture(
+            n_components=k,
+            covariance_type=self.covariance_type,
+            random_state=self.random_state,
+            n_init=self.n_init,
+            max_iter=self.max_iter,
+            reg_covar=self.reg_covar,
         )
-        _, demo_log_likelihood = self._assign(batch)
-        self.reference_log_likelihood_ = float(demo_log_likelihood.max())
-        return batch
+        for name in self._MIXTURE_ARRAYS:
+            setattr(gmm, name, np.asarray(arrays[f"gmm.{name}"], dtype=np.float64))
+        gmm.precisions_ = _precisions(gmm.precisions_cholesky_, self.covariance_type)
+        gmm.converged_ = bool(meta["gmm"]["converged_"])
+        gmm.n_iter_ = int(meta["gmm"]["n_iter_"])
+        gmm.lower_bound_ = float(meta["gmm"]["lower_bound_"])
+        gmm.n_features_in_ = int(meta["n_features_in_"])
+        if gmm.means_.shape != (k, gmm.n_features_in_):
+            raise ValueError(
+                f"The saved mixture's means have shape {gmm.means_.shape}, expected "
+                f"({k}, {gmm.n_features_in_})."
+            )
+        self.gmm_ = gmm
+        self.n_components_ = k
+        self.bic_ = {int(key): float(value) for key, value in meta["bic_"]}
+        self.n_features_in_ = gmm.n_features_in_
+        self.reference_log_likelihood_ = float(meta["reference_log_likelihood_"])
+        self.bhattacharyya_ = np.asarray(arrays["bhattacharyya_"], dtype=np.float64)
+        self._prepare()
+        return self
 
     # -- batched evaluation ---------------------------------------------------
 

@@ -20,11 +20,13 @@ SMALL = ["evaluations=3000", "initial_samples=1000", "batch_size=500"]
 
 
 def run(overrides, **kwargs):
+    # The test environments are import targets (tests.helpers:...), not plugins.
     return lfbd.run(
         "planning-multimodal",
         overrides=SMALL + overrides,
         progress=False,
         save=False,
+        allow_import_targets=True,
         **kwargs,
     )
 

@@ -44,19 +44,22 @@ class KMeansTopMEncoder(Encoder):
                 f"m must lie in [1, n_clusters={self.n_clusters}], got {self.m}."
             )
         batch = as_trajectory_batch(demos)
-        self.kmeans_ = KMeans(
+        kmeans = KMeans(
             n_clusters=self.n_clusters,
             n_init=self.n_init,
             random_state=self.random_state,
         ).fit(batch.states)
+        # Fitted state as plain arrays and numbers, so that the default
+        # Encoder.get_state / set_state save it without pickle.
+        self.cluster_centers_ = kmeans.cluster_centers_
         self.state_dim_ = batch.state_dim
         return self
 
     def encode_and_score(self, trajectories) -> tuple[np.ndarray, np.ndarray]:
         """``(n, m)`` codes and ``(n,)`` minus mean squared distances to the centres."""
-        check_is_fitted(self, "kmeans_")
+        check_is_fitted(self, "cluster_centers_")
         batch = self._as_batch(trajectories, self.state_dim_, "Trajectories")
-        centres = self.kmeans_.cluster_centers_
+        centres = self.cluster_centers_
         squared = ((batch.states[:, None, :] - centres[None]) ** 2).sum(axis=2)
         nearest = squared.argmin(axis=1)
         owner = np.repeat(np.arange(len(batch)), batch.lengths)
@@ -69,7 +72,7 @@ class KMeansTopMEncoder(Encoder):
     @property
     def measure_space(self) -> MeasureSpace:
         """``m`` integer dimensions in ``[-1, K-1]``; K!/(K-m)! full codes."""
-        check_is_fitted(self, "kmeans_")
+        check_is_fitted(self, "cluster_centers_")
         return MeasureSpace(
             low=np.full(self.m, float(SENTINEL)),
             high=np.full(self.m, float(self.n_clusters - 1)),

@@ -1,0 +1,136 @@
+"""Saving a fitted encoder without pickle: ``encoder.json`` plus ``encoder.npz``.
+
+``encoder.json`` holds the format version, the encoder's registry name, its
+hyper-parameters (``get_params()``) and the JSON part of its fitted state;
+``encoder.npz`` the array part, read back with ``allow_pickle=False``. Loading builds
+the class registered under that name (entry points or :func:`lfbd.plugins.register`
+only, never an import path from the file) and hands it the state through
+:meth:`Encoder.set_state`. Nothing in either file can make Python run code.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfbd import plugins
+from lfbd.encoders._base import Encoder
+
+__all__ = ["ENCODER_FILES", "EncoderFileError", "load_encoder", "save_encoder"]
+
+#: The files :func:`save_encoder` writes into a folder.
+ENCODER_FILES = ("encoder.json", "encoder.npz")
+_FORMAT = 1
+
+
+class EncoderFileError(ValueError):
+    """A saved encoder cannot be read; the message names the file and why."""
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with tuples as lists and numpy scalars as Python numbers."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    return value
+
+
+def save_encoder(
+    encoder: Encoder, name: str, folder: str | Path, *, writer=None
+) -> list[Path]:
+    """Writes a fitted encoder as ``encoder.json`` and ``encoder.npz`` in ``folder``.
+
+    Args:
+        encoder: A fitted encoder.
+        name: Its registry name (what :func:`load_encoder` builds).
+        folder: Where to write.
+        writer: ``writer(path) -> context manager yielding a temporary path``, e.g.
+            :func:`lfbd.run_folder.atomic_path`; default: write in place.
+
+    Returns:
+        The paths written.
+    """
+    folder = Path(folder)
+    meta, arrays = encoder.get_state()
+    header = {
+        "format": _FORMAT,
+        "encoder": name,
+        "params": _plain(encoder.get_params(deep=False)),
+        "state": _plain(meta),
+    }
+    text = json.dumps(header, indent=1, allow_nan=True) + "\n"
+    for key, array in arrays.items():
+        if np.asarray(array).dtype.kind not in "biuf":
+            raise TypeError(
+                f"{type(encoder).__name__}.get_state() returned array {key!r} of dtype "
+                f"{np.asarray(array).dtype}; only numeric and bool arrays are saved."
+            )
+    json_path, npz_path = (folder / f for f in ENCODER_FILES)
+    if writer is None:
+        json_path.write_text(text)
+        np.savez(npz_path, **arrays)
+    else:
+        with writer(npz_path) as tmp, open(tmp, "wb") as handle:
+            np.savez(handle, **arrays)
+        with writer(json_path) as tmp:
+            tmp.write_text(text)
+    return [json_path, npz_path]
+
+
+def load_encoder(folder: str | Path) -> Encoder:
+    """Reads an encoder written by :func:`save_encoder`.
+
+    Raises:
+        FileNotFoundError: ``folder`` holds no ``encoder.json``.
+        EncoderFileError: A file is damaged, names an unregistered encoder or holds
+            a state the encoder refuses; the message names the file.
+    """
+    folder = Path(folder)
+    json_path, npz_path = (folder / f for f in ENCODER_FILES)
+    if not json_path.is_file():
+        raise FileNotFoundError(f"{str(folder)!r} holds no encoder.json.")
+    try:
+        header = json.loads(json_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise EncoderFileError(f"{str(json_path)!r} is not valid JSON.") from error
+    if not isinstance(header, dict) or header.get("format") != _FORMAT:
+        raise EncoderFileError(
+            f"{str(json_path)!r} is not an lfbd encoder file of format {_FORMAT}."
+        )
+    name = header.get("encoder")
+    if not isinstance(name, str) or ":" in name:
+        raise EncoderFileError(
+            f"{str(json_path)!r} names encoder {name!r}, which is not a registered "
+            "encoder name."
+        )
+    try:
+        cls = plugins.load("encoders", name)
+    except plugins.PluginError as error:
+        raise EncoderFileError(f"{str(json_path)!r}: {error}") from error
+    params, meta = header.get("params"), header.get("state")
+    if not isinstance(params, dict) or not isinstance(meta, dict):
+        raise EncoderFileError(f"{str(json_path)!r} lacks its params or state.")
+    try:
+        with np.load(npz_path, allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in npz.files}
+    except Exception as error:  # OSError, BadZipFile, ValueError (pickled data), ...
+        raise EncoderFileError(
+            f"{str(npz_path)!r} is missing, damaged or not a plain .npz file "
+            f"({type(error).__name__})."
+        ) from error
+    try:
+        encoder = cls(**params).set_state(meta, arrays)
+    except (TypeError, ValueError, KeyError, IndexError) as error:
+        raise EncoderFileError(
+            f"{str(json_path)!r} does not hold a valid {name!r} encoder: "
+            f"{type(error).__name__}: {error}"
+        ) from error
+    if not isinstance(encoder, Encoder):
+        raise EncoderFileError(f"{str(json_path)!r}: {name!r} is not an lfbd encoder.")
+    return encoder
