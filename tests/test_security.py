@@ -1,0 +1,297 @@
+"""Files from strangers never run code: crafted pickles in every file of a run folder,
+forged checkpoints, object-array demos, import targets in configs, path escapes."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import shutil
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import lfbd
+from lfbd.cli import main
+
+SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
+CLI_SMALL = [a for o in SMALL for a in ("--set", o)] + ["--no-progress"]
+KEEP_CHECKPOINTS = [
+    "checkpoint.every_iterations=1",
+    "checkpoint.keep_after_completion=1",
+]
+
+
+class Payload:
+    """Unpickling this creates ``marker``: proof that a file's code ran."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (str(self.marker), "w"))
+
+
+def payload_bytes(marker: Path) -> bytes:
+    return pickle.dumps(Payload(marker))
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("finished") / "run"
+    lfbd.run(
+        "planning-lower",
+        overrides=[*SMALL, *KEEP_CHECKPOINTS],
+        out=out,
+        progress=False,
+    )
+    return out
+
+
+def refused(args, capsys, *needles) -> str:
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("lfbd: error: ") and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+COMMANDS = [
+    ["analyse"],
+    ["plot"],
+    ["search", "--likelihood", "most"],
+    ["render", "--index", "0"],
+]
+
+
+@pytest.mark.parametrize(
+    "victim",
+    ["config.yaml", "encoder.json", "encoder.npz", "archive.npz", "demos.npz"],
+)
+@pytest.mark.parametrize("command", COMMANDS, ids=lambda c: c[0])
+def test_a_pickle_in_any_file_of_a_run_folder_never_runs(
+    finished, tmp_path, capsys, victim, command
+):
+    folder = tmp_path / "shared"
+    shutil.copytree(finished, folder)
+    marker = tmp_path / "marker"
+    (folder / victim).write_bytes(payload_bytes(marker))
+    code = main([command[0], str(folder), *command[1:]])
+    err = capsys.readouterr().err
+    assert not marker.exists()
+    assert code == 2 and "Traceback" not in err, err
+    assert victim in err, err
+
+
+@pytest.mark.parametrize("victim", ["metrics.csv", "summary.json"])
+def test_a_pickle_as_metrics_or_summary_never_runs(finished, tmp_path, capsys, victim):
+    folder = tmp_path / "shared"
+    shutil.copytree(finished, folder)
+    marker = tmp_path / "marker"
+    (folder / victim).write_bytes(payload_bytes(marker))
+    code = main(["analyse", str(folder)])
+    err = capsys.readouterr().err
+    assert not marker.exists()
+    assert code in (0, 2) and "Traceback" not in err, err
+
+
+def test_a_legacy_pickled_encoder_is_not_opened_and_converts_on_trust(
+    finished, tmp_path, capsys
+):
+    # A stranger's folder in the old layout: encoder.pkl is a payload.
+    stranger = tmp_path / "stranger"
+    shutil.copytree(finished, stranger)
+    marker = tmp_path / "marker"
+    for name in ("encoder.json", "encoder.npz"):
+        (stranger / name).unlink()
+    (stranger / "encoder.pkl").write_bytes(payload_bytes(marker))
+    for command in COMMANDS:
+        err = refused([command[0], str(stranger), *command[1:]], capsys)
+        assert "saved its encoder as a pickle (encoder.pkl)" in err
+        assert f"lfbd convert-run {stranger} --trust-pickle" in err
+    refused(["convert-run", str(stranger)], capsys, "pass --trust-pickle")
+    assert not marker.exists()
+    # Your own old folder: convert it behind the explicit flag.
+    mine = tmp_path / "mine"
+    shutil.copytree(finished, mine)
+    encoder = lfbd.load_run(mine).encoder
+    for name in ("encoder.json", "encoder.npz"):
+        (mine / name).unlink()
+    (mine / "encoder.pkl").write_bytes(pickle.dumps(encoder))
+    assert main(["convert-run", str(mine), "--trust-pickle"]) == 0
+    assert not (mine / "encoder.pkl").exists()
+    back = lfbd.load_run(mine)
+    demos = back.demos
+    np.testing.assert_array_equal(back.encoder.encode(demos), encoder.encode(demos))
+
+
+def forged_checkpoint(folder: Path, marker: Path, signature: bytes | None) -> None:
+    """A checkpoint with a correct SHA-256 line and config identity, holding a
+    payload, and the given signature (None: the old header without one)."""
+    config = lfbd.load_config(folder / "config.yaml")
+    payload = zlib.compress(payload_bytes(marker))
+    digest = hashlib.sha256(payload).hexdigest().encode()
+    fields = [b"lfbd-checkpoint", b"3", digest, config.identity.encode()]
+    if signature is None:
+        fields = [digest]  # format 1: the checksum line alone
+    else:
+        fields.append(signature)
+    shutil.rmtree(folder / "checkpoints", ignore_errors=True)
+    (folder / "checkpoints").mkdir()
+    (folder / "checkpoints" / "checkpoint-0000009.pkl").write_bytes(
+        b" ".join(fields) + b"\n" + payload
+    )
+    (folder / "summary.json").unlink()
+
+
+@pytest.mark.parametrize("signature", [b"0" * 64, None], ids=["wrong", "missing"])
+def test_a_forged_checkpoint_is_never_unpickled(finished, tmp_path, capsys, signature):
+    folder = tmp_path / "shared"
+    shutil.copytree(finished, folder)
+    marker = tmp_path / "marker"
+    forged_checkpoint(folder, marker, signature)
+    message = "not signed with your key" if signature else "no lfbd checkpoint header"
+    refused(["run", "--resume", str(folder)], capsys, message)
+    assert not marker.exists()
+
+
+def test_another_users_checkpoint_needs_trust(finished, tmp_path, capsys, monkeypatch):
+    folder = tmp_path / "theirs"
+    shutil.copytree(finished, folder)
+    (folder / "summary.json").unlink()
+    monkeypatch.setenv("LFBD_CONFIG_DIR", str(tmp_path / "another-user"))
+    refused(
+        ["run", "--resume", str(folder), "--no-progress"], capsys, "--trust-checkpoint"
+    )
+    key = tmp_path / "another-user" / "checkpoint.key"
+    assert key.is_file() and (key.stat().st_mode & 0o777) == 0o600
+    assert (
+        main(["run", "--resume", str(folder), "--trust-checkpoint", "--no-progress"])
+        == 0
+    )
+    assert lfbd.load_run(folder).summary["completed"] is True
+
+
+def test_an_object_array_demo_file_never_unpickles(tmp_path, capsys):
+    marker = tmp_path / "marker"
+    holder = np.empty(2, dtype=object)
+    holder[0], holder[1] = np.zeros((5, 2)), Payload(marker)
+    np.save(tmp_path / "evil.npy", holder, allow_pickle=True)
+    for args in (
+        ["run", "planning-lower", "--set", f"demos.path={tmp_path / 'evil.npy'}"],
+    ):
+        refused([*args, "--out", str(tmp_path / "r")], capsys, "holds an object array")
+    assert not marker.exists() and not (tmp_path / "r").exists()
+
+
+TARGETS = ["shutil:rmtree", "builtins:open", "os:system"]
+SECTIONS = ["environment", "encoder", "archive", "emitters.0", "evaluator"]
+
+
+@pytest.mark.parametrize("section", SECTIONS)
+@pytest.mark.parametrize("target", TARGETS)
+def test_configs_cannot_name_import_targets(tmp_path, capsys, section, target):
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "precious.txt").write_text("keep me")
+    config = lfbd.load_config("planning-lower").to_dict()
+    value = {"name": target, "path": str(victim)}
+    if section == "emitters.0":
+        config["emitters"] = [value]
+    else:
+        config[section] = value
+    path = tmp_path / "shared.yaml"
+    path.write_text(yaml.safe_dump(config))
+    where = section
+    refused(
+        ["run", str(path), "--out", str(tmp_path / "r")],
+        capsys,
+        f"{where}.name = {target!r} is an import target",
+        "--allow-import-targets",
+    )
+    # The same through --set and a sweep cell.
+    refused(
+        ["run", "planning-lower", "--set", f"{section}.name={target}", "--out", "r"],
+        capsys,
+        "is an import target",
+    )
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(
+        f"name: s\nbase: planning-lower\ncells: [{{{section}.name: '{target}'}}]\n"
+        "seeds: [0]\n"
+    )
+    code = main(["ablate", str(sweep), "--out", str(tmp_path / "ab")])
+    assert code == 1 and "is an import target" in capsys.readouterr().err
+    assert (victim / "precious.txt").read_text() == "keep me"
+
+
+def test_a_run_folder_naming_an_import_target_is_not_opened(finished, tmp_path, capsys):
+    folder = tmp_path / "shared"
+    shutil.copytree(finished, folder)
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    config = yaml.safe_load((folder / "config.yaml").read_text())
+    config["environment"] = {"name": "builtins:open", "file": str(victim), "mode": "w"}
+    (folder / "config.yaml").write_text(yaml.safe_dump(config))
+    for command in [*COMMANDS, ["run", "--resume"]]:
+        if command[0] == "run":
+            args = [*command, str(folder)]
+        else:
+            args = [command[0], str(folder), *command[1:]]
+        refused(args, capsys, "is an import target")
+    spec = f"{{name: 'builtins:open', file: '{victim}', mode: w}}"
+    refused(["search", str(finished), "--constraint", spec], capsys, "import target")
+    assert victim.read_text() == "keep me"
+
+
+def test_import_targets_work_behind_the_opt_in(tmp_path):
+    config = lfbd.load_config("planning-lower").to_dict()
+    config["environment"] = {"name": "lfbd.envs._planning:PlanningEnvironment"}
+    with pytest.raises(lfbd.ConfigError, match="import target"):
+        lfbd.load_config(config)
+    result = lfbd.run(
+        config,
+        overrides=SMALL,
+        out=tmp_path / "r",
+        progress=False,
+        allow_import_targets=True,
+    )
+    assert result.summary["completed"]
+    with pytest.raises(lfbd.ConfigError, match="import target"):
+        lfbd.load_run(tmp_path / "r")
+    assert len(lfbd.load_run(tmp_path / "r", allow_import_targets=True).archive)
+
+
+@pytest.mark.parametrize("name", ["../../escaped", "a/b", "..", ".hidden", "a\\b"])
+def test_a_run_name_is_a_plain_folder_name(tmp_path, capsys, monkeypatch, name):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "work").mkdir()
+    monkeypatch.chdir(tmp_path / "work")
+    refused(
+        ["run", "planning-lower", "--set", f"name={name}", *CLI_SMALL],
+        capsys,
+        "must be a plain folder name",
+    )
+    assert sorted(os.listdir(tmp_path)) == ["work"]
+    assert os.listdir(tmp_path / "work") == []
+
+
+def test_a_sweep_writes_only_under_its_out(tmp_path, capsys):
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text("name: ../escape\nbase: planning-lower\nseeds: [0]\n")
+    refused(["ablate", str(sweep)], capsys, "must be a plain folder name")
+    sweep.write_text(
+        "name: s\nbase: planning-lower\nseeds: [0]\n"
+        "cells: [{label: '../..', evaluations: 1500, initial_samples: 1000}]\n"
+    )
+    out = tmp_path / "out"
+    assert main(["ablate", str(sweep), "--out", str(out)]) == 0
+    (cell,) = (out / "runs").iterdir()
+    assert not cell.name.startswith(".") and cell.parent == out / "runs"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "sweep.yaml"]
