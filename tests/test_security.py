@@ -178,15 +178,25 @@ def test_another_users_checkpoint_needs_trust(finished, tmp_path, capsys, monkey
     assert lfbd.load_run(folder).summary["completed"] is True
 
 
-def test_an_object_array_demo_file_never_unpickles(tmp_path, capsys):
+def test_an_object_array_demo_or_query_file_never_unpickles(finished, tmp_path, capsys):
     marker = tmp_path / "marker"
     holder = np.empty(2, dtype=object)
     holder[0], holder[1] = np.zeros((5, 2)), Payload(marker)
-    np.save(tmp_path / "evil.npy", holder, allow_pickle=True)
-    for args in (
-        ["run", "planning-lower", "--set", f"demos.path={tmp_path / 'evil.npy'}"],
-    ):
-        refused([*args, "--out", str(tmp_path / "r")], capsys, "holds an object array")
+    evil = tmp_path / "evil.npy"
+    np.save(evil, holder, allow_pickle=True)
+    out = ["--out", str(tmp_path / "r")]
+    refused(
+        ["run", "planning-lower", "--set", f"demos.path={evil}", *out],
+        capsys,
+        "holds an object array",
+    )
+    refused(["search", str(finished), "--match-demo", str(evil), *out], capsys)
+    np.savez(tmp_path / "evil.npz", holder)  # an object array inside an .npz
+    refused(
+        ["run", "planning-lower", "--set", f"demos.path={tmp_path / 'evil.npz'}", *out],
+        capsys,
+        "holds an object array",
+    )
     assert not marker.exists() and not (tmp_path / "r").exists()
 
 
