@@ -7,10 +7,16 @@ The main entry points::
     result = lfbd.run("planning-multimodal", overrides=["evaluations=20000"])
     again = lfbd.load_run(result.path)
     again.archive.data(return_type="pandas")
+
+The names below are imported on first use (PEP 562), so that ``import lfbd`` and the
+command line's ``lfbd --help`` / ``lfbd plugins`` do not pay for ribs, scikit-learn and
+numba until a run needs them.
 """
 
-from lfbd.config import ConfigError, ExperimentConfig, load_config
-from lfbd.runner import Run, load_run, run
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
@@ -23,3 +29,29 @@ __all__ = [
     "load_run",
     "run",
 ]
+
+#: Public name -> module that defines it.
+_LAZY = {
+    "ConfigError": "lfbd.config",
+    "ExperimentConfig": "lfbd.config",
+    "load_config": "lfbd.config",
+    "Run": "lfbd.runner",
+    "load_run": "lfbd.runner",
+    "run": "lfbd.runner",
+}
+
+if TYPE_CHECKING:  # pragma: no cover
+    from lfbd.config import ConfigError, ExperimentConfig, load_config
+    from lfbd.runner import Run, load_run, run
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'lfbd' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -512,12 +512,8 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
 
 
 def _plugin_problem(kind: str, name: str) -> str:
-    """Why a listed plugin cannot be used, or "" when it can."""
-    try:
-        obj = plugins.load(kind, name)
-    except plugins.PluginError as error:
-        return f"unavailable: {str(error).split(': ', 1)[-1]}"
-    missing = plugins.missing_requirements(obj)
+    """What a listed plugin lacks, from packaging metadata (nothing imported)."""
+    missing = plugins.missing_requirements(kind, name)
     return f"missing: {', '.join(missing)}" if missing else ""
 
 
@@ -567,6 +563,20 @@ def _cmd_experiments(_: argparse.Namespace) -> int:
     return 0
 
 
+def _is_bad_input(error: Exception) -> bool:
+    """Whether ``error`` is one of lfbd's one-sentence refusals (exit code 2).
+
+    The error classes are imported here, on the error path, so that the commands
+    that need none of lfbd's heavy modules (``--help``, ``plugins``) stay fast.
+    """
+    if isinstance(error, ValueError | FileNotFoundError | plugins.PluginError):
+        return True  # ConfigError, RunFolderError, OverrideError, ... included
+    from lfbd.checkpoints import CheckpointError
+    from lfbd.evaluators import EvaluationError
+
+    return isinstance(error, CheckpointError | EvaluationError)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs the CLI; returns the exit code (2 for bad input)."""
     parser = _build_parser()
@@ -582,21 +592,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "plugins": _cmd_plugins,
         "experiments": _cmd_experiments,
     }
-    from lfbd.checkpoints import CheckpointError
-    from lfbd.config import ConfigError
-    from lfbd.evaluators import EvaluationError
-
     try:
         return handlers[args.command](args)
-    except (
-        ConfigError,
-        plugins.PluginError,
-        EvaluationError,
-        CheckpointError,
-        ValueError,
-        FileNotFoundError,
-    ) as error:
-        if args.debug:
+    except Exception as error:
+        if args.debug or not _is_bad_input(error):
             raise
         print(f"lfbd: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -32,6 +32,7 @@ from __future__ import annotations
 import copy
 import difflib
 import hashlib
+import importlib.resources
 import inspect
 import json
 import re
@@ -313,7 +314,7 @@ def check_plugin_section(
         obj = plugins.load(kind, section.name)
     except plugins.PluginError as error:
         raise ConfigError(f"{where}.name: {error}", key=("name",)) from error
-    missing = plugins.missing_requirements(obj)
+    missing = plugins.missing_requirements(kind, section.name)
     if missing:
         raise ConfigError(
             f"{where}.name: {kind[:-1]} {section.name!r} needs "
@@ -379,14 +380,16 @@ def _check_type(annotation: Any, value: Any, where: str) -> None:
 
 
 def experiment_dirs() -> list[Path]:
-    """Where shipped configs are looked for: ``./experiments``, the repository's."""
+    """Where experiment configs are looked for: ``./experiments`` (your own, first),
+    then the ones shipped inside the package (``lfbd/experiments``, package data
+    found through :mod:`importlib.resources`, so an installed wheel has them)."""
     here = Path.cwd() / "experiments"
-    repository = Path(__file__).resolve().parents[1] / "experiments"
-    return [d for d in dict.fromkeys([here, repository]) if d.is_dir()]
+    shipped = Path(str(importlib.resources.files("lfbd") / "experiments"))
+    return [d for d in dict.fromkeys([here, shipped]) if d.is_dir()]
 
 
 def experiment_names() -> dict[str, Path]:
-    """Short names of the shipped configs: ``experiments/<group>/<file>.yaml`` is
+    """Short names of the configs: ``experiments/<group>/<file>.yaml`` is
     ``<group>-<file>`` (e.g. ``planning-multimodal``)."""
     names: dict[str, Path] = {}
     for root in experiment_dirs():

@@ -173,7 +173,8 @@ def load(kind: str, name: str) -> Any:
     if name in eps:
         ep = _unique_entry_point(kind, name, eps[name])
         return _load_target(
-            ep.value, f"{kind[:-1]} {name!r} from entry point {ep.group}:{ep.name}"
+            f"{ep.module}:{ep.attr}",
+            f"{kind[:-1]} {name!r} from entry point {ep.group}:{ep.name}",
         )
     if ":" in name:
         return _load_target(name, f"{kind[:-1]} {name!r}")
@@ -220,27 +221,56 @@ def shipped_plugins(kind: str) -> dict[str, str]:
     return found
 
 
-def missing_requirements(obj: Any) -> list[str]:
-    """What a loaded plugin needs but cannot import, as ``"module (install hint)"``.
+def missing_requirements(kind: str, name: str) -> list[str]:
+    """What an entry-point plugin needs but is not installed, as
+    ``"requirement (install command)"``; nothing is imported.
 
-    A plugin states its extra needs in a ``requires`` attribute, a mapping of module
-    name to the command that installs it (``{"ray": "pip install 'lfbd[ray]'"}``);
-    nothing is imported to check them.
+    Read from the packaging metadata: the requirements of the distribution that
+    provides the entry point, and of the extras its entry point names (the core's
+    ``ray = "lfbd.evaluators._ray:RayEvaluator [ray]"`` needs ``lfbd[ray]``).
+    Plugins registered with :func:`register` have no metadata: an empty list.
     """
-    import importlib.util
-
-    requires = getattr(obj, "requires", None)
-    if not isinstance(requires, dict):
+    eps = _entry_points(kind).get(name)
+    if not eps or name in _REGISTERED[kind]:
         return []
+    ep = eps[0]
+    dist = getattr(ep, "dist", None)
+    if dist is None:
+        return []
+    from packaging.requirements import InvalidRequirement, Requirement
+
+    wanted = set(ep.extras)
     missing = []
-    for module, hint in requires.items():
+    for text in dist.requires or []:
         try:
-            found = importlib.util.find_spec(str(module)) is not None
-        except (ImportError, ValueError):
-            found = False
-        if not found:
-            missing.append(f"{module} ({hint})" if hint else str(module))
+            requirement = Requirement(text)
+        except InvalidRequirement:
+            continue
+        marker = requirement.marker
+        if marker is None:
+            needed, extras = True, set()
+        else:
+            needed = marker.evaluate({"extra": ""})
+            extras = {extra for extra in wanted if marker.evaluate({"extra": extra})}
+        if not (needed or extras) or _installed(requirement.name):
+            continue
+        label = dist.metadata["Name"]
+        hint = (
+            f"pip install '{label}[{sorted(extras)[0]}]'"
+            if extras and not needed
+            else f"pip install '{requirement}'"
+        )
+        missing.append(f"{requirement.name} ({hint})")
     return missing
+
+
+def _installed(distribution: str) -> bool:
+    """Whether a distribution of that name is installed."""
+    try:
+        metadata.distribution(distribution)
+    except metadata.PackageNotFoundError:
+        return False
+    return True
 
 
 def register(kind: str, name: str, obj: Any, *, overwrite: bool = False) -> None:

@@ -139,6 +139,7 @@ def test_bad_sweeps(tmp_path):
         load_sweep("no-such-sweep")
 
 
+@pytest.mark.slow
 def test_parallel_runs_give_the_same_results(tmp_path):
     path = tmp_path / "two.yaml"
     path.write_text(
@@ -178,6 +179,7 @@ def test_ablate_exits_non_zero_listing_failed_and_skipped_runs(
     assert "broken seed 0 failed: " in err and "simulator exploded" in err
 
 
+@pytest.mark.slow
 def test_parallel_workers_share_the_cores():
     """Each of N sweep processes gets cores // N numba and BLAS threads."""
     from concurrent.futures import ProcessPoolExecutor

@@ -232,8 +232,13 @@ def one_line_exit_2(args, capsys, *needles):
 def test_ray_missing(tmp_path, capsys, monkeypatch):
     import sys
 
+    from lfbd import plugins
+
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` fails
-    monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: None)
+    real = plugins._installed
+    monkeypatch.setattr(
+        plugins, "_installed", lambda name: name != "ray" and real(name)
+    )
     one_line_exit_2(
         ["run", "planning-lower", "--workers", "2", "--out", str(tmp_path / "r")],
         capsys,
@@ -278,6 +283,7 @@ def _free_port() -> int:
 
 
 @pytest.mark.parametrize("kind", ["closed", "silent"])
+@pytest.mark.slow
 def test_an_unreachable_ray_address_gives_up_naming_it(tmp_path, request, kind):
     import subprocess
     import sys

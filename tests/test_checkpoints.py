@@ -56,6 +56,7 @@ def wait_for_checkpoint(out: Path, process: subprocess.Popen, timeout=120.0) -> 
         time.sleep(0.005)
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupted):
     out = tmp_path / "run"
     process = start(out)
@@ -76,6 +77,7 @@ def test_sigkill_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupte
     assert lfbd.load_run(out).summary["evaluations"] == 300_000
 
 
+@pytest.mark.slow
 def test_sigint_checkpoints_exits_130_and_resumes(tmp_path, uninterrupted):
     out = tmp_path / "run"
     process = start(out, every=1000)  # no periodic checkpoint: only the one of Ctrl-C
@@ -97,6 +99,7 @@ def test_sigint_checkpoints_exits_130_and_resumes(tmp_path, uninterrupted):
     assert_same_archive(uninterrupted, result)
 
 
+@pytest.mark.slow
 def test_a_truncated_checkpoint_falls_back_to_the_previous_one(
     tmp_path, uninterrupted, capsys
 ):

@@ -60,6 +60,7 @@ def test_bad_input_exits_2_with_one_line(args, message, capsys, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_console_script_is_installed():
     result = subprocess.run(
         [sys.executable, "-m", "lfbd.cli", "plugins"],
@@ -97,7 +98,12 @@ def test_render_of_an_environment_without_frames_exits_2(tmp_path, capsys):
 
 
 def test_plugins_marks_missing_dependencies(capsys, monkeypatch):
-    monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: None)
+    from lfbd import plugins
+
+    real = plugins._installed
+    monkeypatch.setattr(
+        plugins, "_installed", lambda name: name != "ray" and real(name)
+    )
     assert main(["plugins"]) == 0
     line = next(
         line for line in capsys.readouterr().out.splitlines() if " ray " in line

@@ -105,6 +105,7 @@ def test_a_second_run_into_a_held_folder_fails_naming_the_holder(tmp_path):
     small_run(out)  # free again: the run goes ahead
 
 
+@pytest.mark.slow
 def test_concurrent_runs_never_mix_one_folder(tmp_path):
     out = tmp_path / "run"
     processes = [

@@ -18,7 +18,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -179,10 +179,6 @@ class RayEvaluator(Evaluator):
         connect_timeout_s: How long to try reaching the cluster at ``address``
             before giving up with an error naming it.
     """
-
-    #: Modules this plugin needs beyond lfbd's own, with the command that installs
-    #: them (checked when a config is validated and by ``lfbd plugins``).
-    requires: ClassVar[dict[str, str]] = {"ray": "pip install 'lfbd[ray]'"}
 
     def __init__(
         self,

@@ -16,6 +16,8 @@ from lfbd.envs import EnvironmentSpec
 from lfbd.evaluators import EvaluationError, RayEvaluator, rollout_seeds
 from tests.helpers import assert_same_archive
 
+pytestmark = pytest.mark.slow  # Ray / highway-env / subprocesses
+
 SMALL = ["evaluations=3000", "initial_samples=1000", "batch_size=500"]
 
 

@@ -10,6 +10,8 @@ from lfbd import plugins
 from lfbd.envs import make
 from lfbd_highway import PARAM_DIM, HighwayOvertakingEnvironment, TanhPolicy
 
+pytestmark = pytest.mark.slow  # Ray / highway-env / subprocesses
+
 
 @pytest.fixture(scope="module")
 def env():
