@@ -237,9 +237,7 @@ def _execute(
             allow_import_targets=allow_import_targets,
         )
     except (ConfigError, OverrideError) as error:
-        missing = isinstance(error.__cause__, plugins.PluginError) and (
-            "Unknown" in str(error) or "Could not load" in str(error)
-        )
+        missing = isinstance(error.__cause__, plugins.PluginNotFoundError)
         return {
             **row,
             "status": "skipped" if missing else "failed",

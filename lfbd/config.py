@@ -218,21 +218,6 @@ class ExperimentConfig(BaseModel):
 
 # -- plugin parameters ---------------------------------------------------------
 
-#: Keyword arguments the run loop itself passes to factories of each kind.
-_SUPPLIED_BY_LFBD: dict[str, set[str]] = {
-    "environments": set(),
-    "encoders": set(),
-    "archives": {
-        "solution_dim",
-        "measure_space",
-        "extra_fields",
-        "qd_score_offset",
-        "seed",
-    },
-    "emitters": {"archive", "bounds", "batch_size", "seed"},
-    "evaluators": {"spec"},
-}
-
 
 def plugin_parameters(obj: Any) -> tuple[set[str], set[str], bool]:
     """Keyword parameters of a plugin class or factory.
@@ -316,13 +301,15 @@ def check_plugin_section(
         raise ConfigError(f"{where}.name: {error}", key=("name",)) from error
     missing = plugins.missing_requirements(kind, section.name)
     if missing:
-        raise ConfigError(
+        message = (
             f"{where}.name: {kind[:-1]} {section.name!r} needs "
-            f"{', '.join(missing)}, which is not installed.",
-            key=("name",),
+            f"{', '.join(missing)}, which is not installed."
+        )
+        raise ConfigError(message, key=("name",)) from plugins.PluginNotFoundError(
+            message
         )
     accepted, required, open_ended = plugin_parameters(obj)
-    supplied = _SUPPLIED_BY_LFBD[kind]
+    supplied = plugins.SUPPLIED_BY_LFBD[kind]
     user_accepted = accepted - supplied
     for key in section.kwargs:
         if key in supplied:

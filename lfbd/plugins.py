@@ -29,8 +29,10 @@ from typing import Any
 
 __all__ = [
     "GROUPS",
+    "SUPPLIED_BY_LFBD",
     "PluginError",
     "PluginInfo",
+    "PluginNotFoundError",
     "available",
     "describe",
     "load",
@@ -49,12 +51,30 @@ GROUPS: dict[str, str] = {
     "evaluators": "lfbd.evaluators",
 }
 
+#: The contract of each group: keyword arguments the run loop itself passes to a
+#: plugin (so a config may not set them). Environments and encoders get only their
+#: config keys; archives, emitters and evaluators also get these.
+SUPPLIED_BY_LFBD: dict[str, frozenset[str]] = {
+    "environments": frozenset(),
+    "encoders": frozenset(),
+    "archives": frozenset(
+        {"solution_dim", "measure_space", "extra_fields", "qd_score_offset", "seed"}
+    ),
+    "emitters": frozenset({"archive", "bounds", "batch_size", "seed"}),
+    "evaluators": frozenset({"spec"}),
+}
+
 # Plugins registered at run time with :func:`register`, by kind then name.
 _REGISTERED: dict[str, dict[str, Any]] = {kind: {} for kind in GROUPS}
 
 
 class PluginError(LookupError):
     """A plugin could not be found or loaded; the message says which and why."""
+
+
+class PluginNotFoundError(PluginError):
+    """No plugin of that name is installed, or its module fails to import: the
+    plugin is not usable on this machine (``lfbd ablate`` skips such cells)."""
 
 
 @dataclass(frozen=True)
@@ -148,7 +168,7 @@ def _load_target(target: str, what: str) -> Any:
         for part in attribute.split("."):
             obj = getattr(obj, part)
     except Exception as error:  # any import-time failure of a plugin is reported
-        raise PluginError(
+        raise PluginNotFoundError(
             f"Could not load {what} ({target!r}): {type(error).__name__}: {error}"
         ) from error
     return obj
@@ -181,13 +201,13 @@ def load(kind: str, name: str) -> Any:
     names = sorted(set(eps) | set(_REGISTERED[kind]))
     shipped = shipped_plugins(kind).get(name)
     if shipped is not None:
-        raise PluginError(
+        raise PluginNotFoundError(
             f"Unknown {kind[:-1]} {name!r}: it is provided by the plugin package in "
             f"{shipped}, which is not installed: pip install -e {shipped}"
         )
     close = difflib.get_close_matches(name, names, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
-    raise PluginError(
+    raise PluginNotFoundError(
         f"Unknown {kind[:-1]} {name!r}.{hint} Available: {', '.join(names) or 'none'}"
         " (or give an explicit 'package.module:Class')."
     )

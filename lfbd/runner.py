@@ -47,9 +47,10 @@ from lfbd.checkpoints import (
 from lfbd.config import CheckpointSection, ConfigError, ExperimentConfig, load_config
 from lfbd.encoders import Encoder, EncoderFileError, load_encoder, save_encoder
 from lfbd.envs import Environment, EnvironmentSpec
-from lfbd.evaluators import Evaluator, rollout_seeds
+from lfbd.evaluators import Evaluator
 from lfbd.overrides import Override
 from lfbd.run_folder import RunFolder, RunFolderError, atomic_path, atomic_write_text
+from lfbd.seeding import component_seeds, rollout_seeds
 from lfbd.storage import load_archive, save_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
@@ -122,12 +123,6 @@ class Run:
         return self._valid_states
 
 
-def _seeds(seed: int, n: int) -> list[int]:
-    """``n`` independent 32-bit seeds derived from the run's master seed."""
-    children = np.random.SeedSequence(seed).spawn(n)
-    return [int(child.generate_state(1)[0]) for child in children]
-
-
 def _split(total: int, parts: int) -> list[int]:
     base, extra = divmod(total, parts)
     return [base + (1 if i < extra else 0) for i in range(parts)]
@@ -155,7 +150,9 @@ class _Loop:
         self.measure_space = self.encoder.measure_space
 
         n_emitters = len(config.emitters)
-        sample_seed, archive_seed, *emitter_seeds = _seeds(config.seed, 2 + n_emitters)
+        sample_seed, archive_seed, *emitter_seeds = component_seeds(
+            config.seed, 2 + n_emitters
+        )
         self.rng = np.random.default_rng(sample_seed)
         archive_factory = plugins.load("archives", config.archive.name)
         self.archive: ArchiveBase = archive_factory(
@@ -566,7 +563,8 @@ def _drive(loop: _Loop, folder: RunFolder | None, progress: bool) -> Run:
         dynamic_ncols=True,
         desc=config.name,
     )
-    last_checkpoint = time.perf_counter()
+    last_checkpoint = search_start = time.perf_counter()
+    timing = {"setup_s": search_start - loop.start_wall}
     interrupted = False
     try:
         with _interrupt_guard() as flag:
@@ -587,6 +585,7 @@ def _drive(loop: _Loop, folder: RunFolder | None, progress: bool) -> Run:
     finally:
         bar.close()
         loop.evaluator.close()
+    timing["search_s"] = time.perf_counter() - search_start
     result = Run(
         config=config,
         environment=loop.environment,
@@ -601,10 +600,15 @@ def _drive(loop: _Loop, folder: RunFolder | None, progress: bool) -> Run:
     if interrupted:
         pending = []  # the search itself is unfinished: resume first
     result.summary["pending"] = pending  # shrinks as the post-run steps finish
+    # Wall time of this session's phases (the one place timing is kept; a resumed
+    # run's earlier sessions are in wall_time_s only).
+    result.summary["timing"] = timing
     if path is not None:
+        start = time.perf_counter()
         with _interrupt_guard() as flag:  # a Ctrl-C now waits for the files
             _write_search_outputs(result, path)
         interrupted_writing = flag["stop"]
+        timing["writing_s"] = time.perf_counter() - start
     else:
         interrupted_writing = False
     if interrupted:
@@ -617,16 +621,20 @@ def _drive(loop: _Loop, folder: RunFolder | None, progress: bool) -> Run:
             step = "analysis"
             from lfbd.analysis import analyse
 
+            start = time.perf_counter()
             result.summary["analysis"] = analyse(result)
             pending.remove("analysis")
+            timing["analysis_s"] = time.perf_counter() - start
             if path is not None:
                 write_summary(result.summary, path)
         if config.plots and path is not None:
             step = "plots"
+            start = time.perf_counter()
             from lfbd.plots import plot_run
 
             plot_run(result, path)
             pending.remove("plots")
+            timing["plots_s"] = time.perf_counter() - start
             write_summary(result.summary, path)
     except KeyboardInterrupt:
         if path is None:

@@ -24,7 +24,7 @@ import numpy as np
 from ribs.archives import ArchiveBase
 
 from lfbd import plugins
-from lfbd.encoders import MeasureSpace
+from lfbd.measure_space import MeasureSpace
 
 __all__ = ["FORMAT_VERSION", "load_archive", "read_header", "save_archive"]
 

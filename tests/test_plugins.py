@@ -1,6 +1,7 @@
 """The entry-point plugin registry."""
 
 import importlib.metadata as metadata
+import inspect
 import sys
 import types
 
@@ -125,3 +126,44 @@ def test_loading_is_lazy(extra_entry_points, monkeypatch):
     assert plugins.load("encoders", "lazy") is object
     assert "lfbd_lazy_probe" in imported
     assert "lfbd_lazy_probe" not in sys.modules
+
+
+def test_the_run_loop_passes_exactly_the_documented_keywords(tmp_path):
+    """``plugins.SUPPLIED_BY_LFBD`` (what a config may not set) is what lfbd gives."""
+    import lfbd
+    from lfbd.archives import hashed
+    from lfbd.emitters import gaussian
+    from lfbd.evaluators import LocalEvaluator
+
+    seen = {}
+
+    def spy(kind, target):
+        def factory(*args, **kwargs):
+            bound = inspect.signature(target).bind(*args, **kwargs)
+            seen[kind] = set(bound.arguments)
+            return target(*args, **kwargs)
+
+        return factory
+
+    names = {"archives": hashed, "emitters": gaussian, "evaluators": LocalEvaluator}
+    for kind, target in names.items():
+        plugins.register(kind, f"spy-{kind}", spy(kind, target))
+    try:
+        lfbd.run(
+            "planning-lower",
+            overrides=[
+                "evaluations=1000",
+                "initial_samples=500",
+                "batch_size=500",
+                "archive.name=spy-archives",
+                "emitters.0.name=spy-emitters",
+                "evaluator.name=spy-evaluators",
+            ],
+            save=False,
+            progress=False,
+        )
+    finally:
+        for kind in names:
+            plugins.unregister(kind, f"spy-{kind}")
+    for kind in names:
+        assert seen[kind] == set(plugins.SUPPLIED_BY_LFBD[kind]), kind

@@ -16,7 +16,7 @@ from ribs.archives import CVTArchive, GridArchive
 from ribs.typing import FieldDesc
 
 from lfbd.archives._hashed_archive import HashedArchive
-from lfbd.encoders import MeasureSpace
+from lfbd.measure_space import MeasureSpace
 
 __all__ = ["cvt", "grid", "hashed"]
 

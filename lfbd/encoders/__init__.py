@@ -12,7 +12,7 @@
     load_encoder
 """
 
-from lfbd.encoders._base import Encoder, MeasureSpace
+from lfbd.encoders._base import Encoder
 from lfbd.encoders._frequency import GMMFrequencyEncoder
 from lfbd.encoders._gmm import SENTINEL, GMMEncoderBase, bhattacharyya_matrix
 from lfbd.encoders._persistence import (
@@ -22,6 +22,7 @@ from lfbd.encoders._persistence import (
     save_encoder,
 )
 from lfbd.encoders._topm import GMMTopMEncoder, GMMTopMLikelihoodEncoder, top_m_code
+from lfbd.measure_space import MeasureSpace
 
 __all__ = [
     "ENCODER_FILES",

@@ -1,52 +1,17 @@
-"""The encoder interface and the description of the code (measure) space."""
+"""The encoder interface."""
 
 from __future__ import annotations
 
 import abc
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from lfbd.measure_space import MeasureSpace
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 
-__all__ = ["Encoder", "MeasureSpace"]
-
-
-@dataclass(frozen=True)
-class MeasureSpace:
-    """What an archive factory needs to know about an encoder's codes.
-
-    Attributes:
-        low: ``(d_z,)`` smallest value of each code dimension.
-        high: ``(d_z,)`` largest value of each code dimension.
-        discrete: Whether every code dimension takes integer values only.
-        n_codes: Number of codes the encoder can produce (used for archive
-            coverage), or None when the space is continuous.
-    """
-
-    low: np.ndarray
-    high: np.ndarray
-    discrete: bool
-    n_codes: int | None = None
-
-    @property
-    def dim(self) -> int:
-        """Code dimension ``d_z``."""
-        return len(self.low)
-
-    @property
-    def ranges(self) -> list[tuple[float, float]]:
-        """``[(low, high), ...]`` per dimension, as ribs archives take them."""
-        return [(float(a), float(b)) for a, b in zip(self.low, self.high, strict=True)]
-
-    @property
-    def values_per_dim(self) -> np.ndarray:
-        """``(d_z,)`` number of integer values of each dimension (discrete spaces)."""
-        if not self.discrete:
-            raise ValueError("A continuous measure space has no finite value count.")
-        return (np.round(self.high - self.low) + 1).astype(np.int64)
+__all__ = ["Encoder"]
 
 
 class Encoder(BaseEstimator, abc.ABC):

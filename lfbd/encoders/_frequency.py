@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
-from lfbd.encoders._base import MeasureSpace
 from lfbd.encoders._gmm import SENTINEL, GMMEncoderBase
+from lfbd.measure_space import MeasureSpace
 
 __all__ = ["GMMFrequencyEncoder"]
 

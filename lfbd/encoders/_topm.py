@@ -8,8 +8,8 @@ from collections.abc import Sequence
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
-from lfbd.encoders._base import MeasureSpace
 from lfbd.encoders._gmm import SENTINEL, GMMEncoderBase
+from lfbd.measure_space import MeasureSpace
 
 __all__ = ["GMMTopMEncoder", "GMMTopMLikelihoodEncoder", "top_m_code"]
 

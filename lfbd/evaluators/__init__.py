@@ -10,9 +10,9 @@
     rollout_seeds
 """
 
-from lfbd.evaluators._base import Evaluator, rollout_seeds
+from lfbd.evaluators._base import EvaluationError, Evaluator, rollout_seeds
 from lfbd.evaluators._local import LocalEvaluator
-from lfbd.evaluators._ray import EvaluationError, RayEvaluator, init_local_ray
+from lfbd.evaluators._ray import RayEvaluator, init_local_ray
 
 __all__ = [
     "EvaluationError",

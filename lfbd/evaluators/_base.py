@@ -7,18 +7,14 @@ import abc
 import numpy as np
 
 from lfbd.envs import Rollouts
+from lfbd.seeding import rollout_seeds  # re-exported: evaluators receive these
 
-__all__ = ["Evaluator", "rollout_seeds"]
+__all__ = ["EvaluationError", "Evaluator", "rollout_seeds"]
 
 
-def rollout_seeds(run_seed: int, start: int, n: int) -> np.ndarray:
-    """``(n,)`` uint64 seeds of rollouts ``start .. start + n - 1`` of a run.
-
-    A rollout's seed depends on the run seed and on its position in the run only, so
-    a stochastic environment gives the same result wherever the rollout runs.
-    """
-    base = np.uint64(run_seed % 2**32) << np.uint64(32)
-    return base + np.arange(start, start + n, dtype=np.uint64)
+class EvaluationError(RuntimeError):
+    """A batch of rollouts could not be evaluated; the message names the part of the
+    batch and why."""
 
 
 class Evaluator(abc.ABC):

@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 
 from lfbd.envs import EnvironmentSpec, Rollouts
-from lfbd.evaluators._base import Evaluator
+from lfbd.evaluators._base import EvaluationError, Evaluator
 
-__all__ = ["EvaluationError", "RayEvaluator", "init_local_ray"]
+__all__ = ["RayEvaluator", "init_local_ray"]
 
 #: Environment variables of every rollout actor: one thread per actor, since each
 #: actor holds one CPU.
@@ -35,10 +35,6 @@ WORKER_ENV_VARS = {
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
 }
-
-
-class EvaluationError(RuntimeError):
-    """A chunk of rollouts could not be evaluated; the message names it and why."""
 
 
 class _RolloutWorker:
