@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 
 from lfbd.search import code_distances
@@ -43,10 +44,38 @@ def resample(trajectories, length: int = RESAMPLE_LENGTH) -> np.ndarray:
     ]
 
 
-def demo_distances(demo: np.ndarray, resampled: np.ndarray) -> np.ndarray:
-    """``(n,)`` mean point-wise distance from one resampled ``(L, d)`` demo to
-    ``(n, L, d)`` resampled trajectories."""
-    return np.linalg.norm(resampled - demo[None], axis=2).mean(axis=1)
+def demo_distances(demos: np.ndarray, resampled: np.ndarray) -> np.ndarray:
+    """``(k, n)`` mean point-wise distances from ``(k, L, d)`` resampled demos to
+    ``(n, L, d)`` resampled trajectories (one ``(L, d)`` demo gives ``(n,)``).
+
+    One fused, parallel pass (numba) instead of a ``(n, L, d)`` difference array per
+    demonstration.
+    """
+    demos = np.ascontiguousarray(demos, dtype=np.float64)
+    single = demos.ndim == 2
+    distances = _mean_distances(
+        demos[None] if single else demos,
+        np.ascontiguousarray(resampled, dtype=np.float64),
+    )
+    return distances[0] if single else distances
+
+
+@numba.njit(parallel=True, cache=True)
+def _mean_distances(demos: np.ndarray, trajectories: np.ndarray) -> np.ndarray:
+    k, length, dim = demos.shape
+    n = trajectories.shape[0]
+    out = np.empty((k, n))
+    for j in numba.prange(n):
+        for i in range(k):
+            total = 0.0
+            for t in range(length):
+                squared = 0.0
+                for c in range(dim):
+                    diff = trajectories[j, t, c] - demos[i, t, c]
+                    squared += diff * diff
+                total += np.sqrt(squared)
+            out[i, j] = total / length
+    return out
 
 
 def _mode_counts(labels: np.ndarray | None) -> dict[str, int] | None:
@@ -86,8 +115,8 @@ def analyse(run, *, top_fraction: float = 0.1) -> dict[str, Any]:
     demo_codes = encoder.encode(demos)
     valid_codes = data["measures"][valid]
     nearest, matched = [], []
-    for demo, code in zip(resample(demos), demo_codes, strict=True):
-        distances = demo_distances(demo, resampled)
+    all_distances = demo_distances(resample(demos), resampled)  # (k, n)
+    for distances, code in zip(all_distances, demo_codes, strict=True):
         nearest.append(float(distances.min()))
         by_code = code_distances(run, valid_codes, code)
         matched.append(float(distances[np.argmin(by_code)]))
