@@ -35,14 +35,15 @@ _LAZY = {
     "ConfigError": "lfbd.config",
     "ExperimentConfig": "lfbd.config",
     "load_config": "lfbd.config",
-    "Run": "lfbd.runner",
-    "load_run": "lfbd.runner",
+    "Run": "lfbd.run_folder",
+    "load_run": "lfbd.run_folder",
     "run": "lfbd.runner",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
     from lfbd.config import ConfigError, ExperimentConfig, load_config
-    from lfbd.runner import Run, load_run, run
+    from lfbd.run_folder import Run, load_run
+    from lfbd.runner import run
 
 
 def __getattr__(name: str) -> Any:

@@ -24,7 +24,6 @@ seeds) and one bar plot per metric.
 from __future__ import annotations
 
 import itertools
-import json
 import os
 import re
 import time
@@ -49,6 +48,7 @@ from lfbd.config import (
     read_yaml_mapping,
 )
 from lfbd.overrides import OverrideError, as_overrides
+from lfbd.run_folder import is_finished, read_summary
 
 __all__ = [
     "PlannedRun",
@@ -117,18 +117,8 @@ class PlannedRun:
 
     @property
     def finished(self) -> bool:
-        """Whether the run folder holds a completed run whose post-run steps
-        (analysis, plots) are done too (its ``summary.json``)."""
-        summary = self.path / "summary.json"
-        if not summary.is_file():
-            return False
-        try:
-            figures = json.loads(summary.read_text())
-        except ValueError:
-            return False
-        return figures.get("completed", True) is not False and not figures.get(
-            "pending"
-        )
+        """Whether the run folder holds a finished run (asked of the run folder)."""
+        return is_finished(self.path)
 
 
 def sweep_names() -> dict[str, Path]:
@@ -277,12 +267,11 @@ def _flatten(summary: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def _finished_row(planned: PlannedRun) -> dict[str, Any]:
-    summary = json.loads((planned.path / "summary.json").read_text())
     return {
         "cell": planned.label,
         **planned.cell,
         "seed": planned.seed,
-        **_flatten(summary),
+        **_flatten(read_summary(planned.path) or {}),
         "status": "done",
         "error": "",
     }

@@ -17,6 +17,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from lfbd.run_folder import Run
 from lfbd.search import code_distances
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 
@@ -85,7 +86,7 @@ def _mode_counts(labels: np.ndarray | None) -> dict[str, int] | None:
     return {str(k): int(v) for k, v in zip(names, counts, strict=True)}
 
 
-def analyse(run, *, top_fraction: float = 0.1) -> dict[str, Any]:
+def analyse(run: Run, *, top_fraction: float = 0.1) -> dict[str, Any]:
     """Coverage, mode and beyond-the-demonstrations figures of a run's archive.
 
     Valid elites are re-simulated once to get their trajectories.

@@ -4,14 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lfbd.run_folder import atomic_path
-
-if TYPE_CHECKING:
-    from lfbd.runner import Run
+from lfbd.run_folder import Run, atomic_path
 
 __all__ = ["elite_by_index", "elite_by_rank", "render_elite", "write_gif"]
 

@@ -308,7 +308,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from lfbd.animation import render_elite
-    from lfbd.runner import load_run
+    from lfbd.run_folder import load_run
 
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     default = (
@@ -337,8 +337,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
 
     from lfbd import safe_yaml, search
     from lfbd.plots import plot_search
-    from lfbd.run_folder import atomic_path, atomic_write_text
-    from lfbd.runner import load_run
+    from lfbd.run_folder import load_run, write_search_results
 
     if args.n is not None and args.n < 1:
         raise ValueError(f"--n must be at least 1, got {args.n}.")
@@ -383,11 +382,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
             f"{args.likelihood} likely elites",
         )
         values, label = frame["log_likelihood"].to_numpy(), "average log-likelihood"
-    out.mkdir(parents=True, exist_ok=True)
-    stem = _free_stem(out, _slug(args.name) if args.name else stem)
-    with atomic_path(out / f"{stem}.csv") as tmp:
-        frame.to_csv(tmp, index=False)
-    atomic_write_text(out / f"{stem}.json", frame.to_json(orient="records", indent=1))
+    stem = write_search_results(out, _slug(args.name) if args.name else stem, frame)
     found = search.trajectories(run, frame, environment) if len(frame) else []
     plot_search(
         environment,
@@ -423,51 +418,25 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.=+-]+", "_", text).strip("_.")[:80] or "query"
 
 
-def _free_stem(folder, stem: str) -> str:
-    """``stem``, or ``stem-2``, ``stem-3``, ... if files of that stem exist."""
-    candidate, k = stem, 1
-    while any(folder.glob(f"{candidate}.*")):
-        k += 1
-        candidate = f"{stem}-{k}"
-    return candidate
-
-
 def _cmd_analyse(args: argparse.Namespace) -> int:
     from lfbd.analysis import analyse
-    from lfbd.run_folder import RunFolder, atomic_write_text
-    from lfbd.runner import load_run, write_summary
+    from lfbd.run_folder import RunFolder, load_run, write_analysis
 
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     result = analyse(run)
     with RunFolder.open(args.run_dir) as folder:
-        path = folder.path / "analysis.json"
-        atomic_write_text(path, json.dumps(result, indent=2) + "\n")
-        if run.summary:  # the summary of the run carries its analysis too
-            run.summary["analysis"] = result
-            _done(run.summary, "analysis")
-            write_summary(run.summary, folder.path)
+        path = write_analysis(folder.path, result)
     print(json.dumps(_compact(result), indent=2))
     print(f"Wrote {path}")
     return 0
 
 
-def _done(summary: dict, step: str) -> None:
-    """Removes ``step`` from the summary's list of post-run steps still to do."""
-    if step in summary.get("pending", []):
-        summary["pending"] = [p for p in summary["pending"] if p != step]
-
-
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from lfbd.plots import plot_run
-    from lfbd.run_folder import RunFolder
-    from lfbd.runner import load_run, write_summary
+    from lfbd.run_folder import RunFolder, load_run, write_plots
 
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     with RunFolder.open(args.run_dir) as folder:
-        written = plot_run(run, folder.path)
-        if run.summary:
-            _done(run.summary, "plots")
-            write_summary(run.summary, folder.path)
+        written = write_plots(run, folder.path)
     for path in written:
         print(f"Wrote {path}")
     return 0
@@ -518,7 +487,7 @@ def _plugin_problem(kind: str, name: str) -> str:
 
 
 def _cmd_convert_run(args: argparse.Namespace) -> int:
-    from lfbd.runner import convert_pickled_run
+    from lfbd.run_folder import convert_pickled_run
 
     if not args.trust_pickle:
         raise ValueError(

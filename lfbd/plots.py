@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -13,10 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
 
-from lfbd.run_folder import atomic_path
-
-if TYPE_CHECKING:
-    from lfbd.runner import Run
+from lfbd.run_folder import Run, atomic_path
 
 __all__ = ["plot_archive_growth", "plot_run", "plot_search", "plot_trajectories"]
 

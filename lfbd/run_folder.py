@@ -30,22 +30,52 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import pickle
 import shutil
 import socket
 import tempfile
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import filelock
+import numpy as np
+import pandas as pd
+import yaml
+from ribs.archives import ArchiveBase
+
+from lfbd.config import ExperimentConfig, load_config
+from lfbd.encoders import Encoder, EncoderFileError, load_encoder, save_encoder
+from lfbd.envs import Environment, EnvironmentSpec
+from lfbd.storage import load_archive, save_archive
+from lfbd.trajectories import TrajectoryBatch
+from lfbd.trajectory_files import load_demos
 
 __all__ = [
+    "EXTRA_FIELDS",
     "LOCK_NAME",
     "MARKER_NAME",
+    "Run",
     "RunFolder",
     "RunFolderBusyError",
     "RunFolderError",
     "atomic_path",
     "atomic_write_text",
+    "convert_pickled_run",
+    "free_stem",
+    "is_complete",
+    "is_finished",
+    "load_run",
+    "mark_done",
+    "read_summary",
+    "write_analysis",
+    "write_config",
+    "write_demos",
+    "write_plots",
+    "write_search_outputs",
+    "write_search_results",
+    "write_summary",
 ]
 
 MARKER_NAME = ".lfbd-run"
@@ -299,3 +329,289 @@ def _version() -> str:
         return version("lfbd")
     except PackageNotFoundError:  # pragma: no cover - a source checkout
         return "unknown"
+
+
+# -- the run and its files -----------------------------------------------------------
+
+#: Fields every elite stores besides solution, objective and measures.
+EXTRA_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
+    "valid": ((), np.bool_),
+    "log_likelihood": ((), np.float64),
+}
+
+
+@dataclass
+class Run:
+    """A finished (or loaded) run.
+
+    Attributes:
+        config: The resolved experiment config.
+        environment: The environment, rebuilt from the config's spec.
+        encoder: The fitted encoder.
+        archive: The ribs archive; elites carry ``valid`` and ``log_likelihood``.
+        metrics: One row per iteration (see ``metrics.csv``).
+        summary: The figures of ``summary.json``.
+        path: The run folder, or None for a run kept in memory only.
+        demos: The demonstrations the encoder was fitted on.
+    """
+
+    config: ExperimentConfig
+    environment: Environment
+    encoder: Encoder
+    archive: ArchiveBase
+    metrics: pd.DataFrame
+    summary: dict[str, Any]
+    path: Path | None = None
+    demos: Any = field(default=None, repr=False)
+    _valid_states: TrajectoryBatch | None = field(default=None, repr=False)
+
+    def valid_trajectories(self) -> TrajectoryBatch:
+        """States of every valid elite, in the order of ``archive.data()``.
+
+        The elites are re-simulated on the first call and the result is kept, so the
+        analysis and the plots of a run simulate them once.
+        """
+        if self._valid_states is None:
+            data = self.archive.data(["solution", "valid"])
+            solutions = data["solution"][data["valid"].astype(bool)]
+            self._valid_states = self.environment.evaluate(solutions).states
+        return self._valid_states
+
+
+def read_summary(path: str | Path) -> dict[str, Any] | None:
+    """The run's ``summary.json``, or None when it has none or it is not JSON."""
+    summary = Path(path) / "summary.json"
+    if not summary.is_file():
+        return None
+    try:
+        figures = json.loads(summary.read_text())
+    except (OSError, ValueError):
+        return None
+    return figures if isinstance(figures, dict) else None
+
+
+def is_finished(path: str | Path) -> bool:
+    """Whether the run in ``path`` is done: search complete and no post-run step
+    (analysis, plots) pending. What ``lfbd ablate`` asks before running a cell."""
+    figures = read_summary(path)
+    return (
+        figures is not None
+        and figures.get("completed", True) is not False
+        and not figures.get("pending")
+    )
+
+
+def is_complete(path: str | Path) -> bool:
+    """Whether the run in ``path`` finished its search (its ``summary.json`` says
+    ``completed``)."""
+    path = Path(path)
+    try:
+        return json.loads((path / "summary.json").read_text()).get("completed") is True
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def write_demos(demos: TrajectoryBatch, path: Path) -> None:
+    """Writes the demonstrations the encoder was fitted on as ``demos.npz``."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, **{f"demo_{i:04d}": d for i, d in enumerate(demos)})
+
+
+def write_config(config: ExperimentConfig, path: Path) -> None:
+    atomic_write_text(
+        path / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False)
+    )
+
+
+def write_summary(summary: dict[str, Any], path: Path) -> None:
+    """Writes ``summary.json`` into the run folder ``path`` atomically."""
+    atomic_write_text(path / "summary.json", json.dumps(summary, indent=2) + "\n")
+
+
+def write_search_outputs(result: Run, path: Path) -> None:
+    """Writes what the search produced: archive, encoder, metrics, then summary."""
+    config = result.config
+    save_archive(
+        path / "archive.npz",
+        result.archive,
+        archive_type=config.archive.name,
+        archive_kwargs=config.archive.kwargs,
+        encoder=config.encoder.name,
+        measure_space=result.encoder.measure_space,
+        extra_fields=EXTRA_FIELDS,
+        qd_score_offset=result.environment.qd_score_offset,
+    )
+    save_encoder(result.encoder, config.encoder.name, path, writer=atomic_path)
+    with atomic_path(path / "metrics.csv") as tmp:
+        result.metrics.to_csv(tmp, index=False)
+    # Written last: a run folder with a summary holds a whole search.
+    write_summary(result.summary, path)
+
+
+def write_analysis(path: str | Path, analysis: dict[str, Any]) -> Path:
+    """Writes ``analysis.json`` and puts the analysis into ``summary.json``."""
+    path = Path(path)
+    target = path / "analysis.json"
+    atomic_write_text(target, json.dumps(analysis, indent=2) + "\n")
+    summary = read_summary(path)
+    if summary is not None:
+        summary["analysis"] = analysis
+        mark_done(summary, "analysis")
+        write_summary(summary, path)
+    return target
+
+
+def write_plots(run: Run, path: str | Path) -> list[Path]:
+    """Draws the run's plots into its folder and marks them done in the summary."""
+    from lfbd.plots import plot_run
+
+    path = Path(path)
+    written = plot_run(run, path)
+    summary = read_summary(path)
+    if summary is not None:
+        mark_done(summary, "plots")
+        write_summary(summary, path)
+    return written
+
+
+def mark_done(summary: dict[str, Any], step: str) -> None:
+    """Removes ``step`` from the summary's list of post-run steps still to do."""
+    if step in summary.get("pending", []):
+        summary["pending"] = [p for p in summary["pending"] if p != step]
+
+
+def free_stem(folder: Path, stem: str) -> str:
+    """``stem``, or ``stem-2``, ``stem-3``, ... if files of that stem exist in
+    ``folder`` (so that no search overwrites another)."""
+    candidate, k = stem, 1
+    while any(folder.glob(f"{candidate}.*")):
+        k += 1
+        candidate = f"{stem}-{k}"
+    return candidate
+
+
+def write_search_results(folder: str | Path, stem: str, frame) -> str:
+    """Writes a search's results as ``<stem>.csv`` and ``<stem>.json`` in ``folder``
+    (``RUN/search`` by default) under a stem no earlier search used; returns it."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = free_stem(folder, stem)
+    with atomic_path(folder / f"{stem}.csv") as tmp:
+        frame.to_csv(tmp, index=False)
+    records = frame.to_json(orient="records", indent=1)
+    atomic_write_text(folder / f"{stem}.json", records)
+    return stem
+
+
+def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
+    """Reads a run folder written by :func:`run`.
+
+    Nothing in the folder can make Python run code: the config is YAML and must name
+    registered plugins, the encoder is JSON plus ``.npz`` (:func:`load_encoder`),
+    the archive and demonstrations ``.npz`` read with ``allow_pickle=False``.
+
+    Args:
+        path: The run folder.
+        allow_import_targets: Let its ``config.yaml`` name ``"module:attr"`` import
+            targets (only for folders you made yourself).
+
+    Returns:
+        A :class:`Run` whose ``archive`` is a ribs archive with fields ``valid`` and
+        ``log_likelihood``, ``encoder`` the fitted encoder and ``environment`` rebuilt
+        from the config.
+
+    Raises:
+        FileNotFoundError: ``path`` is not a run folder.
+        lfbd.run_folder.RunFolderError: A file of the folder is damaged (truncated,
+            empty or of another kind), or the folder comes from an lfbd that pickled
+            its encoder; the message names the file.
+        lfbd.config.ConfigError: ``config.yaml`` is not a valid config.
+    """
+    path = Path(path)
+    if not (path / "config.yaml").is_file():
+        raise FileNotFoundError(
+            f"{str(path)!r} is not an lfbd run folder: no config.yaml."
+        )
+    if not (path / "encoder.json").is_file() and (path / "encoder.pkl").is_file():
+        raise RunFolderError(
+            f"{str(path)!r} was written by an older lfbd that saved its encoder as a "
+            "pickle (encoder.pkl), which can run arbitrary code when opened, so lfbd "
+            "no longer opens it. If you made this folder yourself, convert it with: "
+            f"lfbd convert-run {path} --trust-pickle"
+        )
+    for name in ("archive.npz", "encoder.json"):
+        if not (path / name).is_file():
+            raise FileNotFoundError(
+                f"{str(path)!r} is not an lfbd run folder: no {name}."
+            )
+    config = load_config(
+        path / "config.yaml", allow_import_targets=allow_import_targets
+    )
+    environment = EnvironmentSpec(
+        config.environment.name, config.environment.kwargs
+    ).make()
+    try:
+        encoder = load_encoder(path)
+    except EncoderFileError as error:
+        raise RunFolderError(str(error)) from error
+    try:
+        archive = load_archive(path / "archive.npz")
+    except Exception as error:  # any damage of the file is reported by name
+        raise RunFolderError(
+            f"{str(path / 'archive.npz')!r} is damaged or not an lfbd archive "
+            f"({type(error).__name__}: {error})."
+        ) from error
+    metrics_path, summary_path = path / "metrics.csv", path / "summary.json"
+    try:
+        metrics = (
+            pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame()
+        )
+    except (ValueError, OSError) as error:
+        raise RunFolderError(f"{str(metrics_path)!r} is damaged: {error}") from error
+    try:
+        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    except (ValueError, OSError) as error:
+        raise RunFolderError(
+            f"{str(summary_path)!r} is not valid JSON: {error}"
+        ) from error
+    demos_path = path / "demos.npz"
+    return Run(
+        config=config,
+        environment=environment,
+        encoder=encoder,
+        archive=archive,
+        metrics=metrics,
+        summary=summary,
+        path=path,
+        demos=TrajectoryBatch.from_list(load_demos(demos_path))
+        if demos_path.is_file()
+        else environment.demos(),
+    )
+
+
+def convert_pickled_run(path: str | Path) -> Path:
+    """Rewrites the ``encoder.pkl`` of a run folder made by an older lfbd as
+    ``encoder.json`` + ``encoder.npz`` and removes the pickle.
+
+    Unpickling runs whatever code the file holds: call this only on folders you made
+    yourself (``lfbd convert-run RUN --trust-pickle``).
+
+    Returns:
+        The folder.
+    """
+    with RunFolder.open(path) as folder:
+        pickled = folder.path / "encoder.pkl"
+        if not pickled.is_file():
+            raise RunFolderError(
+                f"{str(folder.path)!r} holds no encoder.pkl to convert."
+            )
+        config = load_config(folder.path / "config.yaml")
+        with open(pickled, "rb") as handle:
+            encoder = pickle.load(handle)  # the user vouched for this file
+        if not isinstance(encoder, Encoder):
+            raise RunFolderError(
+                f"{str(pickled)!r} holds a {type(encoder).__name__}, not an encoder."
+            )
+        save_encoder(encoder, config.encoder.name, folder.path, writer=atomic_path)
+        pickled.unlink()
+        return folder.path

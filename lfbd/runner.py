@@ -17,22 +17,18 @@ done, so an interruption there never loses the search.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
-import pickle
 import shutil
 import signal
 import sys
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
-import yaml
 from ribs.archives import ArchiveBase
 from ribs.schedulers import Scheduler
 from tqdm.auto import tqdm
@@ -45,13 +41,24 @@ from lfbd.checkpoints import (
     write_checkpoint,
 )
 from lfbd.config import CheckpointSection, ConfigError, ExperimentConfig, load_config
-from lfbd.encoders import Encoder, EncoderFileError, load_encoder, save_encoder
+from lfbd.encoders import Encoder
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.evaluators import Evaluator
 from lfbd.overrides import Override
-from lfbd.run_folder import RunFolder, RunFolderError, atomic_path, atomic_write_text
+from lfbd.run_folder import (
+    EXTRA_FIELDS,
+    Run,
+    RunFolder,
+    RunFolderError,
+    convert_pickled_run,
+    is_complete,
+    load_run,
+    write_config,
+    write_demos,
+    write_search_outputs,
+    write_summary,
+)
 from lfbd.seeding import component_seeds, rollout_seeds
-from lfbd.storage import load_archive, save_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
 
@@ -67,12 +74,6 @@ __all__ = [
     "write_summary",
 ]
 
-#: Fields every elite stores besides solution, objective and measures.
-EXTRA_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
-    "valid": ((), np.bool_),
-    "log_likelihood": ((), np.float64),
-}
-
 _METRIC_COLUMNS = [
     "iteration",
     "phase",
@@ -83,44 +84,6 @@ _METRIC_COLUMNS = [
     "best_reward",
     "wall_time_s",
 ]
-
-
-@dataclass
-class Run:
-    """A finished (or loaded) run.
-
-    Attributes:
-        config: The resolved experiment config.
-        environment: The environment, rebuilt from the config's spec.
-        encoder: The fitted encoder.
-        archive: The ribs archive; elites carry ``valid`` and ``log_likelihood``.
-        metrics: One row per iteration (see ``metrics.csv``).
-        summary: The figures of ``summary.json``.
-        path: The run folder, or None for a run kept in memory only.
-        demos: The demonstrations the encoder was fitted on.
-    """
-
-    config: ExperimentConfig
-    environment: Environment
-    encoder: Encoder
-    archive: ArchiveBase
-    metrics: pd.DataFrame
-    summary: dict[str, Any]
-    path: Path | None = None
-    demos: Any = field(default=None, repr=False)
-    _valid_states: TrajectoryBatch | None = field(default=None, repr=False)
-
-    def valid_trajectories(self) -> TrajectoryBatch:
-        """States of every valid elite, in the order of ``archive.data()``.
-
-        The elites are re-simulated on the first call and the result is kept, so the
-        analysis and the plots of a run simulate them once.
-        """
-        if self._valid_states is None:
-            data = self.archive.data(["solution", "valid"])
-            solutions = data["solution"][data["valid"].astype(bool)]
-            self._valid_states = self.environment.evaluate(solutions).states
-        return self._valid_states
 
 
 def _split(total: int, parts: int) -> list[int]:
@@ -388,8 +351,8 @@ def run(
                 ) from None
             raise
         if folder is not None:
-            _write_config(config, folder.path)
-            _save_demos(demos, folder.path / "demos.npz")
+            write_config(config, folder.path)
+            write_demos(demos, folder.path / "demos.npz")
         return _drive(loop, folder, progress)
     finally:
         if folder is not None:
@@ -424,7 +387,7 @@ def resume(
         config = load_config(
             folder.path / "config.yaml", allow_import_targets=allow_import_targets
         )
-        if not list_checkpoints(folder.path / "checkpoints") and _completed(
+        if not list_checkpoints(folder.path / "checkpoints") and is_complete(
             folder.path
         ):
             raise CheckpointError(
@@ -459,14 +422,6 @@ def resume(
         return _drive(loop, folder, progress)
     finally:
         folder.release()
-
-
-def _completed(path: Path) -> bool:
-    """Whether ``path/summary.json`` says the search completed."""
-    try:
-        return json.loads((path / "summary.json").read_text()).get("completed") is True
-    except (OSError, ValueError, AttributeError):
-        return False
 
 
 def _warn(message: str) -> None:
@@ -606,7 +561,7 @@ def _drive(loop: _Loop, folder: RunFolder | None, progress: bool) -> Run:
     if path is not None:
         start = time.perf_counter()
         with _interrupt_guard() as flag:  # a Ctrl-C now waits for the files
-            _write_search_outputs(result, path)
+            write_search_outputs(result, path)
         interrupted_writing = flag["stop"]
         timing["writing_s"] = time.perf_counter() - start
     else:
@@ -686,159 +641,9 @@ def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryB
     return TrajectoryBatch.from_list(demos)
 
 
-def _save_demos(demos: TrajectoryBatch, path: Path) -> None:
-    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
-        np.savez_compressed(handle, **{f"demo_{i:04d}": d for i, d in enumerate(demos)})
-
-
 def _advance(bar: tqdm, loop: _Loop) -> None:
     row = loop.rows[-1]
     bar.update(loop.evaluations - bar.n)
     bar.set_postfix(
         archive=row["archive_size"], valid=row["valid_elites"], refresh=False
     )
-
-
-def _write_config(config: ExperimentConfig, path: Path) -> None:
-    atomic_write_text(
-        path / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False)
-    )
-
-
-def write_summary(summary: dict[str, Any], path: Path) -> None:
-    """Writes ``summary.json`` into the run folder ``path`` atomically."""
-    atomic_write_text(path / "summary.json", json.dumps(summary, indent=2) + "\n")
-
-
-def _write_search_outputs(result: Run, path: Path) -> None:
-    """Writes what the search produced: archive, encoder, metrics, then summary."""
-    config = result.config
-    save_archive(
-        path / "archive.npz",
-        result.archive,
-        archive_type=config.archive.name,
-        archive_kwargs=config.archive.kwargs,
-        encoder=config.encoder.name,
-        measure_space=result.encoder.measure_space,
-        extra_fields=EXTRA_FIELDS,
-        qd_score_offset=result.environment.qd_score_offset,
-    )
-    save_encoder(result.encoder, config.encoder.name, path, writer=atomic_path)
-    with atomic_path(path / "metrics.csv") as tmp:
-        result.metrics.to_csv(tmp, index=False)
-    # Written last: a run folder with a summary holds a whole search.
-    write_summary(result.summary, path)
-
-
-def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
-    """Reads a run folder written by :func:`run`.
-
-    Nothing in the folder can make Python run code: the config is YAML and must name
-    registered plugins, the encoder is JSON plus ``.npz`` (:func:`load_encoder`),
-    the archive and demonstrations ``.npz`` read with ``allow_pickle=False``.
-
-    Args:
-        path: The run folder.
-        allow_import_targets: Let its ``config.yaml`` name ``"module:attr"`` import
-            targets (only for folders you made yourself).
-
-    Returns:
-        A :class:`Run` whose ``archive`` is a ribs archive with fields ``valid`` and
-        ``log_likelihood``, ``encoder`` the fitted encoder and ``environment`` rebuilt
-        from the config.
-
-    Raises:
-        FileNotFoundError: ``path`` is not a run folder.
-        lfbd.run_folder.RunFolderError: A file of the folder is damaged (truncated,
-            empty or of another kind), or the folder comes from an lfbd that pickled
-            its encoder; the message names the file.
-        lfbd.config.ConfigError: ``config.yaml`` is not a valid config.
-    """
-    path = Path(path)
-    if not (path / "config.yaml").is_file():
-        raise FileNotFoundError(
-            f"{str(path)!r} is not an lfbd run folder: no config.yaml."
-        )
-    if not (path / "encoder.json").is_file() and (path / "encoder.pkl").is_file():
-        raise RunFolderError(
-            f"{str(path)!r} was written by an older lfbd that saved its encoder as a "
-            "pickle (encoder.pkl), which can run arbitrary code when opened, so lfbd "
-            "no longer opens it. If you made this folder yourself, convert it with: "
-            f"lfbd convert-run {path} --trust-pickle"
-        )
-    for name in ("archive.npz", "encoder.json"):
-        if not (path / name).is_file():
-            raise FileNotFoundError(
-                f"{str(path)!r} is not an lfbd run folder: no {name}."
-            )
-    config = load_config(
-        path / "config.yaml", allow_import_targets=allow_import_targets
-    )
-    environment = EnvironmentSpec(
-        config.environment.name, config.environment.kwargs
-    ).make()
-    try:
-        encoder = load_encoder(path)
-    except EncoderFileError as error:
-        raise RunFolderError(str(error)) from error
-    try:
-        archive = load_archive(path / "archive.npz")
-    except Exception as error:  # any damage of the file is reported by name
-        raise RunFolderError(
-            f"{str(path / 'archive.npz')!r} is damaged or not an lfbd archive "
-            f"({type(error).__name__}: {error})."
-        ) from error
-    metrics_path, summary_path = path / "metrics.csv", path / "summary.json"
-    try:
-        metrics = (
-            pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame()
-        )
-    except (ValueError, OSError) as error:
-        raise RunFolderError(f"{str(metrics_path)!r} is damaged: {error}") from error
-    try:
-        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
-    except (ValueError, OSError) as error:
-        raise RunFolderError(
-            f"{str(summary_path)!r} is not valid JSON: {error}"
-        ) from error
-    demos_path = path / "demos.npz"
-    return Run(
-        config=config,
-        environment=environment,
-        encoder=encoder,
-        archive=archive,
-        metrics=metrics,
-        summary=summary,
-        path=path,
-        demos=TrajectoryBatch.from_list(load_demos(demos_path))
-        if demos_path.is_file()
-        else environment.demos(),
-    )
-
-
-def convert_pickled_run(path: str | Path) -> Path:
-    """Rewrites the ``encoder.pkl`` of a run folder made by an older lfbd as
-    ``encoder.json`` + ``encoder.npz`` and removes the pickle.
-
-    Unpickling runs whatever code the file holds: call this only on folders you made
-    yourself (``lfbd convert-run RUN --trust-pickle``).
-
-    Returns:
-        The folder.
-    """
-    with RunFolder.open(path) as folder:
-        pickled = folder.path / "encoder.pkl"
-        if not pickled.is_file():
-            raise RunFolderError(
-                f"{str(folder.path)!r} holds no encoder.pkl to convert."
-            )
-        config = load_config(folder.path / "config.yaml")
-        with open(pickled, "rb") as handle:
-            encoder = pickle.load(handle)  # the user vouched for this file
-        if not isinstance(encoder, Encoder):
-            raise RunFolderError(
-                f"{str(pickled)!r} holds a {type(encoder).__name__}, not an encoder."
-            )
-        save_encoder(encoder, config.encoder.name, folder.path, writer=atomic_path)
-        pickled.unlink()
-        return folder.path

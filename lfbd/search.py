@@ -1,6 +1,6 @@
 """Post-hoc search over a trained archive (Sec. 4.2, Sec. 5, Fig. 10, App. A.3.2).
 
-Each search takes a :class:`~lfbd.runner.Run` (what :func:`lfbd.load_run` returns) and
+Each search takes a :class:`~lfbd.run_folder.Run` (what :func:`lfbd.load_run` gives) and
 returns a pandas DataFrame of elites in the layout of ribs' ``ArchiveDataFrame``
 (``solution_*``, ``objective``, ``measures_*``, ``valid``, ``log_likelihood``,
 ``index``), best first, plus the columns the search adds.
@@ -18,6 +18,7 @@ from pydantic import ValidationError
 
 from lfbd.config import PluginSection, check_plugin_section
 from lfbd.envs import Environment, EnvironmentSpec
+from lfbd.run_folder import Run
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_trajectory, validate_trajectory
 
@@ -39,7 +40,7 @@ __all__ = [
 DISTANCES = ("encoder", "hamming", "euclidean")
 
 
-def _frame(run) -> pd.DataFrame:
+def _frame(run: Run) -> pd.DataFrame:
     return pd.DataFrame(run.archive.data(return_type="pandas"))
 
 
@@ -62,7 +63,9 @@ def measures(frame: pd.DataFrame) -> np.ndarray:
     return _field(frame, "measures")
 
 
-def trajectories(run, frame: pd.DataFrame, environment=None) -> TrajectoryBatch:
+def trajectories(
+    run: Run, frame: pd.DataFrame, environment: Environment | None = None
+) -> TrajectoryBatch:
     """The state trajectories of a search result's elites, re-simulated."""
     env = as_environment(environment) if environment is not None else run.environment
     return env.evaluate(solutions(frame)).states
@@ -111,7 +114,7 @@ def as_environment(
 
 
 def by_constraint(
-    run, environment: Environment | EnvironmentSpec | str | Mapping[str, Any]
+    run: Run, environment: Environment | EnvironmentSpec | str | Mapping[str, Any]
 ) -> pd.DataFrame:
     """Elites still valid in a modified environment (a new constraint).
 
@@ -137,7 +140,7 @@ def by_constraint(
 
 
 def code_distances(
-    run, codes: np.ndarray, query: np.ndarray, distance: str = "encoder"
+    run: Run, codes: np.ndarray, query: np.ndarray, distance: str = "encoder"
 ) -> np.ndarray:
     """``(n,)`` distances from ``(n, d_z)`` codes to one ``(d_z,)`` query code."""
     if distance == "encoder":
@@ -158,7 +161,7 @@ def code_distances(
 
 
 def closest_to_demo(
-    run,
+    run: Run,
     demo: np.ndarray | str | Path,
     n: int = 5,
     *,
@@ -206,7 +209,7 @@ def closest_to_demo(
 
 
 def by_likelihood(
-    run, n: int = 10, most: bool = True, valid_only: bool = True
+    run: Run, n: int = 10, most: bool = True, valid_only: bool = True
 ) -> pd.DataFrame:
     """The ``n`` most (or least) likely elites under the demonstrations' mixture."""
     if n < 1:
