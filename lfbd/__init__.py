@@ -16,6 +16,7 @@ numba until a run needs them.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
@@ -51,6 +52,8 @@ def __getattr__(name: str) -> Any:
         value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value
         return value
+    if not name.startswith("_") and importlib.util.find_spec(f"lfbd.{name}"):
+        return importlib.import_module(f"lfbd.{name}")  # lfbd.envs, lfbd.runner, ...
     raise AttributeError(f"module 'lfbd' has no attribute {name!r}")
 
 

@@ -165,6 +165,9 @@ class ExperimentConfig(BaseModel):
             (:func:`lfbd.analysis.analyse`) to the summary.
         demos: The user's own demonstrations, or None for the environment's.
         checkpoint: When to write resumable checkpoints, or None for never.
+        callbacks: Plugins of the group ``lfbd.callbacks`` that watch the run
+            (``[{name: tensorboard, log_dir: tb}]``); the progress bar, the metrics
+            file and the ``checkpoint`` schedule are added by lfbd itself.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -183,6 +186,7 @@ class ExperimentConfig(BaseModel):
     analysis: bool = True
     demos: DemosSection | None = None
     checkpoint: CheckpointSection | None = None
+    callbacks: list[PluginSection] = Field(default_factory=list)
 
     @field_validator("name")
     @classmethod
@@ -562,6 +566,10 @@ def load_config(
             for i, emitter in enumerate(experiment.emitters)
         ),
         ("evaluators", experiment.evaluator, ("evaluator",)),
+        *(
+            ("callbacks", callback, ("callbacks", str(i)))
+            for i, callback in enumerate(experiment.callbacks)
+        ),
     ]
     for kind, section, where in sections:
         try:

@@ -53,7 +53,7 @@ __all__ = [
 #: Top-level keys holding one plugin section.
 SECTIONS: frozenset[str] = frozenset({"environment", "encoder", "archive", "evaluator"})
 #: Top-level keys holding a list of plugin sections.
-LIST_SECTIONS: frozenset[str] = frozenset({"emitters"})
+LIST_SECTIONS: frozenset[str] = frozenset({"emitters", "callbacks"})
 
 _MISSING = object()
 

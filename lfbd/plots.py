@@ -14,7 +14,13 @@ from matplotlib.collections import LineCollection
 
 from lfbd.run_folder import Run, atomic_path
 
-__all__ = ["plot_archive_growth", "plot_run", "plot_search", "plot_trajectories"]
+__all__ = [
+    "plot_archive_growth",
+    "plot_run",
+    "plot_search",
+    "plot_trajectories",
+    "trajectory_figure",
+]
 
 #: At most this many elite trajectories are drawn (a seeded random subset).
 MAX_TRAJECTORIES = 4000
@@ -47,12 +53,17 @@ def _save(fig, path: Path) -> None:
 
 
 def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) -> Path:
-    """Demonstrations, elite trajectories coloured by likelihood and, when the
-    environment exposes ``control_points``, the control points sized by likelihood.
-
-    The first two state dimensions are drawn.
-    """
+    """Writes :func:`trajectory_figure` to ``path`` (PNG)."""
     path = Path(path)
+    _save(trajectory_figure(run, valid_only=valid_only), path)
+    return path
+
+
+def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
+    """Demonstrations, elite trajectories coloured by likelihood and, when the
+    environment exposes ``control_points``, the control points sized by likelihood
+    (the paper's Fig. 6). The first two state dimensions are drawn.
+    """
     elites, elite_states = _elite_subset(run, valid_only)
     env = run.environment
     has_points = hasattr(env, "control_points")
@@ -116,8 +127,7 @@ def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) ->
 
     fig.suptitle(run.config.name)
     fig.tight_layout()
-    _save(fig, path)
-    return path
+    return fig
 
 
 def plot_archive_growth(run: Run, path: str | Path) -> Path:

@@ -49,6 +49,7 @@ GROUPS: dict[str, str] = {
     "archives": "lfbd.archives",
     "emitters": "lfbd.emitters",
     "evaluators": "lfbd.evaluators",
+    "callbacks": "lfbd.callbacks",
 }
 
 #: The contract of each group: keyword arguments the run loop itself passes to a
@@ -62,6 +63,7 @@ SUPPLIED_BY_LFBD: dict[str, frozenset[str]] = {
     ),
     "emitters": frozenset({"archive", "bounds", "batch_size", "seed"}),
     "evaluators": frozenset({"spec"}),
+    "callbacks": frozenset(),
 }
 
 # Plugins registered at run time with :func:`register`, by kind then name.

@@ -429,7 +429,8 @@ def write_summary(summary: dict[str, Any], path: Path) -> None:
 
 
 def write_search_outputs(result: Run, path: Path) -> None:
-    """Writes what the search produced: archive, encoder, metrics, then summary."""
+    """Writes what the search produced: archive and encoder, then the summary
+    (``metrics.csv`` is the ``metrics-csv`` callback's)."""
     config = result.config
     save_archive(
         path / "archive.npz",
@@ -442,8 +443,6 @@ def write_search_outputs(result: Run, path: Path) -> None:
         qd_score_offset=result.environment.qd_score_offset,
     )
     save_encoder(result.encoder, config.encoder.name, path, writer=atomic_path)
-    with atomic_path(path / "metrics.csv") as tmp:
-        result.metrics.to_csv(tmp, index=False)
     # Written last: a run folder with a summary holds a whole search.
     write_summary(result.summary, path)
 

@@ -27,23 +27,25 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
-from ribs.archives import ArchiveBase
-from ribs.schedulers import Scheduler
-from tqdm.auto import tqdm
 
 from lfbd import plugins
+from lfbd.callbacks import (
+    Callback,
+    Checkpointer,
+    InterruptHandler,
+    MetricsCSV,
+    ProgressBar,
+    RunContext,
+)
 from lfbd.checkpoints import (
     CheckpointError,
     latest_checkpoint,
     list_checkpoints,
-    write_checkpoint,
 )
-from lfbd.config import CheckpointSection, ConfigError, ExperimentConfig, load_config
-from lfbd.encoders import Encoder
+from lfbd.config import ConfigError, ExperimentConfig, load_config
 from lfbd.envs import Environment, EnvironmentSpec
-from lfbd.evaluators import Evaluator
+from lfbd.loop import METRIC_COLUMNS, Clock, Components, RunState, iterate
 from lfbd.overrides import Override
 from lfbd.run_folder import (
     EXTRA_FIELDS,
@@ -58,7 +60,6 @@ from lfbd.run_folder import (
     write_search_outputs,
     write_summary,
 )
-from lfbd.seeding import component_seeds, rollout_seeds
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
 
@@ -73,211 +74,6 @@ __all__ = [
     "run",
     "write_summary",
 ]
-
-_METRIC_COLUMNS = [
-    "iteration",
-    "phase",
-    "evaluations",
-    "archive_size",
-    "valid_elites",
-    "qd_score",
-    "best_reward",
-    "wall_time_s",
-]
-
-
-def _split(total: int, parts: int) -> list[int]:
-    base, extra = divmod(total, parts)
-    return [base + (1 if i < extra else 0) for i in range(parts)]
-
-
-class _Loop:
-    """The mutable state of one run; :func:`run` drives it."""
-
-    def __init__(
-        self,
-        config: ExperimentConfig,
-        environment: Environment,
-        demos: TrajectoryBatch,
-        encoder: Encoder,
-        start_wall: float,
-        start_cpu: float,
-    ) -> None:
-        self.start_wall = start_wall
-        self.start_cpu = start_cpu
-        self.config = config
-        spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
-        self.environment = environment
-        self.demos = demos
-        self.encoder = encoder
-        self.measure_space = self.encoder.measure_space
-
-        n_emitters = len(config.emitters)
-        sample_seed, archive_seed, *emitter_seeds = component_seeds(
-            config.seed, 2 + n_emitters
-        )
-        self.rng = np.random.default_rng(sample_seed)
-        archive_factory = plugins.load("archives", config.archive.name)
-        self.archive: ArchiveBase = archive_factory(
-            solution_dim=self.environment.param_dim,
-            measure_space=self.measure_space,
-            extra_fields=EXTRA_FIELDS,
-            qd_score_offset=self.environment.qd_score_offset,
-            seed=archive_seed,
-            **config.archive.kwargs,
-        )
-        bounds = np.asarray(self.environment.param_bounds, dtype=np.float64)
-        self.bounds = bounds
-        emitters = []
-        for section, size, emitter_seed in zip(
-            config.emitters,
-            _split(config.batch_size, n_emitters),
-            emitter_seeds,
-            strict=True,
-        ):
-            factory = plugins.load("emitters", section.name)
-            emitters.append(
-                factory(
-                    self.archive,
-                    bounds=bounds,
-                    batch_size=size,
-                    seed=emitter_seed,
-                    **section.kwargs,
-                )
-            )
-        self.scheduler = Scheduler(self.archive, emitters)
-        evaluator_factory = plugins.load("evaluators", config.evaluator.name)
-        self.evaluator: Evaluator = evaluator_factory(spec, **config.evaluator.kwargs)
-        self.rollout_time = 0.0
-        self.evaluations = 0
-        self.initial_remaining = config.initial_samples
-        self.rows: list[dict[str, Any]] = []
-        # Wall / CPU time of earlier sessions of a resumed run.
-        self.wall_before = self.cpu_before = 0.0
-
-    @property
-    def done(self) -> bool:
-        """Whether the budget is spent."""
-        return (
-            self.initial_remaining == 0 and self.evaluations >= self.config.evaluations
-        )
-
-    def step(self) -> None:
-        """One batch: uniform initial samples first, then emitter rounds."""
-        if self.initial_remaining > 0:
-            n = min(self.initial_remaining, self.config.batch_size)
-            self.initial_step(n)
-            self.initial_remaining -= n
-        else:
-            self.mutation_step()
-
-    def wall_time(self) -> float:
-        return self.wall_before + time.perf_counter() - self.start_wall
-
-    def cpu_time(self) -> float:
-        return (
-            self.cpu_before
-            + time.process_time()
-            - self.start_cpu
-            + self.evaluator.worker_cpu_time_s
-        )
-
-    def state(self) -> dict[str, Any]:
-        """Everything a resumed run needs to continue exactly (picklable)."""
-        return {
-            "format_version": 1,
-            "config": self.config.to_dict(),
-            "archive_and_scheduler": (self.archive, self.scheduler),
-            "encoder": self.encoder,
-            "rng": self.rng,
-            "evaluations": self.evaluations,
-            "initial_remaining": self.initial_remaining,
-            "rows": self.rows,
-            "rollout_time": self.rollout_time,
-            "wall_time_s": self.wall_time(),
-            "cpu_time_s": self.cpu_time(),
-        }
-
-    def restore(self, state: dict[str, Any]) -> None:
-        """Continues from :meth:`state` (of a run with the same config)."""
-        self.archive, self.scheduler = state["archive_and_scheduler"]
-        self.encoder = state["encoder"]
-        self.measure_space = self.encoder.measure_space
-        self.rng = state["rng"]
-        self.evaluations = state["evaluations"]
-        self.initial_remaining = state["initial_remaining"]
-        self.rows = list(state["rows"])
-        self.rollout_time = state["rollout_time"]
-        self.start_wall = time.perf_counter()
-        self.start_cpu = time.process_time()
-        self.wall_before = state["wall_time_s"]
-        self.cpu_before = state["cpu_time_s"]
-
-    def _evaluate(self, params: np.ndarray) -> dict[str, np.ndarray]:
-        seeds = rollout_seeds(self.config.seed, self.evaluations, len(params))
-        start = time.perf_counter()
-        rollouts = self.evaluator.evaluate(params, seeds)
-        self.rollout_time += time.perf_counter() - start
-        codes, log_likelihood = self.encoder.encode_and_score(rollouts.states)
-        self.evaluations += len(params)
-        return {
-            "objective": rollouts.reward,
-            "measures": codes,
-            "valid": rollouts.valid,
-            "log_likelihood": log_likelihood,
-        }
-
-    def initial_step(self, n: int) -> None:
-        """Evaluates ``n`` policies drawn uniformly within the parameter bounds."""
-        low, high = self.bounds[:, 0], self.bounds[:, 1]
-        params = self.rng.uniform(low, high, size=(n, len(low)))
-        self.archive.add(params, **self._evaluate(params))
-        self._record("initial")
-
-    def mutation_step(self) -> None:
-        """One ask / evaluate / tell round of the emitters."""
-        params = self.scheduler.ask()
-        self.scheduler.tell(**self._evaluate(params))
-        self._record("mutation")
-
-    def _record(self, phase: str) -> None:
-        stats = self.archive.stats
-        self.rows.append(
-            {
-                "iteration": len(self.rows),
-                "phase": phase,
-                "evaluations": self.evaluations,
-                "archive_size": len(self.archive),
-                "valid_elites": int(np.count_nonzero(self.archive.data("valid"))),
-                "qd_score": float(stats.qd_score),
-                "best_reward": float("nan")
-                if stats.obj_max is None
-                else float(stats.obj_max),
-                "wall_time_s": self.wall_time(),
-            }
-        )
-
-    def summary(self) -> dict[str, Any]:
-        last = self.rows[-1] if self.rows else {}
-        stats = self.archive.stats
-        return {
-            "name": self.config.name,
-            "seed": self.config.seed,
-            "evaluations": self.evaluations,
-            "total_solutions": len(self.archive),
-            "valid_solutions": int(last.get("valid_elites", 0)),
-            "qd_score": float(stats.qd_score),
-            "coverage": float(stats.coverage),
-            "best_reward": last.get("best_reward", float("nan")),
-            "n_components": int(getattr(self.encoder, "n_components_", 0)) or None,
-            "code_dim": self.measure_space.dim,
-            "completed": self.done,
-            "wall_time_s": self.wall_time(),
-            "cpu_time_s": self.cpu_time(),
-            "evaluator": self.config.evaluator.name,
-            "workers": int(self.evaluator.workers),
-            "rollouts_per_s": self.evaluations / max(self.rollout_time, 1e-12),
-        }
 
 
 def run(
@@ -317,7 +113,8 @@ def run(
             in use by another run, is a file or is not writable).
         RunInterrupted: Ctrl-C; the message says what was saved.
     """
-    start_wall, start_cpu = time.perf_counter(), time.process_time()
+    started = time.perf_counter()
+    clock = Clock()  # the run's time counts from here, validation included
     if isinstance(config, ExperimentConfig):
         if overrides or seed is not None:
             config = load_config(
@@ -340,7 +137,8 @@ def run(
         try:
             encoder_cls = plugins.load("encoders", config.encoder.name)
             encoder = encoder_cls(**config.encoder.kwargs).fit(demos)
-            loop = _Loop(config, environment, demos, encoder, start_wall, start_cpu)
+            components = Components.build(config, environment, demos, encoder)
+            state = RunState.fresh(components, clock)
         except BaseException as error:
             if folder is not None:  # nothing was computed: leave no trace
                 folder.discard()
@@ -353,7 +151,8 @@ def run(
         if folder is not None:
             write_config(config, folder.path)
             write_demos(demos, folder.path / "demos.npz")
-        return _drive(loop, folder, progress)
+        callbacks = _callbacks(config, progress=progress, save=save)
+        return _drive(components, state, folder, callbacks, started)
     finally:
         if folder is not None:
             folder.release()
@@ -381,7 +180,7 @@ def resume(
             the config in its ``config.yaml``.
         lfbd.run_folder.RunFolderError: ``path`` is not a run folder or is in use.
     """
-    start_wall, start_cpu = time.perf_counter(), time.process_time()
+    started = time.perf_counter()
     folder = RunFolder.open(path)
     try:
         config = load_config(
@@ -393,7 +192,7 @@ def resume(
             raise CheckpointError(
                 f"The run in {folder.path} is complete; there is nothing to resume."
             )
-        state, checkpoint = latest_checkpoint(
+        saved, checkpoint = latest_checkpoint(
             folder.path / "checkpoints",
             identity=config.identity,
             warn=_warn,
@@ -411,15 +210,15 @@ def resume(
                 f"{str(demos_path)!r} is missing: the run's own copy of its "
                 "demonstrations is needed to resume it."
             )
-        loop = _Loop(
-            config, environment, demos, state["encoder"], start_wall, start_cpu
-        )
-        loop.restore(state)
+        components = Components.build(config, environment, demos, saved["encoder"])
+        state: RunState = saved["state"]
+        state.clock.restart()
         _warn(
             f"lfbd: resuming {config.name} from {checkpoint.name} "
-            f"({loop.evaluations} evaluations done)."
+            f"({state.evaluations} evaluations done)."
         )
-        return _drive(loop, folder, progress)
+        callbacks = _callbacks(config, progress=progress, save=True)
+        return _drive(components, state, folder, callbacks, started)
     finally:
         folder.release()
 
@@ -503,53 +302,73 @@ def _available_memory() -> int | None:
     return None
 
 
-def _drive(loop: _Loop, folder: RunFolder | None, progress: bool) -> Run:
-    """Runs ``loop`` to the end of its budget, checkpointing as configured, then
-    writes the outputs: first what the search produced, then the analysis and the
-    plots, so that a Ctrl-C in the later steps never loses the search."""
-    config = loop.config
+def _callbacks(config: ExperimentConfig, *, progress: bool, save: bool) -> list:
+    """The run's callbacks: Ctrl-C handling, then the built-ins the run asks for
+    (progress bar, metrics file, the ``checkpoint:`` section), then the config's
+    ``callbacks`` in their order. A built-in the config lists itself is not added
+    twice."""
+    listed = {section.name for section in config.callbacks}
+    chosen: list[Callback] = [InterruptHandler()]
+    if progress and "progress" not in listed:
+        chosen.append(ProgressBar())
+    if save and "metrics-csv" not in listed:
+        chosen.append(MetricsCSV())
+    if config.checkpoint is not None and "checkpoint" not in listed:
+        every = config.checkpoint
+        chosen.append(
+            Checkpointer(
+                every_iterations=every.every_iterations,
+                every_seconds=every.every_seconds,
+                keep=every.keep,
+            )
+        )
+    for section in config.callbacks:
+        factory = plugins.load("callbacks", section.name)
+        chosen.append(factory(**section.kwargs))
+    return chosen
+
+
+def _drive(
+    components: Components,
+    state: RunState,
+    folder: RunFolder | None,
+    callbacks: list[Callback],
+    started: float,
+) -> Run:
+    """Iterates to the end of the budget with the callbacks watching, then writes
+    the outputs: first what the search produced, then the analysis and the plots,
+    so that a Ctrl-C in the later steps never loses the search."""
+    config = components.config
     path = folder.path if folder is not None else None
-    every = config.checkpoint
-    bar = tqdm(
-        total=config.evaluations,
-        initial=loop.evaluations,
-        unit="eval",
-        disable=not progress,
-        dynamic_ncols=True,
-        desc=config.name,
-    )
-    last_checkpoint = search_start = time.perf_counter()
-    timing = {"setup_s": search_start - loop.start_wall}
-    interrupted = False
+    context = RunContext(components, state, path)
+    search_start = time.perf_counter()
+    timing = {"setup_s": search_start - started}
     try:
-        with _interrupt_guard() as flag:
-            while not loop.done:
-                loop.step()
-                _advance(bar, loop)
-                if loop.done:
-                    break
-                if flag["stop"]:
-                    interrupted = True
-                    break
-                since = time.perf_counter() - last_checkpoint
-                if path is not None and _checkpoint_due(every, len(loop.rows), since):
-                    _checkpoint(loop, path)
-                    last_checkpoint = time.perf_counter()
-            if interrupted and path is not None:
-                _checkpoint(loop, path)
+        for callback in callbacks:
+            callback.on_run_start(context)
+        for record in iterate(components, state):
+            for callback in callbacks:
+                callback.on_iteration(context, record)
+            if context.stop_requested and not state.done(config):
+                break
+        context.interrupted = not state.done(config)
     finally:
-        bar.close()
-        loop.evaluator.close()
+        try:
+            for callback in callbacks:
+                callback.on_run_end(context)
+        finally:
+            components.evaluator.close()
+    interrupted = context.interrupted
     timing["search_s"] = time.perf_counter() - search_start
     result = Run(
         config=config,
-        environment=loop.environment,
-        encoder=loop.encoder,
-        archive=loop.archive,
-        metrics=pd.DataFrame(loop.rows, columns=_METRIC_COLUMNS),
-        summary=loop.summary(),
+        environment=components.environment,
+        encoder=components.encoder,
+        archive=state.archive,
+        metrics=pd.DataFrame(state.rows, columns=METRIC_COLUMNS),
+        summary=state.summary(components),
         path=path,
-        demos=loop.demos,
+        demos=components.demos,
     )
     pending = [step for step in ("analysis", "plots") if getattr(config, step)]
     if interrupted:
@@ -604,33 +423,11 @@ def _drive(loop: _Loop, folder: RunFolder | None, progress: bool) -> Run:
             f"{path} (archive, encoder, metrics, summary)."
             + (f" Finish with: {finish}" if finish else ""),
         ) from None
-    if path is not None and loop.done:
+    if path is not None and state.done(config):
         keep = config.checkpoint is not None and config.checkpoint.keep_after_completion
         if not keep:
             shutil.rmtree(path / "checkpoints", ignore_errors=True)
     return result
-
-
-def _checkpoint_due(
-    every: CheckpointSection | None, iteration: int, seconds_since: float
-) -> bool:
-    """Whether the checkpoint schedule asks for one after ``iteration`` batches."""
-    if every is None:
-        return False
-    by_count = bool(every.every_iterations) and iteration % every.every_iterations == 0
-    by_time = bool(every.every_seconds) and seconds_since >= every.every_seconds
-    return by_count or by_time
-
-
-def _checkpoint(loop: _Loop, path: Path) -> None:
-    keep = loop.config.checkpoint.keep if loop.config.checkpoint else 2
-    write_checkpoint(
-        path / "checkpoints",
-        len(loop.rows),
-        loop.state(),
-        identity=loop.config.identity,
-        keep=keep,
-    )
 
 
 def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryBatch:
@@ -639,11 +436,3 @@ def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryB
         return environment.demos()
     demos = load_demos(config.demos.path, environment.state_dim)
     return TrajectoryBatch.from_list(demos)
-
-
-def _advance(bar: tqdm, loop: _Loop) -> None:
-    row = loop.rows[-1]
-    bar.update(loop.evaluations - bar.n)
-    bar.set_postfix(
-        archive=row["archive_size"], valid=row["valid_elites"], refresh=False
-    )

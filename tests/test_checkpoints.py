@@ -178,13 +178,12 @@ def test_resume_errors_exit_2(tmp_path, capsys):
 
 
 def test_checkpoint_schedule():
-    from lfbd.config import CheckpointSection
-    from lfbd.runner import _checkpoint_due
+    from lfbd.callbacks import Checkpointer
 
-    assert not _checkpoint_due(None, 10, 1e9)
-    by_count = CheckpointSection(every_iterations=5)
-    assert [i for i in range(1, 16) if _checkpoint_due(by_count, i, 0.0)] == [5, 10, 15]
-    by_time = CheckpointSection(every_seconds=30)
-    assert not _checkpoint_due(by_time, 7, 29.9) and _checkpoint_due(by_time, 7, 30.0)
-    both = CheckpointSection(every_iterations=100, every_seconds=30)
-    assert _checkpoint_due(both, 7, 31.0) and _checkpoint_due(both, 100, 0.0)
+    assert not Checkpointer().due(10, 1e9)
+    by_count = Checkpointer(every_iterations=5)
+    assert [i for i in range(1, 16) if by_count.due(i, 0.0)] == [5, 10, 15]
+    by_time = Checkpointer(every_seconds=30)
+    assert not by_time.due(7, 29.9) and by_time.due(7, 30.0)
+    both = Checkpointer(every_iterations=100, every_seconds=30)
+    assert both.due(7, 31.0) and both.due(100, 0.0)

@@ -8,6 +8,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 from numpy_groupies import aggregate_nb as aggregate
+# ribs internals, used so that this archive validates its inputs and fills unused
+# cells exactly as ribs' own archives do. They are not public API: the project pins
+# ribs==0.12.* (pyproject.toml) and tests/archives compares this archive with
+# GridArchive on every release we move to.
 from ribs._utils import check_batch_shape, check_finite, validate_batch
 from ribs.archives import ArchiveBase, ArchiveDataFrame, ArchiveStats, ArrayStore
 from ribs.archives._utils import fill_sentinel_values

@@ -1,0 +1,169 @@
+"""Built-in callbacks: progress bar, metrics file, checkpoints, Ctrl-C handling."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from typing import Any
+
+import pandas as pd
+from tqdm.auto import tqdm
+
+from lfbd.callbacks._base import Callback, RunContext
+from lfbd.checkpoints import write_checkpoint
+from lfbd.loop import METRIC_COLUMNS
+from lfbd.run_folder import atomic_path
+
+__all__ = ["Checkpointer", "InterruptHandler", "MetricsCSV", "ProgressBar"]
+
+
+class ProgressBar(Callback):
+    """A tqdm bar over the evaluation budget, with archive size and valid elites."""
+
+    def __init__(self, *, leave: bool = True) -> None:
+        self.leave = leave
+        self._bar: Any = None
+
+    def on_run_start(self, run: RunContext) -> None:
+        config = run.components.config
+        self._bar = tqdm(
+            total=config.evaluations,
+            initial=run.state.evaluations,
+            unit="eval",
+            dynamic_ncols=True,
+            desc=config.name,
+            leave=self.leave,
+        )
+
+    def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
+        self._bar.update(record["evaluations"] - self._bar.n)
+        self._bar.set_postfix(
+            archive=record["archive_size"], valid=record["valid_elites"], refresh=False
+        )
+
+    def on_run_end(self, run: RunContext) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+class MetricsCSV(Callback):
+    """Writes ``metrics.csv`` (one row per iteration) into the run folder when the
+    search ends, and every ``every_iterations`` iterations if set."""
+
+    def __init__(self, *, every_iterations: int | None = None) -> None:
+        if every_iterations is not None and every_iterations < 1:
+            raise ValueError(
+                f"every_iterations must be at least 1, got {every_iterations}."
+            )
+        self.every_iterations = every_iterations
+
+    def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
+        every = self.every_iterations
+        if every and (record["iteration"] + 1) % every == 0:
+            self._write(run)
+
+    def on_run_end(self, run: RunContext) -> None:
+        self._write(run)
+
+    @staticmethod
+    def _write(run: RunContext) -> None:
+        if run.path is None:
+            return
+        frame = pd.DataFrame(run.state.rows, columns=METRIC_COLUMNS)
+        with atomic_path(run.path / "metrics.csv") as tmp:
+            frame.to_csv(tmp, index=False)
+
+
+class Checkpointer(Callback):
+    """Writes resumable checkpoints (:mod:`lfbd.checkpoints`) after every
+    ``every_iterations`` iterations and/or every ``every_seconds``, and one when the
+    search is stopped early; keeps the newest ``keep``."""
+
+    def __init__(
+        self,
+        *,
+        every_iterations: int | None = None,
+        every_seconds: float | None = None,
+        keep: int = 2,
+    ) -> None:
+        self.every_iterations = every_iterations
+        self.every_seconds = every_seconds
+        self.keep = keep
+        self._last = time.perf_counter()
+
+    def on_run_start(self, run: RunContext) -> None:
+        self._last = time.perf_counter()
+
+    def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
+        if run.path is None or run.state.done(run.components.config):
+            return  # the finished run writes its outputs instead
+        if self.due(len(run.state.rows), time.perf_counter() - self._last):
+            self.write(run)
+
+    def due(self, iteration: int, seconds_since: float) -> bool:
+        """Whether the schedule asks for a checkpoint after ``iteration`` batches,
+        ``seconds_since`` after the last one."""
+        every = self.every_iterations
+        by_count = bool(every) and iteration % every == 0
+        by_time = bool(self.every_seconds) and seconds_since >= self.every_seconds
+        return by_count or by_time
+
+    def on_run_end(self, run: RunContext) -> None:
+        if run.interrupted and run.path is not None:
+            self.write(run)
+
+    def write(self, run: RunContext) -> None:
+        """Writes one checkpoint of the run's current state."""
+        state, components = run.state, run.components
+        saved = {
+            "format_version": 2,
+            "config": components.config.to_dict(),
+            "state": _snapshot(state, components),
+            "encoder": components.encoder,
+        }
+        write_checkpoint(
+            run.path / "checkpoints",
+            len(state.rows),
+            saved,
+            identity=components.config.identity,
+            keep=self.keep,
+        )
+        self._last = time.perf_counter()
+
+
+def _snapshot(state, components):
+    """The state with its clock folded to elapsed totals (what a resume continues)."""
+    from dataclasses import replace
+
+    return replace(state, clock=state.clock.saved(components.evaluator))
+
+
+class InterruptHandler(Callback):
+    """Ctrl-C: the first SIGINT asks the loop to stop after the batch in flight (the
+    run is then checkpointed and its outputs written); a second one raises
+    ``KeyboardInterrupt`` at once. Only in the main thread."""
+
+    def __init__(self) -> None:
+        self._previous: Any = None
+        self._requested = False
+
+    def on_run_start(self, run: RunContext) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+
+        def handler(signum, frame):
+            if self._requested:
+                raise KeyboardInterrupt
+            self._requested = True
+
+        self._previous = signal.signal(signal.SIGINT, handler)
+
+    def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
+        if self._requested:
+            run.stop_requested = True
+
+    def on_run_end(self, run: RunContext) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
