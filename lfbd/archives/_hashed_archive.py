@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 from numpy_groupies import aggregate_nb as aggregate
+
 # ribs internals, used so that this archive validates its inputs and fills unused
 # cells exactly as ribs' own archives do. They are not public API: the project pins
 # ribs==0.12.* (pyproject.toml) and tests/archives compares this archive with
