@@ -20,6 +20,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from lfbd import plugins
 
@@ -383,7 +384,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
         )
         values, label = frame["log_likelihood"].to_numpy(), "average log-likelihood"
     stem = write_search_results(out, _slug(args.name) if args.name else stem, frame)
-    found = search.trajectories(run, frame, environment) if len(frame) else []
+    found: Any = search.trajectories(run, frame, environment) if len(frame) else []
     plot_search(
         environment,
         found,

@@ -235,7 +235,7 @@ def plugin_parameters(obj: Any) -> tuple[set[str], set[str], bool]:
     """
     if inspect.isclass(obj):
         targets = [
-            cls.__init__
+            vars(cls)["__init__"]
             for cls in obj.__mro__
             if "__init__" in vars(cls) and cls is not object
         ]
@@ -477,7 +477,7 @@ def _describe_validation_error(
     location = ".".join(loc) or "config"
     if first["type"] == "extra_forbidden":
         sections = {"checkpoint": CheckpointSection, "demos": DemosSection}
-        model = sections.get(loc[0], ExperimentConfig)
+        model: Any = sections.get(loc[0], ExperimentConfig)
         if len(loc) == 1:
             model = ExperimentConfig
         known = sorted(model.model_fields)

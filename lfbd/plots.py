@@ -107,8 +107,9 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
         ax = axes[2]
         env.plot_background(ax)
         if len(likelihood):
-            points = env.control_points(elites["solution"])[:, 1:-1]  # free points
-            relative = (likelihood - norm.vmin) / max(norm.vmax - norm.vmin, 1e-12)
+            points = env.control_points(elites["solution"])[:, 1:-1]  # type: ignore[attr-defined]  # free points
+            low, high = float(norm.vmin or 0.0), float(norm.vmax or 0.0)
+            relative = (likelihood - low) / max(high - low, 1e-12)
             sizes = 2 + 30 * np.clip(relative, 0, 1) ** 2
             scatter = ax.scatter(
                 points[..., 0].ravel(),

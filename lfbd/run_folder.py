@@ -414,7 +414,8 @@ def is_complete(path: str | Path) -> bool:
 def write_demos(demos: TrajectoryBatch, path: Path) -> None:
     """Writes the demonstrations the encoder was fitted on as ``demos.npz``."""
     with atomic_path(path) as tmp, open(tmp, "wb") as handle:
-        np.savez_compressed(handle, **{f"demo_{i:04d}": d for i, d in enumerate(demos)})
+        arrays: dict[str, Any] = {f"demo_{i:04d}": d for i, d in enumerate(demos)}
+        np.savez_compressed(handle, **arrays)
 
 
 def write_config(config: ExperimentConfig, path: Path) -> None:

@@ -68,7 +68,7 @@ def save_archive(
         "archive_class": f"{type(archive).__module__}.{type(archive).__qualname__}",
         "archive_kwargs": archive_kwargs,
         "encoder": encoder,
-        "solution_dim": int(archive.solution_dim),
+        "solution_dim": int(np.prod(np.asarray(archive.solution_dim))),
         "measure_space": _measure_space_to_json(measure_space),
         "qd_score_offset": float(qd_score_offset),
         "extra_fields": {
@@ -77,7 +77,9 @@ def save_archive(
         },
         "num_elites": len(archive),
     }
-    arrays = {f"field/{name}": arr for name, arr in archive.data().items()}
+    arrays: dict[str, Any] = {
+        f"field/{name}": arr for name, arr in archive.data().items()
+    }
     arrays["header"] = np.array(json.dumps(header))
     centroids = getattr(archive, "centroids", None)
     if centroids is not None:

@@ -60,7 +60,7 @@ def _bytes_per_cell(
     solution_dim: int, measure_dim: int, extra_fields: FieldDesc
 ) -> int:
     extra = sum(
-        int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+        int(np.prod(np.asarray(shape, dtype=np.int64))) * np.dtype(dtype).itemsize
         for shape, dtype in extra_fields.values()
     )
     # solution, measures, objective, threshold (float64) + occupied + occupied_list
@@ -142,11 +142,14 @@ def cvt(
             points), or a ``(n, measure_dim)`` array of centroids.
         samples: Uniform samples for the k-means.
     """
-    if not isinstance(centroids, int):
-        centroids = np.asarray(centroids, dtype=np.float64)
+    chosen: int | np.ndarray = (
+        centroids
+        if isinstance(centroids, int)
+        else np.asarray(centroids, dtype=np.float64)
+    )
     return CVTArchive(
         solution_dim=solution_dim,
-        centroids=centroids,
+        centroids=chosen,
         ranges=measure_space.ranges,
         samples=samples,
         qd_score_offset=qd_score_offset,

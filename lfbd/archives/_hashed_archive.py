@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Collection, Iterator
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
-from numpy_groupies import aggregate_nb as aggregate
+from numpy_groupies import aggregate_nb
 
 # ribs internals, used so that this archive validates its inputs and fills unused
 # cells exactly as ribs' own archives do. They are not public API: the project pins
@@ -19,6 +19,10 @@ from ribs.archives._utils import fill_sentinel_values
 from ribs.typing import BatchData, FieldDesc, Int, SingleData
 
 __all__ = ["HashedArchive"]
+
+#: numpy_groupies' numba ``aggregate`` (its stubs allow None when numba is absent;
+#: numba is one of lfbd's dependencies).
+aggregate: Any = aggregate_nb
 
 
 def _mixed_radix_strides(
@@ -125,12 +129,16 @@ class HashedArchive(ArchiveBase):
             )
         self._rng = np.random.default_rng(seed)
         self._n_cells = None if n_cells is None else int(n_cells)
-        self._lower_bounds = np.asarray(lower_bounds, dtype=dtype).reshape(-1)
-        self._upper_bounds = np.asarray(upper_bounds, dtype=dtype).reshape(-1)
-        self._strides = _mixed_radix_strides(
-            self._lower_bounds, self._upper_bounds, measure_dim
+        self._lower_bounds: np.ndarray = np.asarray(lower_bounds, dtype=dtype).reshape(
+            -1
         )
-        self._qd_score_offset = np.asarray(qd_score_offset, dtype=dtype)
+        self._upper_bounds: np.ndarray = np.asarray(upper_bounds, dtype=dtype).reshape(
+            -1
+        )
+        self._strides = _mixed_radix_strides(
+            self._lower_bounds, self._upper_bounds, int(measure_dim)
+        )
+        self._qd_score_offset: np.ndarray = np.asarray(qd_score_offset, dtype=dtype)
         self._initial_capacity = int(initial_capacity)
         self._store = ArrayStore(
             field_desc={
@@ -280,13 +288,14 @@ class HashedArchive(ArchiveBase):
 
     def _stats_reset(self) -> None:
         zero = np.asarray(0.0, dtype=self.dtypes["objective"])
-        self._best_elite = None
+        self._best_elite: SingleData | None = None
         self._objective_sum = zero
         self._stats = ArchiveStats(
             num_elites=0,
-            coverage=self._per_cell(0.0),
-            qd_score=zero,
-            norm_qd_score=self._per_cell(0.0),
+            # ribs keeps these as numpy scalars of the objective's dtype.
+            coverage=cast(float, self._per_cell(0.0)),
+            qd_score=cast(float, zero),
+            norm_qd_score=cast(float, self._per_cell(0.0)),
             obj_max=None,
             obj_mean=None,
         )
@@ -299,22 +308,25 @@ class HashedArchive(ArchiveBase):
         return np.asarray(value / self._n_cells, dtype=dtype)
 
     def _stats_update(self, objective_sum: np.ndarray, best_index: int) -> None:
-        _, best = self._store.retrieve([best_index])
-        best = {name: arr[0] for name, arr in best.items()}
+        _, found = self._retrieve_cells([best_index])
+        best = {name: arr[0] for name, arr in found.items()}
         obj_max = self._stats.obj_max
         if obj_max is None or best["objective"] > obj_max:
             self._best_elite = best
             obj_max = best["objective"]
         self._objective_sum = objective_sum
         size = len(self)
+        objective_dtype = self.dtypes["objective"]
         qd_score = objective_sum - size * self._qd_score_offset
         self._stats = ArchiveStats(
             num_elites=size,
-            coverage=self._per_cell(size),
-            qd_score=np.asarray(qd_score, dtype=self.dtypes["objective"]),
-            norm_qd_score=self._per_cell(qd_score),
+            coverage=cast(float, self._per_cell(size)),
+            qd_score=cast(float, np.asarray(qd_score, dtype=objective_dtype)),
+            norm_qd_score=cast(float, self._per_cell(qd_score)),
             obj_max=obj_max,
-            obj_mean=np.asarray(objective_sum / size, dtype=self.dtypes["objective"]),
+            obj_mean=cast(
+                float, np.asarray(objective_sum / size, dtype=objective_dtype)
+            ),
         )
 
     def add(
@@ -343,18 +355,21 @@ class HashedArchive(ArchiveBase):
         """
         data = validate_batch(
             self,
-            {
-                "solution": solution,
-                "objective": objective,
-                "measures": measures,
-                **fields,
-            },
+            cast(
+                BatchData,
+                {
+                    "solution": solution,
+                    "objective": objective,
+                    "measures": measures,
+                    **fields,
+                },
+            ),
         )
         del solution, objective, measures, fields
         indices = self._index_of_or_new(data["measures"])
         batch_size = len(indices)
 
-        cur_occupied, cur_data = self._store.retrieve(indices)
+        cur_occupied, cur_data = self._retrieve_cells(indices)
         cur_objective = np.where(cur_occupied, cur_data["objective"], 0.0)
         can_insert = ~cur_occupied | (data["objective"] > cur_data["objective"])
         status = np.zeros(batch_size, dtype=np.int32)
@@ -411,11 +426,17 @@ class HashedArchive(ArchiveBase):
 
     ## Reading ##
 
+    def _retrieve_cells(self, cells: ArrayLike) -> tuple[np.ndarray, BatchData]:
+        """``ArrayStore.retrieve`` with its result typed (ribs 0.12 types the data
+        loosely): ``(occupied (n,), {field: (n, ...) array})``."""
+        occupied, data = self._store.retrieve(cells)
+        return np.asarray(occupied), cast(BatchData, data)
+
     def retrieve(self, measures: ArrayLike) -> tuple[np.ndarray, BatchData]:
         """Elites at a batch of codes; see :meth:`ArchiveBase.retrieve`."""
         indices = self.index_of(measures)
         known = indices >= 0
-        occupied, data = self._store.retrieve(np.where(known, indices, 0))
+        occupied, data = self._retrieve_cells(np.where(known, indices, 0))
         occupied &= known
         fill_sentinel_values(occupied, data)
         data["index"] = np.where(known, data["index"], -1)
@@ -426,13 +447,13 @@ class HashedArchive(ArchiveBase):
         occupied, data = self.retrieve(np.asarray(measures)[None])
         return bool(occupied[0]), {name: arr[0] for name, arr in data.items()}
 
-    def data(
+    def data(  # type: ignore[override]  # ribs' overloads, one signature here
         self,
         fields: Collection[str] | str | None = None,
         return_type: Literal["dict", "tuple", "pandas"] | None = None,
     ) -> np.ndarray | BatchData | tuple[np.ndarray] | ArchiveDataFrame:
         """Data of all elites; see :meth:`ArchiveBase.data`."""
-        return self._store.data(fields, return_type)
+        return self._store.data(fields, return_type)  # type: ignore[call-overload]
 
     def sample_elites(self, n: Int, replace: bool = True) -> BatchData:
         """``n`` elites drawn uniformly; see :meth:`ArchiveBase.sample_elites`."""
@@ -444,5 +465,5 @@ class HashedArchive(ArchiveBase):
                 "archive when 'replace=False'"
             )
         chosen = self._rng.choice(len(self._store), size=n, replace=replace)
-        _, elites = self._store.retrieve(self._store.occupied_list[chosen])
+        _, elites = self._retrieve_cells(self._store.occupied_list[chosen])
         return elites

@@ -104,9 +104,9 @@ class Checkpointer(Callback):
     def due(self, iteration: int, seconds_since: float) -> bool:
         """Whether the schedule asks for a checkpoint after ``iteration`` batches,
         ``seconds_since`` after the last one."""
-        every = self.every_iterations
-        by_count = bool(every) and iteration % every == 0
-        by_time = bool(self.every_seconds) and seconds_since >= self.every_seconds
+        every, seconds = self.every_iterations, self.every_seconds
+        by_count = every is not None and every > 0 and iteration % every == 0
+        by_time = seconds is not None and seconds_since >= seconds
         return by_count or by_time
 
     def on_run_end(self, run: RunContext) -> None:
@@ -122,6 +122,7 @@ class Checkpointer(Callback):
             "state": _snapshot(state, components),
             "encoder": components.encoder,
         }
+        assert run.path is not None  # callers check: only runs with a folder
         write_checkpoint(
             run.path / "checkpoints",
             len(state.rows),

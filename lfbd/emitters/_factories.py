@@ -13,7 +13,7 @@ ever mutate elites.
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
@@ -88,8 +88,8 @@ def cma_me(
     seed: int | None = None,
     sigma0: PositiveFinite = 0.5,
     ranker: str = "2imp",
-    selection_rule: str = "filter",
-    restart_rule: str | int = "no_improvement",
+    selection_rule: Literal["mu", "filter"] = "filter",
+    restart_rule: Literal["no_improvement", "basic"] | int = "no_improvement",
     es: str = "cma_es",
 ) -> EvolutionStrategyEmitter:
     """CMA-ME (Fontaine et al. 2020).

@@ -154,6 +154,17 @@ class GMMEncoderBase(Encoder):
             )
         return [int(self.n_components)]
 
+    def _mixture(self, k: int) -> GaussianMixture:
+        """An unfitted sklearn mixture of ``k`` components with these settings."""
+        return GaussianMixture(
+            n_components=k,
+            covariance_type=self.covariance_type,
+            random_state=self.random_state,
+            n_init=self.n_init,
+            max_iter=self.max_iter,
+            reg_covar=self.reg_covar,
+        )
+
     def _fit_mixture(self, demos) -> TrajectoryBatch:
         self._check_backend()
         batch = as_trajectory_batch(demos)
@@ -174,14 +185,7 @@ class GMMEncoderBase(Encoder):
                         "the same?)."
                     )
                 continue
-            gmm = GaussianMixture(
-                n_components=k,
-                covariance_type=self.covariance_type,
-                random_state=self.random_state,
-                n_init=self.n_init,
-                max_iter=self.max_iter,
-                reg_covar=self.reg_covar,
-            ).fit(states)
+            gmm = self._mixture(k).fit(states)
             fits[k] = gmm
             bic[k] = float(gmm.bic(states))
         if not bic:
@@ -189,7 +193,7 @@ class GMMEncoderBase(Encoder):
                 f"The demonstrations hold only {distinct} distinct states, too few "
                 f"for any of n_components_candidates {list(self._candidates())}."
             )
-        best = min(bic, key=bic.get)
+        best = min(bic, key=lambda k: bic[k])
         self.gmm_ = fits[best]
         self.n_components_ = best
         self.bic_ = bic
@@ -255,14 +259,7 @@ class GMMEncoderBase(Encoder):
     ) -> GMMEncoderBase:
         """Rebuilds the fitted mixture from :meth:`get_state`'s data."""
         k = int(meta["n_components_"])
-        gmm = GaussianMixture(
-            n_components=k,
-            covariance_type=self.covariance_type,
-            random_state=self.random_state,
-            n_init=self.n_init,
-            max_iter=self.max_iter,
-            reg_covar=self.reg_covar,
-        )
+        gmm = self._mixture(k)
         for name in self._MIXTURE_ARRAYS:
             setattr(gmm, name, np.asarray(arrays[f"gmm.{name}"], dtype=np.float64))
         gmm.precisions_ = _precisions(gmm.precisions_cholesky_, self.covariance_type)

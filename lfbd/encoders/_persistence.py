@@ -57,7 +57,8 @@ def save_encoder(
         The paths written.
     """
     folder = Path(folder)
-    meta, arrays = encoder.get_state()
+    meta, state_arrays = encoder.get_state()
+    arrays: dict[str, Any] = dict(state_arrays)  # savez takes them as **kwargs
     header = {
         "format": _FORMAT,
         "encoder": name,

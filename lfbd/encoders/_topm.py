@@ -187,5 +187,7 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
             low=np.append(base.low, 0.0),
             high=np.append(base.high, float(self.likelihood_bins - 1)),
             discrete=True,
-            n_codes=base.n_codes * int(self.likelihood_bins),
+            n_codes=None
+            if base.n_codes is None
+            else base.n_codes * int(self.likelihood_bins),
         )

@@ -146,11 +146,11 @@ def _join_cluster(ray, address: str, timeout_s: float) -> None:
             f"The Ray cluster at {address!r} did not answer within {timeout_s:g} s "
             f"(something listens there, but not a Ray head?). {hint}"
         )
-    error = outcome.get("error")
-    if isinstance(error, BaseException):
+    failure = outcome.get("error")
+    if isinstance(failure, BaseException):
         raise EvaluationError(
-            f"Cannot join the Ray cluster at {address!r}: {_cause(error)}"
-        ) from error
+            f"Cannot join the Ray cluster at {address!r}: {_cause(failure)}"
+        ) from failure
 
 
 class RayEvaluator(Evaluator):
@@ -305,7 +305,7 @@ class RayEvaluator(Evaluator):
                 ) from e
             results[chunk] = rollouts
             self._cpu_time += cpu
-        return Rollouts.concatenate(results)
+        return Rollouts.concatenate([r for r in results if r is not None])
 
     def _replace(self, slot: int) -> None:
         """Replaces the actor of ``slot`` unless a newer one already took its place."""
