@@ -33,10 +33,8 @@ import copy
 import difflib
 import hashlib
 import importlib.resources
-import inspect
 import json
 import re
-import typing
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -45,7 +43,6 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
-    TypeAdapter,
     ValidationError,
     field_validator,
     model_validator,
@@ -70,7 +67,6 @@ __all__ = [
     "experiment_names",
     "load_config",
     "load_config_tree",
-    "plugin_parameters",
     "read_yaml_mapping",
 ]
 
@@ -223,46 +219,6 @@ class ExperimentConfig(BaseModel):
 # -- plugin parameters ---------------------------------------------------------
 
 
-def plugin_parameters(obj: Any) -> tuple[set[str], set[str], bool]:
-    """Keyword parameters of a plugin class or factory.
-
-    Follows ``**kwargs`` up the class hierarchy, so a subclass that forwards its
-    keyword arguments accepts its parents' parameters.
-
-    Returns:
-        ``(accepted, required, open_ended)``: accepted names, names without a
-        default, and whether arbitrary keywords are accepted.
-    """
-    if inspect.isclass(obj):
-        targets = [
-            vars(cls)["__init__"]
-            for cls in obj.__mro__
-            if "__init__" in vars(cls) and cls is not object
-        ]
-    else:
-        targets = [obj]
-    accepted: set[str] = set()
-    required: set[str] = set()
-    for target in targets:
-        try:
-            params = list(inspect.signature(target).parameters.values())
-        except (TypeError, ValueError):
-            return accepted, required, True
-        forwards = False
-        for p in params:
-            if p.name == "self" or p.kind is p.VAR_POSITIONAL:
-                continue
-            if p.kind is p.VAR_KEYWORD:
-                forwards = True
-            elif p.name not in accepted:  # a subclass's own default wins
-                accepted.add(p.name)
-                if p.default is p.empty:
-                    required.add(p.name)
-        if not forwards:
-            return accepted, required, False
-    return accepted, required, True
-
-
 def check_plugin_section(
     kind: str,
     section: PluginSection,
@@ -312,59 +268,11 @@ def check_plugin_section(
         raise ConfigError(message, key=("name",)) from plugins.PluginNotFoundError(
             message
         )
-    accepted, required, open_ended = plugin_parameters(obj)
-    supplied = plugins.SUPPLIED_BY_LFBD[kind]
-    user_accepted = accepted - supplied
-    for key in section.kwargs:
-        if key in supplied:
-            raise ConfigError(
-                f"{where}.{key} is set by lfbd itself and cannot be configured.",
-                key=(key,),
-            )
-        if not open_ended and key not in accepted:
-            close = difflib.get_close_matches(key, sorted(user_accepted), n=1)
-            hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise ConfigError(
-                f"{where}.{key} is not a parameter of {kind[:-1]} {section.name!r}."
-                f"{hint} Its parameters: {', '.join(sorted(user_accepted)) or 'none'}.",
-                key=(key,),
-            )
-    hints = _type_hints(obj)
-    for key, value in section.kwargs.items():
-        if key in hints:
-            try:
-                _check_type(hints[key], value, f"{where}.{key}")
-            except ConfigError as error:
-                raise ConfigError(str(error), key=(key,)) from error
-    missing = sorted(required - supplied - set(section.kwargs))
-    if missing:
-        raise ConfigError(
-            f"{where} is missing required parameter(s) {', '.join(missing)} of "
-            f"{kind[:-1]} {section.name!r}."
-        )
+    try:
+        plugins.check_kwargs(kind, section.name, obj, section.kwargs, where=where)
+    except plugins.PluginParameterError as error:
+        raise ConfigError(str(error), key=error.key) from error
     return obj
-
-
-def _type_hints(obj: Any) -> dict[str, Any]:
-    """Resolved parameter annotations of a plugin class (``__init__``) or factory."""
-    target = obj.__init__ if inspect.isclass(obj) else obj
-    try:
-        return typing.get_type_hints(target, include_extras=True)
-    except Exception:  # unresolvable annotations: leave the checks to the plugin
-        return {}
-
-
-def _check_type(annotation: Any, value: Any, where: str) -> None:
-    """Raises ConfigError when ``value`` does not fit ``annotation`` (pydantic, lax)."""
-    try:
-        adapter = TypeAdapter(annotation)
-    except Exception:  # a type pydantic cannot validate (e.g. an ndarray)
-        return
-    try:
-        adapter.validate_python(value)
-    except ValidationError as error:
-        message = error.errors()[0]["msg"]
-        raise ConfigError(f"{where} = {value!r}: {message}.") from error
 
 
 # -- loading -----------------------------------------------------------------

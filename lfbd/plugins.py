@@ -23,6 +23,8 @@ from __future__ import annotations
 import difflib
 import importlib
 import importlib.metadata as metadata
+import inspect
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,10 +35,13 @@ __all__ = [
     "PluginError",
     "PluginInfo",
     "PluginNotFoundError",
+    "PluginParameterError",
     "available",
+    "check_kwargs",
     "describe",
     "load",
     "missing_requirements",
+    "plugin_parameters",
     "register",
     "shipped_plugins",
     "unregister",
@@ -315,3 +320,119 @@ def unregister(kind: str, name: str) -> None:
     """Removes a name added with :func:`register` (no-op if absent)."""
     _check_kind(kind)
     _REGISTERED[kind].pop(name, None)
+
+
+# -- the parameters of a plugin --------------------------------------------------------
+
+
+class PluginParameterError(ValueError):
+    """A plugin's keyword arguments do not fit its signature; ``key`` names the
+    argument at fault (empty for a missing one)."""
+
+    def __init__(self, message: str, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key: tuple[str, ...] = (key,) if key else ()
+
+
+def plugin_parameters(obj: Any) -> tuple[set[str], set[str], bool]:
+    """Keyword parameters of a plugin class or factory.
+
+    Follows ``**kwargs`` up the class hierarchy, so a subclass that forwards its
+    keyword arguments accepts its parents' parameters.
+
+    Returns:
+        ``(accepted, required, open_ended)``: accepted names, names without a
+        default, and whether arbitrary keywords are accepted.
+    """
+    if inspect.isclass(obj):
+        targets = [
+            vars(cls)["__init__"]
+            for cls in obj.__mro__
+            if "__init__" in vars(cls) and cls is not object
+        ]
+    else:
+        targets = [obj]
+    accepted: set[str] = set()
+    required: set[str] = set()
+    for target in targets:
+        try:
+            params = list(inspect.signature(target).parameters.values())
+        except (TypeError, ValueError):
+            return accepted, required, True
+        forwards = False
+        for p in params:
+            if p.name == "self" or p.kind is p.VAR_POSITIONAL:
+                continue
+            if p.kind is p.VAR_KEYWORD:
+                forwards = True
+            elif p.name not in accepted:  # a subclass's own default wins
+                accepted.add(p.name)
+                if p.default is p.empty:
+                    required.add(p.name)
+        if not forwards:
+            return accepted, required, False
+    return accepted, required, True
+
+
+def check_kwargs(
+    kind: str, name: str, obj: Any, kwargs: dict[str, Any], *, where: str
+) -> None:
+    """Checks the keyword arguments a config gives plugin ``obj`` (``name`` of
+    ``kind``): by name against its signature (following ``**kwargs`` up the class
+    hierarchy), by type against its annotations (pydantic), and that none is one
+    lfbd passes itself (:data:`SUPPLIED_BY_LFBD`) and none required is missing.
+
+    Raises:
+        PluginParameterError: One sentence naming ``where.key``.
+    """
+    accepted, required, open_ended = plugin_parameters(obj)
+    supplied = SUPPLIED_BY_LFBD[kind]
+    user_accepted = accepted - supplied
+    for key in kwargs:
+        if key in supplied:
+            raise PluginParameterError(
+                f"{where}.{key} is set by lfbd itself and cannot be configured.", key
+            )
+        if not open_ended and key not in accepted:
+            close = difflib.get_close_matches(key, sorted(user_accepted), n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise PluginParameterError(
+                f"{where}.{key} is not a parameter of {kind[:-1]} {name!r}."
+                f"{hint} Its parameters: {', '.join(sorted(user_accepted)) or 'none'}.",
+                key,
+            )
+    hints = _type_hints(obj)
+    for key, value in kwargs.items():
+        if key in hints:
+            _check_type(hints[key], value, f"{where}.{key}", key)
+    missing = sorted(required - supplied - set(kwargs))
+    if missing:
+        raise PluginParameterError(
+            f"{where} is missing required parameter(s) {', '.join(missing)} of "
+            f"{kind[:-1]} {name!r}."
+        )
+
+
+def _type_hints(obj: Any) -> dict[str, Any]:
+    """Resolved parameter annotations of a plugin class (``__init__``) or factory."""
+    target = obj.__init__ if inspect.isclass(obj) else obj
+    try:
+        return typing.get_type_hints(target, include_extras=True)
+    except Exception:  # unresolvable annotations: leave the checks to the plugin
+        return {}
+
+
+def _check_type(annotation: Any, value: Any, where: str, key: str) -> None:
+    """Raises PluginParameterError when ``value`` does not fit ``annotation``
+    (pydantic, lax)."""
+    from pydantic import TypeAdapter, ValidationError
+
+    try:
+        adapter = TypeAdapter(annotation)
+    except Exception:  # a type pydantic cannot validate (e.g. an ndarray)
+        return
+    try:
+        adapter.validate_python(value)
+    except ValidationError as error:
+        message = error.errors()[0]["msg"]
+        raise PluginParameterError(f"{where} = {value!r}: {message}.", key) from error
