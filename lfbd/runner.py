@@ -370,7 +370,11 @@ def _drive(
         path=path,
         demos=components.demos,
     )
-    pending = [step for step in ("analysis", "plots") if getattr(config, step)]
+    pending = [
+        step
+        for step in ("analysis", "plots")
+        if getattr(config, step) and (step == "analysis" or path is not None)
+    ]
     if interrupted:
         pending = []  # the search itself is unfinished: resume first
     result.summary["pending"] = pending  # shrinks as the post-run steps finish
