@@ -111,9 +111,22 @@ def read_header(path: str | Path) -> dict[str, Any]:
 
 
 def load_archive(path: str | Path) -> ArchiveBase:
-    """Rebuilds the archive saved at ``path`` with the same cells and elites."""
+    """Rebuilds the archive saved at ``path`` with the same cells and elites.
+
+    The header's ``archive_type`` must be a registered archive name: a file never
+    makes lfbd import or call anything else.
+    """
     header = read_header(path)
-    factory = plugins.load("archives", header["archive_type"])
+    archive_type = header.get("archive_type")
+    if not isinstance(archive_type, str) or archive_type not in plugins.available(
+        "archives"
+    ):
+        # Never an import target from a file: a header could name any callable.
+        raise ValueError(
+            f"{str(path)!r} names archive type {archive_type!r}, which is not a "
+            "registered archive."
+        )
+    factory = plugins.load("archives", archive_type)
     kwargs = dict(header["archive_kwargs"])
     with np.load(path, allow_pickle=False) as npz:
         fields = {

@@ -305,3 +305,24 @@ def test_a_sweep_writes_only_under_its_out(tmp_path, capsys):
     (cell,) = (out / "runs").iterdir()
     assert not cell.name.startswith(".") and cell.parent == out / "runs"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "sweep.yaml"]
+
+
+def test_an_archive_header_naming_an_import_target_is_refused(
+    finished, tmp_path, capsys
+):
+    import json as _json
+
+    folder = tmp_path / "shared"
+    shutil.copytree(finished, folder)
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "keep").write_text("x")
+    with np.load(folder / "archive.npz", allow_pickle=False) as npz:
+        arrays = {key: npz[key] for key in npz.files}
+    header = _json.loads(str(arrays["header"]))
+    header["archive_type"] = "shutil:rmtree"
+    header["archive_kwargs"] = {"path": str(victim)}
+    arrays["header"] = np.array(_json.dumps(header))
+    np.savez(folder / "archive.npz", **arrays)
+    refused(["analyse", str(folder)], capsys, "not a registered archive")
+    assert (victim / "keep").read_text() == "x"
