@@ -1,4 +1,7 @@
-"""A run folder: created safely, locked while written, every file replaced atomically.
+"""The run folder: its layout, and the only code that writes or reads run files.
+
+Created safely, locked while written, every file replaced atomically; :class:`Run` is
+a run in memory and :func:`load_run` reads one back without running any code.
 
 Layout of ``runs/<name>/``::
 
@@ -7,12 +10,16 @@ Layout of ``runs/<name>/``::
     .lfbd.lock.owner   host and PID of the holder, for the message a second run gets
     config.yaml        the fully resolved config
     demos.npz          the demonstrations the encoder was fitted on
-    encoder.pkl        the fitted encoder
+    encoder.json       the fitted encoder: registry name, parameters, JSON state
+    encoder.npz        ... and its arrays (see :func:`lfbd.encoders.save_encoder`)
     archive.npz        the archive (see :mod:`lfbd.storage`)
-    metrics.csv        one row per iteration
-    summary.json       the run's figures; ``completed`` says whether the budget is spent
+    metrics.csv        one row per iteration (the ``metrics-csv`` callback)
+    summary.json       the run's figures; ``completed`` says whether the budget is
+                       spent, ``pending`` which post-run steps are still to do
+    analysis.json      written by ``lfbd analyse``
     *.png              plots
-    checkpoints/       resumable state while the run is unfinished
+    search/            ``lfbd search`` results, one stem per search
+    checkpoints/       signed resumable state while the run is unfinished
 
 Rules a user can rely on:
 
