@@ -13,7 +13,7 @@ from numpy_groupies import aggregate_nb
 # cells exactly as ribs' own archives do. They are not public API: the project pins
 # ribs==0.12.* (pyproject.toml) and tests/archives compares this archive with
 # GridArchive on every release we move to.
-from ribs._utils import check_batch_shape, check_finite, validate_batch
+from ribs._utils import check_batch_shape, check_finite, check_shape, validate_batch
 from ribs.archives import ArchiveBase, ArchiveDataFrame, ArchiveStats, ArrayStore
 from ribs.archives._utils import fill_sentinel_values
 from ribs.typing import BatchData, FieldDesc, Int, SingleData
@@ -246,6 +246,18 @@ class HashedArchive(ArchiveBase):
         cells[found] = self._sorted_cells[position[found]]
         return cells
 
+    def index_of_single(self, measures: ArrayLike) -> Int:
+        """Cell index of one ``(measure_dim,)`` code, -1 when it has no cell; see
+        :meth:`index_of`.
+
+        Raises:
+            ValueError: ``measures`` is not ``(measure_dim,)`` or is not finite.
+        """
+        measures = np.asarray(measures, dtype=self.dtypes["measures"])
+        check_shape(measures, "measures", self.measure_dim, "measure_dim")
+        check_finite(measures, "measures")
+        return int(self.index_of(measures[None])[0])
+
     def _index_of_or_new(self, measures: np.ndarray) -> np.ndarray:
         """Like :meth:`index_of`, creating cells (and storage) for unseen codes.
 
@@ -366,6 +378,18 @@ class HashedArchive(ArchiveBase):
             ),
         )
         del solution, objective, measures, fields
+        # An add that fails (a missing field, a bad value) leaves the archive as it
+        # was: the cells it created go too. The key arrays are replaced, never
+        # modified in place, so keeping references is a snapshot.
+        keys, cells = self._sorted_keys, self._sorted_cells
+        try:
+            return self._insert(data)
+        except BaseException:
+            self._sorted_keys, self._sorted_cells = keys, cells
+            raise
+
+    def _insert(self, data: BatchData) -> BatchData:
+        """The body of :meth:`add` on validated data."""
         indices = self._index_of_or_new(data["measures"])
         batch_size = len(indices)
 
@@ -416,10 +440,9 @@ class HashedArchive(ArchiveBase):
         return {name: arr[0] for name, arr in info.items()}
 
     def clear(self) -> None:
-        """Removes all elites and cells."""
-        self._store = ArrayStore(
-            field_desc=self._store.field_desc, capacity=self._initial_capacity
-        )
+        """Removes all elites and cells. An iteration over the archive that is
+        running raises, as ribs' archives do (the store is cleared in place)."""
+        self._store.clear()
         self._sorted_keys = np.empty(0, dtype=np.int64)
         self._sorted_cells = np.empty(0, dtype=np.int64)
         self._stats_reset()

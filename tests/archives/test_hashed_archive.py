@@ -291,3 +291,55 @@ def test_driven_by_ribs_scheduler(emitter_kind):
     np.testing.assert_allclose(
         data["objective"], -np.sum(data["solution"] ** 2, axis=1)
     )
+
+
+# -- behaviours pyribs' own archive tests expect (found by running them on this archive)
+
+
+def small_archive(**kwargs):
+    return HashedArchive(
+        solution_dim=2,
+        measure_dim=2,
+        lower_bounds=[0, 0],
+        upper_bounds=[9, 9],
+        extra_fields={"valid": ((), np.bool_)},
+        **kwargs,
+    )
+
+
+def test_clear_during_iteration_raises_like_ribs():
+    archive = small_archive()
+    archive.add(
+        np.zeros((3, 2)), [1.0, 2.0, 3.0], [[0, 1], [1, 2], [2, 3]], valid=[1, 1, 0]
+    )
+    with pytest.raises(RuntimeError, match="modified with add\\(\\) or clear\\(\\)"):
+        for _ in archive:
+            archive.clear()
+    assert len(archive) == 0 and archive.index_of([[0, 1]])[0] == -1
+    archive.add(np.zeros((1, 2)), [5.0], [[4, 4]], valid=[1])
+    assert len(archive) == 1 and archive.index_of_single([4, 4]) == 0
+
+
+def test_index_of_single():
+    archive = small_archive()
+    archive.add(np.zeros((2, 2)), [1.0, 2.0], [[3, 3], [5, 6]], valid=[1, 0])
+    assert archive.index_of_single([5, 6]) == archive.index_of([[5, 6]])[0] == 1
+    assert archive.index_of_single([7, 7]) == -1  # a code without a cell
+    with pytest.raises(ValueError, match="measures"):
+        archive.index_of_single([[5, 6]])
+    with pytest.raises(ValueError, match="finite"):
+        archive.index_of_single([np.nan, 1])
+
+
+def test_a_failed_add_changes_nothing():
+    archive = small_archive()
+    archive.add(np.zeros((1, 2)), [1.0], [[1, 1]], valid=[1])
+    before = {name: arr.copy() for name, arr in archive.data().items()}
+    with pytest.raises(Exception):  # noqa: B017 - whatever ribs raises for the field
+        archive.add(np.zeros((2, 2)), [2.0, 3.0], [[2, 2], [3, 3]])  # no 'valid'
+    assert archive.index_of([[2, 2], [3, 3]]).tolist() == [-1, -1]
+    assert len(archive) == 1
+    for name, arr in archive.data().items():
+        np.testing.assert_array_equal(arr, before[name])
+    archive.add(np.zeros((1, 2)), [2.0], [[2, 2]], valid=[0])
+    assert archive.index_of_single([2, 2]) == 1  # numbering goes on as if it never was
