@@ -7,7 +7,7 @@ import pytest
 
 import lfbd
 from lfbd import plugins
-from lfbd.envs import make
+from lfbd.envs import EnvironmentSpec, make
 from lfbd_highway import PARAM_DIM, HighwayOvertakingEnvironment, TanhPolicy
 
 pytestmark = pytest.mark.slow  # Ray / highway-env / subprocesses
@@ -109,3 +109,10 @@ def test_cli_render_writes_a_gif(tmp_path):
     assert main(["render", str(tmp_path / "run"), "--elite", "0"]) == 0
     with Image.open(tmp_path / "run" / "elite-0.gif") as gif:
         assert gif.n_frames > 1
+
+
+def test_the_highway_environment_passes_the_conformance_checks():
+    from lfbd.testing import check_environment
+
+    check_environment("highway", n=12)
+    check_environment(EnvironmentSpec("highway", {"demos": "upper"}), n=8)
