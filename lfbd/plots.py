@@ -61,12 +61,13 @@ def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) ->
 
 def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
     """Demonstrations, elite trajectories coloured by likelihood and, when the
-    environment exposes ``control_points``, the control points sized by likelihood
-    (the paper's Fig. 6). The first two state dimensions are drawn.
+    environment's ``control_points`` hook gives any, the control points sized by
+    likelihood (the paper's Fig. 6). The first two state dimensions are drawn.
     """
     elites, elite_states = _elite_subset(run, valid_only)
     env = run.environment
-    has_points = hasattr(env, "control_points")
+    control = env.control_points(elites["solution"])
+    has_points = control is not None
     n_panels = 3 if has_points else 2
     fig, axes = plt.subplots(1, n_panels, figsize=(5.2 * n_panels, 4.8))
     demos = run.demos if run.demos is not None else env.demos()
@@ -106,8 +107,8 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
     if has_points:
         ax = axes[2]
         env.plot_background(ax)
-        if len(likelihood):
-            points = env.control_points(elites["solution"])[:, 1:-1]  # type: ignore[attr-defined]  # free points
+        if len(likelihood) and control is not None:
+            points = control
             low, high = float(norm.vmin or 0.0), float(norm.vmax or 0.0)
             relative = (likelihood - low) / max(high - low, 1e-12)
             sizes = 2 + 30 * np.clip(relative, 0, 1) ** 2

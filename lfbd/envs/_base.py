@@ -118,6 +118,15 @@ class Environment(abc.ABC):
         """
         return None
 
+    def control_points(self, params: np.ndarray) -> np.ndarray | None:
+        """``(n, k, 2)`` points each of ``n`` policies is built from, in the first two
+        state coordinates (a spline's free control points), or None.
+
+        Optional: the trajectory plot draws them, sized by likelihood (the paper's
+        Fig. 6 C). The default has none.
+        """
+        return None
+
     def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
         """RGB frames ``(H, W, 3)`` uint8 of one ``(param_dim,)`` policy's rollout.
 

@@ -129,6 +129,11 @@ class PlanningEnvironment(Environment):
     # -- policy ---------------------------------------------------------------
 
     def control_points(self, params: np.ndarray) -> np.ndarray:
+        """``(n, 3, 2)`` free control points of the splines (``params`` reshaped)."""
+        params = self.check_params(params)
+        return params.reshape(len(params), _N_CONTROL - 2, 2)
+
+    def spline_points(self, params: np.ndarray) -> np.ndarray:
         """``(n, 5, 2)`` control points: start, the three from ``params``, goal."""
         params = self.check_params(params)
         n = len(params)
@@ -141,7 +146,7 @@ class PlanningEnvironment(Environment):
 
     def paths(self, params: np.ndarray) -> np.ndarray:
         """``(n, n_states, 2)`` states of the ``(n, 6)`` policies ``params``."""
-        return np.matmul(self._design, self.control_points(params))
+        return np.matmul(self._design, self.spline_points(params))
 
     # -- task -----------------------------------------------------------------
 
