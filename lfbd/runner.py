@@ -304,7 +304,8 @@ def _available_memory() -> int | None:
 
 def _callbacks(config: ExperimentConfig, *, progress: bool, save: bool) -> list:
     """The run's callbacks: Ctrl-C handling, then the built-ins the run asks for
-    (progress bar, metrics file, the ``checkpoint:`` section), then the config's
+    (progress bar, metrics file, checkpoints on the ``checkpoint:`` schedule and on an
+    early stop), then the config's
     ``callbacks`` in their order. A built-in the config lists itself is not added
     twice."""
     listed = {section.name for section in config.callbacks}
@@ -313,13 +314,16 @@ def _callbacks(config: ExperimentConfig, *, progress: bool, save: bool) -> list:
         chosen.append(ProgressBar())
     if save and "metrics-csv" not in listed:
         chosen.append(MetricsCSV())
-    if config.checkpoint is not None and "checkpoint" not in listed:
+    if save and "checkpoint" not in listed:
+        # Always there for a run with a folder: without a `checkpoint:` schedule it
+        # writes one checkpoint only when the search is stopped early (Ctrl-C), so
+        # that `lfbd run --resume` can continue it.
         every = config.checkpoint
         chosen.append(
             Checkpointer(
-                every_iterations=every.every_iterations,
-                every_seconds=every.every_seconds,
-                keep=every.keep,
+                every_iterations=every.every_iterations if every else None,
+                every_seconds=every.every_seconds if every else None,
+                keep=every.keep if every else 2,
             )
         )
     for section in config.callbacks:

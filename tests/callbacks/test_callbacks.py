@@ -123,3 +123,16 @@ def test_tensorboard_logs_scalars_and_the_trajectory_figure(tmp_path):
     ):
         assert tag in raw, tag
     assert b"\x89PNG" in raw  # the figure, as an image summary
+
+
+def test_a_stopped_run_without_a_checkpoint_schedule_can_still_resume(
+    tmp_path, recorders
+):
+    overrides = [*SMALL, "callbacks=[{name: recorder, stop_after: 3}]"]
+    with pytest.raises(lfbd.runner.RunInterrupted):
+        lfbd.run(
+            "planning-lower", overrides=overrides, out=tmp_path / "r", progress=False
+        )
+    assert len(list((tmp_path / "r" / "checkpoints").glob("checkpoint-*.pkl"))) == 1
+    resumed = lfbd.runner.resume(tmp_path / "r", progress=False)
+    assert resumed.summary["completed"] is True
