@@ -19,9 +19,7 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import signal
 import sys
-import threading
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -245,27 +243,6 @@ class RunInterrupted(KeyboardInterrupt):
         self.path = path
 
 
-@contextlib.contextmanager
-def _interrupt_guard():
-    """First SIGINT sets the returned flag (the work in flight finishes); a second
-    one raises KeyboardInterrupt at once. Only in the main thread."""
-    flag = {"stop": False}
-    if threading.current_thread() is not threading.main_thread():
-        yield flag
-        return
-
-    def handler(signum, frame):
-        if flag["stop"]:
-            raise KeyboardInterrupt
-        flag["stop"] = True
-
-    previous = signal.signal(signal.SIGINT, handler)
-    try:
-        yield flag
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def check_batch_memory(
     config: ExperimentConfig, environment: Environment, demos: TrajectoryBatch
 ) -> None:
@@ -387,9 +364,9 @@ def _drive(
     result.summary["timing"] = timing
     if path is not None:
         start = time.perf_counter()
-        with _interrupt_guard() as flag:  # a Ctrl-C now waits for the files
+        with InterruptHandler() as guard:  # a Ctrl-C now waits for the files
             write_search_outputs(result, path)
-        interrupted_writing = flag["stop"]
+        interrupted_writing = guard.requested
         timing["writing_s"] = time.perf_counter() - start
     else:
         interrupted_writing = False

@@ -43,8 +43,6 @@ from lfbd.measure_space import MeasureSpace
 from lfbd.seeding import rollout_seeds
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 
-EnvironmentSpec = EnvironmentSpec  # re-exported for check authors
-
 __all__ = [
     "Check",
     "ConformanceError",

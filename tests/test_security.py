@@ -326,3 +326,19 @@ def test_an_archive_header_naming_an_import_target_is_refused(
     np.savez(folder / "archive.npz", **arrays)
     refused(["analyse", str(folder)], capsys, "not a registered archive")
     assert (victim / "keep").read_text() == "x"
+
+
+def test_an_encoder_file_gets_the_checks_of_a_config_section(
+    finished, tmp_path, capsys
+):
+    import json as _json
+
+    folder = tmp_path / "shared"
+    shutil.copytree(finished, folder)
+    header = _json.loads((folder / "encoder.json").read_text())
+    header["params"]["m"] = "six"
+    (folder / "encoder.json").write_text(_json.dumps(header))
+    refused(["analyse", str(folder)], capsys, "params.m = 'six'")
+    header["params"] = {"n_clusters": 3}
+    (folder / "encoder.json").write_text(_json.dumps(header))
+    refused(["analyse", str(folder)], capsys, "params.n_clusters is not a parameter")

@@ -9,7 +9,7 @@ import pytest
 from lfbd import plugins, testing
 from lfbd.callbacks import MetricsCSV, ProgressBar
 from lfbd.encoders import GMMFrequencyEncoder, GMMTopMEncoder, GMMTopMLikelihoodEncoder
-from lfbd.envs import PlanningEnvironment, Rollouts
+from lfbd.envs import EnvironmentSpec, PlanningEnvironment, Rollouts
 from lfbd.evaluators import LocalEvaluator
 from lfbd.trajectories import TrajectoryBatch
 
@@ -113,9 +113,9 @@ class Tagged(PlanningEnvironment):
 def test_rebuild_from_spec_catches_unserialisable_kwargs():
     plugins.register("environments", "lfbd-test-tagged", Tagged)
     try:
-        fine = testing.EnvironmentSpec("lfbd-test-tagged", {"tag": [1, 2]})
+        fine = EnvironmentSpec("lfbd-test-tagged", {"tag": [1, 2]})
         {c.name: c for c in testing.environment_checks(fine)}["rebuild_from_spec"]()
-        broken = testing.EnvironmentSpec("lfbd-test-tagged", {"tag": object()})
+        broken = EnvironmentSpec("lfbd-test-tagged", {"tag": object()})
         checks = {c.name: c for c in testing.environment_checks(broken)}
         with pytest.raises(testing.ConformanceError, match="not plain YAML data"):
             checks["rebuild_from_spec"]()

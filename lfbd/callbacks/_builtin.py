@@ -141,30 +141,47 @@ def _snapshot(state, components):
 
 
 class InterruptHandler(Callback):
-    """Ctrl-C: the first SIGINT asks the loop to stop after the batch in flight (the
-    run is then checkpointed and its outputs written); a second one raises
-    ``KeyboardInterrupt`` at once. Only in the main thread."""
+    """Ctrl-C: the first SIGINT sets :attr:`requested` (as a callback: asks the loop
+    to stop after the batch in flight; the run is then checkpointed and its outputs
+    written); a second one raises ``KeyboardInterrupt`` at once. Only in the main
+    thread. Also a context manager, for work that must not be cut (writing files).
+    """
 
     def __init__(self) -> None:
         self._previous: Any = None
-        self._requested = False
+        self.requested = False
 
-    def on_run_start(self, run: RunContext) -> None:
+    def install(self) -> None:
+        """Takes over SIGINT (until :meth:`restore`)."""
         if threading.current_thread() is not threading.main_thread():
             return
 
         def handler(signum, frame):
-            if self._requested:
+            if self.requested:
                 raise KeyboardInterrupt
-            self._requested = True
+            self.requested = True
 
         self._previous = signal.signal(signal.SIGINT, handler)
 
-    def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
-        if self._requested:
-            run.stop_requested = True
-
-    def on_run_end(self, run: RunContext) -> None:
+    def restore(self) -> None:
+        """Gives SIGINT back to its previous handler."""
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
             self._previous = None
+
+    def __enter__(self) -> InterruptHandler:
+        self.install()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.restore()
+
+    def on_run_start(self, run: RunContext) -> None:
+        self.install()
+
+    def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
+        if self.requested:
+            run.stop_requested = True
+
+    def on_run_end(self, run: RunContext) -> None:
+        self.restore()

@@ -117,6 +117,10 @@ def load_encoder(folder: str | Path) -> Encoder:
     params, meta = header.get("params"), header.get("state")
     if not isinstance(params, dict) or not isinstance(meta, dict):
         raise EncoderFileError(f"{str(json_path)!r} lacks its params or state.")
+    try:  # the same checks a config section gets: names and types of parameters
+        plugins.check_kwargs("encoders", name, cls, params, where=f"{json_path} params")
+    except plugins.PluginParameterError as error:
+        raise EncoderFileError(str(error)) from error
     try:
         with np.load(npz_path, allow_pickle=False) as npz:
             arrays = {key: npz[key] for key in npz.files}
