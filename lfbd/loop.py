@@ -262,6 +262,7 @@ def _evaluate(
         "measures": codes,
         "valid": rollouts.valid,
         "log_likelihood": log_likelihood,
+        "rollout_seed": seeds,
     }
 
 

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
 
-from lfbd.run_folder import Run, atomic_path
+from lfbd.run_folder import Run, atomic_path, resimulate
 
 __all__ = [
     "plot_archive_growth",
@@ -28,7 +28,7 @@ MAX_TRAJECTORIES = 4000
 
 def _elite_subset(run: Run, valid_only: bool) -> tuple[dict[str, np.ndarray], list]:
     """A seeded subset of (valid) elites, least likely first, and their states."""
-    data = run.archive.data(["solution", "log_likelihood", "valid"])
+    data = run.archive.data()
     valid = data["valid"].astype(bool)
     keep = valid if valid_only else np.ones(len(valid), bool)
     chosen = np.flatnonzero(keep)
@@ -42,7 +42,8 @@ def _elite_subset(run: Run, valid_only: bool) -> tuple[dict[str, np.ndarray], li
         cached = run.valid_trajectories()
         positions = np.searchsorted(np.flatnonzero(valid), chosen)
         return elites, [cached[int(i)] for i in positions]
-    return elites, list(run.environment.evaluate(elites["solution"]).states)
+    seeds = elites.get("rollout_seed")
+    return elites, list(resimulate(run.environment, elites["solution"], seeds).states)
 
 
 def _save(fig, path: Path) -> None:

@@ -434,5 +434,9 @@ def _check_type(annotation: Any, value: Any, where: str, key: str) -> None:
     try:
         adapter.validate_python(value)
     except ValidationError as error:
-        message = error.errors()[0]["msg"]
-        raise PluginParameterError(f"{where} = {value!r}: {message}.", key) from error
+        first = error.errors()[0]
+        inner = ".".join(str(part) for part in first["loc"])
+        within = f"{inner}: " if inner else ""
+        raise PluginParameterError(
+            f"{where} = {value!r}: {within}{first['msg']}.", key
+        ) from error

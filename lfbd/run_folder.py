@@ -54,7 +54,7 @@ from ribs.archives import ArchiveBase
 
 from lfbd.config import ExperimentConfig, load_config
 from lfbd.encoders import Encoder, EncoderFileError, load_encoder, save_encoder
-from lfbd.envs import Environment, EnvironmentSpec
+from lfbd.envs import Environment, EnvironmentSpec, Rollouts
 from lfbd.storage import load_archive, save_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
@@ -76,6 +76,7 @@ __all__ = [
     "load_run",
     "mark_done",
     "read_summary",
+    "resimulate",
     "write_analysis",
     "write_config",
     "write_demos",
@@ -340,11 +341,24 @@ def _version() -> str:
 
 # -- the run and its files -----------------------------------------------------------
 
-#: Fields every elite stores besides solution, objective and measures.
+#: Fields every elite stores besides solution, objective and measures:
+#: ``rollout_seed`` is the seed its rollout ran with, so that re-simulating an elite
+#: of a stochastic environment gives back the trajectory that was encoded.
 EXTRA_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
     "valid": ((), np.bool_),
     "log_likelihood": ((), np.float64),
+    "rollout_seed": ((), np.uint64),
 }
+
+
+def resimulate(
+    environment: Environment, solutions: np.ndarray, seeds: np.ndarray | None
+) -> Rollouts:
+    """Rolls out ``(n, param_dim)`` elites again with their ``(n,)`` rollout seeds
+    (None for archives from before elites kept them: unseeded)."""
+    if seeds is not None:
+        seeds = np.asarray(seeds, dtype=np.uint64)
+    return environment.evaluate(solutions, seeds)
 
 
 @dataclass
@@ -379,9 +393,14 @@ class Run:
         analysis and the plots of a run simulate them once.
         """
         if self._valid_states is None:
-            data = self.archive.data(["solution", "valid"])
-            solutions = data["solution"][data["valid"].astype(bool)]
-            self._valid_states = self.environment.evaluate(solutions).states
+            data = self.archive.data()
+            valid = data["valid"].astype(bool)
+            seeds = data.get("rollout_seed")
+            self._valid_states = resimulate(
+                self.environment,
+                data["solution"][valid],
+                None if seeds is None else seeds[valid],
+            ).states
         return self._valid_states
 
 

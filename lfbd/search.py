@@ -18,7 +18,7 @@ from pydantic import ValidationError
 
 from lfbd.config import PluginSection, check_plugin_section
 from lfbd.envs import Environment, EnvironmentSpec
-from lfbd.run_folder import Run
+from lfbd.run_folder import Run, resimulate
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_trajectory, validate_trajectory
 
@@ -53,6 +53,13 @@ def _field(frame: pd.DataFrame, field: str) -> np.ndarray:
     return frame[columns].to_numpy()
 
 
+def _rollout_seeds(frame: pd.DataFrame) -> np.ndarray | None:
+    """The elites' rollout seeds, or None for archives from before they were kept."""
+    if "rollout_seed" not in frame.columns:
+        return None
+    return frame["rollout_seed"].to_numpy(dtype=np.uint64)
+
+
 def solutions(frame: pd.DataFrame) -> np.ndarray:
     """``(n, solution_dim)`` solutions of a search result (``solution_*`` columns)."""
     return _field(frame, "solution")
@@ -68,7 +75,7 @@ def trajectories(
 ) -> TrajectoryBatch:
     """The state trajectories of a search result's elites, re-simulated."""
     env = as_environment(environment) if environment is not None else run.environment
-    return env.evaluate(solutions(frame)).states
+    return resimulate(env, solutions(frame), _rollout_seeds(frame)).states
 
 
 def as_environment(
@@ -134,7 +141,7 @@ def by_constraint(
         )
     if frame.empty:
         return frame.assign(constraint_reward=pd.Series(dtype=float))
-    rollouts = env.evaluate(solutions(frame))
+    rollouts = resimulate(env, solutions(frame), _rollout_seeds(frame))
     frame = frame.assign(constraint_reward=rollouts.reward)[rollouts.valid]
     return frame.sort_values("constraint_reward", ascending=False, kind="stable")
 

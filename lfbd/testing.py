@@ -14,15 +14,15 @@ pytest case per (plugin, check)::
     def test_conformance(check):
         check()
 
-Checks: environments (parameter bounds, rollout shapes and dtypes, determinism under
-the given seeds, batch-split invariance, rebuild from the spec, demonstrations, bad
-parameters refused), encoders (``NotFittedError`` before ``fit``, ``fit`` returns self,
-code shapes, codes inside ``measure_space``, determinism, batch-split invariance, the
-save/load round trip without pickle, distances, wrong state dimension refused),
-archive factories (a ribs archive, add and retrieve, a failed add changes nothing,
-``clear`` during iteration raises, ``index_of_single`` agrees with ``index_of``),
-emitter factories (``ask`` within the bounds), evaluators (the environment's own
-rollouts, in order) and callbacks (hooks called in a real run).
+Checks: environments (parameter bounds, rollout shapes and dtypes, determinism under the
+given seeds, batch-split invariance, rebuild from the spec, demonstrations where it
+ships some, bad parameters refused), encoders (``NotFittedError`` before ``fit``,
+``fit`` returns self, code shapes, codes inside ``measure_space``, determinism, batch-
+split invariance, the save/load round trip without pickle, distances, wrong state
+dimension refused), archive factories (a ribs archive, add and retrieve, a failed add
+changes nothing, ``clear`` during iteration raises, ``index_of_single`` agrees with
+``index_of``), emitter factories (``ask`` within the bounds), evaluators (the
+environment's own rollouts, in order) and callbacks (hooks called in a real run).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ import yaml
 
 from lfbd import plugins
 from lfbd.encoders import Encoder, load_encoder, save_encoder
-from lfbd.envs import Environment, EnvironmentSpec, Rollouts
+from lfbd.envs import Environment, EnvironmentSpec, NoDemonstrationsError, Rollouts
 from lfbd.measure_space import MeasureSpace
 from lfbd.seeding import rollout_seeds
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
@@ -197,7 +197,17 @@ def environment_checks(
         )
 
     def demos() -> None:
-        demonstrations = as_trajectory_batch(env.demos())
+        try:
+            shipped = env.demos()
+        except NoDemonstrationsError:
+            return  # the config must give demos: {path: ...}; nothing to check
+        except NotImplementedError:
+            raise ConformanceError(
+                "demos() raised NotImplementedError; an environment without "
+                "demonstrations of its own keeps the default demos(), which raises "
+                "lfbd.envs.NoDemonstrationsError."
+            ) from None
+        demonstrations = as_trajectory_batch(shipped)
         _require(len(demonstrations) > 0, "demos() returned no demonstration.")
         _require(
             demonstrations.state_dim == env.state_dim,

@@ -31,6 +31,7 @@ def filled(factory, **kwargs):
         rng.integers(-1, 5, size=(n, 2)).astype(float),
         valid=rng.random(n) > 0.5,
         log_likelihood=rng.normal(size=n),
+        rollout_seed=rng.integers(0, 2**63, size=n, dtype=np.uint64),
     )
     return archive
 

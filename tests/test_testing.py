@@ -16,6 +16,16 @@ from lfbd.trajectories import TrajectoryBatch
 BUILT_INS = [
     testing.environment_checks("planning"),
     testing.environment_checks("planning-second-obstacle"),
+    testing.environment_checks(
+        EnvironmentSpec(
+            "gymnasium", {"id": "MountainCarContinuous-v0", "max_steps": 40}
+        )
+    ),
+    testing.environment_checks(
+        EnvironmentSpec(
+            "gymnasium", {"id": "CartPole-v1", "policy": {"name": "linear"}}
+        )
+    ),
     testing.encoder_checks(GMMTopMEncoder(n_components=6, m=3), name="gmm-topm"),
     testing.encoder_checks(
         GMMTopMLikelihoodEncoder(n_components=6, m=3), name="gmm-topm-likelihood"
@@ -80,6 +90,11 @@ class NoDemos(PlanningEnvironment):
         return TrajectoryBatch.from_list([])
 
 
+class DemosNotImplemented(PlanningEnvironment):
+    def demos(self):
+        raise NotImplementedError
+
+
 class AcceptsAnything(PlanningEnvironment):
     def check_params(self, params):
         return np.asarray(params, dtype=np.float64)[:, : self.param_dim]
@@ -91,6 +106,7 @@ ENVIRONMENT_BREAKS = [
     (Noisy, "deterministic_under_seeds", "gave different rollouts"),
     (BatchDependent, "batch_split_invariance", "whole and in two halves"),
     (NoDemos, "demonstrations", "no demonstration"),
+    (DemosNotImplemented, "demonstrations", "keeps the default demos"),
     (AcceptsAnything, "rejects_bad_params", "wrong dimension"),
 ]
 

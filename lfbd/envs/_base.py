@@ -11,7 +11,12 @@ import numpy as np
 
 from lfbd.trajectories import TrajectoryBatch
 
-__all__ = ["Environment", "Rollouts"]
+__all__ = ["Environment", "NoDemonstrationsError", "Rollouts"]
+
+
+class NoDemonstrationsError(ValueError):
+    """The environment ships no demonstrations; the config must give its own with
+    ``demos: {path: ...}``."""
 
 
 @dataclass(frozen=True)
@@ -65,7 +70,8 @@ class Environment(abc.ABC):
     """A simulator that rolls out a batch of parameterised policies at once.
 
     Subclasses set :attr:`param_dim`, :attr:`param_bounds`, :attr:`state_dim` and
-    implement :meth:`evaluate` and :meth:`demos`. Environments are built from a spec
+    implement :meth:`evaluate`, and :meth:`demos` where the environment comes with
+    demonstrations of its own. Environments are built from a spec
     (registry name + keyword arguments, see :func:`lfbd.envs.make`), never pickled
     live, so that a worker process can rebuild its own copy.
     """
@@ -96,12 +102,19 @@ class Environment(abc.ABC):
             :class:`Rollouts` with ``n`` trajectories, rewards and validity flags.
         """
 
-    @abc.abstractmethod
     def demos(self) -> TrajectoryBatch:
         """The experiment's state-only demonstrations.
 
-        Trajectory ``i`` has shape ``(T_i, state_dim)``.
+        Trajectory ``i`` has shape ``(T_i, state_dim)``. Used when the config gives
+        no ``demos: {path: ...}``.
+
+        Raises:
+            NoDemonstrationsError: The default: the environment ships none.
         """
+        raise NoDemonstrationsError(
+            f"Environment {type(self).__name__} ships no demonstrations; give your "
+            "own in the config with demos: {path: FILE}."
+        )
 
     def plot_background(self, ax: Any) -> None:  # noqa: B027 - optional hook
         """Draws the static scene (obstacles, road) on a matplotlib ``Axes``.

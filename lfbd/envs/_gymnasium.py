@@ -1,0 +1,402 @@
+"""Any registered gymnasium environment with a Box observation, driven by a batch of
+feed-forward policies (built-in environment ``gymnasium``).
+
+A batch of ``n`` policies runs as ``n`` sub-environments of one
+:class:`MaskedSyncVectorEnv`: every step takes all ``n`` actions from one batched
+forward pass of the policies (:class:`lfbd.envs._policies.BatchedMLP`), and a
+sub-environment whose episode has ended is masked out, neither stepped nor reset,
+until the whole batch is done. Rollout ``i`` resets its sub-environment with seed
+``seeds[i]``, so a rollout does not depend on the batch it is part of, and an archive
+does not depend on how batches are split among workers.
+
+Needs the ``gymnasium`` package (``pip install lfbd[gymnasium]``).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, with_config
+from typing_extensions import TypedDict
+
+from lfbd.envs._base import Environment, Rollouts
+from lfbd.envs._policies import BatchedMLP
+from lfbd.trajectories import TrajectoryBatch
+
+__all__ = ["GymnasiumEnvironment", "MaskedSyncVectorEnv", "PolicyConfig"]
+
+
+@with_config(ConfigDict(extra="forbid"))
+class PolicyConfig(TypedDict, total=False):
+    """The ``policy`` section: ``{name: mlp, hidden: [8], bounds: [-1, 1]}``.
+
+    ``name`` is ``mlp`` (tanh hidden layers of the widths in ``hidden``) or ``linear``
+    (no hidden layer); ``bounds`` is the ``(low, high)`` range of every weight and
+    bias the emitters search in.
+    """
+
+    name: Literal["mlp", "linear"]
+    hidden: list[Annotated[int, Field(gt=0)]]
+    bounds: tuple[float, float]
+
+
+@with_config(ConfigDict(extra="forbid"))
+class RewardAtLeast(TypedDict):
+    """``success: {reward_at_least: X}``: the episode's total reward is at least X."""
+
+    reward_at_least: float
+
+
+@with_config(ConfigDict(extra="forbid"))
+class InfoKey(TypedDict):
+    """``success: {info_key: is_success}``: the ``info`` entry of the episode's last
+    step is true."""
+
+    info_key: str
+
+
+#: When a rollout counts as a solution (``valid``).
+SuccessCriterion = Literal["terminated"] | RewardAtLeast | InfoKey
+
+_POLICY = TypeAdapter(PolicyConfig)
+_SUCCESS: TypeAdapter[Any] = TypeAdapter(SuccessCriterion)
+_DEFAULT_POLICY: PolicyConfig = {"name": "mlp", "hidden": [8], "bounds": (-1.0, 1.0)}
+
+
+def _validated(adapter: TypeAdapter[Any], value: Any, field: str) -> Any:
+    try:
+        return adapter.validate_python(value)
+    except ValidationError as error:
+        first = error.errors()[0]
+        inner = ".".join(str(part) for part in first["loc"])
+        within = f"{inner}: " if inner else ""
+        raise ValueError(
+            f"environment gymnasium: {field} = {value!r}: {within}{first['msg']}."
+        ) from None
+
+
+class MaskedSyncVectorEnv:
+    """``n`` sub-environments stepped in one process, finished ones masked out.
+
+    Gymnasium's own ``SyncVectorEnv`` either resets a sub-environment whose
+    episode has ended (autoreset ``NextStep``/``SameStep``) or refuses to step it
+    (``Disabled``); here such a sub-environment is simply held: :meth:`step` leaves
+    it untouched and reports its final observation again with zero reward. An
+    episode rollout needs exactly that: every sub-environment runs one episode from
+    its own seed.
+
+    Args:
+        make_env: Builds one sub-environment.
+        num_envs: Number of sub-environments ``n``.
+    """
+
+    def __init__(self, make_env: Callable[[], Any], num_envs: int) -> None:
+        self.envs = [make_env() for _ in range(num_envs)]
+        self.num_envs = num_envs
+        self.single_action_space = self.envs[0].action_space
+        self._observations: np.ndarray | None = None
+        self.done = np.zeros(num_envs, dtype=bool)
+
+    def reset(self, seeds: Sequence[int | None]) -> tuple[np.ndarray, list[dict]]:
+        """Resets sub-environment ``i`` with ``seeds[i]``; returns ``(n, obs_dim)``
+        observations and the ``n`` reset infos."""
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments.")
+        results = [env.reset(seed=s) for env, s in zip(self.envs, seeds, strict=True)]
+        self._observations = np.stack([np.asarray(obs) for obs, _ in results])
+        self.done[:] = False
+        return self._observations.copy(), [info for _, info in results]
+
+    def step(
+        self, actions: np.ndarray | Sequence[Any]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        """Steps every sub-environment whose episode runs with its action.
+
+        Returns:
+            ``(n, obs_dim)`` observations, ``(n,)`` rewards (0 where held), ``(n,)``
+            terminated and ``(n,)`` truncated flags of this step, and ``n`` infos
+            (empty where held).
+        """
+        if self._observations is None:
+            raise RuntimeError("MaskedSyncVectorEnv.step before reset.")
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        for i in np.flatnonzero(~self.done):
+            obs, reward, term, trunc, info = self.envs[i].step(actions[int(i)])
+            self._observations[i] = obs
+            rewards[i], terminated[i], truncated[i], infos[i] = (
+                reward,
+                term,
+                trunc,
+                info,
+            )
+        self.done |= terminated | truncated
+        return self._observations.copy(), rewards, terminated, truncated, infos
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+class GymnasiumEnvironment(Environment):
+    """A gymnasium environment as an lfbd environment: ``n`` policies, ``n`` episodes.
+
+    The policy maps the observation (each bounded coordinate rescaled to ``[-1, 1]``
+    when ``normalize_observations``) to an action: for a ``Box`` action space the
+    ``tanh`` outputs in ``[-1, 1]`` are rescaled to the action bounds (used as they
+    are where a bound is infinite); for ``Discrete`` the largest output picks the
+    action. A rollout is one episode from ``reset(seed=seeds[i])`` until it
+    terminates, is truncated, or ``max_steps`` steps have passed; its state
+    trajectory is the chosen observation coordinates, initial observation included,
+    so trajectory ``i`` is ``(steps_i + 1, len(state))``.
+
+    Gymnasium environments ship no demonstrations: give them with the config's
+    ``demos: {path: ...}``, in the units of the raw observations.
+
+    Args:
+        id: A registered gymnasium id, e.g. ``MountainCarContinuous-v0``. The
+            ``module:Id`` form is accepted only when ``module`` is already imported:
+            a config never makes lfbd import code.
+        policy: ``{name: mlp | linear, hidden: [widths], bounds: [low, high]}``
+            (:class:`PolicyConfig`); default ``{name: mlp, hidden: [8],
+            bounds: [-1, 1]}``; keys left out keep their defaults.
+        max_steps: Longest episode, in steps (also passed to ``gymnasium.make`` as
+            ``max_episode_steps``).
+        state: Indices of the observation coordinates that form the state; default
+            all.
+        success: When a rollout is valid: ``terminated`` (the episode terminated
+            within ``max_steps``, the default), ``{reward_at_least: X}`` or
+            ``{info_key: name}``.
+        env_kwargs: Keyword arguments of ``gymnasium.make``.
+        normalize_observations: Rescale bounded observation coordinates to
+            ``[-1, 1]`` before the policy sees them.
+        qd_score_offset: A lower bound on the episode reward, for the QD score.
+
+    Attributes:
+        info: each rollout's ``steps`` (int) and ``terminated`` (bool).
+    """
+
+    def __init__(
+        self,
+        id: str,
+        *,
+        policy: PolicyConfig | None = None,
+        max_steps: Annotated[int, Field(gt=0)] = 200,
+        state: list[Annotated[int, Field(ge=0)]] | None = None,
+        success: SuccessCriterion = "terminated",
+        env_kwargs: dict[str, Any] | None = None,
+        normalize_observations: bool = True,
+        qd_score_offset: float = 0.0,
+    ) -> None:
+        import gymnasium
+
+        module = id.split(":", 1)[0] if ":" in id else None
+        if module is not None and module not in sys.modules:
+            raise ValueError(
+                f"environment gymnasium: id = {id!r} would make gymnasium import the "
+                f"module {module!r}, and a config never makes lfbd import code. Use "
+                "an id registered by an installed package, or import the module "
+                "yourself before building the environment."
+            )
+        self.id = id
+        self.max_steps = int(max_steps)
+        self.env_kwargs = dict(env_kwargs or {})
+        self.success = _validated(_SUCCESS, success, "success")
+        self.qd_score_offset = float(qd_score_offset)
+        policy_config: dict[str, Any] = dict(_DEFAULT_POLICY)
+        policy_config.update(_validated(_POLICY, policy or {}, "policy"))
+        if policy_config["name"] == "linear":
+            policy_config["hidden"] = []
+        low, high = policy_config["bounds"]
+        if not low < high:
+            raise ValueError(
+                f"environment gymnasium: policy.bounds = [{low}, {high}] must have "
+                "low < high."
+            )
+
+        probe = self._make_one()
+        observation_space, action_space = probe.observation_space, probe.action_space
+        probe.close()
+        spaces = gymnasium.spaces
+        if not (
+            isinstance(observation_space, spaces.Box)
+            and len(observation_space.shape) == 1
+        ):
+            raise ValueError(
+                f"environment gymnasium: {id!r} observes {observation_space}; only "
+                "1-D Box observations are supported (flatten others with a wrapper)."
+            )
+        obs_dim = observation_space.shape[0]
+        self.state_indices = np.arange(obs_dim) if state is None else np.array(state)
+        if self.state_indices.size == 0 or self.state_indices.max() >= obs_dim:
+            raise ValueError(
+                f"environment gymnasium: state = {state} must pick indices of the "
+                f"{obs_dim} observation coordinates of {id!r}."
+            )
+        self.state_dim = len(self.state_indices)
+
+        obs_low = np.asarray(observation_space.low, dtype=np.float64)
+        obs_high = np.asarray(observation_space.high, dtype=np.float64)
+        bounded = np.isfinite(obs_low) & np.isfinite(obs_high) & (obs_high > obs_low)
+        if not normalize_observations:
+            bounded[:] = False
+        self._obs_center = np.zeros(obs_dim)
+        self._obs_scale = np.ones(obs_dim)
+        self._obs_center[bounded] = (obs_low[bounded] + obs_high[bounded]) / 2
+        self._obs_scale[bounded] = 2 / (obs_high[bounded] - obs_low[bounded])
+
+        self._discrete_start: int | None
+        if isinstance(action_space, spaces.Discrete):
+            self._discrete_start = int(action_space.start)
+            n_outputs = int(action_space.n)
+            squash = False
+        elif isinstance(action_space, spaces.Box) and len(action_space.shape) == 1:
+            self._discrete_start = None
+            n_outputs = action_space.shape[0]
+            squash = True
+            act_low = np.asarray(action_space.low, dtype=np.float64)
+            act_high = np.asarray(action_space.high, dtype=np.float64)
+            finite = np.isfinite(act_low) & np.isfinite(act_high)
+            self._act_center = np.zeros(n_outputs)
+            self._act_half = np.ones(n_outputs)
+            self._act_center[finite] = (act_low[finite] + act_high[finite]) / 2
+            self._act_half[finite] = (act_high[finite] - act_low[finite]) / 2
+            self._act_dtype = action_space.dtype
+        else:
+            raise ValueError(
+                f"environment gymnasium: {id!r} acts in {action_space}; only 1-D Box "
+                "and Discrete action spaces are supported."
+            )
+        self.policy = BatchedMLP(
+            (obs_dim, *policy_config["hidden"], n_outputs), squash_output=squash
+        )
+        self.policy_config = policy_config
+        self.param_dim = self.policy.param_dim
+        self.param_bounds = np.tile([float(low), float(high)], (self.param_dim, 1))
+        self._vector_envs: OrderedDict[int, MaskedSyncVectorEnv] = OrderedDict()
+
+    # -- gymnasium -------------------------------------------------------------
+
+    def _make_one(self, **extra: Any) -> Any:
+        import gymnasium
+
+        try:
+            return gymnasium.make(
+                self.id, max_episode_steps=self.max_steps, **self.env_kwargs, **extra
+            )
+        except gymnasium.error.Error as error:
+            raise ValueError(
+                f"environment gymnasium: id = {self.id!r}: gymnasium cannot make it "
+                f"({error})."
+            ) from None
+
+    def _vector_env(self, n: int) -> MaskedSyncVectorEnv:
+        """The cached vector environment of ``n`` sub-environments (a run uses a
+        few batch sizes; the least recently used of more than four is closed)."""
+        if n in self._vector_envs:
+            self._vector_envs.move_to_end(n)
+            return self._vector_envs[n]
+        vector_env = MaskedSyncVectorEnv(self._make_one, n)
+        self._vector_envs[n] = vector_env
+        if len(self._vector_envs) > 4:
+            _, oldest = self._vector_envs.popitem(last=False)
+            oldest.close()
+        return vector_env
+
+    def actions(
+        self, layers: list[tuple[np.ndarray, np.ndarray]], observations: np.ndarray
+    ) -> np.ndarray:
+        """Actions ``(n, action_dim)`` (Box) or ``(n,)`` ints (Discrete) of ``n``
+        policies (:meth:`BatchedMLP.unpack`) on ``(n, obs_dim)`` observations."""
+        inputs = (np.asarray(observations, dtype=np.float64) - self._obs_center) * (
+            self._obs_scale
+        )
+        outputs = self.policy.forward(layers, inputs)
+        if self._discrete_start is not None:
+            return np.argmax(outputs, axis=1) + self._discrete_start
+        return (self._act_center + self._act_half * outputs).astype(self._act_dtype)
+
+    # -- Environment ------------------------------------------------------------
+
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
+        """Runs one episode per ``(n, param_dim)`` policy, episode ``i`` from
+        ``reset(seed=seeds[i])``."""
+        params = self.check_params(params)
+        n = len(params)
+        if n == 0:
+            return Rollouts(
+                TrajectoryBatch(np.empty((0, self.state_dim)), np.zeros(1, np.int64)),
+                np.zeros(0),
+                np.zeros(0, dtype=bool),
+                {"steps": np.zeros(0, np.int64), "terminated": np.zeros(0, bool)},
+            )
+        vector_env = self._vector_env(n)
+        layers = self.policy.unpack(params)
+        reset_seeds = [None] * n if seeds is None else [int(s) for s in seeds]
+        observations, _ = vector_env.reset(reset_seeds)
+        states = np.empty((self.max_steps + 1, n, self.state_dim))
+        states[0] = observations[:, self.state_indices]
+        total = np.zeros(n)
+        steps = np.zeros(n, dtype=np.int64)
+        terminated = np.zeros(n, dtype=bool)
+        info_success = np.zeros(n, dtype=bool)
+        info_key = (
+            self.success.get("info_key") if isinstance(self.success, dict) else None
+        )
+        for t in range(self.max_steps):
+            running = ~vector_env.done
+            if not running.any():
+                break
+            observations, reward, term, _, infos = vector_env.step(
+                self.actions(layers, observations)
+            )
+            states[t + 1] = observations[:, self.state_indices]
+            total += reward
+            steps[running] += 1
+            terminated |= term
+            if info_key is not None:
+                for i in np.flatnonzero(running):
+                    if info_key in infos[i]:
+                        info_success[i] = bool(infos[i][info_key])
+        trajectories = [states[: steps[i] + 1, i] for i in range(n)]
+        if self.success == "terminated":
+            valid = terminated
+        elif info_key is not None:
+            valid = info_success
+        else:
+            valid = total >= self.success["reward_at_least"]
+        return Rollouts(
+            TrajectoryBatch.from_list(trajectories),
+            total,
+            valid,
+            {"steps": steps, "terminated": terminated},
+        )
+
+    def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
+        """RGB frames of one ``(param_dim,)`` policy's episode (unseeded reset)."""
+        layers = self.policy.unpack(self.check_params(np.atleast_2d(params)))
+        env = self._make_one(render_mode="rgb_array")
+        try:
+            observation, _ = env.reset()
+            frames = [np.asarray(env.render())]
+            for _ in range(self.max_steps):
+                action = self.actions(layers, np.asarray(observation)[None])[0]
+                observation, _, term, trunc, _ = env.step(action)
+                frames.append(np.asarray(env.render()))
+                if term or trunc:
+                    break
+        finally:
+            env.close()
+        return frames
+
+    def close(self) -> None:
+        """Closes the cached sub-environments."""
+        for vector_env in self._vector_envs.values():
+            vector_env.close()
+        self._vector_envs.clear()
