@@ -222,7 +222,7 @@ def load(kind: str, name: str) -> Any:
 
 def shipped_plugins(kind: str) -> dict[str, str]:
     """Names of a kind that the plugin packages shipped with lfbd's source
-    (``plugins/*``, ``examples/*``) provide, mapped to the package's folder.
+    (``plugins/*``, ``docs/examples/*``) provide, mapped to the package's folder.
 
     Read from their ``pyproject.toml`` files, whether installed or not; empty when
     lfbd is not run from a source checkout (or on Python 3.10, without tomllib).
@@ -234,9 +234,9 @@ def shipped_plugins(kind: str) -> dict[str, str]:
         return {}
     root = Path(__file__).resolve().parents[1]
     found: dict[str, str] = {}
-    for pyproject in sorted(root.glob("*/*/pyproject.toml")):
-        if pyproject.parent.parent.name not in ("plugins", "examples"):
-            continue
+    folders = [*root.glob("plugins/*/pyproject.toml")]
+    folders += root.glob("docs/examples/*/pyproject.toml")
+    for pyproject in sorted(folders):
         try:
             data = tomllib.loads(pyproject.read_text())
         except (OSError, ValueError):

@@ -26,7 +26,8 @@ SMALL = [
 def kmeans_installed():
     if "kmeans-topm" not in plugins.available("encoders"):
         pytest.fail(
-            "the example plugin is not installed: pip install -e examples/lfbd-kmeans"
+            "the example plugin is not installed: "
+            "pip install -e docs/examples/lfbd-kmeans"
         )
     assert plugins.available("encoders")["kmeans-topm"].startswith("lfbd-kmeans")
 

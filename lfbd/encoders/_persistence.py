@@ -11,6 +11,8 @@ only, never an import path from the file) and hands it the state through
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +44,11 @@ def _plain(value: Any) -> Any:
 
 
 def save_encoder(
-    encoder: Encoder, name: str, folder: str | Path, *, writer=None
+    encoder: Encoder,
+    name: str,
+    folder: str | Path,
+    *,
+    writer: Callable[[Path], AbstractContextManager[Path]] | None = None,
 ) -> list[Path]:
     """Writes a fitted encoder as ``encoder.json`` and ``encoder.npz`` in ``folder``.
 

@@ -46,7 +46,10 @@ class GMMTopMEncoder(GMMEncoderBase):
 
     Args:
         m: Code length (6 in the paper).
-        **kwargs: Mixture settings, see :class:`~lfbd.encoders.GMMEncoderBase`.
+
+    The mixture settings (``n_components``, ``n_components_candidates``,
+    ``covariance_type``, ``random_state``, ``n_init``, ...) are those of
+    :class:`~lfbd.encoders.GMMEncoderBase`.
     """
 
     def __init__(
@@ -129,7 +132,10 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
     Args:
         m: Length of the component part of the code.
         likelihood_bins: Number of likelihood bins.
-        **kwargs: Mixture settings, see :class:`~lfbd.encoders.GMMEncoderBase`.
+
+    The mixture settings (``n_components``, ``n_components_candidates``,
+    ``covariance_type``, ``random_state``, ``n_init``, ...) are those of
+    :class:`~lfbd.encoders.GMMEncoderBase`.
     """
 
     def __init__(

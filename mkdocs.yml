@@ -1,0 +1,87 @@
+site_name: lfbd
+site_description: Learning a diverse repertoire of policies from a few state-only demonstrations
+repo_url: https://github.com/lfbd/lfbd
+docs_dir: docs
+site_dir: site
+strict: true
+exclude_docs: |
+  examples/**/README.md
+  examples/**/src/**
+  examples/**/tests/**
+  tutorials/**/*.py
+  tutorials/**/*.yaml
+  tutorials/**/*.npz
+
+theme:
+  name: material
+  features:
+    - content.code.copy
+    - navigation.sections
+    - navigation.top
+    - search.suggest
+
+nav:
+  - Home: index.md
+  - Concepts: concepts.md
+  - Quickstart: quickstart.md
+  - Configs and sweeps: configs.md
+  - Runs and run folders: runs.md
+  - Command line: cli.md
+  - Tutorials:
+      - Your own encoder plugin: tutorials/own-encoder.md
+      - A gymnasium environment: tutorials/gymnasium.md
+      - Your own demonstrations: tutorials/own-demos.md
+      - Reproducing the paper: tutorials/reproducing.md
+      - Scaling out: tutorials/scaling.md
+  - Writing plugins:
+      - Packaging and checks: writing-plugins.md
+      - Plugin contracts: contracts.md
+  - Security and sharing: security.md
+  - Architecture: architecture.md
+  - API reference:
+      - lfbd: reference/lfbd.md
+      - lfbd.config: reference/config.md
+      - lfbd.envs: reference/envs.md
+      - lfbd.encoders: reference/encoders.md
+      - lfbd.archives: reference/archives.md
+      - lfbd.emitters: reference/emitters.md
+      - lfbd.evaluators: reference/evaluators.md
+      - lfbd.callbacks: reference/callbacks.md
+      - lfbd.search: reference/search.md
+      - lfbd.testing: reference/testing.md
+      - lfbd.plugins: reference/plugins.md
+      - Data types: reference/data.md
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+  - pymdownx.superfences:
+      custom_fences:
+        - name: mermaid
+          class: mermaid
+          format: !!python/name:pymdownx.superfences.fence_code_format
+
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            merge_init_into_class: true
+            show_signature_annotations: true
+            separate_signature: true
+
+hooks:
+  - docs/hooks/cli_help.py

@@ -1,0 +1,77 @@
+"""Every tutorial page's ``bash`` code blocks run as written, in a copy of the docs.
+
+A tutorial page (``docs/tutorials/*.md``) marks the commands to run as ```` ```bash ````
+blocks (commands not to run, such as ``pip install``, are ```` ```console ````); they
+run in order in one shell from a scratch folder holding a copy of ``docs/``, as a reader
+in a clone would run them. ``<!-- tutorial-produces: PATH ... -->`` lists the files
+the commands must leave.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TUTORIALS = sorted((ROOT / "docs" / "tutorials").glob("*.md"))
+BASH_BLOCK = re.compile(r"^```bash\n(.*?)^```", re.S | re.M)
+PRODUCES = re.compile(r"<!-- tutorial-produces: (.*?) -->")
+
+pytestmark = pytest.mark.slow
+
+
+def commands(page: Path) -> str:
+    return "\n".join(BASH_BLOCK.findall(page.read_text()))
+
+
+@pytest.mark.parametrize("page", TUTORIALS, ids=[p.stem for p in TUTORIALS])
+def test_tutorial_commands_run(page, tmp_path):
+    script = commands(page)
+    if not script:
+        pytest.skip(f"{page.name} has no bash block")
+    shutil.copytree(
+        ROOT / "docs",
+        tmp_path / "docs",
+        ignore=shutil.ignore_patterns("runs", "demos.npz", "*.egg-info", "__pycache__"),
+    )
+    shutil.copytree(ROOT / "benchmarks", tmp_path / "benchmarks")
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
+    env["MPLBACKEND"] = "Agg"
+    result = subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", script],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert result.returncode == 0, (
+        f"{page.name}: the commands failed\n{result.stdout[-3000:]}\n"
+        f"{result.stderr[-3000:]}"
+    )
+    for listed in PRODUCES.findall(page.read_text()):
+        for path in listed.split():
+            assert (tmp_path / path).is_file(), f"{page.name}: no {path}"
+
+
+def test_every_tutorial_page_is_in_the_site_navigation():
+    nav = (ROOT / "mkdocs.yml").read_text()
+    for page in TUTORIALS:
+        assert f"tutorials/{page.name}" in nav
+
+
+def test_every_cli_command_has_a_section_on_the_cli_page():
+    from lfbd.cli import _build_parser
+
+    parser = _build_parser()
+    commands_action = next(a for a in parser._actions if a.choices)
+    page = (ROOT / "docs" / "cli.md").read_text()
+    for command in commands_action.choices:
+        assert f"<!-- lfbd-help: {command} -->" in page, command
