@@ -19,30 +19,12 @@ import numpy as np
 
 from lfbd.run_folder import Run
 from lfbd.search import code_distances
-from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+from lfbd.trajectories import TrajectoryBatch, resample
 
 __all__ = ["analyse", "demo_distances", "resample"]
 
 #: Common length trajectories are resampled to before point-wise comparison.
 RESAMPLE_LENGTH = 50
-
-
-def resample(trajectories, length: int = RESAMPLE_LENGTH) -> np.ndarray:
-    """``(n, length, d)``: every trajectory linearly resampled to ``length`` states.
-
-    Time is normalised per trajectory, so trajectories of different lengths are
-    compared state ``k`` of ``length`` to state ``k`` of ``length``.
-    """
-    batch = as_trajectory_batch(trajectories)
-    lengths = batch.lengths
-    u = np.linspace(0.0, 1.0, length)[None, :] * (lengths[:, None] - 1)  # (n, L)
-    low = np.floor(u).astype(np.int64)
-    high = np.minimum(low + 1, lengths[:, None] - 1)
-    weight = (u - low)[..., None]
-    start = batch.offsets[:-1, None]
-    return (1 - weight) * batch.states[start + low] + weight * batch.states[
-        start + high
-    ]
 
 
 def demo_distances(demos: np.ndarray, resampled: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@
     lfbd search runs/planning-multimodal --likelihood most --n 10
     lfbd analyse runs/planning-multimodal
     lfbd plot runs/planning-multimodal
+    lfbd export runs/planning-multimodal --valid-only
     lfbd ablate encodings --seeds 0 1 --set evaluations=20000
     lfbd plugins
     lfbd experiments
@@ -191,6 +192,19 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     plot.add_argument("run_dir", help="a run folder written by `lfbd run`")
 
+    export = commands.add_parser(
+        "export",
+        help="write a run's archive as a dataset of trajectories (.npz)",
+        parents=[trusting],
+    )
+    export.add_argument("run_dir", help="a run folder written by `lfbd run`")
+    export.add_argument(
+        "--valid-only", action="store_true", help="keep the valid elites only"
+    )
+    export.add_argument(
+        "--out", default=None, help="file (default RUN/export/archive-dataset.npz)"
+    )
+
     ablate = commands.add_parser(
         "ablate", help="run every (cell, seed) of a sweep", parents=[trusting]
     )
@@ -237,6 +251,15 @@ def _build_parser() -> argparse.ArgumentParser:
 
     commands.add_parser("plugins", help="list every plugin name and its distribution")
     commands.add_parser("experiments", help="list the shipped experiment configs")
+    for name, distribution in plugins.available("commands").items():
+        if name in commands.choices:  # a plugin cannot replace a core command
+            continue
+        extra = commands.add_parser(
+            name,
+            help=f"(from {distribution}) run `lfbd {name} --help` for its options",
+            add_help=False,
+        )
+        extra.add_argument("plugin_args", nargs=argparse.REMAINDER)
     return parser
 
 
@@ -432,6 +455,22 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from lfbd.export import write_dataset
+    from lfbd.run_folder import RunFolder, load_run
+
+    run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
+    with RunFolder.open(args.run_dir) as folder:
+        default = folder.path / "export" / "archive-dataset.npz"
+        path = write_dataset(
+            run, Path(args.out) if args.out else default, valid_only=args.valid_only
+        )
+    print(f"Wrote {path}")
+    return 0
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from lfbd.run_folder import RunFolder, load_run, write_plots
 
@@ -557,12 +596,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "search": _cmd_search,
         "analyse": _cmd_analyse,
         "plot": _cmd_plot,
+        "export": _cmd_export,
         "convert-run": _cmd_convert_run,
         "ablate": _cmd_ablate,
         "plugins": _cmd_plugins,
         "experiments": _cmd_experiments,
     }
     try:
+        if args.command not in handlers:  # a command from the lfbd.commands group
+            return int(plugins.load("commands", args.command)(args.plugin_args) or 0)
         return handlers[args.command](args)
     except Exception as error:
         if args.debug or not _is_bad_input(error):

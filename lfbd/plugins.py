@@ -55,6 +55,7 @@ GROUPS: dict[str, str] = {
     "emitters": "lfbd.emitters",
     "evaluators": "lfbd.evaluators",
     "callbacks": "lfbd.callbacks",
+    "commands": "lfbd.commands",
 }
 
 #: The contract of each group: keyword arguments the run loop itself passes to a
@@ -69,6 +70,7 @@ SUPPLIED_BY_LFBD: dict[str, frozenset[str]] = {
     "emitters": frozenset({"archive", "bounds", "batch_size", "seed"}),
     "evaluators": frozenset({"spec"}),
     "callbacks": frozenset(),
+    "commands": frozenset(),
 }
 
 # Plugins registered at run time with :func:`register`, by kind then name.

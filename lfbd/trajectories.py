@@ -11,10 +11,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
-__all__ = ["TrajectoryBatch", "as_trajectory_batch"]
+__all__ = ["TrajectoryBatch", "as_trajectory_batch", "resample"]
 
 
 @dataclass(frozen=True)
@@ -123,3 +124,68 @@ def as_trajectory_batch(
     if isinstance(trajectories, np.ndarray) and trajectories.dtype != object:
         return TrajectoryBatch.from_array(trajectories)
     return TrajectoryBatch.from_list(list(trajectories))
+
+
+def resample(
+    trajectories: TrajectoryBatch | np.ndarray | Sequence[np.ndarray],
+    length: int = 50,
+    *,
+    by: Literal["time", "arc_length"] = "time",
+) -> np.ndarray:
+    """``(n, length, d)``: every trajectory linearly resampled to ``length`` states.
+
+    ``by="time"`` spaces the new states evenly in time (state ``k`` of ``length``
+    of one trajectory against state ``k`` of another, whatever their lengths);
+    ``by="arc_length"`` spaces them evenly along the path, so that how fast a
+    trajectory moves does not matter (a trajectory that does not move repeats its
+    first state). The first and last states are kept. No Python loop over the
+    trajectories: one gather for the whole batch.
+
+    Raises:
+        ValueError: ``length`` < 2, an empty trajectory, or an unknown ``by``.
+    """
+    if length < 2:
+        raise ValueError(f"length must be at least 2, got {length}.")
+    if by not in ("time", "arc_length"):
+        raise ValueError(f"by must be 'time' or 'arc_length', got {by!r}.")
+    batch = as_trajectory_batch(trajectories)
+    lengths = batch.lengths
+    if np.any(lengths < 1):
+        raise ValueError(f"trajectory {int(np.argmin(lengths))} has no states.")
+    n = len(batch)
+    start = batch.offsets[:-1, None]
+    grid = np.linspace(0.0, 1.0, length)[None, :]  # (1, L)
+    if by == "time":
+        u = grid * (lengths[:, None] - 1)  # (n, L) fractional state positions
+        low = np.floor(u).astype(np.int64)
+    else:
+        # Cumulative arc length of each state within its trajectory, normalised to
+        # [0, 1]; the sample at fraction q of trajectory i lies in the segment that
+        # one searchsorted over the keys i + s (increasing across the batch) finds.
+        step = np.linalg.norm(np.diff(batch.states, axis=0), axis=1)
+        step = np.concatenate([[0.0], step])
+        step[batch.offsets[:-1][lengths > 0]] = 0.0  # no step into a trajectory
+        owner = batch.trajectory_index
+        cumulative = np.cumsum(step)
+        cumulative -= np.repeat(cumulative[batch.offsets[:-1]], lengths)
+        total = np.repeat(cumulative[batch.offsets[1:] - 1], lengths)
+        fraction = np.divide(
+            cumulative, total, out=np.zeros_like(cumulative), where=total > 0
+        )
+        keys = owner + fraction * (1 - 1e-12)
+        targets = np.arange(n)[:, None] + grid * (1 - 1e-12)
+        position = np.searchsorted(keys, targets.ravel(), side="right") - 1
+        position = position.reshape(n, length)
+        low = np.clip(position - start, 0, lengths[:, None] - 1)
+        high_index = np.minimum(low + 1, lengths[:, None] - 1)
+        a = fraction[start + low]
+        b = fraction[start + high_index]
+        span = b - a
+        within = np.divide(grid - a, span, out=np.zeros_like(span), where=span > 0)
+        u = low + np.clip(within, 0.0, 1.0)
+    low = np.minimum(low, lengths[:, None] - 1)
+    high = np.minimum(low + 1, lengths[:, None] - 1)
+    weight = (u - low)[..., None]
+    return (1 - weight) * batch.states[start + low] + weight * batch.states[
+        start + high
+    ]

@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from lfbd.cli import main
@@ -151,3 +152,44 @@ def test_render_by_archive_index(tmp_path, capsys):
     )
     assert main(["render", str(out), "--index", "-5"]) == 2
     assert "no elite has archive index -5" in capsys.readouterr().err
+
+
+def test_export_writes_the_archive_as_a_dataset(tmp_path):
+    from lfbd.cli import main
+    from lfbd.export import load_dataset
+
+    run_dir = tmp_path / "run"
+    assert (
+        main(
+            [
+                "run",
+                "planning-multimodal",
+                "--no-progress",
+                "--out",
+                str(run_dir),
+                "--set",
+                "evaluations=2000",
+                "--set",
+                "initial_samples=1000",
+                "--set",
+                "plots=false",
+            ]
+        )
+        == 0
+    )
+    assert main(["export", str(run_dir), "--valid-only"]) == 0
+    trajectories, fields = load_dataset(run_dir / "export" / "archive-dataset.npz")
+    import lfbd
+
+    run = lfbd.load_run(run_dir)
+    valid = run.archive.data("valid").astype(bool)
+    assert len(trajectories) == valid.sum() == len(fields["code"])
+    assert fields["valid"].all() and fields["header"]["valid_only"]
+    np.testing.assert_array_equal(run.encoder.encode(trajectories), fields["code"])
+
+
+def test_export_refuses_a_folder_that_is_no_run(tmp_path, capsys):
+    from lfbd.cli import main
+
+    assert main(["export", str(tmp_path)]) == 2
+    assert "not an lfbd run folder" in capsys.readouterr().err

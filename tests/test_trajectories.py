@@ -44,3 +44,53 @@ def test_bad_shapes_are_named():
         TrajectoryBatch.from_array(np.zeros((2, 2)))
     with pytest.raises(IndexError):
         TrajectoryBatch.from_array(np.zeros((2, 2, 2)))[2]
+
+
+# -- resample --------------------------------------------------------------------------
+
+
+def _reference_arc_length(trajectory, length):
+    """One trajectory at a time with np.interp on the cumulative arc length."""
+    s = np.concatenate(
+        [[0.0], np.cumsum(np.linalg.norm(np.diff(trajectory, axis=0), axis=1))]
+    )
+    if s[-1] == 0:
+        return np.repeat(trajectory[:1], length, axis=0)
+    q = np.linspace(0, s[-1], length)
+    return np.stack(
+        [np.interp(q, s, trajectory[:, k]) for k in range(trajectory.shape[1])], 1
+    )
+
+
+def test_resample_by_arc_length_matches_a_per_trajectory_interpolation():
+    from lfbd.trajectories import resample
+
+    rng = np.random.default_rng(0)
+    trajectories = [
+        np.cumsum(rng.exponential(size=(int(t), 3)), axis=0)
+        for t in rng.integers(2, 40, 30)
+    ]
+    trajectories.append(np.ones((5, 3)))  # standing still
+    trajectories.append(np.zeros((1, 3)))  # one state
+    got = resample(trajectories, 17, by="arc_length")
+    expected = np.stack([_reference_arc_length(t, 17) for t in trajectories])
+    np.testing.assert_allclose(got, expected, atol=1e-9)
+
+
+def test_resample_by_time_keeps_the_ends_and_interpolates_linearly():
+    from lfbd.trajectories import resample
+
+    trajectory = np.stack([np.arange(5.0), np.arange(5.0) ** 2], 1)
+    got = resample([trajectory], 9)[0]
+    np.testing.assert_allclose(got[:, 0], np.linspace(0, 4, 9))
+    np.testing.assert_allclose(got[[0, -1]], trajectory[[0, -1]])
+    np.testing.assert_allclose(got[1, 1], 0.5)  # halfway between 0 and 1
+
+
+def test_resample_refuses_bad_arguments():
+    from lfbd.trajectories import resample
+
+    with pytest.raises(ValueError, match="at least 2"):
+        resample([np.zeros((3, 2))], 1)
+    with pytest.raises(ValueError, match="'time' or 'arc_length'"):
+        resample([np.zeros((3, 2))], 5, by="speed")

@@ -131,6 +131,17 @@ class Environment(abc.ABC):
         """
         return None
 
+    def validate_states(self, trajectories: TrajectoryBatch) -> np.ndarray | None:
+        """``(n,)`` bool: whether each state trajectory, taken as it is, solves the
+        task, or None.
+
+        Optional: for environments whose validity is a property of the states alone
+        (a collision-free path from start to goal), so that trajectories produced
+        without a policy (a generative model's samples, a regression's prediction)
+        can be checked. The default cannot tell.
+        """
+        return None
+
     def control_points(self, params: np.ndarray) -> np.ndarray | None:
         """``(n, k, 2)`` points each of ``n`` policies is built from, in the first two
         state coordinates (a spline's free control points), or None.

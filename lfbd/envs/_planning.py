@@ -26,7 +26,7 @@ from scipy.special import comb
 
 from lfbd.envs._base import Environment, Rollouts
 from lfbd.envs._planning_kernels import score_paths
-from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch, resample
 
 __all__ = [
     "DEFAULT_OBSTACLES",
@@ -171,6 +171,15 @@ class PlanningEnvironment(Environment):
         paths = self.paths(params)
         reward, valid, info = self.score(paths)
         return Rollouts(TrajectoryBatch.from_array(paths), reward, valid, info)
+
+    def validate_states(self, trajectories: TrajectoryBatch) -> np.ndarray:
+        """Whether each ``(T_i, 2)`` path is collision-free, stays in the workspace
+        and runs from the start to the goal (within 0.25)."""
+        paths = resample(trajectories, self.n_states)
+        _, valid, _ = self.score(paths)
+        ends = np.linalg.norm(paths[:, 0] - self.start, axis=1) <= 0.25
+        ends &= np.linalg.norm(paths[:, -1] - self.goal, axis=1) <= 0.25
+        return valid & ends
 
     def passing_side(self, paths: np.ndarray) -> np.ndarray:
         """``(n,)`` +1 where a path passes above the first obstacle, -1 below.

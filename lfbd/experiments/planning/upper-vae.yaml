@@ -1,0 +1,12 @@
+# 2-D path planning, upper demonstrations, with the VAE encoder (Sec. 5, Fig. 7; the
+# third encoding of Tables 2-3). Needs the plugin: pip install -e plugins/lfbd-vae.
+# VAE codes are continuous: a CVT archive of 10^4 cells over the code box.
+base: upper.yaml
+name: planning-upper-vae
+encoder:
+  name: vae
+  latent_dim: 6          # the paper: the same encoding size as top-m
+  iterations: 30000      # the paper: 30000
+archive:
+  name: cvt
+  centroids: 10000

@@ -1,0 +1,106 @@
+"""The archive as a dataset (the paper's App. A.8): every elite's trajectory with its
+code, reward, validity and likelihood, for offline learning or data augmentation.
+
+``lfbd export RUN`` writes ``RUN/export/archive-dataset.npz`` (plain numpy, no pickle):
+
+- ``states`` ``(total_states, state_dim)`` and ``offsets`` ``(n + 1,)``: the ``n``
+  trajectories in :class:`~lfbd.trajectories.TrajectoryBatch` layout (trajectory
+  ``i`` is ``states[offsets[i]:offsets[i + 1]]``), re-simulated from the elites
+  with their rollout seeds;
+- per trajectory: ``solution`` ``(n, param_dim)``, ``code`` ``(n, d_z)``,
+  ``reward``, ``valid``, ``log_likelihood``, ``rollout_seed``, ``cell`` (the archive
+  cell index);
+- ``header``: JSON with the run's name, environment, encoder and what was kept.
+
+Environments record states only (the policies are parameter vectors, not per-step
+actions), so the dataset has no actions: it is a state-only dataset, as the
+demonstrations are.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfbd.run_folder import Run, atomic_path, resimulate
+from lfbd.trajectories import TrajectoryBatch
+
+__all__ = ["archive_dataset", "load_dataset", "write_dataset"]
+
+FORMAT = "lfbd-archive-dataset 1"
+
+
+def archive_dataset(run: Run, *, valid_only: bool = False) -> dict[str, np.ndarray]:
+    """The arrays of the dataset (see the module docstring), elites in archive
+    order; ``valid_only`` keeps the valid elites only."""
+    data = run.archive.data()
+    keep = data["valid"].astype(bool) if valid_only else np.ones(len(run.archive), bool)
+    seeds = data.get("rollout_seed")
+    rollouts = resimulate(
+        run.environment,
+        data["solution"][keep],
+        None if seeds is None else seeds[keep],
+    )
+    arrays = {
+        "states": rollouts.states.states,
+        "offsets": rollouts.states.offsets,
+        "solution": data["solution"][keep],
+        "code": data["measures"][keep],
+        "reward": data["objective"][keep],
+        "valid": data["valid"][keep].astype(bool),
+        "log_likelihood": data["log_likelihood"][keep],
+        "cell": data["index"][keep],
+    }
+    if seeds is not None:
+        arrays["rollout_seed"] = seeds[keep]
+    return arrays
+
+
+def write_dataset(run: Run, path: str | Path, *, valid_only: bool = False) -> Path:
+    """Writes the dataset of ``run`` to ``path`` (``.npz``) atomically."""
+    path = Path(path)
+    arrays: dict[str, Any] = dict(archive_dataset(run, valid_only=valid_only))
+    header = {
+        "format": FORMAT,
+        "run": run.config.name,
+        "environment": run.config.environment.name,
+        "encoder": run.config.encoder.name,
+        "valid_only": valid_only,
+        "trajectories": int(len(arrays["offsets"]) - 1),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as temporary, open(temporary, "wb") as handle:
+        arrays["header"] = np.array(json.dumps(header))
+        np.savez_compressed(handle, **arrays)
+    return path
+
+
+def load_dataset(path: str | Path) -> tuple[TrajectoryBatch, dict[str, Any]]:
+    """Reads a dataset written by :func:`write_dataset` (``allow_pickle=False``).
+
+    Returns:
+        ``(trajectories, fields)``: the trajectories as a batch, and every other
+        array plus ``header`` (a dict).
+
+    Raises:
+        ValueError: ``path`` is not an lfbd archive dataset; the message names it.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in npz.files}
+    except (OSError, ValueError) as error:
+        raise ValueError(
+            f"{str(path)!r} is not a readable .npz file ({error})."
+        ) from None
+    try:
+        header = json.loads(str(arrays.pop("header")))
+        ok = header.get("format") == FORMAT
+    except (KeyError, ValueError, AttributeError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{str(path)!r} is not an lfbd archive dataset.")
+    trajectories = TrajectoryBatch(arrays.pop("states"), arrays.pop("offsets"))
+    return trajectories, {"header": header, **arrays}

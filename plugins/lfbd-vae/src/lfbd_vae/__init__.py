@@ -1,0 +1,11 @@
+"""The paper's VAE encoder and learning baselines for lfbd, on torch.
+
+- encoder ``vae`` (:class:`VAEEncoder`): codes are VAE posterior means;
+- ``lfbd baselines RUN`` (:mod:`lfbd_vae.baselines`): the VAE as a generator, GMR
+  and a GAN beside the archive (the paper's Fig. 7, 11, 12).
+"""
+
+from lfbd_vae._encoder import VAEEncoder
+from lfbd_vae._model import VAE
+
+__all__ = ["VAE", "VAEEncoder"]

@@ -1,0 +1,224 @@
+"""The ``vae`` encoder: a trajectory's code is its VAE posterior mean (Fig. 7)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import torch
+from pydantic import Field
+from sklearn.utils.validation import check_is_fitted
+
+from lfbd.encoders import Encoder, MeasureSpace
+from lfbd.trajectories import TrajectoryBatch, resample
+from lfbd_vae._model import VAE
+
+__all__ = ["VAEEncoder"]
+
+#: Rows per forward pass. Every pass has exactly this many rows (the last one padded),
+#: so a trajectory's code never depends on the batch it came in (batch-split
+#: invariance holds bit for bit, whatever matrix kernel the batch size would pick).
+CHUNK = 2048
+
+
+class VAEEncoder(Encoder):
+    """Code = the posterior mean of a variational autoencoder trained on the
+    demonstrations.
+
+    Each trajectory is resampled to ``n_points`` states (evenly in time, or evenly
+    along the path with ``resample="arc_length"``), so trajectories of any length
+    are encoded (the paper's VAE took fixed-length ones only), standardised per state
+    coordinate with the demonstrations' mean and spread, and flattened to one
+    ``n_points * state_dim`` vector. An MLP (hidden widths ``hidden``, ReLU) maps it
+    to a diagonal Gaussian posterior over ``latent_dim`` dimensions; the decoder
+    mirrors it, with one learned noise scale per output. Training maximises the ELBO
+    with Adam, one reparameterised sample per demonstration and step, for
+    ``iterations`` full-batch steps, seeded by ``random_state`` (deterministic on
+    the CPU). Weights and arithmetic are float32; codes and likelihoods are returned
+    as float64 arrays.
+
+    - **Codes** ``(n, latent_dim)``: the posterior means, continuous. The measure
+      space is the box ``[-code_bound, code_bound]`` per dimension (the prior
+      N(0, I) puts 99.7 % of its mass inside ±3), widened to hold every
+      demonstration's code; codes outside fall into the archive's edge cells. Use
+      the ``cvt`` or ``grid`` archive (``hashed`` takes integer codes only).
+    - **log_likelihood** ``(n,)``: the ELBO at the posterior mean (``z = mu``:
+      ``log p(x | mu) - KL(q(z | x) || p(z))``) divided by ``n_points``: a per-state
+      lower bound of the log-likelihood, higher for more demonstration-like paths.
+    - **distance**: Euclidean distance between posterior means.
+
+    Args:
+        latent_dim: Code length ``d_z`` (6, as the paper's top-m codes).
+        n_points: States each trajectory is resampled to.
+        resample: ``"time"`` or ``"arc_length"``.
+        hidden: Encoder hidden widths (App. A.3.1: 256, 128, 64, 64, 32).
+        iterations: Adam steps (the paper: 30000).
+        learning_rate: Adam's step size.
+        code_bound: Half-width of the measure space, in prior standard deviations.
+        random_state: Seed of the weights' initialisation and of the training noise.
+    """
+
+    def __init__(
+        self,
+        *,
+        latent_dim: Annotated[int, Field(gt=0)] = 6,
+        n_points: Annotated[int, Field(ge=2)] = 50,
+        resample: Literal["time", "arc_length"] = "time",
+        hidden: Sequence[Annotated[int, Field(gt=0)]] = (256, 128, 64, 64, 32),
+        iterations: Annotated[int, Field(ge=0)] = 30_000,
+        learning_rate: Annotated[float, Field(gt=0)] = 1e-3,
+        code_bound: Annotated[float, Field(gt=0)] = 3.0,
+        random_state: int = 0,
+    ) -> None:
+        self.latent_dim = latent_dim
+        self.n_points = n_points
+        self.resample = resample
+        self.hidden = hidden
+        self.iterations = iterations
+        self.learning_rate = learning_rate
+        self.code_bound = code_bound
+        self.random_state = random_state
+
+    # -- fitting ------------------------------------------------------------------
+
+    def _new_module(self, input_dim: int) -> VAE:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(self.random_state)
+            return VAE(input_dim, self.latent_dim, list(self.hidden))
+
+    def fit(self, demos) -> VAEEncoder:
+        """Trains the VAE on the ``n`` demonstrations; returns ``self``."""
+        batch = self._as_batch(demos, _state_dim_of(demos), "demonstrations")
+        if len(batch) == 0:
+            raise ValueError("demonstrations: at least one trajectory is needed.")
+        points = resample(batch, self.n_points, by=self.resample)  # (n, P, d)
+        self.state_dim_ = int(batch.state_dim)
+        self.mean_ = points.reshape(-1, self.state_dim_).mean(axis=0)
+        spread = points.reshape(-1, self.state_dim_).std(axis=0)
+        self.scale_ = np.where(spread > 0, spread, 1.0)
+        x = torch.from_numpy(self._flatten(points))
+        module = self._new_module(x.shape[1])
+        # The fused (one-kernel) Adam: on a network this small the optimiser's
+        # per-tensor overhead is a third of a step.
+        optimiser = torch.optim.Adam(
+            module.parameters(), lr=self.learning_rate, fused=True
+        )
+        generator = torch.Generator().manual_seed(self.random_state)
+        start = time.perf_counter()
+        module.train()
+        for _ in range(self.iterations):
+            optimiser.zero_grad()
+            loss = -module.elbo(x, generator).mean() / self.n_points
+            loss.backward()
+            optimiser.step()
+        module.eval()
+        self.module_ = module
+        self.fit_seconds_ = time.perf_counter() - start
+        codes = self._posterior_means(points)
+        self.low_ = np.minimum(-self.code_bound, codes.min(axis=0))
+        self.high_ = np.maximum(self.code_bound, codes.max(axis=0))
+        return self
+
+    # -- encoding -----------------------------------------------------------------
+
+    def _flatten(self, points: np.ndarray) -> np.ndarray:
+        """``(n, P, d)`` resampled trajectories -> ``(n, P * d)`` standardised."""
+        standard = (points - self.mean_) / self.scale_
+        return np.ascontiguousarray(standard.reshape(len(points), -1), np.float32)
+
+    def _passes(self, points: np.ndarray):
+        """Yields ``(rows, mu, elbo)`` per fixed-size forward pass."""
+        x = self._flatten(points)
+        padded = np.zeros((CHUNK, x.shape[1]), dtype=np.float32)
+        with torch.inference_mode():
+            for begin in range(0, len(x), CHUNK):
+                rows = x[begin : begin + CHUNK]
+                padded[: len(rows)] = rows
+                chunk = torch.from_numpy(padded)
+                mu, log_var = self.module_.posterior(chunk)
+                elbo = self.module_.log_likelihood(chunk, mu) - VAE.kl(mu, log_var)
+                yield len(rows), mu.numpy().astype(np.float64), elbo.numpy()
+
+    def _posterior_means(self, points: np.ndarray) -> np.ndarray:
+        parts = [mu[:rows].copy() for rows, mu, _ in self._passes(points)]
+        return np.concatenate(parts) if parts else np.empty((0, self.latent_dim))
+
+    def encode_and_score(self, trajectories) -> tuple[np.ndarray, np.ndarray]:
+        """``(codes (n, latent_dim), log_likelihood (n,))``: posterior means and the
+        per-state ELBO at the mean."""
+        check_is_fitted(self, "module_")
+        batch = self._as_batch(trajectories, self.state_dim_, "trajectories")
+        if len(batch) == 0:
+            return np.empty((0, self.latent_dim)), np.empty(0)
+        points = resample(batch, self.n_points, by=self.resample)
+        codes, scores = [], []
+        for rows, mu, elbo in self._passes(points):
+            codes.append(mu[:rows].copy())
+            scores.append(elbo[:rows].astype(np.float64) / self.n_points)
+        return np.concatenate(codes), np.concatenate(scores)
+
+    def sample(self, n: int, seed: int = 0) -> np.ndarray:
+        """``(n, n_points, state_dim)`` trajectories decoded from ``n`` draws of the
+        prior N(0, I): the VAE as a generator."""
+        check_is_fitted(self, "module_")
+        generator = torch.Generator().manual_seed(seed)
+        z = torch.randn((n, self.latent_dim), generator=generator)
+        with torch.inference_mode():
+            x = self.module_.decoder(z).numpy().astype(np.float64)
+        points = x.reshape(n, self.n_points, self.state_dim_)
+        return points * self.scale_ + self.mean_
+
+    @property
+    def measure_space(self) -> MeasureSpace:
+        check_is_fitted(self, "module_")
+        return MeasureSpace(low=self.low_, high=self.high_, discrete=False)
+
+    def distance(self, z_a: np.ndarray, z_b: np.ndarray) -> np.ndarray:
+        """Euclidean distance between posterior means, ``(...)``."""
+        diff = np.asarray(z_a, dtype=np.float64) - np.asarray(z_b, dtype=np.float64)
+        return np.sqrt((diff**2).sum(axis=-1))
+
+    # -- persistence: weights as named float arrays, no pickle ----------------------
+
+    def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        check_is_fitted(self, "module_")
+        arrays = {
+            f"weight.{name}": tensor.detach().numpy().copy()
+            for name, tensor in self.module_.state_dict().items()
+        }
+        for name in ("mean_", "scale_", "low_", "high_"):
+            arrays[name] = getattr(self, name)
+        meta = {"state_dim_": self.state_dim_, "fit_seconds_": self.fit_seconds_}
+        return meta, arrays
+
+    def set_state(
+        self, meta: dict[str, Any], arrays: dict[str, np.ndarray]
+    ) -> VAEEncoder:
+        self.state_dim_ = int(meta["state_dim_"])
+        self.fit_seconds_ = float(meta["fit_seconds_"])
+        for name in ("mean_", "scale_", "low_", "high_"):
+            setattr(self, name, np.asarray(arrays[name], dtype=np.float64))
+        module = self._new_module(self.n_points * self.state_dim_)
+        weights = {
+            key.removeprefix("weight."): torch.from_numpy(np.array(value))
+            for key, value in arrays.items()
+            if key.startswith("weight.")
+        }
+        try:
+            module.load_state_dict(weights)
+        except RuntimeError as error:
+            raise ValueError(
+                f"the saved VAE weights do not fit its hyper-parameters: {error}"
+            ) from None
+        module.eval()
+        self.module_ = module
+        return self
+
+
+def _state_dim_of(demos) -> int:
+    from lfbd.trajectories import as_trajectory_batch
+
+    batch = demos if isinstance(demos, TrajectoryBatch) else as_trajectory_batch(demos)
+    return int(batch.state_dim)

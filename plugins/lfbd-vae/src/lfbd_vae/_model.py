@@ -1,0 +1,76 @@
+"""The VAE network: an MLP encoder to a diagonal Gaussian posterior, an MLP decoder
+with a learned per-output noise scale (App. A.3.1: hidden layers 256-128-64-64-32)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+__all__ = ["VAE"]
+
+
+def _mlp(widths: Sequence[int]) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i, (fan_in, fan_out) in enumerate(itertools.pairwise(widths)):
+        layers.append(nn.Linear(fan_in, fan_out))
+        if i < len(widths) - 2:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+class VAE(nn.Module):
+    """``x (n, input_dim) -> q(z | x) = N(mu, diag(exp(log_var)))``, ``z -> x``.
+
+    Args:
+        input_dim: Length of one flattened, normalised trajectory.
+        latent_dim: ``d_z``.
+        hidden: Encoder widths; the decoder uses them in reverse.
+    """
+
+    def __init__(self, input_dim: int, latent_dim: int, hidden: Sequence[int]) -> None:
+        super().__init__()
+        hidden = list(hidden)
+        self.encoder = _mlp([input_dim, *hidden])
+        self.encoder.append(nn.ReLU())
+        self.to_posterior = nn.Linear(hidden[-1], 2 * latent_dim)
+        self.decoder = _mlp([latent_dim, *reversed(hidden), input_dim])
+        #: log standard deviation of the decoder's Gaussian, one per output.
+        self.log_scale = nn.Parameter(torch.zeros(input_dim))
+        self.latent_dim = latent_dim
+
+    def posterior(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(mu, log_var)``, each ``(n, latent_dim)``."""
+        mu, log_var = self.to_posterior(self.encoder(x)).chunk(2, dim=1)
+        return mu, log_var.clamp(-20.0, 10.0)
+
+    def log_likelihood(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """``(n,)`` ``log p(x | z)`` under the decoder's diagonal Gaussian."""
+        scale = self.log_scale.exp()
+        residual = (x - self.decoder(z)) / scale
+        return (
+            -0.5 * (residual**2).sum(1)
+            - self.log_scale.sum()
+            - 0.5 * x.shape[1] * math.log(2 * math.pi)
+        )
+
+    @staticmethod
+    def kl(mu: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
+        """``(n,)`` ``KL(q(z | x) || N(0, I))``."""
+        return 0.5 * (mu**2 + log_var.exp() - 1.0 - log_var).sum(1)
+
+    def elbo(
+        self, x: torch.Tensor, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
+        """``(n,)`` evidence lower bound with one reparameterised sample of ``z``
+        (``generator`` None: ``z`` = the posterior mean, deterministic)."""
+        mu, log_var = self.posterior(x)
+        if generator is None:
+            z = mu
+        else:
+            noise = torch.randn(mu.shape, generator=generator, dtype=mu.dtype)
+            z = mu + (0.5 * log_var).exp() * noise
+        return self.log_likelihood(x, z) - self.kl(mu, log_var)

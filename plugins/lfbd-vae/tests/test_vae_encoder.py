@@ -1,0 +1,140 @@
+"""The ``vae`` encoder: conformance, codes, likelihood, persistence, any length."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lfbd import plugins, testing
+from lfbd.encoders import load_encoder, save_encoder
+from lfbd.envs import make
+from lfbd_vae import VAEEncoder
+
+SMALL = {"iterations": 300, "hidden": (32, 16), "random_state": 0}
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return make("planning").demos()
+
+
+@pytest.fixture(scope="module")
+def fitted(demos):
+    return VAEEncoder(**SMALL).fit(demos)
+
+
+@testing.parametrize_with_checks(
+    [testing.encoder_checks(VAEEncoder(**SMALL), name="vae")]
+)
+def test_vae_conforms(check):
+    check()
+
+
+def test_found_through_its_entry_point_only():
+    assert plugins.load("encoders", "vae") is VAEEncoder
+    assert plugins.available("encoders")["vae"].startswith("lfbd-vae")
+
+
+def test_codes_are_posterior_means_inside_the_measure_space(fitted, demos):
+    codes = fitted.encode(demos)
+    space = fitted.measure_space
+    assert codes.shape == (len(demos), 6) and not space.discrete
+    assert np.all((codes >= space.low) & (codes <= space.high))
+    assert np.all(space.low <= -3) and np.all(space.high >= 3)
+    # Distinct demonstrations get distinct codes.
+    assert len(np.unique(np.round(codes, 6), axis=0)) == len(demos)
+
+
+def test_demonstrations_score_higher_than_random_paths(fitted, demos):
+    env = make("planning")
+    params = np.random.default_rng(1).uniform(-5, 5, (200, env.param_dim))
+    random_paths = env.evaluate(params).states
+    assert np.median(fitted.log_likelihood(demos)) > np.median(
+        fitted.log_likelihood(random_paths)
+    )
+
+
+def test_trajectories_of_any_length_are_encoded(fitted):
+    rng = np.random.default_rng(0)
+    lengths = [2, 17, 50, 151]
+    trajectories = [np.cumsum(rng.normal(size=(t, 2)), axis=0) for t in lengths]
+    codes, likelihood = fitted.encode_and_score(trajectories)
+    assert codes.shape == (4, 6) and np.all(np.isfinite(likelihood))
+
+
+def test_arc_length_resampling_ignores_speed(demos):
+    encoder = VAEEncoder(**SMALL, resample="arc_length").fit(demos)
+    path = demos[0]
+    slow_start = np.concatenate([np.repeat(path[:1], 20, axis=0), path])
+    np.testing.assert_allclose(
+        encoder.encode([slow_start]), encoder.encode([path]), atol=1e-9
+    )
+
+
+def test_training_is_deterministic_and_seeded(demos):
+    a = VAEEncoder(**SMALL).fit(demos).encode(demos)
+    b = VAEEncoder(**SMALL).fit(demos).encode(demos)
+    c = VAEEncoder(**{**SMALL, "random_state": 1}).fit(demos).encode(demos)
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
+
+
+def test_saved_without_pickle_and_reloaded(fitted, demos, tmp_path):
+    save_encoder(fitted, "vae", tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["encoder.json", "encoder.npz"]
+    with np.load(tmp_path / "encoder.npz", allow_pickle=False) as arrays:
+        assert any(key.startswith("weight.") for key in arrays.files)
+    again = load_encoder(tmp_path)
+    np.testing.assert_array_equal(again.encode(demos), fitted.encode(demos))
+    np.testing.assert_array_equal(again.measure_space.low, fitted.measure_space.low)
+
+
+def test_weights_that_do_not_fit_the_hyper_parameters_are_refused(fitted):
+    meta, arrays = fitted.get_state()
+    with pytest.raises(ValueError, match="do not fit its hyper-parameters"):
+        VAEEncoder(**{**SMALL, "hidden": (8,)}).set_state(meta, arrays)
+
+
+def test_samples_from_the_prior_have_the_trajectory_shape(fitted):
+    samples = fitted.sample(10, seed=3)
+    assert samples.shape == (10, 50, 2)
+    np.testing.assert_array_equal(samples, fitted.sample(10, seed=3))
+
+
+def test_a_run_with_the_cvt_archive(tmp_path):
+    import lfbd
+
+    result = lfbd.run(
+        "planning-multimodal",
+        overrides={
+            "evaluations": 3000,
+            "initial_samples": 1000,
+            "encoder": {"name": "vae", **{**SMALL, "hidden": [32, 16]}},
+            "archive": {"name": "cvt", "centroids": 200, "samples": 5000},
+        },
+        out=tmp_path / "run",
+        progress=False,
+    )
+    assert result.summary["valid_solutions"] > 0
+    loaded = lfbd.load_run(tmp_path / "run")
+    data = loaded.archive.data()
+    np.testing.assert_allclose(
+        loaded.encoder.encode(loaded.valid_trajectories()),
+        data["measures"][data["valid"]],
+    )
+
+
+def test_the_hashed_archive_refuses_vae_codes():
+    import lfbd
+
+    with pytest.raises(ValueError, match=r"(?i)discrete|integer|hashed"):
+        lfbd.run(
+            "planning-multimodal",
+            overrides={
+                "evaluations": 2000,
+                "initial_samples": 1000,
+                "encoder": {"name": "vae", **SMALL},
+            },
+            save=False,
+            progress=False,
+        )
