@@ -254,12 +254,11 @@ def _build_parser() -> argparse.ArgumentParser:
     for name, distribution in plugins.available("commands").items():
         if name in commands.choices:  # a plugin cannot replace a core command
             continue
-        extra = commands.add_parser(
+        commands.add_parser(
             name,
             help=f"(from {distribution}) run `lfbd {name} --help` for its options",
             add_help=False,
         )
-        extra.add_argument("plugin_args", nargs=argparse.REMAINDER)
     return parser
 
 
@@ -586,26 +585,48 @@ def _is_bad_input(error: Exception) -> bool:
     return isinstance(error, CheckpointError | EvaluationError)
 
 
+#: The core commands (the parser's other subcommands come from plugins).
+_HANDLERS = {
+    "run": _cmd_run,
+    "render": _cmd_render,
+    "search": _cmd_search,
+    "analyse": _cmd_analyse,
+    "plot": _cmd_plot,
+    "export": _cmd_export,
+    "convert-run": _cmd_convert_run,
+    "ablate": _cmd_ablate,
+    "plugins": _cmd_plugins,
+    "experiments": _cmd_experiments,
+}
+
+
+def _hide_plugin_arguments(
+    argv: list[str], parser: argparse.ArgumentParser
+) -> list[str]:
+    """``argv`` up to a plugin command's name: what follows is the plugin's to
+    parse (argparse would take its ``--help`` or options for lfbd's own)."""
+    commands: dict[str, Any] = next(
+        a.choices for a in parser._actions if isinstance(a.choices, dict)
+    )
+    for i, token in enumerate(argv):
+        if token.startswith("-"):
+            continue
+        if token in commands and token not in _HANDLERS:
+            return argv[: i + 1]
+        break
+    return argv
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs the CLI; returns the exit code (2 for bad input)."""
     parser = _build_parser()
-    args = parser.parse_args(argv)
-    handlers = {
-        "run": _cmd_run,
-        "render": _cmd_render,
-        "search": _cmd_search,
-        "analyse": _cmd_analyse,
-        "plot": _cmd_plot,
-        "export": _cmd_export,
-        "convert-run": _cmd_convert_run,
-        "ablate": _cmd_ablate,
-        "plugins": _cmd_plugins,
-        "experiments": _cmd_experiments,
-    }
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(_hide_plugin_arguments(argv, parser))
     try:
-        if args.command not in handlers:  # a command from the lfbd.commands group
-            return int(plugins.load("commands", args.command)(args.plugin_args) or 0)
-        return handlers[args.command](args)
+        if args.command not in _HANDLERS:  # a command from the lfbd.commands group
+            at = argv.index(args.command)
+            return int(plugins.load("commands", args.command)(argv[at + 1 :]) or 0)
+        return _HANDLERS[args.command](args)
     except Exception as error:
         if args.debug or not _is_bad_input(error):
             raise

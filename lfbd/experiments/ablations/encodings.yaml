@@ -1,5 +1,5 @@
-# Tables 2 and 3, planning rows: top-m vs top-m + likelihood on multimodal / upper /
-# lower demonstrations, paper budget, 3 seeds. The highway rows: highway-encodings.yaml.
+# Tables 2 and 3, planning rows: top-m vs top-m + likelihood vs the VAE, on multimodal /
+# upper / lower demonstrations, paper budget, 3 seeds. The highway rows: highway-encodings.yaml.
 name: encodings
 grid:
   experiment:
@@ -9,5 +9,8 @@ grid:
     - planning-multimodal-likelihood
     - planning-upper-likelihood
     - planning-lower-likelihood
+    - planning-multimodal-vae        # needs plugins/lfbd-vae; skipped without it
+    - planning-upper-vae
+    - planning-lower-vae
 seeds: [0, 1, 2]
 metrics: [total_solutions, valid_solutions, qd_score, wall_time_s, cpu_time_s]

@@ -10,3 +10,4 @@ encoder:
 archive:
   name: cvt
   centroids: 10000
+  samples: 50000         # k-means points for the centroids: half ribs' default, half the time

@@ -34,10 +34,10 @@ class VAEEncoder(Encoder):
     ``n_points * state_dim`` vector. An MLP (hidden widths ``hidden``, ReLU) maps it
     to a diagonal Gaussian posterior over ``latent_dim`` dimensions; the decoder
     mirrors it, with one learned noise scale per output. Training maximises the ELBO
-    with Adam, one reparameterised sample per demonstration and step, for
-    ``iterations`` full-batch steps, seeded by ``random_state`` (deterministic on
-    the CPU). Weights and arithmetic are float32; codes and likelihoods are returned
-    as float64 arrays.
+    with Adam, one reparameterised sample per trajectory and step, for
+    ``iterations`` steps (full-batch unless ``batch_size``), seeded by
+    ``random_state`` (deterministic on the CPU). Weights and arithmetic are
+    float32; codes and likelihoods are returned as float64 arrays.
 
     - **Codes** ``(n, latent_dim)``: the posterior means, continuous. The measure
       space is the box ``[-code_bound, code_bound]`` per dimension (the prior
@@ -56,6 +56,13 @@ class VAEEncoder(Encoder):
         hidden: Encoder hidden widths (App. A.3.1: 256, 128, 64, 64, 32).
         iterations: Adam steps (the paper: 30000).
         learning_rate: Adam's step size.
+        batch_size: Trajectories per step, drawn at random (seeded); None: all of
+            them every step (the demonstrations are few).
+        beta: Weight of the KL term in the training loss (a beta-VAE; 1: the plain
+            ELBO). Trained on a few demonstrations, most latent dimensions of a
+            plain VAE collapse onto the prior, so that different trajectories get
+            nearly the same code (the paper's Fig. 7 B/D); beta < 1 keeps more of
+            them in use. The likelihood reported is always the plain ELBO.
         code_bound: Half-width of the measure space, in prior standard deviations.
         random_state: Seed of the weights' initialisation and of the training noise.
     """
@@ -69,6 +76,8 @@ class VAEEncoder(Encoder):
         hidden: Sequence[Annotated[int, Field(gt=0)]] = (256, 128, 64, 64, 32),
         iterations: Annotated[int, Field(ge=0)] = 30_000,
         learning_rate: Annotated[float, Field(gt=0)] = 1e-3,
+        batch_size: Annotated[int, Field(gt=0)] | None = None,
+        beta: Annotated[float, Field(gt=0)] = 1.0,
         code_bound: Annotated[float, Field(gt=0)] = 3.0,
         random_state: int = 0,
     ) -> None:
@@ -78,6 +87,8 @@ class VAEEncoder(Encoder):
         self.hidden = hidden
         self.iterations = iterations
         self.learning_rate = learning_rate
+        self.batch_size = batch_size
+        self.beta = beta
         self.code_bound = code_bound
         self.random_state = random_state
 
@@ -108,9 +119,15 @@ class VAEEncoder(Encoder):
         generator = torch.Generator().manual_seed(self.random_state)
         start = time.perf_counter()
         module.train()
+        full = self.batch_size is None or self.batch_size >= len(x)
         for _ in range(self.iterations):
             optimiser.zero_grad()
-            loss = -module.elbo(x, generator).mean() / self.n_points
+            if full:
+                rows = x
+            else:
+                picked = torch.randint(len(x), (self.batch_size,), generator=generator)
+                rows = x[picked]
+            loss = -module.elbo(rows, generator, beta=self.beta).mean() / self.n_points
             loss.backward()
             optimiser.step()
         module.eval()

@@ -63,14 +63,19 @@ class VAE(nn.Module):
         return 0.5 * (mu**2 + log_var.exp() - 1.0 - log_var).sum(1)
 
     def elbo(
-        self, x: torch.Tensor, generator: torch.Generator | None = None
+        self,
+        x: torch.Tensor,
+        generator: torch.Generator | None = None,
+        *,
+        beta: float = 1.0,
     ) -> torch.Tensor:
         """``(n,)`` evidence lower bound with one reparameterised sample of ``z``
-        (``generator`` None: ``z`` = the posterior mean, deterministic)."""
+        (``generator`` None: ``z`` = the posterior mean, deterministic); ``beta``
+        weighs the KL term (1: the ELBO itself)."""
         mu, log_var = self.posterior(x)
         if generator is None:
             z = mu
         else:
             noise = torch.randn(mu.shape, generator=generator, dtype=mu.dtype)
             z = mu + (0.5 * log_var).exp() * noise
-        return self.log_likelihood(x, z) - self.kl(mu, log_var)
+        return self.log_likelihood(x, z) - beta * self.kl(mu, log_var)

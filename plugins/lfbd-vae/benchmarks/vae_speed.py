@@ -1,0 +1,70 @@
+"""Speed of the ``vae`` encoder on this machine.
+
+- training: the paper's 30 000 Adam steps on the 28 multimodal planning
+  demonstrations (``--iterations`` to change), seconds;
+- encoding: 50-state planning trajectories per second (posterior means and per-state
+  ELBO in one pass, no gradients), median and spread of ``--repeats`` passes over
+  ``--n`` trajectories.
+
+Prints a table, then one JSON line::
+
+    python plugins/lfbd-vae/benchmarks/vae_speed.py
+    python plugins/lfbd-vae/benchmarks/vae_speed.py --iterations 3000   # a quick look
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+from lfbd.envs import make
+from lfbd_vae import VAEEncoder
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--iterations", type=int, default=30_000)
+    parser.add_argument("--n", type=int, default=100_000)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+
+    env = make("planning")
+    demos = env.demos()
+    start = time.perf_counter()
+    encoder = VAEEncoder(iterations=args.iterations).fit(demos)
+    train_s = time.perf_counter() - start
+
+    params = np.random.default_rng(0).uniform(-5, 5, (args.n, env.param_dim))
+    trajectories = env.evaluate(params).states
+    encoder.encode_and_score(env.evaluate(params[:10]).states)  # warm up
+    rates = []
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        encoder.encode_and_score(trajectories)
+        rates.append(args.n / (time.perf_counter() - start))
+    rates.sort()
+    median = statistics.median(rates)
+    print(f"training, {args.iterations} iterations: {train_s:.1f} s")
+    print(
+        f"encoding {args.n} trajectories of 50 states: {median:,.0f} per s "
+        f"(min {rates[0]:,.0f}, max {rates[-1]:,.0f}, {args.repeats} passes)"
+    )
+    print(
+        json.dumps(
+            {
+                "iterations": args.iterations,
+                "train_s": train_s,
+                "encode_per_s_median": median,
+                "encode_per_s_min": rates[0],
+                "encode_per_s_max": rates[-1],
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
