@@ -33,6 +33,7 @@ nav:
       - Your own demonstrations: tutorials/own-demos.md
       - Reproducing the paper: tutorials/reproducing.md
       - Scaling out: tutorials/scaling.md
+  - The VAE and the baselines: vae.md
   - Writing plugins:
       - Packaging and checks: writing-plugins.md
       - Plugin contracts: contracts.md
@@ -50,6 +51,7 @@ nav:
       - lfbd.search: reference/search.md
       - lfbd.testing: reference/testing.md
       - lfbd.plugins: reference/plugins.md
+      - lfbd_vae and lfbd.export: reference/vae.md
       - Data types: reference/data.md
 
 markdown_extensions:
@@ -73,7 +75,7 @@ plugins:
   - mkdocstrings:
       handlers:
         python:
-          paths: ["."]
+          paths: [".", "plugins/lfbd-vae/src"]
           options:
             docstring_style: google
             show_source: false
@@ -85,3 +87,7 @@ plugins:
 
 hooks:
   - docs/hooks/cli_help.py
+
+validation:
+  anchors: warn
+  unrecognized_links: warn

@@ -202,7 +202,16 @@ def _build_parser() -> argparse.ArgumentParser:
         "--valid-only", action="store_true", help="keep the valid elites only"
     )
     export.add_argument(
-        "--out", default=None, help="file (default RUN/export/archive-dataset.npz)"
+        "--format",
+        choices=["npz", "minari"],
+        default="npz",
+        help="plain numpy (default) or a Minari dataset (pip install 'lfbd[minari]')",
+    )
+    export.add_argument(
+        "--out",
+        default=None,
+        help="npz: the file (default RUN/export/archive-dataset.npz); minari: the "
+        "datasets folder (default RUN/export/minari)",
     )
 
     ablate = commands.add_parser(
@@ -457,11 +466,19 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from lfbd.export import write_dataset
+    from lfbd.export import write_dataset, write_minari
     from lfbd.run_folder import RunFolder, load_run
 
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     with RunFolder.open(args.run_dir) as folder:
+        if args.format == "minari":
+            where = Path(args.out) if args.out else folder.path / "export" / "minari"
+            dataset_id = write_minari(run, where, valid_only=args.valid_only)
+            print(
+                f"Wrote Minari dataset {dataset_id!r} under {where}; load it with "
+                f"MINARI_DATASETS_PATH={where} and minari.load_dataset({dataset_id!r})"
+            )
+            return 0
         default = folder.path / "export" / "archive-dataset.npz"
         path = write_dataset(
             run, Path(args.out) if args.out else default, valid_only=args.valid_only

@@ -15,6 +15,15 @@ code, reward, validity and likelihood, for offline learning or data augmentation
 Environments record states only (the policies are parameter vectors, not per-step
 actions), so the dataset has no actions: it is a state-only dataset, as the
 demonstrations are.
+
+``lfbd export RUN --format minari`` writes the same as a Minari dataset (Farama's
+offline-RL format; ``pip install 'lfbd[minari]'``) under ``RUN/export/minari``, with
+the id ``lfbd/<run name>/archive-v0``: one episode per elite, observations the
+states, actions of dimension 0 (none recorded), the elite's reward at its last step
+(0 before), ``terminations`` true at the end of a valid episode, ``truncations`` at the
+end of the others, and ``infos`` ``code``, ``valid``, ``log_likelihood`` (repeated
+at every step). Load it with ``MINARI_DATASETS_PATH=RUN/export/minari`` and
+``minari.load_dataset("lfbd/<run name>/archive-v0")``.
 """
 
 from __future__ import annotations
@@ -28,7 +37,13 @@ import numpy as np
 from lfbd.run_folder import Run, atomic_path, resimulate
 from lfbd.trajectories import TrajectoryBatch
 
-__all__ = ["archive_dataset", "load_dataset", "write_dataset"]
+__all__ = [
+    "archive_dataset",
+    "load_dataset",
+    "minari_id",
+    "write_dataset",
+    "write_minari",
+]
 
 FORMAT = "lfbd-archive-dataset 1"
 
@@ -104,3 +119,87 @@ def load_dataset(path: str | Path) -> tuple[TrajectoryBatch, dict[str, Any]]:
         raise ValueError(f"{str(path)!r} is not an lfbd archive dataset.")
     trajectories = TrajectoryBatch(arrays.pop("states"), arrays.pop("offsets"))
     return trajectories, {"header": header, **arrays}
+
+
+def minari_id(run: Run) -> str:
+    """The Minari dataset id of a run's archive: ``lfbd/<run name>/archive-v0``."""
+    return f"lfbd/{run.config.name}/archive-v0"
+
+
+def write_minari(run: Run, folder: str | Path, *, valid_only: bool = False) -> str:
+    """Writes the archive of ``run`` as a Minari dataset under ``folder`` (the
+    module docstring says what it holds); returns its id.
+
+    Raises:
+        ImportError: minari is not installed (``pip install 'lfbd[minari]'``).
+        ValueError: ``folder`` already holds a dataset of that id.
+    """
+    import os
+    import warnings
+
+    try:
+        import gymnasium
+        import minari
+        from minari.data_collector.episode_buffer import EpisodeBuffer
+    except ImportError as error:
+        raise ImportError(
+            f"Exporting to Minari needs minari ({error}): pip install 'lfbd[minari]'"
+        ) from None
+    arrays = archive_dataset(run, valid_only=valid_only)
+    trajectories = TrajectoryBatch(arrays["states"], arrays["offsets"])
+    folder = Path(folder)
+    dataset_id = minari_id(run)
+    if (folder / dataset_id).exists():
+        raise ValueError(
+            f"{str(folder / dataset_id)!r} already holds a Minari dataset; remove it "
+            "or export elsewhere with --out."
+        )
+    buffers = []
+    for i, states in enumerate(trajectories):
+        steps = max(len(states) - 1, 0)
+        reward = np.zeros(steps)
+        end = np.zeros(steps, dtype=bool)
+        if steps:
+            reward[-1] = arrays["reward"][i]
+            end[-1] = True
+        valid = bool(arrays["valid"][i])
+        length = len(states)
+        buffers.append(
+            EpisodeBuffer(
+                id=i,
+                observations=states,
+                actions=np.zeros((steps, 0)),
+                rewards=reward,
+                terminations=end & valid,
+                truncations=end & ~valid,
+                infos={
+                    "code": np.repeat(arrays["code"][i][None], length, axis=0),
+                    "valid": np.full(length, valid),
+                    "log_likelihood": np.full(length, arrays["log_likelihood"][i]),
+                },
+            )
+        )
+    dim = trajectories.state_dim
+    previous = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(folder.resolve())
+    try:
+        with warnings.catch_warnings():  # "no env spec": there is no gymnasium env
+            warnings.simplefilter("ignore", UserWarning)
+            minari.create_dataset_from_buffers(
+                dataset_id,
+                buffers,
+                observation_space=gymnasium.spaces.Box(-np.inf, np.inf, (dim,)),
+                action_space=gymnasium.spaces.Box(-np.inf, np.inf, (0,)),
+                algorithm_name="LfBD (MAP-Elites over GMM codes)",
+                description=(
+                    f"The archive of lfbd run {run.config.name!r}: one episode per "
+                    f"{'valid ' if valid_only else ''}elite, state-only."
+                ),
+                data_format="hdf5",
+            )
+    finally:
+        if previous is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = previous
+    return dataset_id

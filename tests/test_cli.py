@@ -193,3 +193,43 @@ def test_export_refuses_a_folder_that_is_no_run(tmp_path, capsys):
 
     assert main(["export", str(tmp_path)]) == 2
     assert "not an lfbd run folder" in capsys.readouterr().err
+
+
+def test_export_to_minari_loads_with_minari(tmp_path, monkeypatch):
+    minari = pytest.importorskip("minari")
+    from lfbd.cli import main
+    from lfbd.export import load_dataset
+
+    run_dir = tmp_path / "run"
+    assert (
+        main(
+            [
+                "run",
+                "planning-multimodal",
+                "--no-progress",
+                "--out",
+                str(run_dir),
+                "--set",
+                "evaluations=1500",
+                "--set",
+                "initial_samples=1000",
+                "--set",
+                "plots=false",
+            ]
+        )
+        == 0
+    )
+    assert main(["export", str(run_dir)]) == 0
+    assert main(["export", str(run_dir), "--format", "minari"]) == 0
+    trajectories, fields = load_dataset(run_dir / "export" / "archive-dataset.npz")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(run_dir / "export" / "minari"))
+    dataset = minari.load_dataset("lfbd/planning-multimodal/archive-v0")
+    episodes = list(dataset.iterate_episodes())
+    assert len(episodes) == len(trajectories)
+    for k in (0, len(episodes) - 1):
+        np.testing.assert_allclose(episodes[k].observations, trajectories[k])
+        assert episodes[k].rewards.sum() == pytest.approx(fields["reward"][k])
+        assert episodes[k].terminations[-1] == fields["valid"][k]
+        np.testing.assert_allclose(episodes[k].infos["code"][0], fields["code"][k])
+    # A second export into the same folder is refused, not merged.
+    assert main(["export", str(run_dir), "--format", "minari"]) == 2
