@@ -138,3 +138,21 @@ def test_the_hashed_archive_refuses_vae_codes():
             save=False,
             progress=False,
         )
+
+
+@pytest.mark.slow
+def test_highway_episodes_of_different_lengths_are_encoded():
+    pytest.importorskip("lfbd_highway")
+    from lfbd.seeding import rollout_seeds
+
+    env = make("highway")
+    demos = env.demos()
+    encoder = VAEEncoder(**SMALL).fit(demos)
+    params = np.random.default_rng(0).uniform(
+        env.param_bounds[:, 0], env.param_bounds[:, 1], (12, env.param_dim)
+    )
+    rollouts = env.evaluate(params, rollout_seeds(0, 0, 12))
+    assert len(set(rollouts.states.lengths.tolist())) > 1  # crashes end episodes early
+    codes, likelihood = encoder.encode_and_score(rollouts.states)
+    assert codes.shape == (12, 6) and np.all(np.isfinite(likelihood))
+    assert np.median(encoder.log_likelihood(demos)) > np.median(likelihood)
