@@ -114,11 +114,14 @@ def test_shipped_sweeps_load_and_plan():
         "archives",
         "emitters",
         "highway-encodings",
+        "paper-planning",
     } <= set(names)
     for name in names:
         sweep = load_sweep(name)
         assert len(plan(sweep)) == len(sweep.cell_overrides()) * len(sweep.seeds)
-    assert len(plan(load_sweep("encodings"))) == 18
+    # Tables 2-3: 3 encodings (top-m, + likelihood, VAE) x 3 demo sets x 3 seeds.
+    assert len(plan(load_sweep("encodings"))) == 27
+    assert len(plan(load_sweep("paper-planning"))) == 36
 
 
 def test_bad_sweeps(tmp_path):
