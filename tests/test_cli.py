@@ -154,34 +154,26 @@ def test_render_by_archive_index(tmp_path, capsys):
     assert "no elite has archive index -5" in capsys.readouterr().err
 
 
-def test_export_writes_the_archive_as_a_dataset(tmp_path):
-    from lfbd.cli import main
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """A small planning run folder (2000 evaluations, no plots)."""
+    run_dir = tmp_path_factory.mktemp("export") / "run"
+    overrides = ["evaluations=2000", "initial_samples=1000", "plots=false"]
+    argv = ["run", "planning-multimodal", "--no-progress", "--out", str(run_dir)]
+    for override in overrides:
+        argv += ["--set", override]
+    assert main(argv) == 0
+    return run_dir
+
+
+def test_export_writes_the_archive_as_a_dataset(small_run, tmp_path):
+    import lfbd
     from lfbd.export import load_dataset
 
-    run_dir = tmp_path / "run"
-    assert (
-        main(
-            [
-                "run",
-                "planning-multimodal",
-                "--no-progress",
-                "--out",
-                str(run_dir),
-                "--set",
-                "evaluations=2000",
-                "--set",
-                "initial_samples=1000",
-                "--set",
-                "plots=false",
-            ]
-        )
-        == 0
-    )
-    assert main(["export", str(run_dir), "--valid-only"]) == 0
-    trajectories, fields = load_dataset(run_dir / "export" / "archive-dataset.npz")
-    import lfbd
-
-    run = lfbd.load_run(run_dir)
+    out = tmp_path / "valid.npz"
+    assert main(["export", str(small_run), "--valid-only", "--out", str(out)]) == 0
+    trajectories, fields = load_dataset(out)
+    run = lfbd.load_run(small_run)
     valid = run.archive.data("valid").astype(bool)
     assert len(trajectories) == valid.sum() == len(fields["code"])
     assert fields["valid"].all() and fields["header"]["valid_only"]
@@ -189,40 +181,20 @@ def test_export_writes_the_archive_as_a_dataset(tmp_path):
 
 
 def test_export_refuses_a_folder_that_is_no_run(tmp_path, capsys):
-    from lfbd.cli import main
-
     assert main(["export", str(tmp_path)]) == 2
     assert "not an lfbd run folder" in capsys.readouterr().err
 
 
-def test_export_to_minari_loads_with_minari(tmp_path, monkeypatch):
+def test_export_to_minari_loads_with_minari(small_run, tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
-    from lfbd.cli import main
     from lfbd.export import load_dataset
 
-    run_dir = tmp_path / "run"
-    assert (
-        main(
-            [
-                "run",
-                "planning-multimodal",
-                "--no-progress",
-                "--out",
-                str(run_dir),
-                "--set",
-                "evaluations=1500",
-                "--set",
-                "initial_samples=1000",
-                "--set",
-                "plots=false",
-            ]
-        )
-        == 0
-    )
-    assert main(["export", str(run_dir)]) == 0
-    assert main(["export", str(run_dir), "--format", "minari"]) == 0
-    trajectories, fields = load_dataset(run_dir / "export" / "archive-dataset.npz")
-    monkeypatch.setenv("MINARI_DATASETS_PATH", str(run_dir / "export" / "minari"))
+    npz, datasets = tmp_path / "all.npz", tmp_path / "minari"
+    assert main(["export", str(small_run), "--out", str(npz)]) == 0
+    argv = ["export", str(small_run), "--format", "minari", "--out", str(datasets)]
+    assert main(argv) == 0
+    trajectories, fields = load_dataset(npz)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(datasets))
     dataset = minari.load_dataset("lfbd/planning-multimodal/archive-v0")
     episodes = list(dataset.iterate_episodes())
     assert len(episodes) == len(trajectories)
@@ -232,4 +204,4 @@ def test_export_to_minari_loads_with_minari(tmp_path, monkeypatch):
         assert episodes[k].terminations[-1] == fields["valid"][k]
         np.testing.assert_allclose(episodes[k].infos["code"][0], fields["code"][k])
     # A second export into the same folder is refused, not merged.
-    assert main(["export", str(run_dir), "--format", "minari"]) == 2
+    assert main(argv) == 2

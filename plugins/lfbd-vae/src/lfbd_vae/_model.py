@@ -10,15 +10,19 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["VAE"]
+__all__ = ["VAE", "mlp"]
 
 
-def _mlp(widths: Sequence[int]) -> nn.Sequential:
+def mlp(
+    widths: Sequence[int], activation: type[nn.Module] = nn.ReLU, **kwargs: float
+) -> nn.Sequential:
+    """Linear layers of the given widths, ``activation(**kwargs)`` between them
+    (none after the last)."""
     layers: list[nn.Module] = []
     for i, (fan_in, fan_out) in enumerate(itertools.pairwise(widths)):
         layers.append(nn.Linear(fan_in, fan_out))
         if i < len(widths) - 2:
-            layers.append(nn.ReLU())
+            layers.append(activation(**kwargs))
     return nn.Sequential(*layers)
 
 
@@ -34,10 +38,10 @@ class VAE(nn.Module):
     def __init__(self, input_dim: int, latent_dim: int, hidden: Sequence[int]) -> None:
         super().__init__()
         hidden = list(hidden)
-        self.encoder = _mlp([input_dim, *hidden])
+        self.encoder = mlp([input_dim, *hidden])
         self.encoder.append(nn.ReLU())
         self.to_posterior = nn.Linear(hidden[-1], 2 * latent_dim)
-        self.decoder = _mlp([latent_dim, *reversed(hidden), input_dim])
+        self.decoder = mlp([latent_dim, *reversed(hidden), input_dim])
         #: log standard deviation of the decoder's Gaussian, one per output.
         self.log_scale = nn.Parameter(torch.zeros(input_dim))
         self.latent_dim = latent_dim

@@ -45,6 +45,7 @@ from lfbd.export import load_dataset, write_dataset
 from lfbd.run_folder import Run, RunFolder, atomic_path, atomic_write_text, load_run
 from lfbd.trajectories import TrajectoryBatch, resample
 from lfbd_vae._encoder import VAEEncoder
+from lfbd_vae._model import mlp
 
 __all__ = ["command", "gan_baseline", "gmr_baseline", "run_baselines", "vae_generator"]
 
@@ -193,15 +194,6 @@ def gmr_baseline(
 # -- GAN (App. A.2.1, Fig. 12) ---------------------------------------------------------
 
 
-def _mlp(widths: list[int]) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for i in range(len(widths) - 1):
-        layers.append(nn.Linear(widths[i], widths[i + 1]))
-        if i < len(widths) - 2:
-            layers.append(nn.LeakyReLU(0.2))
-    return nn.Sequential(*layers)
-
-
 def gan_baseline(
     run: Run,
     trajectories: TrajectoryBatch,
@@ -227,8 +219,12 @@ def gan_baseline(
     real = torch.from_numpy(((points - mean) / scale).reshape(n, -1).astype(np.float32))
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        generator = _mlp([7, 128, 64, 32, length * dim])
-        discriminator = _mlp([length * dim, 128, 32, 8, 1])
+        generator = mlp(
+            [7, 128, 64, 32, length * dim], nn.LeakyReLU, negative_slope=0.2
+        )
+        discriminator = mlp(
+            [length * dim, 128, 32, 8, 1], nn.LeakyReLU, negative_slope=0.2
+        )
     noise_source = torch.Generator().manual_seed(seed)
     opt_g = torch.optim.Adam(generator.parameters(), lr=2e-4, betas=(0.5, 0.999))
     opt_d = torch.optim.Adam(discriminator.parameters(), lr=2e-4, betas=(0.5, 0.999))
