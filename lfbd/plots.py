@@ -125,8 +125,10 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
             )
             fig.colorbar(scatter, ax=ax, label="average log-likelihood")
         ax.set_title("C. control points, sized by likelihood")
-        ax.set_xlim(*np.asarray(env.param_bounds)[0])
-        ax.set_ylim(*np.asarray(env.param_bounds)[1])
+        # Control points lie in state coordinates: the trajectories' frame, widened
+        # to hold every point (unless the background fixed the limits).
+        ax.update_datalim(np.array([axes[1].get_xlim(), axes[1].get_ylim()]).T)
+        ax.autoscale_view()
 
     fig.suptitle(run.config.name)
     fig.tight_layout()

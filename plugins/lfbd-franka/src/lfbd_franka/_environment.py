@@ -1,0 +1,241 @@
+"""The Franka experiment (Sec. 5, Fig. 8): a B-spline path on the table, followed by
+the arm's tool point through inverse kinematics, around a cube."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import Field
+from scipy.interpolate import BSpline
+
+from lfbd.envs import Environment, Rollouts
+from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+from lfbd_franka._scene import TABLE_TOP, FrankaScene
+
+__all__ = ["FrankaEnvironment"]
+
+_N_CONTROL = 5
+
+
+def _design_matrix(n_points: int) -> np.ndarray:
+    """``(n_points, 5)`` clamped cubic B-spline basis on 5 control points."""
+    knots = np.concatenate([[0.0] * 4, [0.5], [1.0] * 4])
+    t = np.linspace(0.0, 1.0, n_points)
+    return BSpline.design_matrix(t, knots, 3).toarray()
+
+
+class FrankaEnvironment(Environment):
+    """The Franka Panda draws a path on the table from ``start`` to ``goal``.
+
+    The policy is the planning experiment's clamped cubic B-spline with 5 control
+    points, the first at ``start`` and the last at ``goal``; the 6 parameters in
+    ``[0, 1]`` are the 3 free control points in the ``workspace`` rectangle (App.
+    A.3). The tool point (between the fingertips, hand pointing down) follows the
+    ``n_waypoints`` points of the curve at ``height`` above the table, by inverse
+    kinematics per waypoint warm-started from the previous one. ``fidelity``
+    ``kinematic`` sets the joints to the IK solution; ``dynamic`` drives them there
+    by position control for ``substeps`` physics steps per waypoint.
+
+    The state is the tool's achieved ``(x, y)``. A rollout is valid when no link
+    touches the cube or the table at any waypoint, every waypoint is reached within
+    ``ik_tolerance`` and the last within ``goal_tolerance`` of the goal. Reward:
+    minus the path length, minus a smoothness term (summed squared turning), minus
+    penalties for touching (share of waypoints) and for IK error.
+
+    Args:
+        fidelity: ``kinematic`` (fast, the default) or ``dynamic``.
+        n_waypoints: Points of the curve the arm follows.
+        start, goal: ``(x, y)`` on the table, metres.
+        workspace: ``((x_low, x_high), (y_low, y_high))`` the unit square of the
+            parameters maps onto.
+        cube_center: ``(x, y)`` of the cube.
+        cube_half_extents: ``(hx, hy, hz)``.
+        height: Height of the tool point above the table.
+        ik_tolerance, goal_tolerance: Metres.
+        substeps: Physics steps per waypoint (``dynamic``).
+        n_demos: Demonstrations :meth:`demos` generates (the paper: 140).
+        demo_seed: Their seed.
+    """
+
+    param_dim = 2 * (_N_CONTROL - 2)
+    state_dim = 2
+    qd_score_offset = -20.0
+
+    def __init__(
+        self,
+        *,
+        fidelity: Literal["kinematic", "dynamic"] = "kinematic",
+        n_waypoints: Annotated[int, Field(ge=10)] = 100,
+        start: Sequence[float] = (0.55, -0.3),
+        goal: Sequence[float] = (0.55, 0.3),
+        workspace: Sequence[Sequence[float]] = ((0.3, 0.8), (-0.4, 0.4)),
+        cube_center: Sequence[float] = (0.55, 0.0),
+        cube_half_extents: Sequence[float] = (0.06, 0.06, 0.1),
+        height: Annotated[float, Field(gt=0)] = 0.08,
+        ik_tolerance: Annotated[float, Field(gt=0)] = 0.01,
+        goal_tolerance: Annotated[float, Field(gt=0)] = 0.02,
+        substeps: Annotated[int, Field(ge=1)] = 10,
+        n_demos: Annotated[int, Field(ge=2)] = 140,
+        demo_seed: int = 0,
+    ) -> None:
+        if fidelity not in ("kinematic", "dynamic"):
+            raise ValueError(
+                f"fidelity must be 'kinematic' or 'dynamic', got {fidelity!r}."
+            )
+        self.fidelity = fidelity
+        self.n_waypoints = int(n_waypoints)
+        self.start = np.asarray(start, dtype=np.float64).reshape(2)
+        self.goal = np.asarray(goal, dtype=np.float64).reshape(2)
+        self.workspace = np.asarray(workspace, dtype=np.float64).reshape(2, 2)
+        if np.any(self.workspace[:, 0] >= self.workspace[:, 1]):
+            raise ValueError(f"workspace low must be < high, got {workspace}.")
+        self.cube_center = np.asarray(cube_center, dtype=np.float64).reshape(2)
+        self.cube_half_extents = np.asarray(
+            cube_half_extents, dtype=np.float64
+        ).reshape(3)
+        self.height = float(height)
+        self.ik_tolerance = float(ik_tolerance)
+        self.goal_tolerance = float(goal_tolerance)
+        self.substeps = int(substeps)
+        self.n_demos = int(n_demos)
+        self.demo_seed = int(demo_seed)
+        self.param_bounds = np.tile([0.0, 1.0], (self.param_dim, 1))
+        self._design = _design_matrix(self.n_waypoints)
+        self.scene = FrankaScene(self.cube_center, self.cube_half_extents)
+        self._demos: TrajectoryBatch | None = None
+
+    # -- policy ---------------------------------------------------------------
+
+    def control_points(self, params: np.ndarray) -> np.ndarray:
+        """``(n, 3, 2)`` free control points on the table."""
+        params = self.check_params(params).reshape(-1, _N_CONTROL - 2, 2)
+        low, high = self.workspace[:, 0], self.workspace[:, 1]
+        return low + params * (high - low)
+
+    def paths(self, params: np.ndarray) -> np.ndarray:
+        """``(n, n_waypoints, 2)`` curves the tool follows."""
+        free = self.control_points(params)
+        n = len(free)
+        control = np.concatenate(
+            [np.tile(self.start, (n, 1, 1)), free, np.tile(self.goal, (n, 1, 1))],
+            axis=1,
+        )
+        return np.einsum("tk,nkd->ntd", self._design, control)
+
+    # -- following a path with the arm ---------------------------------------------
+
+    def follow(self, path: np.ndarray) -> dict[str, Any]:
+        """Drives the tool along one ``(T, 2)`` path; returns its achieved ``(T, 2)``
+        states, IK errors ``(T,)`` and which waypoints touched ``(T,)``."""
+        scene = self.scene
+        scene.home()
+        z = TABLE_TOP + self.height
+        achieved = np.empty((len(path), 2))
+        errors = np.empty(len(path))
+        touching = np.zeros(len(path), dtype=bool)
+        for i, (x, y) in enumerate(path):
+            target = (float(x), float(y), z)
+            angles = scene.ik(target)
+            if self.fidelity == "kinematic":
+                scene.set_joints(angles)
+            else:
+                if i == 0:
+                    scene.set_joints(angles)
+                scene.drive_joints(angles, self.substeps)
+            position = scene.tool_position()
+            achieved[i] = position[:2]
+            errors[i] = np.linalg.norm(position - target)
+            touching[i] = scene.touches()
+        return {"states": achieved, "errors": errors, "touching": touching}
+
+    def _score(self, paths: np.ndarray, outcomes: list[dict]) -> tuple:
+        length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(1)
+        turns = np.diff(paths, 2, axis=1)
+        smoothness = (turns**2).sum((1, 2)) * self.n_waypoints
+        touched = np.array([o["touching"].mean() for o in outcomes])
+        error = np.array([o["errors"].max() for o in outcomes])
+        at_goal = np.array(
+            [
+                np.linalg.norm(o["states"][-1] - self.goal) <= self.goal_tolerance
+                for o in outcomes
+            ]
+        )
+        valid = (touched == 0) & (error <= self.ik_tolerance) & at_goal
+        reward = -length - smoothness - 10.0 * touched - 10.0 * np.minimum(error, 1.0)
+        info = {"touching_share": touched, "ik_error_max": error, "path_length": length}
+        return reward, valid, info
+
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
+        """Rolls out ``(n, 6)`` policies (deterministic: ``seeds`` is ignored)."""
+        paths = self.paths(params)
+        outcomes = [self.follow(path) for path in paths]
+        reward, valid, info = self._score(paths, outcomes)
+        states = TrajectoryBatch.from_array(np.stack([o["states"] for o in outcomes]))
+        return Rollouts(states, reward, valid, info)
+
+    def validate_states(self, trajectories: TrajectoryBatch) -> np.ndarray:
+        """Whether the arm can follow each ``(T_i, 2)`` path without touching
+        anything, reaching every point and ending at the goal."""
+        batch = as_trajectory_batch(trajectories)
+        out = []
+        for path in batch:
+            o = self.follow(path)
+            ok = not o["touching"].any() and o["errors"].max() <= self.ik_tolerance
+            ok &= bool(
+                np.linalg.norm(o["states"][-1] - self.goal) <= self.goal_tolerance
+            )
+            ok &= bool(np.linalg.norm(path[0] - self.start) <= self.goal_tolerance)
+            out.append(ok)
+        return np.array(out, dtype=bool)
+
+    def modes(self, trajectories: TrajectoryBatch) -> np.ndarray:
+        """``far`` or ``near``: on which side of the cube (seen from the robot) each
+        path passes, at the cube's ``y``."""
+        batch = as_trajectory_batch(trajectories)
+        labels = []
+        for path in batch:
+            closest = int(np.argmin(np.abs(path[:, 1] - self.cube_center[1])))
+            labels.append("far" if path[closest, 0] > self.cube_center[0] else "near")
+        return np.array(labels)
+
+    # -- demonstrations ------------------------------------------------------------
+
+    def demos(self) -> TrajectoryBatch:
+        """``n_demos`` human-like pointer paths around the cube, half on each side,
+        of 240 to 726 states (seeded; computed once per environment)."""
+        if self._demos is None:
+            from lfbd_franka._demos import human_like_demos
+
+            self._demos = human_like_demos(self, self.n_demos, self.demo_seed)
+        return self._demos
+
+    # -- drawing --------------------------------------------------------------------
+
+    def plot_background(self, ax: Any) -> None:
+        """The table's workspace, the cube's footprint, start and goal."""
+        from matplotlib.patches import Rectangle
+
+        (x0, x1), (y0, y1) = self.workspace
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", lw=0.8))
+        hx, hy, _ = self.cube_half_extents
+        cx, cy = self.cube_center
+        ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.35"))
+        ax.plot(*self.start, "o", color="tab:green")
+        ax.plot(*self.goal, "*", color="tab:red", ms=12)
+        ax.set_xlim(x0 - 0.05, x1 + 0.05)
+        ax.set_ylim(y0 - 0.05, y1 + 0.05)
+
+    def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
+        """RGB frames of the arm following one ``(6,)`` policy (every 5th waypoint)."""
+        path = self.paths(np.atleast_2d(params))[0]
+        scene = self.scene
+        scene.home()
+        frames = []
+        z = TABLE_TOP + self.height
+        for i, (x, y) in enumerate(path):
+            scene.set_joints(scene.ik((float(x), float(y), z)))
+            if i % 5 == 0 or i == len(path) - 1:
+                frames.append(scene.image())
+        return frames
