@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from lfbd_franka import FrankaEnvironment
-from lfbd_franka._scene import TABLE_TOP
 
 import lfbd
 from lfbd import plugins, testing
 from lfbd.envs import EnvironmentSpec
 from lfbd.trajectories import TrajectoryBatch
+from lfbd_franka import FrankaEnvironment
+from lfbd_franka._scene import TABLE_TOP
 
 SMALL = {"n_demos": 6, "n_waypoints": 40}
 
