@@ -45,6 +45,7 @@ __all__ = [
     "register",
     "shipped_plugins",
     "unregister",
+    "validated",
 ]
 
 #: Short kind name -> entry-point group.
@@ -427,14 +428,23 @@ def _type_hints(obj: Any) -> dict[str, Any]:
 def _check_type(annotation: Any, value: Any, where: str, key: str) -> None:
     """Raises PluginParameterError when ``value`` does not fit ``annotation``
     (pydantic, lax)."""
-    from pydantic import TypeAdapter, ValidationError
+    from pydantic import TypeAdapter
 
     try:
         adapter = TypeAdapter(annotation)
     except Exception:  # a type pydantic cannot validate (e.g. an ndarray)
         return
+    validated(adapter, value, where, key)
+
+
+def validated(adapter: Any, value: Any, where: str, key: str | None = None) -> Any:
+    """``value`` validated by the pydantic ``TypeAdapter`` ``adapter``, or a
+    :class:`PluginParameterError` of one sentence naming ``where`` and, inside a
+    nested value, the failing entry (``where = {...}: hidden.0: ...``)."""
+    from pydantic import ValidationError
+
     try:
-        adapter.validate_python(value)
+        return adapter.validate_python(value)
     except ValidationError as error:
         first = error.errors()[0]
         inner = ".".join(str(part) for part in first["loc"])

@@ -295,8 +295,17 @@ def encoder_checks(
         + [d[: max(2, len(d) // 3)] for d in demos]
     )
 
+    fits: list[Encoder] = []
+
     def fitted() -> Encoder:
+        """A fresh fit (for the checks that compare fits)."""
         return clone(encoder).fit(demos)
+
+    def shared() -> Encoder:
+        """One fit, made once, for the checks that only encode with it."""
+        if not fits:
+            fits.append(fitted())
+        return fits[0]
 
     def not_fitted_error() -> None:
         try:
@@ -315,7 +324,7 @@ def encoder_checks(
         _require(fresh.fit(demos) is fresh, "fit must return self.")
 
     def code_shapes() -> None:
-        enc = fitted()
+        enc = shared()
         codes, likelihood = enc.encode_and_score(queries)
         dim = enc.measure_space.dim
         _require(
@@ -330,7 +339,7 @@ def encoder_checks(
         )
 
     def codes_in_space() -> None:
-        enc = fitted()
+        enc = shared()
         space: MeasureSpace = enc.measure_space
         codes = np.asarray(enc.encode(queries))
         inside = np.all((codes >= space.low) & (codes <= space.high))
@@ -350,7 +359,7 @@ def encoder_checks(
         )
 
     def batch_split_invariance() -> None:
-        enc = fitted()
+        enc = shared()
         half = len(queries) // 2
         whole = np.asarray(enc.encode(queries))
         parts = np.concatenate(
@@ -365,7 +374,7 @@ def encoder_checks(
         )
 
     def save_load_round_trip() -> None:
-        enc = fitted()
+        enc = shared()
         registry = name or f"lfbd-testing-{label}"
         registered = name is None and registry not in plugins.available("encoders")
         if registered:
@@ -389,7 +398,7 @@ def encoder_checks(
         )
 
     def distances() -> None:
-        enc = fitted()
+        enc = shared()
         codes = np.asarray(enc.encode(queries))
         same = np.asarray(enc.distance(codes, codes))
         _require(same.shape == (len(codes),), "distance must broadcast to (n,).")
@@ -398,7 +407,7 @@ def encoder_checks(
         _require(bool(np.all(other >= 0)), "distances must be non-negative.")
 
     def rejects_wrong_dimension() -> None:
-        enc = fitted()
+        enc = shared()
         wrong = [np.zeros((5, demos.state_dim + 1))]
         try:
             enc.encode(wrong)

@@ -18,7 +18,11 @@ loaded on first access only.
 from typing import Any
 
 from lfbd.envs._base import Environment, NoDemonstrationsError, Rollouts
-from lfbd.envs._planning import PlanningEnvironment, SecondObstaclePlanningEnvironment
+from lfbd.envs._planning import (
+    PlanningEnvironment,
+    SecondObstaclePlanningEnvironment,
+    clamped_bspline_basis,
+)
 from lfbd.envs._policies import BatchedMLP
 from lfbd.envs._registry import EnvironmentSpec, make
 
@@ -32,6 +36,7 @@ __all__ = [
     "PlanningEnvironment",
     "Rollouts",
     "SecondObstaclePlanningEnvironment",
+    "clamped_bspline_basis",
     "make",
 ]
 

@@ -20,9 +20,10 @@ from collections.abc import Callable, Sequence
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, with_config
+from pydantic import ConfigDict, Field, TypeAdapter, with_config
 from typing_extensions import TypedDict
 
+from lfbd import plugins
 from lfbd.envs._base import Environment, Rollouts
 from lfbd.envs._policies import BatchedMLP
 from lfbd.trajectories import TrajectoryBatch
@@ -68,15 +69,7 @@ _DEFAULT_POLICY: PolicyConfig = {"name": "mlp", "hidden": [8], "bounds": (-1.0, 
 
 
 def _validated(adapter: TypeAdapter[Any], value: Any, field: str) -> Any:
-    try:
-        return adapter.validate_python(value)
-    except ValidationError as error:
-        first = error.errors()[0]
-        inner = ".".join(str(part) for part in first["loc"])
-        within = f"{inner}: " if inner else ""
-        raise ValueError(
-            f"environment gymnasium: {field} = {value!r}: {within}{first['msg']}."
-        ) from None
+    return plugins.validated(adapter, value, f"environment gymnasium: {field}", field)
 
 
 class MaskedSyncVectorEnv:

@@ -44,8 +44,10 @@ _DEGREE = 3
 _N_CONTROL = 5
 
 
-def _clamped_design_matrix(n_states: int) -> np.ndarray:
-    """``(n_states, 5)`` basis of a clamped cubic B-spline with 5 control points."""
+def clamped_bspline_basis(n_states: int) -> np.ndarray:
+    """``(n_states, 5)`` basis of a clamped cubic B-spline with 5 control points:
+    ``basis @ control`` gives the curve's ``n_states`` points, the first and last
+    control points being its ends (the planning and Franka policies)."""
     inner = np.linspace(0.0, 1.0, _N_CONTROL - _DEGREE + 1)
     knots = np.concatenate([[0.0] * _DEGREE, inner, [1.0] * _DEGREE])
     u = np.linspace(0.0, 1.0, n_states)
@@ -124,7 +126,7 @@ class PlanningEnvironment(Environment):
         self.demo_seed = int(demo_seed)
         self.param_dim = 2 * (_N_CONTROL - 2)
         self.param_bounds = np.tile([low, high], (self.param_dim, 1))
-        self._design = _clamped_design_matrix(self.n_states)
+        self._design = clamped_bspline_basis(self.n_states)
 
     # -- policy ---------------------------------------------------------------
 

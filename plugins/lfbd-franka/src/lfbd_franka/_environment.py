@@ -8,22 +8,14 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field
-from scipy.interpolate import BSpline
 
-from lfbd.envs import Environment, Rollouts
+from lfbd.envs import Environment, Rollouts, clamped_bspline_basis
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 from lfbd_franka._scene import TABLE_TOP, FrankaScene
 
 __all__ = ["FrankaEnvironment"]
 
 _N_CONTROL = 5
-
-
-def _design_matrix(n_points: int) -> np.ndarray:
-    """``(n_points, 5)`` clamped cubic B-spline basis on 5 control points."""
-    knots = np.concatenate([[0.0] * 4, [0.5], [1.0] * 4])
-    t = np.linspace(0.0, 1.0, n_points)
-    return BSpline.design_matrix(t, knots, 3).toarray()
 
 
 class FrankaEnvironment(Environment):
@@ -102,7 +94,7 @@ class FrankaEnvironment(Environment):
         self.n_demos = int(n_demos)
         self.demo_seed = int(demo_seed)
         self.param_bounds = np.tile([0.0, 1.0], (self.param_dim, 1))
-        self._design = _design_matrix(self.n_waypoints)
+        self._design = clamped_bspline_basis(self.n_waypoints)
         self.scene = FrankaScene(self.cube_center, self.cube_half_extents)
         self._demos: TrajectoryBatch | None = None
 
@@ -192,13 +184,14 @@ class FrankaEnvironment(Environment):
 
     def modes(self, trajectories: TrajectoryBatch) -> np.ndarray:
         """``far`` or ``near``: on which side of the cube (seen from the robot) each
-        path passes, at the cube's ``y``."""
+        path passes, at the cube's ``y`` (one pass over the batch's states)."""
         batch = as_trajectory_batch(trajectories)
-        labels = []
-        for path in batch:
-            closest = int(np.argmin(np.abs(path[:, 1] - self.cube_center[1])))
-            labels.append("far" if path[closest, 0] > self.cube_center[0] else "near")
-        return np.array(labels)
+        gap = np.abs(batch.states[:, 1] - self.cube_center[1])
+        # Per trajectory, the state closest to the cube's y: sort by (owner, gap).
+        order = np.lexsort((gap, batch.trajectory_index))
+        closest = order[batch.offsets[:-1]]
+        far = batch.states[closest, 0] > self.cube_center[0]
+        return np.where(far, "far", "near")
 
     # -- demonstrations ------------------------------------------------------------
 
