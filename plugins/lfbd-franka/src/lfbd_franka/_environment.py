@@ -97,6 +97,7 @@ class FrankaEnvironment(Environment):
         self._design = clamped_bspline_basis(self.n_waypoints)
         self.scene = FrankaScene(self.cube_center, self.cube_half_extents)
         self._demos: TrajectoryBatch | None = None
+        self._start_angles: np.ndarray | None = None
 
     # -- policy ---------------------------------------------------------------
 
@@ -118,11 +119,21 @@ class FrankaEnvironment(Environment):
 
     # -- following a path with the arm ---------------------------------------------
 
+    def _at_start(self) -> FrankaScene:
+        """The scene with the arm at rest over ``start`` (the IK from the rest pose
+        to the start is solved once, to convergence, and kept)."""
+        scene = self.scene
+        scene.home()
+        if self._start_angles is None:
+            target = (*self.start, TABLE_TOP + self.height)
+            self._start_angles = scene.ik(target, max_iterations=1000)
+        scene.set_joints(self._start_angles)
+        return scene
+
     def follow(self, path: np.ndarray) -> dict[str, Any]:
         """Drives the tool along one ``(T, 2)`` path; returns its achieved ``(T, 2)``
         states, IK errors ``(T,)`` and which waypoints touched ``(T,)``."""
-        scene = self.scene
-        scene.home()
+        scene = self._at_start()
         z = TABLE_TOP + self.height
         achieved = np.empty((len(path), 2))
         errors = np.empty(len(path))
@@ -223,8 +234,7 @@ class FrankaEnvironment(Environment):
     def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
         """RGB frames of the arm following one ``(6,)`` policy (every 5th waypoint)."""
         path = self.paths(np.atleast_2d(params))[0]
-        scene = self.scene
-        scene.home()
+        scene = self._at_start()
         frames = []
         z = TABLE_TOP + self.height
         for i, (x, y) in enumerate(path):

@@ -21,6 +21,10 @@ REST = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8]
 #: The link whose position follows the path: the point between the fingertips.
 TOOL_LINK = 11
 TABLE_TOP = 0.626
+#: The IK stops within this distance of its target (a tenth of the default
+#: ``ik_tolerance``); a warm-started waypoint gets there in a few iterations.
+IK_RESIDUAL = 1e-3
+IK_ITERATIONS = 100
 
 
 class FrankaScene:
@@ -72,9 +76,15 @@ class FrankaScene:
                 self.robot, finger, 0.04, physicsClientId=self.client
             )
 
-    def ik(self, target: Sequence[float]) -> np.ndarray:
+    def ik(
+        self, target: Sequence[float], max_iterations: int = IK_ITERATIONS
+    ) -> np.ndarray:
         """``(7,)`` joint angles putting the tool at ``target`` ``(x, y, z)``, hand
-        pointing down, warm-started from the current joint state."""
+        pointing down, warm-started from the current joint state.
+
+        The solver stops once the tool is within ``IK_RESIDUAL`` of the target or
+        after ``max_iterations``.
+        """
         angles = self.p.calculateInverseKinematics(
             self.robot,
             TOOL_LINK,
@@ -84,17 +94,20 @@ class FrankaScene:
             upperLimits=UPPER,
             jointRanges=RANGES,
             restPoses=REST,
-            maxNumIterations=50,
-            residualThreshold=1e-4,
+            maxNumIterations=max_iterations,
+            residualThreshold=IK_RESIDUAL,
             physicsClientId=self.client,
         )
         return np.asarray(angles[:7])
 
     def set_joints(self, angles: np.ndarray) -> None:
-        for joint, angle in enumerate(angles):
-            self.p.resetJointState(
-                self.robot, joint, float(angle), physicsClientId=self.client
-            )
+        """Puts the 7 arm joints at ``(7,)`` ``angles``, at rest (one call)."""
+        self.p.resetJointStatesMultiDof(
+            self.robot,
+            list(range(7)),
+            [[float(a)] for a in angles],
+            physicsClientId=self.client,
+        )
 
     def drive_joints(self, angles: np.ndarray, substeps: int) -> None:
         """Position control towards ``angles`` for ``substeps`` physics steps."""
