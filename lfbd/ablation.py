@@ -12,11 +12,16 @@ A sweep file (YAML)::
     seeds: [0, 1, 2]                 # default [0, 1, 2]
     set: {evaluations: 100000}       # overrides applied to every run
     metrics: [total_solutions, valid_solutions, wall_time_s, cpu_time_s]
+    resources_per_run: {CPU: 1}      # what each run's Ray task asks for (ray_address)
+    max_retries: 3                   # re-executions of a task whose node died
 
 :func:`run_sweep` runs every (cell, seed) into
 ``ablations/<name>/runs/<cell>/seed<k>``, skipping runs that already finished (their
 ``summary.json`` exists), recording a run that fails with its error and carrying on,
-and reporting cells whose plugins are not installed as skipped. It writes
+and reporting cells whose plugins are not installed as skipped; a run folder holding
+a checkpoint of the run's config signed by you is resumed from it. The runs go one
+after another, in a process pool (``parallel``) or as tasks on a Ray cluster
+(``ray_address``, :mod:`lfbd.cluster_sweep`). It writes
 ``results.csv`` (one row per run), ``table.md`` (one row per cell, mean ± std over
 seeds) and one bar plot per metric.
 """
@@ -40,8 +45,10 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lfbd import plugins
+from lfbd.checkpoints import list_checkpoints, signed_by_you
 from lfbd.config import (
     ConfigError,
+    ExperimentConfig,
     check_folder_name,
     experiment_dirs,
     load_config,
@@ -75,6 +82,8 @@ class Sweep(BaseModel):
     seeds: list[int] = Field(default_factory=lambda: [0, 1, 2], min_length=1)
     set: dict[str, Any] = Field(default_factory=dict)
     metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
+    resources_per_run: dict[str, float] = Field(default_factory=lambda: {"CPU": 1.0})
+    max_retries: int = Field(default=3, ge=0)
     folder: Path = Field(default=Path("."), exclude=True)
     source: str = Field(default="sweep", exclude=True)
 
@@ -201,26 +210,23 @@ def _base_of(sweep: Sweep, cell: dict[str, Any]) -> str:
     return str(candidate) if candidate.suffix in {".yaml", ".yml"} else base
 
 
-def _execute(
+def resolve(
     sweep: Sweep,
     planned: PlannedRun,
-    overrides: list[str],
+    overrides: Sequence[str] = (),
     allow_import_targets: bool = False,
-) -> dict[str, Any]:
-    """Runs one (cell, seed); returns its results row (never raises)."""
-    from lfbd.runner import run
-
-    row: dict[str, Any] = {"cell": planned.label, **planned.cell, "seed": planned.seed}
+) -> ExperimentConfig | dict[str, Any]:
+    """The resolved config of one (cell, seed), or its results row when it cannot
+    run: ``skipped`` (a plugin is not installed) or ``failed`` (a bad config)."""
     cell = {k: v for k, v in planned.cell.items() if k not in ("experiment", "label")}
     where = f"{sweep.source} cell {planned.label!r}:"
-    start_wall, start_cpu = time.perf_counter(), time.process_time()
     try:
         all_overrides = [
             *as_overrides(cell, where),
             *as_overrides(sweep.set, f"{sweep.source} set:"),
-            *as_overrides(overrides, "--set"),
+            *as_overrides(list(overrides), "--set"),
         ]
-        config = load_config(
+        return load_config(
             _base_of(sweep, planned.cell),
             all_overrides,
             seed=planned.seed,
@@ -229,19 +235,58 @@ def _execute(
     except (ConfigError, OverrideError) as error:
         missing = isinstance(error.__cause__, plugins.PluginNotFoundError)
         return {
-            **row,
+            **first_columns(planned),
             "status": "skipped" if missing else "failed",
             "error": str(error),
         }
+
+
+def first_columns(planned: PlannedRun) -> dict[str, Any]:
+    """The columns of a results row that name its run: cell, the cell's keys, seed."""
+    return {"cell": planned.label, **planned.cell, "seed": planned.seed}
+
+
+def execute(
+    config: ExperimentConfig,
+    planned: PlannedRun,
+    path: Path,
+    *,
+    allow_import_targets: bool = False,
+    trust_checkpoint: bool = False,
+    callbacks: Sequence[Any] = (),
+) -> dict[str, Any]:
+    """Runs one resolved (cell, seed) into ``path``; returns its results row (never
+    raises: a failing run is recorded with its error).
+
+    A folder holding a checkpoint of this config (signed by you, or from a source
+    the caller trusts) is resumed from it; any other earlier attempt in the folder
+    is lfbd's own and is started afresh.
+    """
+    from lfbd.runner import resume, run
+
+    row = first_columns(planned)
+    start_wall, start_cpu = time.perf_counter(), time.process_time()
     try:
-        # An unfinished earlier attempt in this folder is lfbd's own: start afresh.
-        result = run(
-            config,
-            out=planned.path,
-            progress=False,
-            overwrite=True,
-            allow_import_targets=allow_import_targets,
-        )
+        newest = list_checkpoints(path / "checkpoints")
+        if newest and (
+            trust_checkpoint or signed_by_you(newest[0], identity=config.identity)
+        ):
+            result = resume(
+                path,
+                progress=False,
+                trust_checkpoint=trust_checkpoint,
+                allow_import_targets=allow_import_targets,
+                callbacks=callbacks,
+            )
+        else:
+            result = run(
+                config,
+                out=path,
+                progress=False,
+                overwrite=True,
+                allow_import_targets=allow_import_targets,
+                callbacks=callbacks,
+            )
     except Exception as error:  # a failing run is recorded; the sweep goes on
         last = traceback.format_exception_only(type(error), error)[-1].strip()
         return {**row, "status": "failed", "error": last}
@@ -253,6 +298,21 @@ def _execute(
         "sweep_wall_s": time.perf_counter() - start_wall,
         "sweep_cpu_s": time.process_time() - start_cpu,
     }
+
+
+def _execute(
+    sweep: Sweep,
+    planned: PlannedRun,
+    overrides: list[str],
+    allow_import_targets: bool = False,
+) -> dict[str, Any]:
+    """Resolves and runs one (cell, seed) in this process; returns its row."""
+    config = resolve(sweep, planned, overrides, allow_import_targets)
+    if isinstance(config, dict):
+        return config
+    return execute(
+        config, planned, planned.path, allow_import_targets=allow_import_targets
+    )
 
 
 def _flatten(summary: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -268,9 +328,7 @@ def _flatten(summary: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def _finished_row(planned: PlannedRun) -> dict[str, Any]:
     return {
-        "cell": planned.label,
-        **planned.cell,
-        "seed": planned.seed,
+        **first_columns(planned),
         **_flatten(read_summary(planned.path) or {}),
         "status": "done",
         "error": "",
@@ -294,6 +352,7 @@ def run_sweep(
     parallel: int = 1,
     log=print,
     allow_import_targets: bool = False,
+    ray_address: str | None = None,
 ) -> pd.DataFrame:
     """Runs every unfinished (cell, seed) of ``sweep`` and writes the outputs.
 
@@ -302,7 +361,12 @@ def run_sweep(
         out: Output folder (default ``ablations/<name>``).
         seeds: Replaces the sweep's seeds.
         overrides: ``key=value`` overrides applied to every run, after the sweep's.
-        parallel: Runs executed side by side (a process pool).
+        parallel: Runs executed side by side: a process pool, or with
+            ``ray_address="local"`` the CPUs of an embedded Ray cluster.
+        ray_address: Run every (cell, seed) as a task on this Ray cluster
+            (``"local"`` for an embedded one; see :mod:`lfbd.cluster_sweep`),
+            asking for the sweep's ``resources_per_run`` and retried up to its
+            ``max_retries`` times when a node is lost.
         log: Called with one line per run.
         allow_import_targets: Let the sweep's configs name ``"module:attr"`` import
             targets (sweeps you wrote yourself only).
@@ -321,7 +385,30 @@ def run_sweep(
         else:
             todo.append(i)
     overrides = list(overrides)
-    if parallel > 1 and len(todo) > 1:
+    if ray_address is not None and todo:
+        from lfbd.cluster_sweep import run_on_cluster
+
+        resolved = []
+        for i in todo:
+            config = resolve(sweep, planned[i], overrides, allow_import_targets)
+            if isinstance(config, dict):  # cannot run: skipped or failed
+                rows[i] = config
+                _log_row(log, i, len(planned), config)
+            else:
+                resolved.append((i, planned[i], config))
+        rows.update(
+            run_on_cluster(
+                resolved,
+                total=len(planned),
+                address=ray_address,
+                parallel=parallel,
+                resources=sweep.resources_per_run,
+                max_retries=sweep.max_retries,
+                log=log,
+                allow_import_targets=allow_import_targets,
+            )
+        )
+    elif parallel > 1 and len(todo) > 1:
         threads = max(1, (os.cpu_count() or 1) // parallel)
         with ProcessPoolExecutor(
             parallel,

@@ -37,9 +37,11 @@ from typing import Any
 __all__ = [
     "CheckpointError",
     "CheckpointSignatureError",
+    "countersign",
     "key_path",
     "latest_checkpoint",
     "list_checkpoints",
+    "signed_by_you",
     "write_checkpoint",
 ]
 
@@ -91,6 +93,14 @@ def _signature(digest: str, identity: str) -> str:
     return hmac.new(_key(), message, hashlib.sha256).hexdigest()
 
 
+def _signed_header(digest: str, identity: str) -> bytes:
+    """The header line (without its newline), signed with this user's key."""
+    signature = _signature(digest, identity)
+    return b" ".join(
+        [_MAGIC, _FORMAT, digest.encode(), identity.encode(), signature.encode()]
+    )
+
+
 def list_checkpoints(
     folder: str | Path, *, warn: Callable[[str], None] | None = None
 ) -> list[Path]:
@@ -132,11 +142,7 @@ def write_checkpoint(
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     payload = zlib.compress(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL), 1)
-    digest = hashlib.sha256(payload).hexdigest()
-    signature = _signature(digest, identity)
-    header = b" ".join(
-        [_MAGIC, _FORMAT, digest.encode(), identity.encode(), signature.encode()]
-    )
+    header = _signed_header(hashlib.sha256(payload).hexdigest(), identity)
     path = folder / f"checkpoint-{iteration:07d}.pkl"
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as handle:
@@ -183,6 +189,37 @@ def _read(path: Path, identity: str | None, trust: bool) -> dict[str, Any]:
             "--trust-checkpoint."
         )
     return pickle.loads(zlib.decompress(payload))
+
+
+def countersign(raw: bytes, label: str) -> bytes:
+    """A checkpoint's bytes re-signed with this user's key.
+
+    For checkpoints that arrive from a process this user started elsewhere (a sweep's
+    Ray task on another node, whose key differs), received over a channel this user
+    trusts: the checksum is verified, nothing is unpickled.
+
+    Raises:
+        CheckpointError: ``raw`` is not an intact checkpoint (``label`` names it).
+    """
+    digest, identity, _, payload = _header(raw, Path(label))
+    if hashlib.sha256(payload).hexdigest() != digest:
+        raise CheckpointError(f"{label} is corrupt or truncated (checksum mismatch)")
+    return _signed_header(digest, identity) + b"\n" + payload
+
+
+def signed_by_you(path: str | Path, identity: str | None = None) -> bool:
+    """Whether the checkpoint file is intact, carries this user's signature and
+    (when given) belongs to the config ``identity``; read without unpickling."""
+    path = Path(path)
+    try:
+        digest, owner, signature, payload = _header(path.read_bytes(), path)
+    except (CheckpointError, OSError):
+        return False
+    return (
+        (identity is None or owner == identity)
+        and hashlib.sha256(payload).hexdigest() == digest
+        and hmac.compare_digest(signature, _signature(digest, owner))
+    )
 
 
 def latest_checkpoint(

@@ -134,8 +134,9 @@ def _build_parser() -> argparse.ArgumentParser:
     query.add_argument(
         "--constraint",
         metavar="SPEC",
-        help="elites still valid in this environment (a registry name such as "
-        "planning-second-obstacle, or a JSON/YAML mapping {name: ..., ...})",
+        help="elites still valid in this environment: a registry name such as "
+        "planning-second-obstacle, an experiment's name such as franka-multimodal "
+        "(the environment it runs), or a JSON/YAML mapping {name: ..., ...}",
     )
     query.add_argument(
         "--match-demo",
@@ -178,6 +179,14 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     search.add_argument(
         "--out", default=None, help="output folder (default RUN/search)"
+    )
+    search.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="--constraint: re-simulate on N Ray actors (an embedded Ray) instead "
+        "of in this process",
     )
 
     analyse = commands.add_parser(
@@ -223,13 +232,17 @@ def _build_parser() -> argparse.ArgumentParser:
         type=int,
         default=1,
         metavar="N",
-        help="runs side by side (a process pool)",
+        help="runs side by side: a process pool, or with --ray-address local the "
+        "CPUs of an embedded Ray cluster",
     )
     ablate.add_argument(
         "--ray-address",
         default=None,
         metavar="ADDR",
-        help="every run rolls out on the Ray cluster at ADDR",
+        help="run every (cell, seed) as a task on the Ray cluster at ADDR ('auto', "
+        "'host:port', 'ray://host:port', or 'local' for an embedded one); results "
+        "come back to this machine's sweep folder, a run whose node is lost is "
+        "resubmitted (from its newest checkpoint)",
     )
     ablate.add_argument(
         "--set",
@@ -373,18 +386,31 @@ def _cmd_search(args: argparse.Namespace) -> int:
 
     if args.n is not None and args.n < 1:
         raise ValueError(f"--n must be at least 1, got {args.n}.")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {args.workers}.")
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     out = Path(args.out) if args.out else Path(args.run_dir) / "search"
     query_states = None
     environment = run.environment
+    found: Any = None
     if args.constraint is not None:
-        spec = safe_yaml.load(args.constraint, "--constraint")
-        environment = search.as_environment(
-            spec, allow_import_targets=args.allow_import_targets
+        from lfbd.evaluators import RayEvaluator
+
+        spec = search.constraint_spec(
+            safe_yaml.load(args.constraint, "--constraint"),
+            allow_import_targets=args.allow_import_targets,
         )
-        frame = search.by_constraint(run, environment)
+        environment = spec.make()
+        evaluator = RayEvaluator(spec, workers=args.workers) if args.workers else None
+        try:
+            every, rollouts = search.resimulate_in(run, spec, evaluator=evaluator)
+        finally:
+            if evaluator is not None:
+                evaluator.close()
+        frame = search.valid_there(every)
         if args.n is not None:
             frame = frame.head(args.n)
+        found = [rollouts.states[i] for i in every.index.get_indexer(frame.index)]
         stem = f"constraint-{_slug(args.constraint)}"
         title = f"{len(frame)} elites valid in {args.constraint}"
         values, label = frame["constraint_reward"].to_numpy(), "reward there"
@@ -415,7 +441,8 @@ def _cmd_search(args: argparse.Namespace) -> int:
         )
         values, label = frame["log_likelihood"].to_numpy(), "average log-likelihood"
     stem = write_search_results(out, _slug(args.name) if args.name else stem, frame)
-    found: Any = search.trajectories(run, frame, environment) if len(frame) else []
+    if found is None:
+        found = search.trajectories(run, frame, environment) if len(frame) else []
     plot_search(
         environment,
         found,
@@ -503,8 +530,6 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
 
     sweep = load_sweep(args.sweep)
     overrides = list(args.overrides)
-    if args.ray_address is not None:
-        overrides += ["evaluator.name=ray", f"evaluator.address={args.ray_address}"]
     if args.parallel < 1:
         raise ValueError(f"--parallel must be at least 1, got {args.parallel}.")
     if args.dry_run:
@@ -521,6 +546,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         overrides=overrides,
         parallel=args.parallel,
         allow_import_targets=args.allow_import_targets,
+        ray_address=args.ray_address,
     )
     counts = results["status"].value_counts().to_dict()
     print(", ".join(f"{n} {s}" for s, n in counts.items()))

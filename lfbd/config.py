@@ -64,6 +64,7 @@ __all__ = [
     "ExperimentConfig",
     "PluginSection",
     "check_folder_name",
+    "environment_section",
     "experiment_names",
     "load_config",
     "load_config_tree",
@@ -117,13 +118,78 @@ class PluginSection(BaseModel):
         return dict(self.model_extra or {})
 
 
+def environment_section(spec: str | Mapping[str, Any] | PluginSection) -> PluginSection:
+    """The environment section a spec names: ``{name: ..., **kwargs}`` as it is, a
+    registered environment's name, or an experiment's name (its ``environment``
+    section, so ``franka-multimodal`` means the environment that experiment runs).
+
+    Raises:
+        ValueError: A name that is neither a registered environment nor a known
+            experiment, or a mapping without ``name``.
+    """
+    if isinstance(spec, PluginSection):
+        return spec
+    if isinstance(spec, Mapping):
+        if "name" not in spec:
+            raise ValueError(f"{dict(spec)!r} names no environment ('name' is missing)")
+        return PluginSection(**{str(k): v for k, v in spec.items()})
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(
+            "an environment is a registry name, an experiment name or a mapping "
+            f"{{name: ..., ...}}, not a {type(spec).__name__} ({spec!r})"
+        )
+    if spec in plugins.available("environments"):
+        return PluginSection(name=spec)
+    names = experiment_names()
+    if spec in names:
+        section = load_config_tree(names[spec]).get("environment")
+        if not isinstance(section, Mapping) or "name" not in section:
+            raise ValueError(f"experiment {spec!r} has no environment section")
+        return PluginSection(**section)
+    known = sorted(plugins.available("environments"))
+    close = difflib.get_close_matches(spec, [*known, *names], n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise ValueError(
+        f"{spec!r} is neither a registered environment ({', '.join(known)}) nor a "
+        f"known experiment{hint}"
+    )
+
+
 class DemosSection(BaseModel):
-    """``demos: {path: ...}``: the user's own demonstrations instead of the
-    environment's (see :func:`lfbd.trajectory_files.load_demos` for the formats)."""
+    """Where the demonstrations come from instead of the environment's own
+    :meth:`~lfbd.envs.Environment.demos`: exactly one of
+
+    - ``path``: the user's own file (see :func:`lfbd.trajectory_files.load_demos`
+      for the formats);
+    - ``environment``: another environment's demonstrations, as for
+      :func:`environment_section` (the Franka arm's for the planning toy laid out in
+      the arm's workspace, App. A.6). Its states must have the run's state
+      dimension.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    path: str = Field(min_length=1)
+    path: str | None = Field(default=None, min_length=1)
+    environment: PluginSection | None = None
+
+    @field_validator("environment", mode="before")
+    @classmethod
+    def _name_alone(cls, value: Any) -> Any:
+        if not isinstance(value, str):
+            return value
+        try:
+            return environment_section(value)
+        except ValueError as error:
+            raise ValueError(f"demos.environment: {error}") from None
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> DemosSection:
+        if (self.path is None) == (self.environment is None):
+            raise ValueError(
+                "demos takes exactly one of 'path' (a file) and 'environment' "
+                "(another environment's demonstrations)"
+            )
+        return self
 
 
 class CheckpointSection(BaseModel):
@@ -159,7 +225,14 @@ class ExperimentConfig(BaseModel):
         plots: Whether to write PNG plots into the run folder.
         analysis: Whether to add the coverage / modes analysis
             (:func:`lfbd.analysis.analyse`) to the summary.
-        demos: The user's own demonstrations, or None for the environment's.
+        demos: The user's own demonstrations (or another environment's), or None
+            for the environment's.
+        constraints: Environments every elite is re-simulated in once the search
+            is done (the post-hoc constraint search, on the run's evaluator), each a
+            registered name, an experiment's name (its environment) or ``{name:
+            ..., **kwargs}``; the summary's ``constraints`` gives, per environment,
+            how many elites are valid there (App. A.6: trained on the planning toy,
+            checked on the Franka arm).
         checkpoint: When to write resumable checkpoints, or None for never.
         callbacks: Plugins of the group ``lfbd.callbacks`` that watch the run
             (``[{name: tensorboard, log_dir: tb}]``); the progress bar, the metrics
@@ -181,8 +254,22 @@ class ExperimentConfig(BaseModel):
     plots: bool = True
     analysis: bool = True
     demos: DemosSection | None = None
+    constraints: list[PluginSection] = Field(default_factory=list)
     checkpoint: CheckpointSection | None = None
     callbacks: list[PluginSection] = Field(default_factory=list)
+
+    @field_validator("constraints", mode="before")
+    @classmethod
+    def _constraint_sections(cls, value: Any) -> Any:
+        if not isinstance(value, list):
+            return value
+        sections = []
+        for i, spec in enumerate(value):
+            try:
+                sections.append(environment_section(spec))
+            except ValueError as error:
+                raise ValueError(f"constraints.{i}: {error}") from None
+        return sections
 
     @field_validator("name")
     @classmethod
@@ -478,7 +565,15 @@ def load_config(
             ("callbacks", callback, ("callbacks", str(i)))
             for i, callback in enumerate(experiment.callbacks)
         ),
+        *(
+            ("environments", constraint, ("constraints", str(i)))
+            for i, constraint in enumerate(experiment.constraints)
+        ),
     ]
+    if experiment.demos is not None and experiment.demos.environment is not None:
+        sections.append(
+            ("environments", experiment.demos.environment, ("demos", "environment"))
+        )
     for kind, section, where in sections:
         try:
             check_plugin_section(

@@ -19,6 +19,7 @@ __all__ = [
     "plot_run",
     "plot_search",
     "plot_trajectories",
+    "plot_transfer",
     "trajectory_figure",
 ]
 
@@ -76,7 +77,11 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
     ax = axes[0]
     env.plot_background(ax)
     ax.add_collection(LineCollection([d[:, :2] for d in demos], colors="k", lw=0.8))
-    ax.set_title(f"A. {len(demos)} demonstrations")
+    drawn = _draw_mixture(ax, run.encoder)
+    ax.set_title(
+        f"A. {len(demos)} demonstrations"
+        + (f", {drawn} mixture components" if drawn else "")
+    )
 
     ax = axes[1]
     env.plot_background(ax)
@@ -133,6 +138,71 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
     fig.suptitle(run.config.name)
     fig.tight_layout()
     return fig
+
+
+def _draw_mixture(ax, encoder) -> int:
+    """Draws the 2-sigma ellipse of every mixture component in the first two state
+    dimensions (the paper's Fig. 14), for encoders with a fitted mixture; returns
+    how many were drawn."""
+    from matplotlib.patches import Ellipse
+
+    if not hasattr(encoder, "component_covariances") or not hasattr(encoder, "gmm_"):
+        return 0
+    means = encoder.gmm_.means_[:, :2]
+    covariances = encoder.component_covariances()[:, :2, :2]
+    for mean, covariance in zip(means, covariances, strict=True):
+        variances, axes = np.linalg.eigh(covariance)
+        angle = np.degrees(np.arctan2(axes[1, 1], axes[0, 1]))
+        width, height = 4.0 * np.sqrt(np.maximum(variances[::-1], 0.0))
+        ax.add_patch(
+            Ellipse(
+                mean,
+                width,
+                height,
+                angle=angle,
+                fill=False,
+                ec="tab:orange",
+                lw=1.2,
+                zorder=5,
+            )
+        )
+    ax.plot(means[:, 0], means[:, 1], "+", color="tab:orange", ms=5, zorder=5)
+    return len(means)
+
+
+def plot_transfer(
+    run: Run,
+    environment,
+    trajectories,
+    path: str | Path,
+    *,
+    title: str = "",
+) -> Path:
+    """The run's valid elites in its own environment beside those valid in another
+    (the paper's Fig. 16: trained on the toy, re-simulated on the arm).
+
+    Args:
+        run: The run (left: its valid elites, re-simulated in its environment).
+        environment: The other environment (right: its ``plot_background``).
+        trajectories: The elites' state trajectories valid there.
+    """
+    path = Path(path)
+    here = run.valid_trajectories()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
+    panels = (
+        (axes[0], run.environment, here, f"A. {len(here)} valid in the run's own"),
+        (axes[1], environment, trajectories, f"B. {len(trajectories)} valid there"),
+    )
+    for ax, env, states, label in panels:
+        env.plot_background(ax)
+        ax.add_collection(
+            LineCollection([s[:, :2] for s in states], colors="tab:blue", lw=0.5)
+        )
+        ax.set_title(label)
+    fig.suptitle(title or run.config.name)
+    fig.tight_layout()
+    _save(fig, path)
+    return path
 
 
 def plot_archive_growth(run: Run, path: str | Path) -> Path:

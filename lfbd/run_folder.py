@@ -41,7 +41,7 @@ import pickle
 import shutil
 import socket
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -68,6 +68,7 @@ __all__ = [
     "RunFolderBusyError",
     "RunFolderError",
     "atomic_path",
+    "atomic_write_bytes",
     "atomic_write_text",
     "convert_pickled_run",
     "free_stem",
@@ -75,8 +76,10 @@ __all__ = [
     "is_finished",
     "load_run",
     "mark_done",
+    "pack_run_folder",
     "read_summary",
     "resimulate",
+    "unpack_run_folder",
     "write_analysis",
     "write_config",
     "write_demos",
@@ -125,6 +128,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Writes ``data`` to ``path`` atomically (see :func:`atomic_path`)."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
@@ -504,6 +513,60 @@ def mark_done(summary: dict[str, Any], step: str) -> None:
     """Removes ``step`` from the summary's list of post-run steps still to do."""
     if step in summary.get("pending", []):
         summary["pending"] = [p for p in summary["pending"] if p != step]
+
+
+#: How deep a packed run folder's files may lie (``search/x.csv`` is 2).
+_PACK_DEPTH = 3
+
+
+def pack_run_folder(path: str | Path, *, checkpoints: bool = False) -> dict[str, bytes]:
+    """The files of a run folder as ``{relative/posix/name: bytes}``, to move a run
+    between machines (a sweep's Ray task sends its run back this way).
+
+    Lock files are left out, and ``checkpoints/`` unless ``checkpoints``.
+    """
+    path = Path(path)
+    files: dict[str, bytes] = {}
+    for entry in sorted(path.rglob("*")):
+        relative = entry.relative_to(path)
+        if not entry.is_file() or entry.is_symlink():
+            continue
+        if relative.name in (LOCK_NAME, _OWNER_NAME) or relative.name.endswith(".tmp"):
+            continue
+        if relative.parts[0] == "checkpoints" and not checkpoints:
+            continue
+        if len(relative.parts) <= _PACK_DEPTH:
+            files[relative.as_posix()] = entry.read_bytes()
+    return files
+
+
+def unpack_run_folder(files: Mapping[str, bytes], path: str | Path) -> None:
+    """Writes what :func:`pack_run_folder` gave into the folder ``path``, each file
+    atomically.
+
+    Raises:
+        RunFolderError: A name that is not a plain relative path inside the folder
+            (absolute, ``..``, a backslash, too deep, or a lock file's name).
+    """
+    path = Path(path)
+    for name in files:
+        parts = name.split("/")
+        if (
+            not name
+            or name.startswith("/")
+            or "\\" in name
+            or any(part in ("", ".", "..") for part in parts)
+            or len(parts) > _PACK_DEPTH
+            or parts[-1] in (LOCK_NAME, _OWNER_NAME)
+        ):
+            raise RunFolderError(
+                f"Refusing to unpack {name!r} into {str(path)!r}: not a plain file "
+                "name inside the run folder."
+            )
+    for name, data in files.items():
+        target = path.joinpath(*name.split("/"))
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(target, data)
 
 
 def free_stem(folder: Path, stem: str) -> str:

@@ -17,6 +17,7 @@ done, so an interruption there never loses the search.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import sys
@@ -56,9 +57,10 @@ from lfbd.run_folder import (
     write_config,
     write_demos,
     write_search_outputs,
+    write_search_results,
     write_summary,
 )
-from lfbd.trajectories import TrajectoryBatch
+from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 from lfbd.trajectory_files import load_demos
 
 __all__ = [
@@ -84,6 +86,7 @@ def run(
     save: bool = True,
     overwrite: bool = False,
     allow_import_targets: bool = False,
+    callbacks: Sequence[Callback] = (),
 ) -> Run:
     """Runs one LfBD experiment.
 
@@ -101,6 +104,8 @@ def run(
             it a folder that holds files is refused.
         allow_import_targets: Let the config name ``"module:attr"`` import targets
             besides registered plugins (configs you wrote yourself only).
+        callbacks: :class:`~lfbd.callbacks.Callback` objects watching the run, after
+            the built-ins and the config's ``callbacks``.
 
     Returns:
         The finished :class:`Run`.
@@ -149,8 +154,8 @@ def run(
         if folder is not None:
             write_config(config, folder.path)
             write_demos(demos, folder.path / "demos.npz")
-        callbacks = _callbacks(config, progress=progress, save=save)
-        return _drive(components, state, folder, callbacks, started)
+        chosen = [*_callbacks(config, progress=progress, save=save), *callbacks]
+        return _drive(components, state, folder, chosen, started)
     finally:
         if folder is not None:
             folder.release()
@@ -162,6 +167,7 @@ def resume(
     progress: bool = True,
     trust_checkpoint: bool = False,
     allow_import_targets: bool = False,
+    callbacks: Sequence[Callback] = (),
 ) -> Run:
     """Continues the run in ``path`` from its newest intact checkpoint.
 
@@ -172,6 +178,8 @@ def resume(
 
     A checkpoint is a pickle, and is unpickled only when it carries this user's
     signature (see :mod:`lfbd.checkpoints`), unless ``trust_checkpoint``.
+
+    ``callbacks`` are added to the run's own, as for :func:`run`.
 
     Raises:
         lfbd.checkpoints.CheckpointError: The folder holds no intact checkpoint of
@@ -215,8 +223,8 @@ def resume(
             f"lfbd: resuming {config.name} from {checkpoint.name} "
             f"({state.evaluations} evaluations done)."
         )
-        callbacks = _callbacks(config, progress=progress, save=True)
-        return _drive(components, state, folder, callbacks, started)
+        chosen = [*_callbacks(config, progress=progress, save=True), *callbacks]
+        return _drive(components, state, folder, chosen, started)
     finally:
         folder.release()
 
@@ -353,8 +361,8 @@ def _drive(
     )
     pending = [
         step
-        for step in ("analysis", "plots")
-        if getattr(config, step) and (step == "analysis" or path is not None)
+        for step in ("constraints", "analysis", "plots")
+        if getattr(config, step) and (step != "plots" or path is not None)
     ]
     if interrupted:
         pending = []  # the search itself is unfinished: resume first
@@ -376,6 +384,14 @@ def _drive(
     try:
         if interrupted_writing:
             raise KeyboardInterrupt
+        if config.constraints:
+            step = "constraints"
+            start = time.perf_counter()
+            result.summary["constraints"] = check_constraints(result, path)
+            pending.remove("constraints")
+            timing["constraints_s"] = time.perf_counter() - start
+            if path is not None:
+                write_summary(result.summary, path)
         if config.analysis:
             step = "analysis"
             from lfbd.analysis import analyse
@@ -398,10 +414,15 @@ def _drive(
     except KeyboardInterrupt:
         if path is None:
             raise RunInterrupted(None, f"Interrupted during the {step}.") from None
-        finish = " && ".join(
-            {"analysis": f"lfbd analyse {path}", "plots": f"lfbd plot {path}"}[p]
-            for p in pending
-        )
+        commands = {
+            "constraints": " && ".join(
+                f"lfbd search {path} --constraint '{json.dumps(c.model_dump())}'"
+                for c in config.constraints
+            ),
+            "analysis": f"lfbd analyse {path}",
+            "plots": f"lfbd plot {path}",
+        }
+        finish = " && ".join(commands[p] for p in pending)
         raise RunInterrupted(
             path,
             f"Interrupted during the {step}; the search is complete and saved in "
@@ -415,9 +436,85 @@ def _drive(
     return result
 
 
+def check_constraints(run: Run, path: Path | None = None) -> dict[str, dict[str, int]]:
+    """Re-simulates every elite of ``run`` in each of its config's ``constraints``,
+    on an evaluator of the run's kind (its Ray workers, say).
+
+    With a run folder ``path``, each environment's valid elites are written as
+    ``search/constraint-<name>.csv`` / ``.json`` (and ``.png`` when the run
+    plots), as ``lfbd search RUN --constraint NAME`` writes them.
+
+    Returns:
+        Per environment (named by its registry name, ``-2``, ``-3``, ... for a
+        repeated one): ``elites`` re-simulated, ``valid_solutions`` valid there,
+        ``valid_in_both`` valid in the run's environment too, ``valid_only_there``
+        and ``valid_only_here``.
+    """
+    from lfbd import search
+
+    config = run.config
+    factory = plugins.load("evaluators", config.evaluator.name)
+    figures: dict[str, dict[str, int]] = {}
+    for section in config.constraints:
+        label, k = section.name, 2
+        while label in figures:
+            label, k = f"{section.name}-{k}", k + 1
+        spec = EnvironmentSpec(section.name, section.kwargs)
+        with factory(spec, **config.evaluator.kwargs) as evaluator:
+            frame, rollouts = search.resimulate_in(run, spec, evaluator=evaluator)
+        here = frame["valid"].to_numpy(dtype=bool)
+        there = frame["constraint_valid"].to_numpy(dtype=bool)
+        figures[label] = {
+            "elites": len(frame),
+            "valid_solutions": int(there.sum()),
+            "valid_in_both": int((here & there).sum()),
+            "valid_only_there": int((there & ~here).sum()),
+            "valid_only_here": int((here & ~there).sum()),
+        }
+        if path is None:
+            continue
+        found = search.valid_there(frame)
+        stem = write_search_results(path / "search", f"constraint-{label}", found)
+        if config.plots:
+            from lfbd.plots import plot_search, plot_transfer
+
+            order = frame.index.get_indexer(found.index)
+            valid_states = [rollouts.states[i] for i in order]
+            title = f"{len(found)} of {len(frame)} elites valid in {label}"
+            environment = spec.make()
+            plot_search(
+                environment,
+                valid_states,
+                path / "search" / f"{stem}.png",
+                values=found["constraint_reward"].to_numpy(),
+                value_label="reward there",
+                title=title,
+            )
+            plot_transfer(
+                run,
+                environment,
+                valid_states,
+                path / "search" / f"{stem}-side-by-side.png",
+                title=f"{config.name}: {title}",
+            )
+    return figures
+
+
 def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryBatch:
-    """The environment's demonstrations, or the user's from ``demos.path``."""
+    """The environment's demonstrations, the user's from ``demos.path`` or those of
+    the environment ``demos.environment``."""
     if config.demos is None:
         return environment.demos()
-    demos = load_demos(config.demos.path, environment.state_dim)
-    return TrajectoryBatch.from_list(demos)
+    if config.demos.path is not None:
+        demos = load_demos(config.demos.path, environment.state_dim)
+        return TrajectoryBatch.from_list(demos)
+    section = config.demos.environment
+    assert section is not None  # DemosSection holds exactly one source
+    source = EnvironmentSpec(section.name, section.kwargs).make()
+    if source.state_dim != environment.state_dim:
+        raise ConfigError(
+            f"demos.environment = {section.name!r} has {source.state_dim}-D states; "
+            f"environment {config.environment.name!r} has {environment.state_dim}-D "
+            "states."
+        )
+    return as_trajectory_batch(source.demos())

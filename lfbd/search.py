@@ -8,6 +8,7 @@ returns a pandas DataFrame of elites in the layout of ribs' ``ArchiveDataFrame``
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
@@ -16,8 +17,9 @@ import numpy as np
 import pandas as pd
 from pydantic import ValidationError
 
-from lfbd.config import PluginSection, check_plugin_section
-from lfbd.envs import Environment, EnvironmentSpec
+from lfbd.config import check_plugin_section, environment_section
+from lfbd.envs import Environment, EnvironmentSpec, Rollouts
+from lfbd.evaluators import Evaluator
 from lfbd.run_folder import Run, resimulate
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_trajectory, validate_trajectory
@@ -29,9 +31,12 @@ __all__ = [
     "by_likelihood",
     "closest_to_demo",
     "code_distances",
+    "constraint_spec",
     "measures",
+    "resimulate_in",
     "solutions",
     "trajectories",
+    "valid_there",
 ]
 
 #: Distances between codes that :func:`closest_to_demo` understands.
@@ -83,7 +88,9 @@ def as_environment(
     *,
     allow_import_targets: bool = False,
 ) -> Environment:
-    """An environment from itself, a spec, a registry name or ``{name: ..., **kw}``.
+    """An environment from itself, a spec, a registry name, an experiment's name
+    (the environment that experiment runs, e.g. ``franka-multimodal``) or ``{name:
+    ..., **kw}``.
 
     A name (or mapping) is checked like a config section: registered environments
     only, unless ``allow_import_targets``; its keys against the environment's
@@ -91,59 +98,122 @@ def as_environment(
     """
     if isinstance(environment, Environment):
         return environment
+    return constraint_spec(
+        environment, allow_import_targets=allow_import_targets
+    ).make()
+
+
+def constraint_spec(
+    environment: Environment | EnvironmentSpec | str | Mapping,
+    *,
+    allow_import_targets: bool = False,
+) -> EnvironmentSpec:
+    """The spec of a constraint environment given as in :func:`as_environment`
+    (what an evaluator needs to build it on its workers); an environment object
+    has no spec and is refused."""
     if isinstance(environment, EnvironmentSpec):
-        return environment.make()
-    if isinstance(environment, str):
-        environment = {"name": environment}
-    if not isinstance(environment, Mapping):
+        return environment
+    if isinstance(environment, Environment):
         raise ValueError(
-            "A constraint environment is a registry name or a mapping "
-            f"{{name: ..., ...}}, not a {type(environment).__name__} ({environment!r})."
-        )
-    if "name" not in environment:
-        raise ValueError(
-            f"The constraint environment {dict(environment)!r} names no environment "
-            "('name' is missing)."
+            "An environment object cannot be rebuilt on workers; give its spec, "
+            "registry name or {name: ..., ...} mapping."
         )
     try:
-        section = PluginSection(**{str(k): v for k, v in environment.items()})
-    except ValidationError as error:
-        raise ValueError(
-            f"Constraint environment {dict(environment)!r}: {error.errors()[0]['msg']}."
-        ) from error
+        section = environment_section(environment)
+    except (ValueError, ValidationError) as error:
+        reason = (
+            error.errors()[0]["msg"] if isinstance(error, ValidationError) else error
+        )
+        raise ValueError(f"Constraint environment: {reason}.") from error
     check_plugin_section(
         "environments",
         section,
         "constraint",
         allow_import_targets=allow_import_targets,
     )
-    return EnvironmentSpec(section.name, section.kwargs).make()
+    return EnvironmentSpec(section.name, section.kwargs)
 
 
-def by_constraint(
-    run: Run, environment: Environment | EnvironmentSpec | str | Mapping[str, Any]
-) -> pd.DataFrame:
-    """Elites still valid in a modified environment (a new constraint).
+def resimulate_in(
+    run: Run,
+    environment: Environment | EnvironmentSpec | str | Mapping[str, Any],
+    *,
+    evaluator: Evaluator | None = None,
+) -> tuple[pd.DataFrame, Rollouts]:
+    """Every elite of ``run`` re-simulated in another environment, with its seed.
 
-    Every elite is re-simulated in ``environment`` (an environment, a spec, a registry
-    name such as ``"planning-second-obstacle"`` or ``{"name": ..., **kwargs}``).
+    Args:
+        run: A loaded run.
+        environment: As for :func:`as_environment`.
+        evaluator: Where the rollouts run, built on ``environment``'s spec (Ray
+            actors, say); by default in this process.
 
     Returns:
-        The elites valid there, with ``constraint_reward`` (their reward in the new
-        environment), ordered by it, best first.
+        The whole archive frame with ``constraint_valid`` and ``constraint_reward``
+        columns, and the ``n`` rollouts in the frame's order.
+
+    Raises:
+        ValueError: The environment takes another number of parameters.
     """
-    env = as_environment(environment)
     frame = _frame(run)
+    env = as_environment(environment)
     if env.param_dim != run.environment.param_dim:
         raise ValueError(
             f"The constraint environment takes {env.param_dim} parameters; the "
             f"archive's policies have {run.environment.param_dim}."
         )
+    if not np.array_equal(env.param_bounds, run.environment.param_bounds):
+        warnings.warn(
+            f"The constraint environment's parameter bounds "
+            f"{env.param_bounds.tolist()} differ from the run's "
+            f"{run.environment.param_bounds.tolist()}: are the parameters the same "
+            "thing in both (for the planning toy and the Franka arm, use the toy's "
+            "param_space: unit)?",
+            stacklevel=2,
+        )
     if frame.empty:
-        return frame.assign(constraint_reward=pd.Series(dtype=float))
-    rollouts = resimulate(env, solutions(frame), _rollout_seeds(frame))
-    frame = frame.assign(constraint_reward=rollouts.reward)[rollouts.valid]
-    return frame.sort_values("constraint_reward", ascending=False, kind="stable")
+        empty = TrajectoryBatch.from_array(np.empty((0, 1, env.state_dim)))
+        rollouts = Rollouts(empty, np.zeros(0), np.zeros(0, dtype=bool))
+    elif evaluator is not None:
+        seeds = _rollout_seeds(frame)
+        if seeds is None:
+            seeds = np.zeros(len(frame), dtype=np.uint64)
+        rollouts = evaluator.evaluate(solutions(frame), seeds)
+    else:
+        rollouts = resimulate(env, solutions(frame), _rollout_seeds(frame))
+    frame = frame.assign(
+        constraint_valid=rollouts.valid, constraint_reward=rollouts.reward
+    )
+    return frame, rollouts
+
+
+def by_constraint(
+    run: Run,
+    environment: Environment | EnvironmentSpec | str | Mapping[str, Any],
+    *,
+    evaluator: Evaluator | None = None,
+) -> pd.DataFrame:
+    """Elites still valid in a modified environment (a new constraint).
+
+    Every elite is re-simulated in ``environment`` (an environment, a spec, a registry
+    name such as ``"planning-second-obstacle"``, an experiment's name such as
+    ``"franka-multimodal"`` or ``{"name": ..., **kwargs}``), in this process or on
+    ``evaluator`` (see :func:`resimulate_in`).
+
+    Returns:
+        The elites valid there, with ``constraint_reward`` (their reward in the new
+        environment), ordered by it, best first.
+    """
+    frame, _ = resimulate_in(run, environment, evaluator=evaluator)
+    return valid_there(frame)
+
+
+def valid_there(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows of a :func:`resimulate_in` frame valid in the constraint
+    environment (without the ``constraint_valid`` column), best there first."""
+    kept = frame[frame["constraint_valid"].to_numpy(dtype=bool)]
+    kept = kept.drop(columns="constraint_valid")
+    return kept.sort_values("constraint_reward", ascending=False, kind="stable")
 
 
 def code_distances(

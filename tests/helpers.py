@@ -87,3 +87,18 @@ class DyingOnStartEnvironment(PlanningEnvironment):
             if raise_instead:
                 raise RuntimeError("no licence for this simulator")
             os._exit(1)
+
+
+class SlowPlanningEnvironment(PlanningEnvironment):
+    """Planning that takes at least ``delay_s`` per batch (a slow simulator), so that
+    a test can act on a run while it goes on."""
+
+    def __init__(self, *, delay_s: float = 0.2, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.delay_s = float(delay_s)
+
+    def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
+        import time
+
+        time.sleep(self.delay_s)
+        return super().evaluate(params, seeds)

@@ -466,7 +466,7 @@ def test_a_damaged_run_folder_names_the_file(
             "constraint.radius is not a parameter",
         ),
         ("{obstacles: 2}", "'name' is missing"),
-        ("nowhere", "Unknown environment 'nowhere'"),
+        ("nowhere", "'nowhere' is neither a registered environment"),
     ],
 )
 def test_search_constraint_specs(finished_run, capsys, spec, message):

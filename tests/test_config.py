@@ -108,3 +108,46 @@ def test_base_files_merge(tmp_path):
     config = load_config(tmp_path / "b.yaml")
     assert config.name == "b" and config.evaluations == 10
     assert config.encoder.name == "gmm-topm" and config.encoder.kwargs == {"m": 3}
+
+
+def test_demos_from_another_environment_and_constraints_by_any_name():
+    config = load_config(
+        BASE,
+        [
+            "demos={environment: planning-second-obstacle}",
+            "constraints=[planning-second-obstacle, planning-upper, "
+            "{name: planning, n_states: 20}]",
+        ],
+    )
+    assert config.demos.environment.name == "planning-second-obstacle"
+    # An experiment's name stands for its environment section.
+    assert [(c.name, c.kwargs) for c in config.constraints] == [
+        ("planning-second-obstacle", {}),
+        ("planning", {"demos": "upper"}),
+        ("planning", {"n_states": 20}),
+    ]
+    assert load_config(config.to_dict()) == config  # round trip
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["demos={}"], r"demos takes exactly one of 'path' .* and 'environment'"),
+        (["demos={path: a.npz, environment: planning}"], r"exactly one"),
+        (["demos={environment: nope}"], r"demos.environment: 'nope' is neither"),
+        (
+            ["demos={environment: {name: nope}}"],
+            r"demos.environment.name: Unknown environment 'nope'",
+        ),
+        (
+            ["constraints=[planing]"],
+            r"constraints.0: 'planing' is neither a registered environment .* nor a "
+            r"known experiment \(did you mean 'planning'\?\)",
+        ),
+        (["constraints=[{n_states: 3}]"], r"constraints.0: .* names no environment"),
+        (["constraints=[{name: planning, n_stats: 3}]"], r"constraints.0.n_stats"),
+    ],
+)
+def test_bad_demos_and_constraints_are_named(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(BASE, overrides)

@@ -149,3 +149,55 @@ def test_other_encoders_archives_and_emitters(overrides):
     assert result.summary["evaluations"] == 4000
     assert len(result.archive) > 10
     assert set(result.archive.field_list) >= {"valid", "log_likelihood"}
+
+
+def test_constraints_are_checked_at_the_end_of_a_run(tmp_path):
+    out = tmp_path / "run"
+    run = lfbd.run(
+        "planning-multimodal",
+        overrides=[*SMALL, "constraints=[planning-second-obstacle]"],
+        out=out,
+        progress=False,
+    )
+    figures = run.summary["constraints"]["planning-second-obstacle"]
+    data = run.archive.data()
+    there = lfbd.envs.make("planning-second-obstacle").evaluate(data["solution"]).valid
+    assert figures == {
+        "elites": len(data["solution"]),
+        "valid_solutions": int(there.sum()),
+        "valid_in_both": int((there & data["valid"]).sum()),
+        "valid_only_there": int((there & ~data["valid"]).sum()),
+        "valid_only_here": int((~there & data["valid"]).sum()),
+    }
+    assert 0 < figures["valid_solutions"] < figures["elites"]
+    saved = json.loads((out / "summary.json").read_text())["constraints"]
+    assert saved == run.summary["constraints"]
+    found = pd.read_csv(out / "search" / "constraint-planning-second-obstacle.csv")
+    assert len(found) == figures["valid_solutions"]
+    for png in ("constraint-planning-second-obstacle", "-side-by-side"):
+        name = (
+            png if png.startswith("c") else f"constraint-planning-second-obstacle{png}"
+        )
+        assert (out / "search" / f"{name}.png").stat().st_size > 1000
+
+
+def test_demonstrations_from_another_environment(tmp_path):
+    second = lfbd.run(
+        "planning-multimodal",
+        overrides=[*SMALL, "demos={environment: planning-lower}", "plots=false"],
+        save=False,
+        progress=False,
+    )
+    lower = lfbd.envs.make("planning", demos="lower").demos()
+    np.testing.assert_array_equal(second.demos.states, lower.states)
+    with pytest.raises(lfbd.ConfigError, match="has 4-D states; environment"):
+        lfbd.run(
+            "planning-multimodal",
+            overrides=[
+                *SMALL,
+                "demos={environment: {name: gymnasium, id: CartPole-v1}}",
+            ],
+            out=tmp_path / "never",
+            progress=False,
+        )
+    assert not (tmp_path / "never").exists()

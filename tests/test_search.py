@@ -5,13 +5,19 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import lfbd
 from lfbd import search
 from lfbd.analysis import analyse, resample
 from lfbd.cli import main
-from lfbd.envs import PlanningEnvironment, SecondObstaclePlanningEnvironment
+from lfbd.envs import (
+    EnvironmentSpec,
+    PlanningEnvironment,
+    SecondObstaclePlanningEnvironment,
+)
+from lfbd.evaluators import LocalEvaluator
 from lfbd.trajectory_files import TrajectoryFileError, load_trajectory
 
 SMALL = ["evaluations=4000", "initial_samples=1000", "batch_size=500"]
@@ -33,6 +39,31 @@ def test_constraint_search_returns_only_elites_valid_there(run):
     assert found["constraint_reward"].is_monotonic_decreasing
     everything = search.by_constraint(run, {"name": "planning"})
     assert len(everything) == int(run.archive.data("valid").sum())
+
+
+def test_resimulation_on_an_evaluator_equals_the_in_process_one(run):
+    spec = EnvironmentSpec("planning-second-obstacle", {})
+    here, here_rollouts = search.resimulate_in(run, spec)
+    with LocalEvaluator(spec) as evaluator:
+        there, rollouts = search.resimulate_in(run, spec, evaluator=evaluator)
+    pd.testing.assert_frame_equal(here, there)
+    np.testing.assert_array_equal(rollouts.states.states, here_rollouts.states.states)
+    assert len(there) == len(run.archive) and there["constraint_valid"].dtype == bool
+    pd.testing.assert_frame_equal(
+        search.valid_there(there), search.by_constraint(run, spec)
+    )
+
+
+def test_an_experiment_name_stands_for_its_environment(run):
+    by_name = search.by_constraint(run, "planning-upper")  # the planning environment
+    assert len(by_name) == int(run.archive.data("valid").sum())
+    with pytest.raises(ValueError, match="'planing' is neither a registered"):
+        search.as_environment("planing")
+
+
+def test_parameters_with_other_bounds_are_flagged(run):
+    with pytest.warns(UserWarning, match="parameter bounds .* differ from the run's"):
+        search.by_constraint(run, {"name": "planning", "param_space": "unit"})
 
 
 def test_closest_to_a_demo_taken_from_the_archive_returns_that_elite_first(run):
@@ -191,3 +222,17 @@ def test_analysis_in_the_summary(run):
     assert len(coverage["per_demo_nearest_valid"]) == 28
     assert coverage["nearest_valid_mean"] <= coverage["closest_code_mean"]
     assert 0 < analysis["beyond_demonstrations"] < analysis["valid_elites"]
+
+
+@pytest.mark.slow
+def test_cli_constraint_search_on_ray_workers_matches_in_process(run, tmp_path):
+    out = str(tmp_path / "s")
+    for extra in ([], ["--workers", "2"]):
+        args = ["search", str(run.path), "--constraint", "planning-second-obstacle"]
+        assert main([*args, *extra, "--out", out]) == 0
+    local = pd.read_csv(tmp_path / "s" / "constraint-planning-second-obstacle.csv")
+    ray = pd.read_csv(tmp_path / "s" / "constraint-planning-second-obstacle-2.csv")
+    pd.testing.assert_frame_equal(local, ray)
+    import ray as ray_module
+
+    assert not ray_module.is_initialized()

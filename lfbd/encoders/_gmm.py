@@ -199,14 +199,18 @@ class GMMEncoderBase(Encoder):
         self.bic_ = bic
         self.n_features_in_ = batch.state_dim
         self._prepare()
-        k, d = self.gmm_.means_.shape
         self.bhattacharyya_ = bhattacharyya_matrix(
-            self.gmm_.means_,
-            _as_full(self.gmm_.covariances_, self.gmm_.covariance_type, k, d),
+            self.gmm_.means_, self.component_covariances()
         )
         _, demo_log_likelihood = self._assign(batch)
         self.reference_log_likelihood_ = float(demo_log_likelihood.max())
         return batch
+
+    def component_covariances(self) -> np.ndarray:
+        """``(k, d, d)`` covariance of every fitted mixture component, whatever the
+        ``covariance_type`` (for drawing the components, Fig. 14)."""
+        k, d = self.gmm_.means_.shape
+        return _as_full(self.gmm_.covariances_, self.gmm_.covariance_type, k, d)
 
     def _prepare(self) -> None:
         """The kernels' precomputed arrays, from the fitted mixture."""

@@ -2,9 +2,11 @@
 
 The policy is a clamped cubic B-spline with five control points; the first is the
 start and the last the goal, so the policy parameters are the three free control
-points, θ ∈ R^6 in [-5, 5]. A rollout samples the curve at ``n_states`` evenly spaced
-parameter values, so the whole batch is one matrix product with a fixed B-spline
-design matrix (scipy).
+points, θ ∈ R^6 in [-5, 5] (``param_space: coordinates``), or θ ∈ [0, 1]^6 mapped onto
+the workspace rectangle (``param_space: unit``, as the Franka experiment's, App. A.3,
+so that an archive trained here can be re-simulated on the arm, App. A.6). A rollout
+samples the curve at ``n_states`` evenly spaced parameter values, so the whole batch
+is one matrix product with a fixed B-spline design matrix (scipy).
 
 Task reward: ``-(path length) - collision_penalty * (fraction of path segments that
 hit an obstacle or leave the workspace)``. A path is *valid* when no segment hits an
@@ -12,7 +14,8 @@ obstacle and every state lies in the workspace.
 
 Demonstrations are cubic Bézier curves from start to goal that pass above
 (``upper``), below (``lower``) or both (``multimodal``) of the central obstacle,
-drawn with a fixed seed.
+drawn with a fixed seed. "Above" is the left of the direction from start to goal
+(``+y`` for the default start and goal); ``side_names`` renames the two sides.
 """
 
 from __future__ import annotations
@@ -76,7 +79,14 @@ class PlanningEnvironment(Environment):
         goal: ``(x, y)`` of the goal, the spline's last control point.
         obstacles: Circles ``(centre_x, centre_y, radius)``.
         workspace: ``((x_low, x_high), (y_low, y_high))``; leaving it is invalid.
-        param_range: ``(low, high)`` bound of every policy parameter.
+        param_space: ``coordinates``: the parameters are the free control points'
+            coordinates, each in ``param_range``; ``unit``: each in ``[0, 1]``,
+            mapped onto the workspace (``x`` onto its ``x`` range, ``y`` onto its
+            ``y`` range).
+        param_range: ``(low, high)`` bound of every policy parameter
+            (``coordinates`` only; default ``(-5, 5)``).
+        side_names: Mode labels of paths passing left / right of the first
+            obstacle, seen from the start towards the goal.
         collision_penalty: Reward penalty for a fully colliding path.
         demo_seed: Seed of the demonstration generator.
     """
@@ -94,7 +104,9 @@ class PlanningEnvironment(Environment):
         goal: Sequence[float] = (4.0, 0.0),
         obstacles: Sequence[Sequence[float]] = DEFAULT_OBSTACLES,
         workspace: Sequence[Sequence[float]] = ((-5.0, 5.0), (-5.0, 5.0)),
-        param_range: Sequence[float] = (-5.0, 5.0),
+        param_space: Literal["coordinates", "unit"] = "coordinates",
+        param_range: Sequence[float] | None = None,
+        side_names: Sequence[str] = ("above", "below"),
         collision_penalty: float = 10.0,
         demo_seed: int = 0,
     ) -> None:
@@ -119,9 +131,26 @@ class PlanningEnvironment(Environment):
         self.workspace = np.asarray(workspace, dtype=np.float64).reshape(2, 2)
         if np.any(self.workspace[:, 0] >= self.workspace[:, 1]):
             raise ValueError(f"workspace low must be < high, got {workspace}.")
-        low, high = (float(v) for v in param_range)
+        if param_space not in ("coordinates", "unit"):
+            raise ValueError(
+                f"param_space must be 'coordinates' or 'unit', got {param_space!r}."
+            )
+        if param_space == "unit" and param_range is not None:
+            raise ValueError(
+                "param_range applies to param_space 'coordinates'; with 'unit' every "
+                "parameter is in [0, 1]."
+            )
+        low, high = (float(v) for v in (param_range or (-5.0, 5.0)))
+        if param_space == "unit":
+            low, high = 0.0, 1.0
         if low >= high:
             raise ValueError(f"param_range low must be < high, got {param_range}.")
+        if len(side_names) != 2 or len(set(side_names)) != 2:
+            raise ValueError(
+                f"side_names must be two different labels, got {list(side_names)}."
+            )
+        self.param_space = param_space
+        self.side_names = (str(side_names[0]), str(side_names[1]))
         self.collision_penalty = float(collision_penalty)
         self.demo_seed = int(demo_seed)
         self.param_dim = 2 * (_N_CONTROL - 2)
@@ -131,15 +160,19 @@ class PlanningEnvironment(Environment):
     # -- policy ---------------------------------------------------------------
 
     def control_points(self, params: np.ndarray) -> np.ndarray:
-        """``(n, 3, 2)`` free control points of the splines (``params`` reshaped)."""
+        """``(n, 3, 2)`` free control points of the splines: ``params`` reshaped
+        (``coordinates``) or mapped onto the workspace (``unit``)."""
         params = self.check_params(params)
-        return params.reshape(len(params), _N_CONTROL - 2, 2)
+        free = params.reshape(len(params), _N_CONTROL - 2, 2)
+        if self.param_space == "unit":
+            low, high = self.workspace[:, 0], self.workspace[:, 1]
+            free = low + free * (high - low)
+        return free
 
     def spline_points(self, params: np.ndarray) -> np.ndarray:
         """``(n, 5, 2)`` control points: start, the three from ``params``, goal."""
-        params = self.check_params(params)
-        n = len(params)
-        free = params.reshape(n, _N_CONTROL - 2, 2)
+        free = self.control_points(params)
+        n = len(free)
         ends = (
             np.broadcast_to(self.start, (n, 1, 2)),
             np.broadcast_to(self.goal, (n, 1, 2)),
@@ -183,22 +216,31 @@ class PlanningEnvironment(Environment):
         ends &= np.linalg.norm(paths[:, -1] - self.goal, axis=1) <= 0.25
         return valid & ends
 
-    def passing_side(self, paths: np.ndarray) -> np.ndarray:
-        """``(n,)`` +1 where a path passes above the first obstacle, -1 below.
+    def _frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unit vectors along the start-to-goal direction and to its left."""
+        along = (self.goal - self.start) / np.linalg.norm(self.goal - self.start)
+        return along, np.array([-along[1], along[0]])
 
-        The side is the sign of the path's height relative to the obstacle centre at
-        the state horizontally closest to the centre.
+    def passing_side(self, paths: np.ndarray) -> np.ndarray:
+        """``(n,)`` +1 where a ``(n, T, 2)`` path passes left of the first obstacle
+        (above, for the default start and goal), -1 right of it.
+
+        The side is that of the state closest to the obstacle's centre along the
+        start-to-goal direction (horizontally, by default).
         """
         paths = np.asarray(paths, dtype=np.float64)
-        cx, cy = self.obstacles[0, :2]
-        nearest = np.nanargmin(np.abs(paths[..., 0] - cx), axis=1)
-        y = paths[np.arange(len(paths)), nearest, 1]
-        return np.where(y >= cy, 1, -1)
+        along, left = self._frame()
+        offsets = paths - self.obstacles[0, :2]
+        nearest = np.nanargmin(np.abs(offsets @ along), axis=1)
+        across = offsets[np.arange(len(paths)), nearest] @ left
+        return np.where(across >= 0, 1, -1)
 
     def modes(self, trajectories: TrajectoryBatch) -> np.ndarray:
-        """``(n,)`` ``"above"`` or ``"below"``: the side of the first obstacle."""
+        """``(n,)`` ``side_names[0]`` (``"above"``) or ``side_names[1]``
+        (``"below"``): the side of the first obstacle."""
         paths = as_trajectory_batch(trajectories).to_padded(fill=np.nan)
-        return np.where(self.passing_side(paths) > 0, "above", "below")
+        left, right = self.side_names
+        return np.where(self.passing_side(paths) > 0, left, right)
 
     # -- demonstrations -------------------------------------------------------
 
@@ -216,17 +258,21 @@ class PlanningEnvironment(Environment):
         return TrajectoryBatch.from_array(np.concatenate(chosen[self.demo_set]))
 
     def _bezier_demos(self, rng: np.random.Generator, side: int) -> np.ndarray:
+        """Bézier curves whose two inner control points lie on ``side`` (+1 left,
+        -1 right of the start-goal line), up to the workspace's edge."""
         demos: list[np.ndarray] = []
-        y_low, y_high = self.workspace[1]
-        span = self.goal[0] - self.start[0]
-        extreme = y_high if side > 0 else y_low
+        along, left = self._frame()
+        span = float(np.linalg.norm(self.goal - self.start))
+        extreme = side * self._reach(0.5 * (self.start + self.goal), side * left)
         for _ in range(1000 * self.n_demos_per_side):
             if len(demos) == self.n_demos_per_side:
                 break
-            x1 = self.start[0] + rng.uniform(0.0, 0.4) * span
-            x2 = self.goal[0] - rng.uniform(0.0, 0.4) * span
-            y1, y2 = extreme * rng.uniform(0.5, 1.0, size=2)
-            control = np.array([self.start, (x1, y1), (x2, y2), self.goal])
+            a1 = rng.uniform(0.0, 0.4) * span
+            a2 = rng.uniform(0.0, 0.4) * span
+            o1, o2 = extreme * rng.uniform(0.5, 1.0, size=2)
+            first = self.start + a1 * along + o1 * left
+            second = self.goal - a2 * along + o2 * left
+            control = np.array([self.start, first, second, self.goal])
             path = _bezier(control, self.n_states)
             _, valid, _ = self.score(path[None])
             if valid[0]:
@@ -237,6 +283,16 @@ class PlanningEnvironment(Environment):
                 "widen the workspace or move the obstacles."
             )
         return np.stack(demos)
+
+    def _reach(self, point: np.ndarray, direction: np.ndarray) -> float:
+        """How far from ``point`` the workspace extends along unit ``direction``."""
+        low, high = self.workspace[:, 0], self.workspace[:, 1]
+        steps = [
+            ((high if d > 0 else low)[i] - point[i]) / d
+            for i, d in enumerate(direction)
+            if abs(d) > 1e-12
+        ]
+        return float(min(steps))
 
     # -- plotting -------------------------------------------------------------
 

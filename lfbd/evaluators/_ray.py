@@ -223,7 +223,7 @@ class RayEvaluator(Evaluator):
             workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         )
         self._actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RolloutWorker)
-        self._actors = [self._new_actor() for _ in range(self.workers)]
+        self._actors: list[Any] = [self._new_actor() for _ in range(self.workers)]
         self._cpu_time = 0.0
         try:
             ray.get([actor.pid.remote() for actor in self._actors])
@@ -269,9 +269,18 @@ class RayEvaluator(Evaluator):
         results: list[Rollouts | None] = [None] * len(bounds)
         in_flight: dict[Any, tuple[int, int]] = {}  # ref -> (chunk, actor slot)
         load = [0] * self.workers
+        self._refill()
 
         while pending or in_flight:
+            if not any(actor is not None for actor in self._actors):
+                raise EvaluationError(
+                    f"Every rollout actor was lost (their nodes died) and the "
+                    f"cluster has no free CPU to replace them; {len(pending)} chunks "
+                    "of this batch are left."
+                )
             for slot in range(self.workers):
+                if self._actors[slot] is None:  # lost with its node, not replaced
+                    continue
                 while pending and load[slot] < self.inflight_per_worker:
                     chunk = pending.popleft()
                     a, b = bounds[chunk]
@@ -308,20 +317,38 @@ class RayEvaluator(Evaluator):
         return Rollouts.concatenate([r for r in results if r is not None])
 
     def _replace(self, slot: int) -> None:
-        """Replaces the actor of ``slot`` unless a newer one already took its place."""
+        """Replaces the actor of ``slot`` unless a newer one already took its place.
+
+        When the cluster has no free CPU for a replacement (its node is gone), the
+        slot is left empty and the batch goes on with the other actors;
+        :meth:`evaluate` refills empty slots when CPUs come back.
+        """
         actor = self._actors[slot]
+        if actor is None:
+            return
         try:
             alive = self._ray.get(actor.pid.remote(), timeout=5)
         except Exception:
             alive = None
         if alive is None:
             self._ray.kill(actor, no_restart=True)
-            self._actors[slot] = self._new_actor()
+            self._actors[slot] = self._new_actor() if self._cpu_free() else None
+
+    def _cpu_free(self) -> bool:
+        return self._ray.available_resources().get("CPU", 0.0) >= 1.0
+
+    def _refill(self) -> None:
+        """Starts actors in empty slots while the cluster has a CPU free."""
+        for slot, actor in enumerate(self._actors):
+            if actor is None and self._cpu_free():
+                self._actors[slot] = self._new_actor()
 
     def close(self) -> None:
         """Stops the actors; shuts down Ray if this evaluator started it."""
         ray = self._ray
         for actor in getattr(self, "_actors", []):
+            if actor is None:
+                continue
             with contextlib.suppress(Exception):  # an actor that is already gone
                 ray.kill(actor, no_restart=True)
         self._actors = []

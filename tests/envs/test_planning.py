@@ -118,6 +118,9 @@ def test_second_obstacle_variant_invalidates_paths_through_it():
         ({"n_states": 1}, "n_states"),
         ({"param_range": (5, -5)}, "param_range"),
         ({"obstacles": [(0, 0, -1)]}, "radius"),
+        ({"param_space": "unit", "param_range": (0, 1)}, "param_range applies"),
+        ({"param_space": "polar"}, "param_space must be"),
+        ({"side_names": ("a", "a")}, "side_names must be two different"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, message):
@@ -128,3 +131,36 @@ def test_bad_arguments_are_named(kwargs, message):
 def test_params_of_wrong_shape_are_refused(env):
     with pytest.raises(ValueError, match=r"expected \(n, 6\)"):
         env.evaluate(np.zeros((3, 5)))
+
+
+def test_unit_parameters_map_onto_the_workspace():
+    workspace = ((0.3, 0.8), (-0.4, 0.4))
+    env = PlanningEnvironment(param_space="unit", workspace=workspace)
+    np.testing.assert_array_equal(env.param_bounds, np.tile([0.0, 1.0], (6, 1)))
+    corners = np.array([[0, 0, 1, 1, 0.5, 0.25]])
+    np.testing.assert_allclose(
+        env.control_points(corners), [[[0.3, -0.4], [0.8, 0.4], [0.55, -0.2]]]
+    )
+    coordinates = PlanningEnvironment(workspace=workspace, param_range=(-1, 1))
+    same = coordinates.control_points(env.control_points(corners).reshape(1, 6))
+    np.testing.assert_allclose(
+        env.paths(corners), coordinates.paths(same.reshape(1, 6))
+    )
+
+
+def test_sides_and_demonstrations_follow_the_start_to_goal_direction():
+    # The Franka table's layout: from (0.55, -0.3) to (0.55, 0.3), so "left" is -x.
+    env = PlanningEnvironment(
+        start=(0.55, -0.3),
+        goal=(0.55, 0.3),
+        workspace=((0.3, 0.8), (-0.4, 0.4)),
+        obstacles=[(0.55, 0.0, 0.1)],
+        side_names=("near", "far"),
+        n_demos_per_side=5,
+    )
+    demos = env.demos()
+    assert env.modes(demos).tolist() == ["near"] * 5 + ["far"] * 5
+    x_at_middle = demos.to_padded()[:, env.n_states // 2, 0]
+    assert (x_at_middle[:5] < 0.45).all() and (x_at_middle[5:] > 0.65).all()
+    _, valid, _ = env.score(demos.to_padded())
+    assert valid.all()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import lfbd
@@ -126,3 +127,34 @@ def test_a_small_run_finds_valid_elites_on_both_sides(tmp_path):
     assert main(["render", str(tmp_path / "run"), "--elite", "0", "--valid-only"]) == 0
     gifs = list((tmp_path / "run").glob("*.gif"))
     assert gifs and gifs[0].stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_the_toy_to_robot_transfer_at_a_small_budget(tmp_path, capsys):
+    """App. A.6: train on the planning toy in the arm's workspace, re-simulate the
+    archive on the arm, at the end of the run and with `lfbd search`."""
+    from lfbd.cli import main
+
+    out = tmp_path / "transfer"
+    small = {"evaluations": 1500, "initial_samples": 1000, "batch_size": 250}
+    result = lfbd.run("planning-franka-workspace", overrides=small, out=out)
+    figures = result.summary["constraints"]["franka"]
+    assert figures["elites"] == len(result.archive)
+    assert 0 < figures["valid_in_both"] <= figures["valid_solutions"]
+    # The toy's parameters mean on the arm what they mean on the toy.
+    data = result.archive.data()
+    arm = FrankaEnvironment()
+    np.testing.assert_allclose(
+        arm.control_points(data["solution"]),
+        result.environment.control_points(data["solution"]),
+    )
+    assert result.environment.modes(result.demos).tolist() == arm.modes(
+        result.demos
+    ).tolist()
+    capsys.readouterr()
+    assert main(["search", str(out), "--constraint", "franka-multimodal"]) == 0
+    assert f"{figures['valid_solutions']} elites; wrote" in capsys.readouterr().out
+    by_command = pd.read_csv(out / "search" / "constraint-franka-multimodal.csv")
+    at_the_end = pd.read_csv(out / "search" / "constraint-franka.csv")
+    pd.testing.assert_frame_equal(by_command, at_the_end)
+    assert (out / "search" / "constraint-franka-side-by-side.png").is_file()
