@@ -80,6 +80,9 @@ def test_a_run_folder_travels_as_files(tmp_path):
 
 @pytest.mark.slow
 def test_an_embedded_cluster_gives_the_serial_results(tmp_path):
+    import ray
+
+    connected = ray.is_initialized()  # a test session's Ray is used, and left
     sweep = write_sweep(tmp_path)
     serial = run_sweep(sweep, out=tmp_path / "serial", log=lambda line: None)
     lines: list[str] = []
@@ -94,9 +97,7 @@ def test_an_embedded_cluster_gives_the_serial_results(tmp_path):
     again: list[str] = []
     run_sweep(sweep, out=tmp_path / "ray", ray_address="local", log=again.append)
     assert sum("already done" in line for line in again) == 4
-    import ray
-
-    assert not ray.is_initialized()
+    assert ray.is_initialized() == connected
 
 
 @pytest.fixture
@@ -107,6 +108,12 @@ def cluster(tmp_path, monkeypatch):
     pytest.importorskip("ray")
     import ray
     from ray.cluster_utils import Cluster
+
+    from lfbd.evaluators import init_local_ray
+
+    connected = ray.is_initialized()  # the test session's local Ray
+    if connected:
+        ray.shutdown()
 
     monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
     monkeypatch.setenv("PYTHONPATH", str(REPOSITORY))
@@ -139,6 +146,8 @@ def cluster(tmp_path, monkeypatch):
     finally:
         ray.shutdown()
         cluster.shutdown()
+        if connected:
+            init_local_ray(2, pythonpath=[REPOSITORY])
 
 
 @pytest.mark.slow
@@ -177,10 +186,14 @@ def test_a_sweep_survives_losing_a_node_while_it_runs_a_cell(tmp_path, cluster):
     pd.testing.assert_frame_equal(determined(serial), determined(results))
     for cell in ("m=4", "m=6"):
         for seed in (0, 1):
-            assert_same_archive(
-                lfbd.load_run(tmp_path / "serial" / "runs" / cell / f"seed{seed}"),
-                lfbd.load_run(tmp_path / "cluster" / "runs" / cell / f"seed{seed}"),
-            )
+            runs = [
+                lfbd.load_run(
+                    tmp_path / where / "runs" / cell / f"seed{seed}",
+                    allow_import_targets=True,
+                )
+                for where in ("serial", "cluster")
+            ]
+            assert_same_archive(*runs)
 
 
 @pytest.mark.slow
