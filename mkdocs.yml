@@ -33,6 +33,7 @@ nav:
       - Your own demonstrations: tutorials/own-demos.md
       - Reproducing the paper: tutorials/reproducing.md
       - Scaling out: tutorials/scaling.md
+      - Sweeps on a cluster: tutorials/cluster-sweeps.md
   - The VAE and the baselines: vae.md
   - Writing plugins:
       - Packaging and checks: writing-plugins.md

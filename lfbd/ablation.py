@@ -60,8 +60,12 @@ from lfbd.run_folder import is_finished, read_summary
 __all__ = [
     "PlannedRun",
     "Sweep",
+    "execute",
+    "first_columns",
+    "limit_threads",
     "load_sweep",
     "plan",
+    "resolve",
     "run_sweep",
     "summarise",
     "sweep_names",
@@ -413,7 +417,7 @@ def run_sweep(
         with ProcessPoolExecutor(
             parallel,
             mp_context=get_context("spawn"),
-            initializer=_limit_threads,
+            initializer=limit_threads,
             initargs=(threads,),
         ) as pool:
             futures = {
@@ -438,7 +442,7 @@ def run_sweep(
     return results
 
 
-def _limit_threads(threads: int) -> None:
+def limit_threads(threads: int) -> None:
     """Caps a sweep worker's numba and BLAS/OpenMP threads, so that ``parallel``
     processes share the cores instead of each using all of them."""
     for name in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):

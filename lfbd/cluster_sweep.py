@@ -37,7 +37,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from lfbd.ablation import PlannedRun, execute, first_columns
+from lfbd.ablation import PlannedRun, execute, first_columns, limit_threads
 from lfbd.callbacks import Callback, RunContext
 from lfbd.checkpoints import countersign, list_checkpoints, signed_by_you
 from lfbd.config import ExperimentConfig, load_config
@@ -54,6 +54,14 @@ __all__ = ["run_on_cluster", "task_options"]
 _SNAPSHOT_FILES = ("config.yaml", "demos.npz")
 #: How often the driver looks for news from the tasks while it waits, seconds.
 _POLL_S = 0.5
+
+
+def _snapshot_of(path: Path, checkpoint: Path) -> dict[str, bytes]:
+    """What a run folder needs to be resumed elsewhere: its config, its
+    demonstrations and one checkpoint, as packed files."""
+    files = {name: (path / name).read_bytes() for name in _SNAPSHOT_FILES}
+    files[f"checkpoints/{checkpoint.name}"] = checkpoint.read_bytes()
+    return files
 
 
 class _SnapshotStore:
@@ -85,9 +93,7 @@ class _SnapshotStore:
             return None
         if not all((path / name).is_file() for name in _SNAPSHOT_FILES):
             return None
-        files = {name: (path / name).read_bytes() for name in _SNAPSHOT_FILES}
-        files[f"checkpoints/{newest[0].name}"] = newest[0].read_bytes()
-        return files
+        return _snapshot_of(path, newest[0])
 
     def put(self, key: str, files: dict[str, bytes]) -> None:
         """Writes a task's snapshot: its checkpoint countersigned, the older ones
@@ -133,9 +139,7 @@ class _ShipCheckpoints(Callback):
             return
         import ray
 
-        files = {name: (run.path / name).read_bytes() for name in _SNAPSHOT_FILES}
-        files[f"checkpoints/{newest[0].name}"] = newest[0].read_bytes()
-        ray.get(self.store.put.remote(self.key, files))
+        ray.get(self.store.put.remote(self.key, _snapshot_of(run.path, newest[0])))
         self.sent = newest[0].name
 
 
@@ -151,6 +155,9 @@ def _run_task(
     files (none for a failed run)."""
     import ray
 
+    # numba and BLAS threads: the CPUs this task holds, not all of the node's.
+    cpus = ray.get_runtime_context().get_assigned_resources().get("CPU", 1.0)
+    limit_threads(max(1, int(cpus)))
     node = ray.get_runtime_context().get_node_id()[:8]
     scratch = Path(tempfile.mkdtemp(prefix="lfbd-sweep-"))
     try:
@@ -201,20 +208,28 @@ def task_options(resources: Mapping[str, float], max_retries: int) -> dict[str, 
     return options
 
 
+def _cpus(config: ExperimentConfig, resources: Mapping[str, float]) -> float:
+    """CPUs a run occupies: its task's, plus its rollout actors' if it has any."""
+    need = float(resources.get("CPU", 1))
+    if config.evaluator.name == "ray":
+        need += float(config.evaluator.kwargs.get("workers") or 0)
+    return need
+
+
 def _check_fits(
     config: ExperimentConfig, resources: Mapping[str, float], total_cpus: float
 ) -> str:
     """Why a run cannot be placed on the cluster, or ``""``."""
-    need = float(resources.get("CPU", 1))
-    if config.evaluator.name == "ray":
-        workers = config.evaluator.kwargs.get("workers")
-        if workers is None:
-            return (
-                "its evaluator is 'ray' without evaluator.workers: inside a sweep "
-                "task it would start one actor per CPU of the whole cluster; name "
-                "evaluator.workers"
-            )
-        need += float(workers)
+    if (
+        config.evaluator.name == "ray"
+        and config.evaluator.kwargs.get("workers") is None
+    ):
+        return (
+            "its evaluator is 'ray' without evaluator.workers: inside a sweep task "
+            "it would start one actor per CPU of the whole cluster; name "
+            "evaluator.workers"
+        )
+    need = _cpus(config, resources)
     if need > total_cpus:
         return (
             f"it needs {need:g} CPUs (resources_per_run plus its rollout workers), "
@@ -298,23 +313,32 @@ def run_on_cluster(
             )
         )
         task = ray.remote(_run_task).options(**task_options(resources, max_retries))
-        pending = {
-            task.remote(
-                config.to_dict(),
-                planned,
-                f"{planned.label}/seed{planned.seed}",
-                store,
-                allow_import_targets,
-            ): (i, planned)
-            for i, planned, config in placeable
-        }
-        while pending:
+        queue = list(placeable)
+        pending: dict[Any, tuple[int, PlannedRun, float]] = {}
+        while queue or pending:
+            # Only what the cluster can run now is submitted: a task waiting in
+            # Ray's queue would be handed the CPU its running neighbour lends
+            # while it briefly waits on the store, and start a fresh worker.
+            free = float(ray.cluster_resources().get("CPU", 0)) - sum(
+                cpus for _, _, cpus in pending.values()
+            )
+            while queue and (not pending or _cpus(queue[0][2], resources) <= free):
+                i, planned, config = queue.pop(0)
+                ref = task.remote(
+                    config.to_dict(),
+                    planned,
+                    f"{planned.label}/seed{planned.seed}",
+                    store,
+                    allow_import_targets,
+                )
+                pending[ref] = (i, planned, _cpus(config, resources))
+                free -= pending[ref][2]
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=_POLL_S)
             for key, message in ray.get(store.drain.remote()):
                 i, planned = names[key]
                 _say(log, i, total, planned, message)
             for ref in ready:
-                i, planned = pending.pop(ref)
+                i, planned, _ = pending.pop(ref)
                 rows[i] = _collect(ray, ref, planned)
                 status = rows[i]["status"]
                 detail = f": {rows[i]['error']}" if rows[i].get("error") else ""

@@ -15,8 +15,11 @@ import yaml
 import lfbd
 from lfbd.checkpoints import (
     CheckpointError,
+    CheckpointSignatureError,
+    countersign,
     latest_checkpoint,
     list_checkpoints,
+    signed_by_you,
     write_checkpoint,
 )
 from tests.helpers import assert_same_archive
@@ -139,6 +142,24 @@ def test_checkpoint_files(tmp_path):
         latest_checkpoint(folder, warn=lambda _: None)
     with pytest.raises(CheckpointError, match="no checkpoint"):
         latest_checkpoint(tmp_path / "none")
+
+
+def test_a_checkpoint_from_another_machine_is_countersigned(tmp_path, monkeypatch):
+    mine = write_checkpoint(tmp_path / "mine", 1, {"i": 1}, identity="abc")
+    monkeypatch.setenv("LFBD_CONFIG_DIR", str(tmp_path / "elsewhere"))
+    theirs = write_checkpoint(tmp_path / "theirs", 1, {"i": 1}, identity="abc")
+    assert signed_by_you(theirs, identity="abc")  # there, by its own key
+    monkeypatch.undo()
+    assert signed_by_you(mine, identity="abc") and not signed_by_you(mine, "xyz")
+    assert not signed_by_you(theirs)
+    with pytest.raises(CheckpointSignatureError):
+        latest_checkpoint(tmp_path / "theirs")
+    theirs.write_bytes(countersign(theirs.read_bytes(), "theirs"))
+    assert signed_by_you(theirs, identity="abc")
+    assert latest_checkpoint(tmp_path / "theirs")[0] == {"i": 1}
+    damaged = theirs.read_bytes()[:-3] + b"xyz"
+    with pytest.raises(CheckpointError, match="theirs is corrupt"):
+        countersign(damaged, "theirs")
 
 
 def test_stray_files_are_ignored_with_a_warning(tmp_path):

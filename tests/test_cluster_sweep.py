@@ -263,3 +263,43 @@ def lfbd_nodes_alive() -> list:
     import ray
 
     return [n for n in ray.nodes() if n["Alive"]]
+
+
+@pytest.mark.slow
+def test_a_run_with_its_own_rollout_workers_joins_the_cluster(tmp_path, capsys):
+    from lfbd.cli import main
+
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(
+        """name: rollouts
+base: planning-multimodal
+cells:
+  - {label: local}
+  - {label: on-actors, evaluator: {name: ray, workers: 1}}
+  - {label: no-workers, evaluator: {name: ray}}
+seeds: [0]
+set: {evaluations: 3000, initial_samples: 1000, plots: false}
+"""
+    )
+    code = main(
+        [
+            "ablate",
+            str(sweep),
+            "--ray-address",
+            "local",
+            "--parallel",
+            "2",
+            "--out",
+            str(tmp_path / "out"),
+        ]
+    )
+    assert code == 1  # one run could not be placed
+    err = capsys.readouterr().err
+    assert (
+        "no-workers seed 0 failed: no-workers seed 0 cannot run on this cluster" in err
+    )
+    assert "name evaluator.workers" in err
+    results = pd.read_csv(tmp_path / "out" / "results.csv").set_index("cell")
+    assert results.loc["on-actors", "evaluator"] == "ray"
+    for column in ("total_solutions", "valid_solutions", "qd_score"):
+        assert results.loc["local", column] == results.loc["on-actors", column]
