@@ -35,6 +35,7 @@ nav:
       - Scaling out: tutorials/scaling.md
       - Sweeps on a cluster: tutorials/cluster-sweeps.md
   - The VAE and the baselines: vae.md
+  - The Franka arm: franka.md
   - Writing plugins:
       - Packaging and checks: writing-plugins.md
       - Plugin contracts: contracts.md

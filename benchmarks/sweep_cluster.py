@@ -8,8 +8,10 @@ in this process, one run after another, and once on the cluster, checks that bot
 give the same results, and prints
 
 - the serial wall time, the cluster wall time and the efficiency
-  ``serial / (nodes x cluster wall)`` (1.0: the nodes never wait and Ray costs
-  nothing);
+  ``serial / (nodes x cluster wall)``, where ``serial`` is the sweep run in this
+  process on one CPU (threads limited to 1: one node's worth of compute; 1.0 means
+  the nodes never wait and Ray costs nothing), and the cluster's speed against the
+  same serial sweep on this whole 2-core machine;
 - a projection for the highway rows of Tables 2-3 (18 runs) on N nodes from a
   highway run's measured cost (``--highway-run-min``, minutes per run on 2 CPUs).
 
@@ -17,6 +19,7 @@ It prints a table and, last, one JSON line with every figure::
 
     python benchmarks/sweep_cluster.py
     python benchmarks/sweep_cluster.py --evaluations 20000   # a quick look
+    python benchmarks/sweep_cluster.py --profile paper --seeds 0   # longer runs
 """
 
 from __future__ import annotations
@@ -29,21 +32,22 @@ import tempfile
 import time
 from pathlib import Path
 
-from lfbd.ablation import load_sweep, run_sweep
+from lfbd.ablation import limit_threads, load_sweep, run_sweep
 
 DETERMINED = ["cell", "seed", "status", "total_solutions", "valid_solutions"]
 
 
-def _sweep(evaluations: int | None):
+def _sweep(evaluations: int | None, profile: str = "hashed", seeds=None):
     sweep = load_sweep("encodings")
     cells = [e for e in sweep.grid["experiment"] if not e.endswith("-vae")]
-    update = {"grid": {"experiment": cells}, "set": {"plots": False}}
+    settings: dict = {"plots": False}
+    if profile == "paper":
+        settings["archive"] = {"name": "cvt", "centroids": 10000}
     if evaluations is not None:
-        update["set"] = {
-            "plots": False,
-            "evaluations": evaluations,
-            "initial_samples": evaluations // 10,
-        }
+        settings.update(evaluations=evaluations, initial_samples=evaluations // 10)
+    update = {"grid": {"experiment": cells}, "set": settings}
+    if seeds is not None:
+        update["seeds"] = seeds
     return sweep.model_copy(update=update)
 
 
@@ -51,6 +55,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nodes", type=int, default=2)
     parser.add_argument("--evaluations", type=int, default=None)
+    parser.add_argument(
+        "--profile",
+        choices=["hashed", "paper"],
+        default="hashed",
+        help="the runs' archive: hashed (about 1 s per run) or the paper profile, "
+        "a CVT archive of 10^4 cells (about 22 s per run, most of it its centroids)",
+    )
+    parser.add_argument("--seeds", type=int, nargs="+", default=None)
     parser.add_argument(
         "--highway-run-min",
         type=float,
@@ -62,10 +74,15 @@ def main() -> None:
     import ray
     from ray.cluster_utils import Cluster
 
-    sweep = _sweep(args.evaluations)
+    sweep = _sweep(args.evaluations, args.profile, args.seeds)
     runs = len(sweep.cell_overrides()) * len(sweep.seeds)
     with tempfile.TemporaryDirectory() as scratch:
         root = Path(scratch)
+        start = time.perf_counter()
+        run_sweep(sweep, out=root / "machine", log=lambda line: None)
+        machine_s = time.perf_counter() - start
+        # One node's worth: the same runs on one CPU (numba, BLAS, OpenMP threads).
+        limit_threads(1)
         start = time.perf_counter()
         serial = run_sweep(sweep, out=root / "serial", log=lambda line: None)
         serial_s = time.perf_counter() - start
@@ -93,10 +110,18 @@ def main() -> None:
 
     same = determined(serial).equals(determined(distributed))
     efficiency = serial_s / (args.nodes * cluster_s)
-    print(f"{runs} planning runs ({len(sweep.cell_overrides())} cells x 3 seeds)")
-    print(f"serial, in this process     {serial_s:8.1f} s")
-    print(f"{args.nodes} nodes x 1 CPU, Ray tasks {cluster_s:8.1f} s")
-    print(f"efficiency                  {efficiency:8.2f}")
+    cells = len(sweep.cell_overrides())
+    print(
+        f"{runs} planning runs, {cells} cells x {len(sweep.seeds)} seeds, "
+        f"{args.profile} archive"
+    )
+    print(f"serial, this process, 2 CPUs  {machine_s:8.1f} s")
+    print(f"serial, this process, 1 CPU   {serial_s:8.1f} s  (one node's worth)")
+    print(f"{args.nodes} nodes x 1 CPU, Ray tasks   {cluster_s:8.1f} s")
+    print(
+        f"efficiency                    {efficiency:8.2f}  serial 1 CPU / nodes x wall"
+    )
+    print(f"against the whole machine     {machine_s / cluster_s:8.2f}x")
     print(f"same results                {same}")
     projection = {}
     print(
@@ -110,8 +135,10 @@ def main() -> None:
         json.dumps(
             {
                 "runs": runs,
+                "profile": args.profile,
                 "nodes": args.nodes,
-                "serial_s": serial_s,
+                "serial_2cpu_s": machine_s,
+                "serial_1cpu_s": serial_s,
                 "cluster_s": cluster_s,
                 "efficiency": efficiency,
                 "same_results": bool(same),

@@ -392,17 +392,10 @@ def run_sweep(
     if ray_address is not None and todo:
         from lfbd.cluster_sweep import run_on_cluster
 
-        resolved = []
-        for i in todo:
-            config = resolve(sweep, planned[i], overrides, allow_import_targets)
-            if isinstance(config, dict):  # cannot run: skipped or failed
-                rows[i] = config
-                _log_row(log, i, len(planned), config)
-            else:
-                resolved.append((i, planned[i], config))
         rows.update(
             run_on_cluster(
-                resolved,
+                [(i, planned[i]) for i in todo],
+                lambda run: resolve(sweep, run, overrides, allow_import_targets),
                 total=len(planned),
                 address=ray_address,
                 parallel=parallel,

@@ -66,23 +66,18 @@ def _snapshot_of(path: Path, checkpoint: Path) -> dict[str, bytes]:
 
 class _SnapshotStore:
     """Body of the actor on the driver's node that keeps each unfinished run's
-    newest checkpoint in the run's folder of the sweep.
+    newest checkpoint in the run's folder of the sweep (``folder``, a path on the
+    driver's machine, named by each call), and the news for the driver's log."""
 
-    Args:
-        folders: ``{run key: (run folder, config identity)}``.
-    """
-
-    def __init__(self, folders: Mapping[str, tuple[str, str]]) -> None:
-        self.folders = {
-            key: (Path(p), identity) for key, (p, identity) in folders.items()
-        }
+    def __init__(self) -> None:
         self.news: list[tuple[str, str]] = []
         self._fresh: set[str] = set()
 
-    def snapshot(self, key: str) -> dict[str, bytes] | None:
+    def snapshot(self, key: str, folder: str, identity: str) -> dict[str, bytes] | None:
         """The run folder's config, demonstrations and newest checkpoint, when it
-        holds a checkpoint of the run's config signed with this user's key."""
-        path, identity = self.folders[key]
+        holds a checkpoint of the run's config ``identity`` signed with this user's
+        key."""
+        path = Path(folder)
         newest = list_checkpoints(path / "checkpoints")
         if not newest:
             return None
@@ -95,13 +90,12 @@ class _SnapshotStore:
             return None
         return _snapshot_of(path, newest[0])
 
-    def put(self, key: str, files: dict[str, bytes]) -> None:
-        """Writes a task's snapshot: its checkpoint countersigned, the older ones
-        removed (the newest two are kept)."""
-        path, _ = self.folders[key]
+    def put(self, key: str, folder: str, files: dict[str, bytes]) -> None:
+        """Writes a task's snapshot into ``folder``: its checkpoint countersigned,
+        the older ones removed (the newest two are kept)."""
+        path = Path(folder)
         if key not in self._fresh:  # the first snapshot of this session
-            folder = RunFolder.create(path, overwrite=True)
-            folder.release()
+            RunFolder.create(path, overwrite=True).release()
             self._fresh.add(key)
         for name, data in files.items():
             if name.startswith("checkpoints/"):
@@ -126,9 +120,10 @@ class _SnapshotStore:
 class _ShipCheckpoints(Callback):
     """Sends every new checkpoint of the run in a task to the snapshot store."""
 
-    def __init__(self, store: Any, key: str) -> None:
+    def __init__(self, store: Any, key: str, folder: str) -> None:
         self.store = store
         self.key = key
+        self.folder = folder
         self.sent: str | None = None
 
     def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
@@ -139,20 +134,22 @@ class _ShipCheckpoints(Callback):
             return
         import ray
 
-        ray.get(self.store.put.remote(self.key, _snapshot_of(run.path, newest[0])))
+        files = _snapshot_of(run.path, newest[0])
+        ray.get(self.store.put.remote(self.key, self.folder, files))
         self.sent = newest[0].name
 
 
 def _run_task(
     config: dict[str, Any],
     planned: PlannedRun,
-    key: str,
+    folder: str,
     store: Any,
     allow_import_targets: bool,
 ) -> tuple[dict[str, Any], dict[str, bytes]]:
     """Body of one run's task: the run in a scratch folder, resumed from the
-    store's snapshot if it has one; returns the results row and the folder's
-    files (none for a failed run)."""
+    store's snapshot of the sweep's run ``folder`` (on the driver) if it has one;
+    returns the results row and the scratch folder's files (none for a failed
+    run)."""
     import ray
 
     # numba and BLAS threads: the CPUs this task holds, not all of the node's.
@@ -162,7 +159,9 @@ def _run_task(
     scratch = Path(tempfile.mkdtemp(prefix="lfbd-sweep-"))
     try:
         path = scratch / "run"
-        snapshot = ray.get(store.snapshot.remote(key))
+        key = _key(planned)
+        resolved = load_config(config, allow_import_targets=allow_import_targets)
+        snapshot = ray.get(store.snapshot.remote(key, folder, resolved.identity))
         if snapshot is not None:
             path.mkdir()
             unpack_run_folder(snapshot, path)
@@ -171,14 +170,13 @@ def _run_task(
         else:
             news = f"started on node {node}"
         ray.get(store.tell.remote(key, news))
-        resolved = load_config(config, allow_import_targets=allow_import_targets)
         row = execute(
             resolved,
             planned,
             path,
             allow_import_targets=allow_import_targets,
             trust_checkpoint=snapshot is not None,  # vetted by the store
-            callbacks=[_ShipCheckpoints(store, key)],
+            callbacks=[_ShipCheckpoints(store, key, folder)],
         )
         row["node"] = node
         files = pack_run_folder(path) if row["status"] == "done" else {}
@@ -239,7 +237,8 @@ def _check_fits(
 
 
 def run_on_cluster(
-    runs: Sequence[tuple[int, PlannedRun, ExperimentConfig]],
+    runs: Sequence[tuple[int, PlannedRun]],
+    resolve: Callable[[PlannedRun], ExperimentConfig | dict[str, Any]],
     *,
     total: int,
     address: str,
@@ -250,10 +249,13 @@ def run_on_cluster(
     allow_import_targets: bool = False,
     connect_timeout_s: float = 30.0,
 ) -> dict[int, dict[str, Any]]:
-    """Runs ``(position, planned run, resolved config)`` triples as Ray tasks.
+    """Runs the unfinished runs of a sweep as Ray tasks.
 
     Args:
-        runs: The unfinished runs, with their position in the sweep (for the log).
+        runs: ``(position in the sweep, planned run)`` pairs.
+        resolve: A run's resolved config, or its results row when it cannot run
+            (:func:`lfbd.ablation.resolve`); called just before the run is
+            submitted, so that the first runs start while the rest are resolved.
         total: The sweep's number of runs (for the log).
         address: ``"local"`` (an embedded cluster of ``parallel`` CPUs, shut down at
             the end) or a cluster's address (``"auto"``, ``"host:port"``,
@@ -267,6 +269,8 @@ def run_on_cluster(
     Returns:
         ``{position: results row}``.
     """
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
     from lfbd.evaluators._ray import _import_ray, _join_cluster, init_local_ray
 
     ray = _import_ray()
@@ -279,25 +283,6 @@ def run_on_cluster(
         owns = True
     rows: dict[int, dict[str, Any]] = {}
     try:
-        total_cpus = float(ray.cluster_resources().get("CPU", 0))
-        names = {f"{p.label}/seed{p.seed}": (i, p) for i, p, _ in runs}
-        placeable = []
-        for i, planned, config in runs:
-            reason = _check_fits(config, resources, total_cpus)
-            if reason:
-                rows[i] = {
-                    **first_columns(planned),
-                    "status": "failed",
-                    "error": f"{planned.label} seed {planned.seed} cannot run on this "
-                    f"cluster: {reason}.",
-                }
-                _say(log, i, total, planned, f"failed: {rows[i]['error']}")
-            else:
-                placeable.append((i, planned, config))
-        if not placeable:
-            return rows
-        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
-
         here = ray.get_runtime_context().get_node_id()
         store = (
             ray.remote(_SnapshotStore)
@@ -305,49 +290,79 @@ def run_on_cluster(
                 num_cpus=0,
                 scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False),
             )
-            .remote(
-                {
-                    f"{p.label}/seed{p.seed}": (str(p.path.resolve()), c.identity)
-                    for _, p, c in placeable
-                }
-            )
+            .remote()
         )
         task = ray.remote(_run_task).options(**task_options(resources, max_retries))
-        queue = list(placeable)
+        by_key = {_key(p): (i, p) for i, p in runs}
+        queue = list(runs)
         pending: dict[Any, tuple[int, PlannedRun, float]] = {}
         while queue or pending:
             # Only what the cluster can run now is submitted: a task waiting in
             # Ray's queue would be handed the CPU its running neighbour lends
             # while it briefly waits on the store, and start a fresh worker.
-            free = float(ray.cluster_resources().get("CPU", 0)) - sum(
-                cpus for _, _, cpus in pending.values()
-            )
-            while queue and (not pending or _cpus(queue[0][2], resources) <= free):
-                i, planned, config = queue.pop(0)
+            cpus = float(ray.cluster_resources().get("CPU", 0))
+            busy = sum(need for _, _, need in pending.values())
+            while queue and (
+                not pending or busy + float(resources.get("CPU", 1)) <= cpus
+            ):
+                i, planned = queue.pop(0)
+                config = _placeable(planned, resolve(planned), resources, cpus)
+                if isinstance(config, dict):  # skipped, or failed
+                    rows[i] = config
+                    _say(log, i, total, planned, _status(config))
+                    continue
                 ref = task.remote(
                     config.to_dict(),
                     planned,
-                    f"{planned.label}/seed{planned.seed}",
+                    str(planned.path.resolve()),
                     store,
                     allow_import_targets,
                 )
                 pending[ref] = (i, planned, _cpus(config, resources))
-                free -= pending[ref][2]
+                busy += pending[ref][2]
+            if not pending:
+                continue
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=_POLL_S)
             for key, message in ray.get(store.drain.remote()):
-                i, planned = names[key]
+                i, planned = by_key[key]
                 _say(log, i, total, planned, message)
             for ref in ready:
                 i, planned, _ = pending.pop(ref)
                 rows[i] = _collect(ray, ref, planned)
-                status = rows[i]["status"]
-                detail = f": {rows[i]['error']}" if rows[i].get("error") else ""
-                _say(log, i, total, planned, status + detail)
+                _say(log, i, total, planned, _status(rows[i]))
         ray.kill(store)
         return rows
     finally:
         if owns:
             ray.shutdown()
+
+
+def _placeable(
+    planned: PlannedRun,
+    config: ExperimentConfig | dict[str, Any],
+    resources: Mapping[str, float],
+    cpus: float,
+) -> ExperimentConfig | dict[str, Any]:
+    """The config, or the results row of a run that cannot be placed here."""
+    if isinstance(config, dict):
+        return config
+    reason = _check_fits(config, resources, cpus)
+    if not reason:
+        return config
+    return {
+        **first_columns(planned),
+        "status": "failed",
+        "error": f"{planned.label} seed {planned.seed} cannot run on this cluster: "
+        f"{reason}.",
+    }
+
+
+def _status(row: dict[str, Any]) -> str:
+    return row["status"] + (f": {row['error']}" if row.get("error") else "")
+
+
+def _key(planned: PlannedRun) -> str:
+    return f"{planned.label}/seed{planned.seed}"
 
 
 def _say(

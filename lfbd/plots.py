@@ -193,11 +193,12 @@ def plot_transfer(
         (axes[0], run.environment, here, f"A. {len(here)} valid in the run's own"),
         (axes[1], environment, trajectories, f"B. {len(trajectories)} valid there"),
     )
+    alpha = float(np.clip(200 / max(len(here), 1), 0.05, 0.8))  # dense: lighter
     for ax, env, states, label in panels:
         env.plot_background(ax)
-        ax.add_collection(
-            LineCollection([s[:, :2] for s in states], colors="tab:blue", lw=0.5)
-        )
+        lines = [s[:, :2] for s in states]
+        ax.add_collection(LineCollection(lines, colors="tab:blue", lw=0.4, alpha=alpha))
+        ax.set_aspect("equal")
         ax.set_title(label)
     fig.suptitle(title or run.config.name)
     fig.tight_layout()

@@ -148,9 +148,10 @@ def test_the_toy_to_robot_transfer_at_a_small_budget(tmp_path, capsys):
         arm.control_points(data["solution"]),
         result.environment.control_points(data["solution"]),
     )
-    assert result.environment.modes(result.demos).tolist() == arm.modes(
-        result.demos
-    ).tolist()
+    assert (
+        result.environment.modes(result.demos).tolist()
+        == arm.modes(result.demos).tolist()
+    )
     capsys.readouterr()
     assert main(["search", str(out), "--constraint", "franka-multimodal"]) == 0
     assert f"{figures['valid_solutions']} elites; wrote" in capsys.readouterr().out
