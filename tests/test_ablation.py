@@ -188,10 +188,10 @@ def test_parallel_workers_share_the_cores():
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    from lfbd.ablation import _limit_threads
+    from lfbd.ablation import limit_threads
 
     with ProcessPoolExecutor(
-        1, mp_context=get_context("spawn"), initializer=_limit_threads, initargs=(1,)
+        1, mp_context=get_context("spawn"), initializer=limit_threads, initargs=(1,)
     ) as pool:
         numba_threads, blas = pool.submit(_thread_counts).result()
     assert numba_threads == 1

@@ -226,13 +226,14 @@ def test_analysis_in_the_summary(run):
 
 @pytest.mark.slow
 def test_cli_constraint_search_on_ray_workers_matches_in_process(run, tmp_path):
+    import ray
+
+    connected = ray.is_initialized()  # a test session's Ray is used, and left
     out = str(tmp_path / "s")
     for extra in ([], ["--workers", "2"]):
         args = ["search", str(run.path), "--constraint", "planning-second-obstacle"]
         assert main([*args, *extra, "--out", out]) == 0
     local = pd.read_csv(tmp_path / "s" / "constraint-planning-second-obstacle.csv")
-    ray = pd.read_csv(tmp_path / "s" / "constraint-planning-second-obstacle-2.csv")
-    pd.testing.assert_frame_equal(local, ray)
-    import ray as ray_module
-
-    assert not ray_module.is_initialized()
+    on_ray = pd.read_csv(tmp_path / "s" / "constraint-planning-second-obstacle-2.csv")
+    pd.testing.assert_frame_equal(local, on_ray)
+    assert ray.is_initialized() == connected
