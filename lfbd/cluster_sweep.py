@@ -269,22 +269,17 @@ def run_on_cluster(
     Returns:
         ``{position: results row}``.
     """
+    from lfbd.evaluators import connect_ray
+
+    # First: without Ray installed, this says so in one sentence.
+    owns = connect_ray(address, parallel, connect_timeout_s=connect_timeout_s)
+    import ray
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-    from lfbd.evaluators._ray import _import_ray, _join_cluster, init_local_ray
-
-    ray = _import_ray()
-    owns = False
-    if not ray.is_initialized():
-        if address == "local":
-            init_local_ray(parallel)
-        else:
-            _join_cluster(ray, address, connect_timeout_s)
-        owns = True
     rows: dict[int, dict[str, Any]] = {}
     try:
         here = ray.get_runtime_context().get_node_id()
-        store = (
+        store: Any = (
             ray.remote(_SnapshotStore)
             .options(
                 num_cpus=0,

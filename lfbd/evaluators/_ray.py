@@ -25,7 +25,7 @@ import numpy as np
 from lfbd.envs import EnvironmentSpec, Rollouts
 from lfbd.evaluators._base import EvaluationError, Evaluator
 
-__all__ = ["RayEvaluator", "init_local_ray"]
+__all__ = ["RayEvaluator", "connect_ray", "init_local_ray"]
 
 #: Environment variables of every rollout actor: one thread per actor, since each
 #: actor holds one CPU.
@@ -101,6 +101,31 @@ def init_local_ray(
         **kwargs,
     )
     return ray
+
+
+def connect_ray(
+    address: str | None,
+    num_cpus: int,
+    *,
+    object_store_memory_mb: int = 256,
+    connect_timeout_s: float = 30.0,
+) -> bool:
+    """Connects this process to Ray unless it already is; returns whether it did
+    (and so should shut Ray down when done).
+
+    Args:
+        address: None or ``"local"``: a new embedded instance of ``num_cpus`` CPUs
+            (:func:`init_local_ray`); else a cluster's address, joined within
+            ``connect_timeout_s``.
+    """
+    ray = _import_ray()
+    if ray.is_initialized():
+        return False
+    if address in (None, "local"):
+        init_local_ray(num_cpus, object_store_memory_mb=object_store_memory_mb)
+    else:
+        _join_cluster(ray, address, connect_timeout_s)
+    return True
 
 
 def _join_cluster(ray, address: str, timeout_s: float) -> None:
@@ -209,16 +234,12 @@ class RayEvaluator(Evaluator):
         self.chunk_size = chunk_size
         self.max_retries = max_retries
         self.inflight_per_worker = inflight_per_worker
-        self._owns_ray = False
-        if not ray.is_initialized():
-            if address is None:
-                init_local_ray(
-                    workers or os.cpu_count() or 1,
-                    object_store_memory_mb=object_store_memory_mb,
-                )
-            else:
-                _join_cluster(ray, address, connect_timeout_s)
-            self._owns_ray = True
+        self._owns_ray = connect_ray(
+            address,
+            workers or os.cpu_count() or 1,
+            object_store_memory_mb=object_store_memory_mb,
+            connect_timeout_s=connect_timeout_s,
+        )
         self.workers = int(
             workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         )
