@@ -232,7 +232,10 @@ class ExperimentConfig(BaseModel):
             registered name, an experiment's name (its environment) or ``{name:
             ..., **kwargs}``; the summary's ``constraints`` gives, per environment,
             how many elites are valid there (App. A.6: trained on the planning toy,
-            checked on the Franka arm).
+            checked on the Franka arm). A constraint naming the run's own
+            environment starts from the run's environment section, its own keys
+            replacing those: ``{name: highway, simulator: highway-env}`` is the
+            run's scene, simulated by highway-env.
         checkpoint: When to write resumable checkpoints, or None for never.
         callbacks: Plugins of the group ``lfbd.callbacks`` that watch the run
             (``[{name: tensorboard, log_dir: tb}]``); the progress bar, the metrics
@@ -276,6 +279,19 @@ class ExperimentConfig(BaseModel):
     def _name_is_a_folder_name(cls, name: str) -> str:
         check_folder_name(name, "name")
         return name
+
+    @model_validator(mode="after")
+    def _constraints_start_from_the_environment(self) -> ExperimentConfig:
+        own = self.environment
+        layered = [
+            PluginSection(**{**own.kwargs, **c.kwargs, "name": c.name})
+            if c.name == own.name
+            else c
+            for c in self.constraints
+        ]
+        if layered == self.constraints:
+            return self
+        return self.model_copy(update={"constraints": layered})
 
     @model_validator(mode="after")
     def _check_budget(self) -> ExperimentConfig:

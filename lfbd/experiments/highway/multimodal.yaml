@@ -9,6 +9,10 @@ batch_size: 1000
 environment:
   name: highway
   demos: multimodal      # 20 pass on the left (upper), 20 on the right (lower), 151 states
+  simulator: twin        # the batch simulator; highway-env: one episode at a time
+constraints:             # every elite re-simulated in highway-env itself at the end
+  - name: highway        # (the run's scene: its other keys come from `environment`)
+    simulator: highway-env
 encoder:
   name: gmm-topm
   n_components: 20       # paper: 20 multimodal, 10 single-mode

@@ -13,10 +13,13 @@ from lfbd.envs import Environment, Rollouts
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 from lfbd_highway._policy import PARAM_DIM, TanhPolicy
 from lfbd_highway._scene import LANE_WIDTH, LANES, MIDDLE_Y, OvertakingScene
+from lfbd_highway._twin import TwinScene
 
 __all__ = ["HighwayOvertakingEnvironment"]
 
 Controller = Callable[[np.ndarray, int], float]
+Simulator = Literal["highway-env", "twin"]
+SIMULATORS = ("highway-env", "twin")
 
 
 class HighwayOvertakingEnvironment(Environment):
@@ -37,6 +40,14 @@ class HighwayOvertakingEnvironment(Environment):
     the change starts, how sharp it is, and whether and when they return to the
     middle lane; 20 per side with a fixed seed, each checked valid.
 
+    Simulators: ``"highway-env"`` steps highway-env itself, one episode after the
+    other; ``"twin"`` drives the whole batch at once in :class:`TwinScene`, a numba
+    re-implementation of this scene's arithmetic that matches highway-env's
+    trajectories to rounding (about 1e-13 m), with the same episode lengths, validity
+    and rewards. Train on the twin and re-check the elites in highway-env with the
+    config key ``constraints: [{name: highway, simulator: highway-env}]`` (the
+    shipped ``highway-*`` configs do).
+
     Args:
         demos: ``"multimodal"``, ``"upper"`` or ``"lower"``.
         n_demos_per_side: Demonstrations per side (20 in the paper).
@@ -45,6 +56,7 @@ class HighwayOvertakingEnvironment(Environment):
         obstacle_x: Obstacle position along the road (m).
         steering_range: Largest steering angle (rad) of the action in [-1, 1].
         demo_seed: Seed of the demonstration generator.
+        simulator: ``"highway-env"`` or ``"twin"`` (see above).
     """
 
     state_dim = 4
@@ -61,10 +73,15 @@ class HighwayOvertakingEnvironment(Environment):
         obstacle_x: float = 80.0,
         steering_range: float = float(np.pi / 24),
         demo_seed: int = 0,
+        simulator: Simulator = "highway-env",
     ) -> None:
         if demos not in ("multimodal", "upper", "lower"):
             raise ValueError(
                 f"demos must be 'multimodal', 'upper' or 'lower', got {demos!r}."
+            )
+        if simulator not in SIMULATORS:
+            raise ValueError(
+                f"simulator must be 'highway-env' or 'twin', got {simulator!r}."
             )
         if n_demos_per_side < 1:
             raise ValueError(
@@ -79,6 +96,7 @@ class HighwayOvertakingEnvironment(Environment):
         self.obstacle_x = float(obstacle_x)
         self.steering_range = float(steering_range)
         self.demo_seed = int(demo_seed)
+        self.simulator = simulator
         self.param_bounds = np.tile([-1.0, 1.0], (PARAM_DIM, 1))
         self._scene: OvertakingScene | None = None
 
@@ -96,6 +114,20 @@ class HighwayOvertakingEnvironment(Environment):
                 "steering_range": [-self.steering_range, self.steering_range],
             },
         }
+
+    def twin(self) -> TwinScene:
+        """The batch simulator of this scene (:class:`TwinScene`)."""
+        config = OvertakingScene.default_config()
+        return TwinScene(
+            lanes=LANES,
+            duration=self.duration,
+            frequency=float(config["policy_frequency"]),
+            ego_speed=self.ego_speed,
+            ego_start_x=float(config["ego_start_x"]),
+            obstacle_x=self.obstacle_x,
+            steering_range=self.steering_range,
+            road_length=float(config["road_length"]),
+        )
 
     def scene(self, render_mode: str | None = None) -> OvertakingScene:
         """The highway-env scene (built once, reused; a new one when rendering)."""
@@ -134,32 +166,43 @@ class HighwayOvertakingEnvironment(Environment):
         return np.array(states), bool(vehicle.crashed), not bool(vehicle.on_road)
 
     def _score(self, states: np.ndarray, crashed: bool, off_road: bool):
-        progress = (states[-1, 0] - states[0, 0]) / (self.ego_speed * self.duration)
-        passed = (states[-1, 0] > self.obstacle_x + 10.0) and not crashed
-        reward = progress + float(passed) - float(crashed) - float(off_road)
-        return reward, passed and not crashed and not off_road, passed
+        """``(reward, valid, passed)`` of one ``(T, 4)`` episode."""
+        reward, valid, passed = self._scores(
+            states[-1:, 0], states[:1, 0], np.array([crashed]), np.array([off_road])
+        )
+        return float(reward[0]), bool(valid[0]), bool(passed[0])
+
+    def _scores(
+        self,
+        last_x: np.ndarray,
+        first_x: np.ndarray,
+        crashed: np.ndarray,
+        off_road: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(n,)`` rewards, validity and whether passed, from each episode's first
+        and last x and its ``(n,)`` bool crash / off-road flags."""
+        progress = (last_x - first_x) / (self.ego_speed * self.duration)
+        passed = (last_x > self.obstacle_x + 10.0) & ~crashed
+        reward = progress + passed - crashed.astype(float) - off_road.astype(float)
+        return reward, passed & ~off_road, passed
 
     def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
         """Drives ``(n, 201)`` policies one episode each (the scene is deterministic,
         so ``seeds`` is ignored)."""
         params = self.check_params(params)
-        trajectories, rewards, valid, crashed, passed = [], [], [], [], []
-        for theta in params:
-            policy = TanhPolicy(theta)
-            states, crash, off_road = self.episode(
-                lambda state, _step, policy=policy: policy(self.features(state))
-            )
-            reward, ok, pass_ = self._score(states, crash, off_road)
-            trajectories.append(states)
-            rewards.append(reward)
-            valid.append(ok)
-            crashed.append(crash)
-            passed.append(pass_)
+        if self.simulator == "twin":
+            states, lengths, crashed, off_road = self.twin().drive_policies(params)
+            trajectories = _compact(states, lengths)
+        else:
+            episodes = [self.episode(self._network(theta)) for theta in params]
+            trajectories = TrajectoryBatch.from_list([e[0] for e in episodes])
+            crashed = np.array([e[1] for e in episodes], dtype=bool)
+            off_road = np.array([e[2] for e in episodes], dtype=bool)
+        first = trajectories.states[trajectories.offsets[:-1], 0]
+        last = trajectories.states[trajectories.offsets[1:] - 1, 0]
+        reward, valid, passed = self._scores(last, first, crashed, off_road)
         return Rollouts(
-            TrajectoryBatch.from_list(trajectories),
-            np.array(rewards),
-            np.array(valid, dtype=bool),
-            {"crashed": np.array(crashed), "passed": np.array(passed)},
+            trajectories, reward, valid, {"crashed": crashed, "passed": passed}
         )
 
     def passing_side(self, paths) -> np.ndarray:
@@ -180,23 +223,52 @@ class HighwayOvertakingEnvironment(Environment):
 
     # -- demonstrations ---------------------------------------------------------
 
-    def _driver(self, rng: np.random.Generator, side: int) -> Controller:
-        """A scripted driver: lane change toward ``side``, maybe back later."""
+    def _network(self, theta: np.ndarray) -> Controller:
+        """The steering of the ``(201,)`` tanh-network policy ``theta``."""
+        policy = TanhPolicy(theta)
+        return lambda state, _step: policy(self.features(state))
+
+    def _driver_row(self, rng: np.random.Generator, side: int) -> np.ndarray:
+        """A scripted driver's ``(5,)`` parameters (:data:`DRIVER_FIELDS`): a lane
+        change toward ``side``, maybe back later."""
         start = int(rng.integers(3, 18))
         gain = float(rng.uniform(0.25, 0.8))
         damping = float(rng.uniform(5.0, 10.0))
-        back = int(rng.integers(55, 120)) if rng.random() < 0.5 else None
-        target_lane = MIDDLE_Y - side * LANE_WIDTH
+        back = int(rng.integers(55, 120)) if rng.random() < 0.5 else -1
+        return np.array([start, gain, damping, back, MIDDLE_Y - side * LANE_WIDTH])
+
+    @staticmethod
+    def _controller(driver: np.ndarray) -> Controller:
+        """The steering of the scripted driver with ``(5,)`` parameters ``driver``."""
+        start, gain, damping, back, target_lane = driver
 
         def controller(state: np.ndarray, step: int) -> float:
             target = MIDDLE_Y
-            if step >= start and (back is None or step < back):
+            if step >= start and (back < 0 or step < back):
                 target = target_lane
             return float(
                 np.clip(gain * (target - state[1]) - damping * state[3], -1, 1)
             )
 
         return controller
+
+    def drive_drivers(
+        self, drivers: np.ndarray
+    ) -> tuple[TrajectoryBatch, np.ndarray, np.ndarray]:
+        """Drives ``(n, 5)`` scripted drivers on this environment's simulator.
+
+        Returns:
+            The trajectories and ``(n,)`` bool crash and off-road flags.
+        """
+        if self.simulator == "twin":
+            states, lengths, crashed, off_road = self.twin().drive_drivers(drivers)
+            return _compact(states, lengths), crashed, off_road
+        episodes = [self.episode(self._controller(row)) for row in drivers]
+        return (
+            TrajectoryBatch.from_list([e[0] for e in episodes]),
+            np.array([e[1] for e in episodes], dtype=bool),
+            np.array([e[2] for e in episodes], dtype=bool),
+        )
 
     def demos(self) -> TrajectoryBatch:
         """``n_demos_per_side`` upper then lower scripted demos, 151 states each."""
@@ -206,8 +278,11 @@ class HighwayOvertakingEnvironment(Environment):
             for _ in range(100 * self.n_demos_per_side):
                 if len(per_side[side]) == self.n_demos_per_side:
                     break
-                states, crashed, off_road = self.episode(self._driver(rng, side))
-                _, ok, _ = self._score(states, crashed, off_road)
+                batch, crashed, off_road = self.drive_drivers(
+                    self._driver_row(rng, side)[None]
+                )
+                states = batch[0]
+                _, ok, _ = self._score(states, bool(crashed[0]), bool(off_road[0]))
                 if ok and self.passing_side([states])[0] == side:
                     per_side[side].append(states)
             if len(per_side[side]) < self.n_demos_per_side:
@@ -262,3 +337,10 @@ class HighwayOvertakingEnvironment(Environment):
         frames.append(scene.render())
         scene.close()
         return frames
+
+
+def _compact(states: np.ndarray, lengths: np.ndarray) -> TrajectoryBatch:
+    """The first ``lengths[i]`` rows of each ``(n, T, 4)`` episode, as a batch."""
+    kept = np.arange(states.shape[1])[None, :] < lengths[:, None]
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    return TrajectoryBatch(states[kept], offsets)
