@@ -46,7 +46,9 @@ DISTANCES = ("encoder", "hamming", "euclidean")
 
 
 def _frame(run: Run) -> pd.DataFrame:
-    return pd.DataFrame(run.archive.data(return_type="pandas"))
+    # ribs builds the frame a column at a time; copying consolidates it (pandas
+    # warns about every later column added to a frame of 200 blocks).
+    return pd.DataFrame(run.archive.data(return_type="pandas")).copy()
 
 
 def _field(frame: pd.DataFrame, field: str) -> np.ndarray:
