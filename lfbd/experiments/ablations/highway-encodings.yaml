@@ -1,6 +1,9 @@
 # Tables 2 and 3, highway rows (needs the lfbd-highway plugin; cells are reported as
-# skipped without it). Paper budget: 5 x 10^5 evaluations per run, about 15-30 min each
-# on 2 cores with --set evaluator.name=ray --set evaluator.workers=2.
+# skipped without it). Paper budget: 5 x 10^5 evaluations per run on the batch twin of
+# the scene, every elite re-checked in highway-env at the end (the configs'
+# `constraints`): about 2.5 min per run, 25 min in all on 2 cores with --parallel 2.
+# `--set environment.simulator=highway-env --set constraints=[]` drives highway-env
+# itself (about 25 min per run with --set evaluator.name=ray --set evaluator.workers=2).
 name: highway-encodings
 grid:
   experiment:
@@ -11,4 +14,14 @@ grid:
     - highway-upper-likelihood
     - highway-lower-likelihood
 seeds: [0, 1, 2]
-metrics: [total_solutions, valid_solutions, qd_score, wall_time_s, cpu_time_s]
+metrics:
+  - total_solutions
+  - valid_solutions
+  - constraints.highway.valid_solutions    # valid when re-simulated in highway-env
+  - constraints.highway.valid_only_here    # valid on the twin only
+  - constraints.highway.valid_only_there   # valid in highway-env only
+  - analysis.beyond_demonstrations
+  - qd_score
+  - wall_time_s
+  - timing.constraints_s
+  - cpu_time_s
