@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import sys
 import re
 import time
 import traceback
@@ -438,8 +439,12 @@ def run_sweep(
 def limit_threads(threads: int) -> None:
     """Caps a sweep worker's numba and BLAS/OpenMP threads, so that ``parallel``
     processes share the cores instead of each using all of them."""
-    for name in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[name] = str(threads)
+    if "numba" not in sys.modules:
+        # Once numba is imported, its pool size is fixed: changing the variable
+        # then makes its next compilation fail; set_num_threads below suffices.
+        os.environ["NUMBA_NUM_THREADS"] = str(threads)
     import numba
     from threadpoolctl import threadpool_limits
 

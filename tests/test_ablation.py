@@ -204,3 +204,35 @@ def _thread_counts():
     from threadpoolctl import threadpool_info
 
     return numba.get_num_threads(), [i["num_threads"] for i in threadpool_info()]
+
+
+def _import_numba_then_limit_and_compile():
+    import numba
+    import numpy as np
+
+    from lfbd.ablation import limit_threads
+
+    limit_threads(1)
+
+    # A fresh parallel function (never cached): compiling it reloads numba's
+    # config, which refused a NUMBA_NUM_THREADS changed after numba's import.
+    @numba.njit(parallel=True)
+    def total(values):
+        result = 0.0
+        for i in numba.prange(len(values)):
+            result += values[i]
+        return result
+
+    return numba.get_num_threads(), total(np.ones(100))
+
+
+@pytest.mark.slow
+def test_thread_limits_work_when_numba_is_already_imported():
+    """A sweep worker that imported numba before its initializer ran (unpickling a
+    sweep can) still compiles parallel kernels, on one thread."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+        threads, total = pool.submit(_import_numba_then_limit_and_compile).result()
+    assert (threads, total) == (1, 100.0)
