@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import itertools
 import os
-import sys
 import re
+import sys
 import time
 import traceback
 from collections.abc import Sequence

@@ -103,7 +103,8 @@ def test_the_constraint_is_the_runs_scene_on_highway_env():
         **config.environment.kwargs,
         "simulator": "highway-env",
     }
-    assert constraint.kwargs["obstacle_x"] == 60 and constraint.kwargs["demos"] == "upper"
+    assert constraint.kwargs["obstacle_x"] == 60
+    assert constraint.kwargs["demos"] == "upper"
 
 
 def test_a_changed_scene_is_simulated_alike():
