@@ -146,9 +146,9 @@ def _draw_mixture(ax, encoder) -> int:
     how many were drawn."""
     from matplotlib.patches import Ellipse
 
-    if not hasattr(encoder, "component_covariances") or not hasattr(encoder, "gmm_"):
+    if not hasattr(encoder, "component_means") or not hasattr(encoder, "gmm_"):
         return 0
-    means = encoder.gmm_.means_[:, :2]
+    means = encoder.component_means()[:, :2]
     covariances = encoder.component_covariances()[:, :2, :2]
     for mean, covariance in zip(means, covariances, strict=True):
         variances, axes = np.linalg.eigh(covariance)

@@ -31,6 +31,10 @@ BUILT_INS = [
         GMMTopMLikelihoodEncoder(n_components=6, m=3), name="gmm-topm-likelihood"
     ),
     testing.encoder_checks(GMMFrequencyEncoder(n_components=5), name="gmm-frequency"),
+    testing.encoder_checks(
+        GMMTopMLikelihoodEncoder(n_components=6, m=3, standardize=True),
+        name="gmm-topm-likelihood",
+    ),
     *(
         testing.archive_factory_checks(plugins.load("archives", name), label=name)
         for name in ("hashed", "grid")

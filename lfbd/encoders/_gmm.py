@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from scipy.special import logsumexp
 from sklearn.mixture import GaussianMixture
+from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders._base import Encoder
@@ -95,9 +96,20 @@ class GMMEncoderBase(Encoder):
             ``"sklearn"`` (one trajectory at a time through ``predict`` and
             ``score``; the slow reference). All three give the same codes and, to
             1e-9, the same log-likelihoods.
+        standardize: Fit the mixture on standardised states: a scikit-learn
+            :class:`~sklearn.preprocessing.StandardScaler` fitted on the
+            demonstration states (zero mean, unit variance per state dimension)
+            transforms every state before it is assigned or scored, and is saved
+            with the encoder. Log-likelihoods are then densities of the
+            standardised states. Off by default (the paper's unscaled mixture);
+            it matters where state dimensions have very different spreads (the
+            highway's heading against its position).
 
     Attributes:
-        gmm_: The fitted :class:`~sklearn.mixture.GaussianMixture`.
+        gmm_: The fitted :class:`~sklearn.mixture.GaussianMixture` (on standardised
+            states under ``standardize``).
+        scaler_: The fitted :class:`~sklearn.preprocessing.StandardScaler`, or None
+            without ``standardize``.
         n_components_: The number of components used (chosen one under ``"auto"``).
         bic_: ``{K: BIC}`` of the candidates tried (one entry without ``"auto"``).
         n_features_in_: State dimension seen in ``fit``.
@@ -116,6 +128,7 @@ class GMMEncoderBase(Encoder):
         max_iter: int = 200,
         reg_covar: float = 1e-6,
         backend: str = "numba",
+        standardize: bool = False,
     ) -> None:
         self.n_components = n_components
         self.n_components_candidates = n_components_candidates
@@ -125,6 +138,7 @@ class GMMEncoderBase(Encoder):
         self.max_iter = max_iter
         self.reg_covar = reg_covar
         self.backend = backend
+        self.standardize = standardize
 
     # -- fitting --------------------------------------------------------------
 
@@ -171,7 +185,12 @@ class GMMEncoderBase(Encoder):
         batch = self._as_batch(batch, batch.state_dim, "Demonstrations")
         if len(batch) == 0:
             raise ValueError("No demonstrations to fit the encoder on.")
-        states = batch.states
+        if not isinstance(self.standardize, bool):
+            raise ValueError(
+                f"standardize must be true or false, got {self.standardize!r}."
+            )
+        self.scaler_ = StandardScaler().fit(batch.states) if self.standardize else None
+        states = self._scaled(batch).states
         distinct = len(np.unique(states, axis=0))
         fits: dict[int, GaussianMixture] = {}
         bic: dict[int, float] = {}
@@ -199,18 +218,40 @@ class GMMEncoderBase(Encoder):
         self.bic_ = bic
         self.n_features_in_ = batch.state_dim
         self._prepare()
+        k, d = self.gmm_.means_.shape
+        # (in the mixture's own space: the distance does not change under scaling)
         self.bhattacharyya_ = bhattacharyya_matrix(
-            self.gmm_.means_, self.component_covariances()
+            self.gmm_.means_,
+            _as_full(self.gmm_.covariances_, self.gmm_.covariance_type, k, d),
         )
         _, demo_log_likelihood = self._assign(batch)
         self.reference_log_likelihood_ = float(demo_log_likelihood.max())
         return batch
 
+    def _scaled(self, batch: TrajectoryBatch) -> TrajectoryBatch:
+        """``batch`` as the mixture sees it: standardised under ``standardize``."""
+        if getattr(self, "scaler_", None) is None:  # (or from before the option)
+            return batch
+        return TrajectoryBatch(self.scaler_.transform(batch.states), batch.offsets)
+
+    def component_means(self) -> np.ndarray:
+        """``(k, d)`` mean of every fitted mixture component, in state units."""
+        check_is_fitted(self, "gmm_")
+        means = self.gmm_.means_
+        if getattr(self, "scaler_", None) is None:
+            return means
+        return self.scaler_.inverse_transform(means)
+
     def component_covariances(self) -> np.ndarray:
-        """``(k, d, d)`` covariance of every fitted mixture component, whatever the
-        ``covariance_type`` (for drawing the components, Fig. 14)."""
+        """``(k, d, d)`` covariance of every fitted mixture component in state units,
+        whatever the ``covariance_type`` (for drawing the components, Fig. 14)."""
+        check_is_fitted(self, "gmm_")
         k, d = self.gmm_.means_.shape
-        return _as_full(self.gmm_.covariances_, self.gmm_.covariance_type, k, d)
+        full = _as_full(self.gmm_.covariances_, self.gmm_.covariance_type, k, d)
+        if getattr(self, "scaler_", None) is None:
+            return full
+        scale = self.scaler_.scale_
+        return full * scale[None, :, None] * scale[None, None, :]
 
     def _prepare(self) -> None:
         """The kernels' precomputed arrays, from the fitted mixture."""
@@ -232,12 +273,15 @@ class GMMEncoderBase(Encoder):
     # -- persistence ----------------------------------------------------------------
 
     _MIXTURE_ARRAYS = ("weights_", "means_", "covariances_", "precisions_cholesky_")
+    _SCALER_ARRAYS = ("mean_", "scale_", "var_")
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The fitted mixture as plain arrays plus JSON (see :meth:`Encoder.get_state`).
 
         Arrays: the mixture's ``gmm.weights_``, ``gmm.means_``, ``gmm.covariances_``,
-        ``gmm.precisions_cholesky_`` and ``bhattacharyya_``; JSON: ``n_components_``,
+        ``gmm.precisions_cholesky_`` and ``bhattacharyya_`` (and the scaler's
+        ``scaler.mean_``, ``scaler.scale_``, ``scaler.var_`` under ``standardize``);
+        JSON: ``n_components_``,
         ``bic_`` (as ``[[K, BIC], ...]``), ``n_features_in_``,
         ``reference_log_likelihood_`` and the mixture's convergence figures.
         """
@@ -256,6 +300,10 @@ class GMMEncoderBase(Encoder):
         }
         arrays = {f"gmm.{name}": getattr(gmm, name) for name in self._MIXTURE_ARRAYS}
         arrays["bhattacharyya_"] = self.bhattacharyya_
+        if getattr(self, "scaler_", None) is not None:
+            meta["scaler"] = {"n_samples_seen_": int(self.scaler_.n_samples_seen_)}
+            for name in self._SCALER_ARRAYS:
+                arrays[f"scaler.{name}"] = getattr(self.scaler_, name)
         return meta, arrays
 
     def set_state(
@@ -282,8 +330,33 @@ class GMMEncoderBase(Encoder):
         self.n_features_in_ = gmm.n_features_in_
         self.reference_log_likelihood_ = float(meta["reference_log_likelihood_"])
         self.bhattacharyya_ = np.asarray(arrays["bhattacharyya_"], dtype=np.float64)
+        self.scaler_ = self._saved_scaler(meta, arrays)
         self._prepare()
         return self
+
+    def _saved_scaler(
+        self, meta: dict[str, Any], arrays: dict[str, np.ndarray]
+    ) -> StandardScaler | None:
+        saved = "scaler" in meta
+        if bool(self.standardize) != saved:
+            raise ValueError(
+                f"The encoder is configured with standardize={self.standardize}, but "
+                f"the saved one was fitted {'with' if saved else 'without'} a scaler."
+            )
+        if not saved:
+            return None
+        scaler = StandardScaler()
+        for name in self._SCALER_ARRAYS:
+            value = np.asarray(arrays[f"scaler.{name}"], dtype=np.float64)
+            if value.shape != (self.n_features_in_,):
+                raise ValueError(
+                    f"The saved scaler's {name} has shape {value.shape}, expected "
+                    f"({self.n_features_in_},)."
+                )
+            setattr(scaler, name, value)
+        scaler.n_features_in_ = self.n_features_in_
+        scaler.n_samples_seen_ = int(meta["scaler"]["n_samples_seen_"])
+        return scaler
 
     # -- batched evaluation ---------------------------------------------------
 
@@ -310,6 +383,7 @@ class GMMEncoderBase(Encoder):
             mean per-state log-density (sklearn ``score`` of each trajectory).
         """
         self._check_backend()
+        batch = self._scaled(batch)
         if self.backend == "numba":
             return assign_trajectories(
                 batch.states,

@@ -48,7 +48,8 @@ class GMMTopMEncoder(GMMEncoderBase):
         m: Code length (6 in the paper).
 
     The mixture settings (``n_components``, ``n_components_candidates``,
-    ``covariance_type``, ``random_state``, ``n_init``, ...) are those of
+    ``covariance_type``, ``random_state``, ``n_init``, ``standardize``, ...) are
+    those of
     :class:`~lfbd.encoders.GMMEncoderBase`.
     """
 
@@ -64,6 +65,7 @@ class GMMTopMEncoder(GMMEncoderBase):
         max_iter: int = 200,
         reg_covar: float = 1e-6,
         backend: str = "numba",
+        standardize: bool = False,
     ) -> None:
         super().__init__(
             n_components=n_components,
@@ -74,6 +76,7 @@ class GMMTopMEncoder(GMMEncoderBase):
             max_iter=max_iter,
             reg_covar=reg_covar,
             backend=backend,
+            standardize=standardize,
         )
         self.m = m
 
@@ -134,7 +137,8 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
         likelihood_bins: Number of likelihood bins.
 
     The mixture settings (``n_components``, ``n_components_candidates``,
-    ``covariance_type``, ``random_state``, ``n_init``, ...) are those of
+    ``covariance_type``, ``random_state``, ``n_init``, ``standardize``, ...) are
+    those of
     :class:`~lfbd.encoders.GMMEncoderBase`.
     """
 
@@ -151,6 +155,7 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
         max_iter: int = 200,
         reg_covar: float = 1e-6,
         backend: str = "numba",
+        standardize: bool = False,
     ) -> None:
         super().__init__(
             m=m,
@@ -162,6 +167,7 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
             max_iter=max_iter,
             reg_covar=reg_covar,
             backend=backend,
+            standardize=standardize,
         )
         self.likelihood_bins = likelihood_bins
 

@@ -226,3 +226,67 @@ def test_encoders_pickle(encoder):
     again = pickle.loads(pickle.dumps(encoder))
     traj = [trajectory([5, 2, 3, 0])]
     np.testing.assert_array_equal(again.encode(traj), encoder.encode(traj))
+
+
+# -- standardize --------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def stretched(demos):
+    """The four clusters with x in millimetres: one dimension 1000x the other."""
+    return [d * np.array([1000.0, 1.0]) for d in demos]
+
+
+@pytest.mark.parametrize(
+    "encoder_cls", [GMMTopMEncoder, GMMTopMLikelihoodEncoder, GMMFrequencyEncoder]
+)
+def test_standardize_is_the_mixture_of_the_standardised_states(stretched, encoder_cls):
+    from sklearn.preprocessing import StandardScaler
+
+    kwargs = {"n_components": 4, "random_state": 0}
+    if encoder_cls is not GMMFrequencyEncoder:
+        kwargs["m"] = 3
+    scaled = encoder_cls(**kwargs, standardize=True).fit(stretched)
+    scaler = StandardScaler().fit(np.concatenate(stretched))
+    by_hand = encoder_cls(**kwargs).fit([scaler.transform(d) for d in stretched])
+    trajectories = [
+        np.random.default_rng(i).uniform(-500, 10_500, (30, 2)) * [1, 0.001]
+        for i in range(20)
+    ]
+    codes, log_likelihood = scaled.encode_and_score(trajectories)
+    expected_codes, expected_ll = by_hand.encode_and_score(
+        [scaler.transform(t) for t in trajectories]
+    )
+    np.testing.assert_array_equal(codes, expected_codes)
+    np.testing.assert_allclose(log_likelihood, expected_ll, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(scaled.scaler_.mean_, scaler.mean_)
+    assert by_hand.scaler_ is None
+
+
+def test_standardize_reports_components_in_state_units(stretched):
+    encoder = GMMTopMEncoder(n_components=4, m=3, standardize=True).fit(stretched)
+    means = encoder.component_means()
+    expected = CENTRES * [1000.0, 1.0]
+    for centre in expected:  # each centre is one component's mean
+        assert np.abs(means - centre).max(axis=1).min() < 0.2 * 1000
+    spread = np.sqrt(np.diagonal(encoder.component_covariances(), axis1=1, axis2=2))
+    np.testing.assert_allclose(spread.mean(axis=0), [100.0, 0.1], rtol=0.3)
+
+
+def test_standardize_survives_saving_and_refuses_a_mismatch(stretched, tmp_path):
+    from lfbd.encoders import load_encoder, save_encoder
+
+    encoder = GMMTopMEncoder(n_components=4, m=3, standardize=True).fit(stretched)
+    save_encoder(encoder, "gmm-topm", tmp_path)
+    loaded = load_encoder(tmp_path)
+    assert loaded.standardize and loaded.scaler_ is not None
+    np.testing.assert_array_equal(loaded.scaler_.scale_, encoder.scaler_.scale_)
+    np.testing.assert_array_equal(loaded.encode(stretched), encoder.encode(stretched))
+    meta, arrays = encoder.get_state()
+    with pytest.raises(ValueError, match="standardize=False, but the saved one"):
+        GMMTopMEncoder(n_components=4, m=3).set_state(meta, arrays)
+
+
+def test_standardize_must_be_a_bool(demos):
+    with pytest.raises(ValueError, match="standardize must be true or false"):
+        GMMTopMEncoder(n_components=4, m=3, standardize="yes").fit(demos)

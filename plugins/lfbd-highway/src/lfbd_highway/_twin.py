@@ -154,6 +154,20 @@ def _wrap_to_pi(x: float) -> float:  # pragma: no cover - compiled
     return ((x + np.pi) % (2 * np.pi)) - np.pi
 
 
+@numba.njit(cache=True, inline="always")
+def _tanh(x: float) -> float:  # pragma: no cover - compiled
+    # tanh from exp / expm1 (as glibc's, with exp where no digits cancel): within
+    # 2 ulp of libm's tanh and about twice as fast, which is most of an episode.
+    a = abs(x)
+    if a < 0.55:
+        e = math.expm1(-2.0 * a)
+        r = -e / (e + 2.0)
+    else:
+        e = math.exp(-2.0 * a)
+        r = (1.0 - e) / (1.0 + e)
+    return r if x >= 0 else -r
+
+
 @numba.njit(cache=True)
 def _network_action(theta, features, h, z):  # pragma: no cover - compiled
     # TanhPolicy.__call__: h = tanh(h @ weights + bias), layer by layer; h and z are
@@ -169,7 +183,7 @@ def _network_action(theta, features, h, z):  # pragma: no cover - compiled
             z[j] = total
         start += fan_in * fan_out
         for j in range(fan_out):
-            h[j] = math.tanh(z[j] + theta[start + j])
+            h[j] = _tanh(z[j] + theta[start + j])
         start += fan_out
     return h[0]
 
