@@ -20,7 +20,9 @@ metrics:
   - constraints.highway.valid_solutions    # valid when re-simulated in highway-env
   - constraints.highway.valid_only_here    # valid on the twin only
   - constraints.highway.valid_only_there   # valid in highway-env only
-  - analysis.beyond_demonstrations
+  - analysis.beyond_demonstrations        # valid elites less likely than every demo
+  - modes.valid_elites_top_10pct_likelihood.left    # the likeliest tenth, by side
+  - modes.valid_elites_top_10pct_likelihood.right
   - qd_score
   - wall_time_s
   - timing.constraints_s
