@@ -21,7 +21,7 @@ def main() -> None:
     env = HighwayOvertakingEnvironment()
     rng = np.random.default_rng(0)
     # A policy that drives full episodes: imitate a scripted driver's features.
-    driver = env._driver(rng, side=1)
+    driver = env._controller(env._driver_row(rng, side=1))
     full = []
     for _ in range(50):
         start = time.perf_counter()
