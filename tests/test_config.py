@@ -129,6 +129,22 @@ def test_demos_from_another_environment_and_constraints_by_any_name():
     assert load_config(config.to_dict()) == config  # round trip
 
 
+def test_a_constraint_on_the_runs_environment_starts_from_its_section():
+    config = load_config(
+        BASE,
+        [
+            "environment.param_space=unit",
+            "environment.n_states=30",
+            "constraints=[{name: planning, n_states: 20}, planning-second-obstacle]",
+        ],
+    )
+    own, other = config.constraints
+    # The run's keys, then the constraint's own: the same scene, changed as asked.
+    assert own.kwargs == {"param_space": "unit", "n_states": 20}
+    assert other.name == "planning-second-obstacle" and other.kwargs == {}
+    assert load_config(config.to_dict()) == config  # resolved once, kept as written
+
+
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
