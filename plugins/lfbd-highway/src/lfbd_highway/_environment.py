@@ -8,6 +8,7 @@ from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
+from highway_env.vehicle.objects import Obstacle
 
 from lfbd.envs import Environment, Rollouts
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
@@ -300,21 +301,22 @@ class HighwayOvertakingEnvironment(Environment):
         """Lane markings and the obstacle in the (x, y) plane, y pointing down."""
         from matplotlib.patches import Rectangle
 
-        length = self.ego_speed * self.duration + 20
+        road = self.ego_speed * self.duration + 20
         for i in range(LANES + 1):
             y = (i - 0.5) * LANE_WIDTH
             style = "-" if i in (0, LANES) else "--"
-            ax.plot([-10, length], [y, y], style, color="0.5", lw=0.8, zorder=1)
+            ax.plot([-10, road], [y, y], style, color="0.5", lw=0.8, zorder=1)
+        length, width = Obstacle.LENGTH, Obstacle.WIDTH  # highway-env's: 2 m x 2 m
         ax.add_patch(
             Rectangle(
-                (self.obstacle_x - 2.5, MIDDLE_Y - 1.0),
-                5.0,
-                2.0,
+                (self.obstacle_x - length / 2, MIDDLE_Y - width / 2),
+                length,
+                width,
                 color="tab:red",
                 zorder=4,
             )
         )
-        ax.set_xlim(-10, length)
+        ax.set_xlim(-10, road)
         ax.set_ylim((LANES - 0.5) * LANE_WIDTH + 2, -0.5 * LANE_WIDTH - 2)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
