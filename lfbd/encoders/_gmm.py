@@ -230,17 +230,17 @@ class GMMEncoderBase(Encoder):
 
     def _scaled(self, batch: TrajectoryBatch) -> TrajectoryBatch:
         """``batch`` as the mixture sees it: standardised under ``standardize``."""
-        if getattr(self, "scaler_", None) is None:  # (or from before the option)
+        scaler = getattr(self, "scaler_", None)  # (None: or from before the option)
+        if scaler is None:
             return batch
-        return TrajectoryBatch(self.scaler_.transform(batch.states), batch.offsets)
+        return TrajectoryBatch(scaler.transform(batch.states), batch.offsets)
 
     def component_means(self) -> np.ndarray:
         """``(k, d)`` mean of every fitted mixture component, in state units."""
         check_is_fitted(self, "gmm_")
         means = self.gmm_.means_
-        if getattr(self, "scaler_", None) is None:
-            return means
-        return self.scaler_.inverse_transform(means)
+        scaler = getattr(self, "scaler_", None)
+        return means if scaler is None else scaler.inverse_transform(means)
 
     def component_covariances(self) -> np.ndarray:
         """``(k, d, d)`` covariance of every fitted mixture component in state units,
@@ -248,10 +248,10 @@ class GMMEncoderBase(Encoder):
         check_is_fitted(self, "gmm_")
         k, d = self.gmm_.means_.shape
         full = _as_full(self.gmm_.covariances_, self.gmm_.covariance_type, k, d)
-        if getattr(self, "scaler_", None) is None:
+        scaler = getattr(self, "scaler_", None)
+        if scaler is None:
             return full
-        scale = self.scaler_.scale_
-        return full * scale[None, :, None] * scale[None, None, :]
+        return full * scaler.scale_[None, :, None] * scaler.scale_[None, None, :]
 
     def _prepare(self) -> None:
         """The kernels' precomputed arrays, from the fitted mixture."""
@@ -300,10 +300,11 @@ class GMMEncoderBase(Encoder):
         }
         arrays = {f"gmm.{name}": getattr(gmm, name) for name in self._MIXTURE_ARRAYS}
         arrays["bhattacharyya_"] = self.bhattacharyya_
-        if getattr(self, "scaler_", None) is not None:
-            meta["scaler"] = {"n_samples_seen_": int(self.scaler_.n_samples_seen_)}
+        scaler = getattr(self, "scaler_", None)
+        if scaler is not None:
+            meta["scaler"] = {"n_samples_seen_": int(scaler.n_samples_seen_)}
             for name in self._SCALER_ARRAYS:
-                arrays[f"scaler.{name}"] = getattr(self.scaler_, name)
+                arrays[f"scaler.{name}"] = getattr(scaler, name)
         return meta, arrays
 
     def set_state(

@@ -157,7 +157,7 @@ def _wrap_to_pi(x: float) -> float:  # pragma: no cover - compiled
 @numba.njit(cache=True, inline="always")
 def _tanh(x: float) -> float:  # pragma: no cover - compiled
     # tanh from exp / expm1 (as glibc's, with exp where no digits cancel): within
-    # 2 ulp of libm's tanh and about twice as fast, which is most of an episode.
+    # 2 ulp of libm's tanh and almost twice as fast (tanh is most of an episode).
     a = abs(x)
     if a < 0.55:
         e = math.expm1(-2.0 * a)
