@@ -36,6 +36,7 @@ nav:
       - Sweeps on a cluster: tutorials/cluster-sweeps.md
   - The VAE and the baselines: vae.md
   - The Franka arm: franka.md
+  - The highway experiment: highway.md
   - Writing plugins:
       - Packaging and checks: writing-plugins.md
       - Plugin contracts: contracts.md
