@@ -125,3 +125,10 @@ def test_bad_simulator_and_shapes_are_named():
         scene.drive_policies(np.zeros((3, 200)))
     with pytest.raises(ValueError, match=r"expected \(n, 5\)"):
         scene.drive_drivers(np.zeros(5))
+
+
+def test_the_twin_passes_the_conformance_checks():
+    from lfbd.envs import EnvironmentSpec
+    from lfbd.testing import check_environment
+
+    check_environment(EnvironmentSpec("highway", {"simulator": "twin"}), n=64)
