@@ -114,6 +114,8 @@ def test_shipped_sweeps_load_and_plan():
         "archives",
         "emitters",
         "highway-encodings",
+        "highway-standardize",
+        "highway-direct",
         "paper-planning",
     } <= set(names)
     for name in names:
@@ -122,6 +124,10 @@ def test_shipped_sweeps_load_and_plan():
     # Tables 2-3: 3 encodings (top-m, + likelihood, VAE) x 3 demo sets x 3 seeds.
     assert len(plan(load_sweep("encodings"))) == 27
     assert len(plan(load_sweep("paper-planning"))) == 36
+    # The highway rows on the twin, standardised, and one row on highway-env itself.
+    assert len(plan(load_sweep("highway-encodings"))) == 18
+    assert len(plan(load_sweep("highway-standardize"))) == 18
+    assert len(plan(load_sweep("highway-direct"))) == 3
 
 
 def test_bad_sweeps(tmp_path):
