@@ -1,9 +1,9 @@
 # Tables 2 and 3, highway rows (needs the lfbd-highway plugin; cells are reported as
 # skipped without it). Paper budget: 5 x 10^5 evaluations per run on the batch twin of
 # the scene, every elite re-checked in highway-env at the end (the configs'
-# `constraints`): about 2.5 min per run, 25 min in all on 2 cores with --parallel 2.
-# `--set environment.simulator=highway-env --set constraints=[]` drives highway-env
-# itself (about 25 min per run with --set evaluator.name=ray --set evaluator.workers=2).
+# `constraints`): 16 min 23 s for all 18 on 2 cores with --parallel 2 (a multimodal run
+# alone: 2 min 12 s, most of it the re-check). `--set environment.simulator=highway-env
+# --set constraints=[]` drives highway-env itself (23.5 min per run on 2 Ray workers).
 name: highway-encodings
 grid:
   experiment:
