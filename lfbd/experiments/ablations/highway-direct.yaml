@@ -1,8 +1,8 @@
 # The highway-multimodal row driven by highway-env itself, one episode after the other,
 # to set beside the same row of highway-encodings (trained on the batch twin, every
 # elite re-checked in highway-env): the same archives. No final re-check here: the run
-# is already highway-env's. About 40 min of CPU per run (1 h for the three seeds on 2
-# cores with --parallel 2).
+# is already highway-env's. 36 min of CPU per run; with --parallel 3 the three seeds
+# took 75 min on 2 cores (sharing them with other work).
 name: highway-direct
 cells:
   - label: highway-multimodal-highway-env
