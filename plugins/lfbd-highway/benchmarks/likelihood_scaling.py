@@ -43,8 +43,8 @@ def main() -> None:
     print(f"{len(elites)} valid elites of {args.run}, {len(demos)} demonstrations")
     for standardize in (False, True):
         for reg_covar in args.reg_covar:
-            kwargs = {**encoder.kwargs, "standardize": standardize}
-            fitted = factory(**{**kwargs, "reg_covar": reg_covar}).fit(demos)
+            settings = {"standardize": standardize, "reg_covar": reg_covar}
+            fitted = factory(**{**encoder.kwargs, **settings}).fit(demos)
             demo_ll = fitted.log_likelihood(demos)
             elite_ll = fitted.log_likelihood(states)
             row = {

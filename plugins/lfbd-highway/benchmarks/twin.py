@@ -52,13 +52,18 @@ def compare(expected: Rollouts, actual: Rollouts) -> dict[str, float | int]:
         "valid": int(expected.valid.sum()),
     }
     if same_length.all():
-        a, b = expected.states.states, actual.states.states
-        heading = np.arctan2(a[:, 3], a[:, 2]) - np.arctan2(b[:, 3], b[:, 2])
-        figures["max_position_error_m"] = float(np.abs(a[:, :2] - b[:, :2]).max())
-        figures["max_heading_error_rad"] = float(
-            np.abs(np.angle(np.exp(1j * heading))).max()
-        )
+        figures.update(state_errors(expected.states.states, actual.states.states))
     return figures
+
+
+def state_errors(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
+    """Largest position (m) and heading (rad) differences of two ``(N, 4)`` arrays
+    of ``(x, y, cos h, sin h)`` states."""
+    heading = np.arctan2(a[:, 3], a[:, 2]) - np.arctan2(b[:, 3], b[:, 2])
+    return {
+        "max_position_error_m": float(np.abs(a[:, :2] - b[:, :2]).max()),
+        "max_heading_error_rad": float(np.abs(np.angle(np.exp(1j * heading))).max()),
+    }
 
 
 def timed(function, repeats: int) -> tuple[float, float, float]:
@@ -192,15 +197,7 @@ def compare_demos(highway_env, twin) -> dict[str, float | int]:
     same = np.array_equal(a.offsets, b.offsets)
     out: dict[str, float | int] = {"episodes": len(a), "length_differs": int(not same)}
     if same:
-        out["max_position_error_m"] = float(
-            np.abs(a.states[:, :2] - b.states[:, :2]).max()
-        )
-        out["max_heading_error_rad"] = float(
-            np.abs(
-                np.arctan2(a.states[:, 3], a.states[:, 2])
-                - np.arctan2(b.states[:, 3], b.states[:, 2])
-            ).max()
-        )
+        out.update(state_errors(a.states, b.states))
     return out
 
 

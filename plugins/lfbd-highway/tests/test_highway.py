@@ -72,12 +72,21 @@ def test_bad_arguments_are_named():
 
 
 def test_small_run_finds_valid_elites_on_both_sides(tmp_path):
+    """A small run of the shipped config: on the twin, every elite re-checked in
+    highway-env at the end."""
     result = lfbd.run(
         "highway-multimodal",
         overrides=["evaluations=6000", "initial_samples=2000", "batch_size=500"],
         out=tmp_path / "run",
         progress=False,
     )
+    assert result.config.environment.kwargs["simulator"] == "twin"
+    check = result.summary["constraints"]["highway"]
+    elites = len(result.archive)
+    assert check["elites"] == elites > 100
+    assert check["valid_solutions"] == result.summary["valid_solutions"] > 10
+    assert check["valid_only_here"] == check["valid_only_there"] == 0
+    assert (tmp_path / "run" / "search" / "constraint-highway.csv").exists()
     data = result.archive.data()
     valid = data["valid"]
     assert valid.sum() >= 10

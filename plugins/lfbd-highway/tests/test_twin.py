@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import lfbd
 from lfbd.config import load_config
 from lfbd_highway import PARAM_DIM, HighwayOvertakingEnvironment, TwinScene
 
@@ -75,22 +74,6 @@ def test_the_scripted_drivers_match_including_failing_ones(highway_env, twin):
     np.testing.assert_array_equal(a_crashed, b_crashed)
     np.testing.assert_array_equal(a_off, b_off)
     assert np.abs(a_states.states - b_states.states).max() <= POSITION_TOLERANCE
-
-
-def test_a_twin_run_rechecks_every_elite_in_highway_env(tmp_path):
-    result = lfbd.run(
-        "highway-multimodal",
-        overrides=["evaluations=4000", "initial_samples=2000", "batch_size=500"],
-        out=tmp_path / "run",
-        progress=False,
-    )
-    assert result.config.environment.kwargs["simulator"] == "twin"
-    check = result.summary["constraints"]["highway"]
-    elites = len(result.archive)
-    assert check["elites"] == elites > 100
-    assert check["valid_solutions"] == result.summary["valid_solutions"] > 10
-    assert check["valid_only_here"] == check["valid_only_there"] == 0
-    assert (tmp_path / "run" / "search" / "constraint-highway.csv").exists()
 
 
 def test_the_constraint_is_the_runs_scene_on_highway_env():

@@ -327,6 +327,7 @@ def _drive_kernel(
         impact_x = impact_y = 0.0
         time = 0.0
         t = 0
+        off_road = not _on_road(x, y, heading, numbers)
         states[e, 0, 0] = x
         states[e, 0, 1] = y
         states[e, 0, 2] = math.cos(heading)
@@ -389,4 +390,4 @@ def _drive_kernel(
                 break
         lengths[e] = t + 1
         flags[e, 0] = crashed
-        flags[e, 1] = not _on_road(x, y, heading, numbers)
+        flags[e, 1] = off_road
