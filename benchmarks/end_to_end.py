@@ -7,6 +7,7 @@ the import of the run loop, and the phases inside ``lfbd.run`` (from the summary
 and ``plugins`` <= 0.5 s, search loop <= 0.7 s. Prints a table and one JSON line::
 
     python benchmarks/end_to_end.py
+    python benchmarks/end_to_end.py --quick   # one repeat of a 2000-evaluation run (CI)
 """
 
 from __future__ import annotations
@@ -29,7 +30,9 @@ import json, sys, time
 start = time.perf_counter()
 import lfbd.runner
 imported = time.perf_counter()
-result = lfbd.runner.run("planning-multimodal", out=sys.argv[1], progress=False)
+result = lfbd.runner.run(
+    "planning-multimodal", out=sys.argv[1], overrides=sys.argv[2:], progress=False
+)
 done = time.perf_counter()
 print(json.dumps({"import_s": imported - start, "run_s": done - imported,
                   **result.summary["timing"]}))
@@ -45,7 +48,16 @@ def timed(command: list[str]) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="one repeat of a 2000-evaluation run: the same commands, in seconds",
+    )
     args = parser.parse_args()
+    overrides = ["evaluations=2000", "initial_samples=1000"] if args.quick else []
+    if args.quick:
+        args.repeats = 1
+    sets = [arg for item in overrides for arg in ("--set", item)]
     figures: dict[str, list[float]] = {}
 
     def add(name: str, value: float) -> None:
@@ -54,7 +66,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         warm = Path(tmp) / "warm"
         subprocess.run(
-            [*LFBD, "run", "planning-multimodal", "--out", str(warm)],
+            [*LFBD, "run", "planning-multimodal", "--out", str(warm), *sets],
             check=True,
             capture_output=True,
         )
@@ -70,13 +82,14 @@ def main() -> None:
                         "--out",
                         str(out),
                         "--no-progress",
+                        *sets,
                     ]
                 ),
             )
             add("help_s", timed([*LFBD, "--help"]))
             add("plugins_s", timed([*LFBD, "plugins"]))
             child = subprocess.run(
-                [sys.executable, "-c", CHILD, str(Path(tmp) / f"child{i}")],
+                [sys.executable, "-c", CHILD, str(Path(tmp) / f"child{i}"), *overrides],
                 check=True,
                 capture_output=True,
                 text=True,
@@ -115,6 +128,7 @@ def main() -> None:
             {
                 "median": medians,
                 "min_max": spread,
+                "quick": args.quick,
                 "torch": torch,
                 "cpus": os.cpu_count(),
             }

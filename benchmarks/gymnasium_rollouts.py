@@ -16,6 +16,7 @@ rollouts per second, and steps per second. Last, one JSON line with every figure
 
     python benchmarks/gymnasium_rollouts.py
     python benchmarks/gymnasium_rollouts.py --batch 100 --repeats 3   # a quick look
+    python benchmarks/gymnasium_rollouts.py --quick   # 20 policies, once (CI)
 """
 
 from __future__ import annotations
@@ -60,7 +61,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=500)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--quick", action="store_true", help="20 policies, one repeat (seconds)"
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.batch, args.repeats = 20, 1
 
     figures = {}
     print(f"{args.batch} policies per batch, median (min-max) of {args.repeats}")

@@ -14,12 +14,14 @@ planning-multimodal, -upper and -lower archives and reports:
 Prints tables, then one JSON line::
 
     python benchmarks/planning_search.py
+    python benchmarks/planning_search.py --quick   # 3000-evaluation runs, temp folder
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -32,11 +34,16 @@ from lfbd.envs import PlanningEnvironment
 EXPERIMENTS = ("planning-multimodal", "planning-upper", "planning-lower")
 
 
-def _load_or_run(name: str, runs: Path, seed: int) -> lfbd.Run:
+QUICK = ["evaluations=3000", "initial_samples=1000"]
+
+
+def _load_or_run(
+    name: str, runs: Path, seed: int, overrides: list[str] | None = None
+) -> lfbd.Run:
     folder = runs / f"{name}-seed{seed}"
     if (folder / "archive.npz").is_file():
         return lfbd.load_run(folder)
-    lfbd.run(name, seed=seed, out=folder, progress=False)
+    lfbd.run(name, seed=seed, out=folder, overrides=overrides, progress=False)
     return lfbd.load_run(folder)
 
 
@@ -46,9 +53,16 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--held-out-seed", type=int, default=123)
     parser.add_argument("--held-out", type=int, default=3, help="demos per side")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="3000-evaluation runs in a temporary folder (seconds; the same steps)",
+    )
     args = parser.parse_args()
+    overrides = QUICK if args.quick else None
+    folder = Path(tempfile.mkdtemp()) if args.quick else Path(args.runs)
     runs = {
-        name: _load_or_run(name, Path(args.runs), args.seed) for name in EXPERIMENTS
+        name: _load_or_run(name, folder, args.seed, overrides) for name in EXPERIMENTS
     }
     multimodal = runs["planning-multimodal"]
 

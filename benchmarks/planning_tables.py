@@ -7,12 +7,14 @@ figures, then one JSON line with every number.
 
     python benchmarks/planning_tables.py                 # 3 seeds, paper budget
     python benchmarks/planning_tables.py --seeds 0 --set evaluations=20000
+    python benchmarks/planning_tables.py --quick   # seed 0, 3000 evaluations (CI)
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +56,16 @@ def main() -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--out", default="runs/planning-tables")
     parser.add_argument("--experiments", nargs="+", default=list(PAPER))
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="seed 0 at 3000 evaluations in a temporary folder (seconds)",
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.seeds = [0]
+        args.overrides += ["evaluations=3000", "initial_samples=1000"]
+        args.out = tempfile.mkdtemp()
 
     results: dict[str, list[dict]] = {}
     for name in args.experiments:

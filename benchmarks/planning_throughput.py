@@ -18,6 +18,7 @@ It prints a table and, last, one JSON line with every figure::
 
     python benchmarks/planning_throughput.py
     python benchmarks/planning_throughput.py --evaluations 20000   # a quick look
+    python benchmarks/planning_throughput.py --quick   # seconds: CI's check
 """
 
 from __future__ import annotations
@@ -38,8 +39,14 @@ from lfbd.envs import make
 from lfbd.runner import EXTRA_FIELDS
 
 
-def _run(evaluations: int, backend: str) -> tuple[float, lfbd.Run]:
-    overrides = [f"evaluations={evaluations}", f"encoder.backend={backend}"]
+def _run(
+    evaluations: int, backend: str, initial_samples: int = 10_000
+) -> tuple[float, lfbd.Run]:
+    overrides = [
+        f"evaluations={evaluations}",
+        f"initial_samples={initial_samples}",
+        f"encoder.backend={backend}",
+    ]
     start = time.perf_counter()
     result = lfbd.run(
         "planning-multimodal", overrides=overrides, progress=False, save=False
@@ -90,7 +97,12 @@ def _add_rate(batch: int, prefill: int, repeats: int) -> float:
         return np.argsort(rng.random((n, k)), axis=1)[:, :m].astype(np.float64)
 
     def fields(n: int) -> dict[str, np.ndarray]:
-        return {"valid": rng.random(n) < 0.5, "log_likelihood": rng.normal(size=n)}
+        # every extra field a run's archive stores (EXTRA_FIELDS), as a run fills it
+        return {
+            "valid": rng.random(n) < 0.5,
+            "log_likelihood": rng.normal(size=n),
+            "rollout_seed": rng.integers(0, 2**63, size=n, dtype=np.uint64),
+        }
 
     archive = hashed(
         solution_dim=6, measure_space=space, extra_fields=EXTRA_FIELDS, seed=0
@@ -117,16 +129,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluations", type=int, default=100_000)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="seconds, the same code paths and output (CI runs it so it cannot rot)",
+    )
     args = parser.parse_args()
+    scale = 10 if args.quick else 1
+    initial = 10_000
+    if args.quick:
+        args.evaluations, args.repeats, initial = 4_000, 1, 2_000
 
-    _run(args.evaluations, "numba")  # warm-up: numba compile / cache load
-    fast = [_run(args.evaluations, "numba") for _ in range(args.repeats)]
+    _run(args.evaluations, "numba", initial)  # warm-up: numba compile / cache load
+    fast = [_run(args.evaluations, "numba", initial) for _ in range(args.repeats)]
     wall = statistics.median(t for t, _ in fast)
     peak_rss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     fast_run = fast[0][1]
-    reference_wall, reference_run = _run(args.evaluations, "sklearn")
-    encode_per_s, reference_encode_per_s = _encode_rate(100_000, 5)
-    add_per_s = _add_rate(10_000, 10_000, 9)
+    reference_wall, reference_run = _run(args.evaluations, "sklearn", initial)
+    encode_per_s, reference_encode_per_s = _encode_rate(100_000 // scale, 5)
+    add_per_s = _add_rate(10_000 // scale, 10_000 // scale, 9)
 
     figures = {
         "evaluations": args.evaluations,
@@ -148,7 +169,7 @@ def main() -> None:
         ("same archive (fast vs reference)", str(figures["same_archive"]), "True"),
         ("encoder, fast (traj/s)", f"{encode_per_s:,.0f}", ">= 200,000"),
         ("encoder, reference (traj/s)", f"{reference_encode_per_s:,.0f}", ""),
-        ("hashed add, 10^4 batch (sol/s)", f"{add_per_s:,.0f}", ">= 500,000"),
+        (f"hashed add, {10_000 // scale} batch (sol/s)", f"{add_per_s:,.0f}", ">= 500,000"),
         ("peak RSS (MiB)", f"{peak_rss_mib:.0f}", "<= 1024"),
     ]
     print(f"planning-multimodal, {args.evaluations} evaluations")

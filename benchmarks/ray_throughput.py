@@ -9,6 +9,7 @@
 Prints a table, then one JSON line::
 
     python benchmarks/ray_throughput.py
+    python benchmarks/ray_throughput.py --quick   # 100 costly, 2000 cheap, once (CI)
 """
 
 from __future__ import annotations
@@ -51,7 +52,12 @@ def main() -> None:
     parser.add_argument("--rollouts", type=int, default=1000)
     parser.add_argument("--cheap-rollouts", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--quick", action="store_true", help="few rollouts, one repeat (seconds)"
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.rollouts, args.cheap_rollouts, args.repeats = 100, 2000, 1
 
     sys.path.insert(0, str(HERE))
     init_local_ray(2, pythonpath=[HERE])

@@ -7,6 +7,7 @@ end and kept, then times ``lfbd.load_run`` on the result (target <= 5 s). Prints
 and one JSON line::
 
     python benchmarks/scale.py
+    python benchmarks/scale.py --quick   # 10^4 evaluations: the same steps (CI)
 """
 
 from __future__ import annotations
@@ -40,7 +41,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluations", type=int, default=1_000_000)
     parser.add_argument("--out", default=None, help="run folder (default: a temp dir)")
+    parser.add_argument(
+        "--quick", action="store_true", help="10^4 evaluations (seconds)"
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.evaluations = 10_000
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "scale"

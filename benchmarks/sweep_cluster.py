@@ -19,6 +19,7 @@ It prints a table and, last, one JSON line with every figure::
 
     python benchmarks/sweep_cluster.py
     python benchmarks/sweep_cluster.py --evaluations 20000   # a quick look
+    python benchmarks/sweep_cluster.py --quick   # seed 0 at 2000 evaluations (CI)
     python benchmarks/sweep_cluster.py --profile paper --seeds 0   # longer runs
 """
 
@@ -69,7 +70,14 @@ def main() -> None:
         default=23.5,
         help="minutes per highway-multimodal run at the paper's budget on 2 CPUs",
     )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="seed 0 at 2000 evaluations: the same cluster and checks, in seconds",
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.evaluations, args.seeds = 2000, [0]
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     import ray
     from ray.cluster_utils import Cluster

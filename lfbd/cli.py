@@ -11,6 +11,7 @@
     lfbd plot runs/planning-multimodal
     lfbd export runs/planning-multimodal --valid-only
     lfbd ablate encodings --seeds 0 1 --set evaluations=20000
+    lfbd reproduce --quick --out reproduce-quick
     lfbd plugins
     lfbd experiments
 """
@@ -259,6 +260,27 @@ def _build_parser() -> argparse.ArgumentParser:
     ablate.add_argument(
         "--dry-run", action="store_true", help="list the runs without running them"
     )
+
+    repro = commands.add_parser(
+        "reproduce",
+        help="run the experiments behind the paper's findings and check each "
+        "(DIR/report.md, DIR/findings.json)",
+    )
+    repro.add_argument(
+        "--quick",
+        action="store_true",
+        help="small budgets (minutes); checks the findings that already hold there",
+    )
+    repro.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="ID",
+        help="findings to check (F1 ...)",
+    )
+    repro.add_argument("--out", default="reproduce", metavar="DIR", help="folder")
+    repro.add_argument("--parallel", type=int, default=1, metavar="N")
+    repro.add_argument("--ray-address", default=None, metavar="ADDR")
 
     convert = commands.add_parser(
         "convert-run",
@@ -628,6 +650,26 @@ def _is_bad_input(error: Exception) -> bool:
     return isinstance(error, CheckpointError | EvaluationError)
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from lfbd.reproduce import reproduce
+
+    if args.parallel < 1:
+        raise ValueError(f"--parallel must be at least 1, got {args.parallel}.")
+    records = reproduce(
+        args.out,
+        quick=args.quick,
+        only=args.only,
+        parallel=args.parallel,
+        ray_address=args.ray_address,
+    )
+    failing = [r["id"] for r in records if r["holds"] is False]
+    print(f"Report: {args.out}/report.md; findings: {args.out}/findings.json")
+    if failing:
+        print(f"lfbd: findings that do not hold: {', '.join(failing)}", file=sys.stderr)
+        return EXIT_RUNS_FAILED
+    return 0
+
+
 #: The core commands (the parser's other subcommands come from plugins).
 _HANDLERS = {
     "run": _cmd_run,
@@ -638,6 +680,7 @@ _HANDLERS = {
     "export": _cmd_export,
     "convert-run": _cmd_convert_run,
     "ablate": _cmd_ablate,
+    "reproduce": _cmd_reproduce,
     "plugins": _cmd_plugins,
     "experiments": _cmd_experiments,
 }

@@ -203,6 +203,7 @@ class RunState:
         config, encoder = components.config, components.encoder
         last = self.rows[-1] if self.rows else {}
         stats = self.archive.stats
+        fitted = encoder.fitted_summary()
         return {
             "name": config.name,
             "seed": config.seed,
@@ -214,6 +215,7 @@ class RunState:
             "best_reward": last.get("best_reward", float("nan")),
             "n_components": int(getattr(encoder, "n_components_", 0)) or None,
             "code_dim": encoder.measure_space.dim,
+            **({"encoder": fitted} if fitted else {}),
             "completed": self.done(config),
             "wall_time_s": self.clock.wall_s(),
             "cpu_time_s": self.clock.cpu_s(components.evaluator),

@@ -62,6 +62,15 @@ class Encoder(BaseEstimator, abc.ABC):
             ``(...)`` non-negative distances, 0 for equal codes.
         """
 
+    def fitted_summary(self) -> dict[str, Any]:
+        """Figures of the fitted encoder worth keeping in a run's ``summary.json``
+        (under ``"encoder"``), e.g. how many latent dimensions a VAE uses.
+
+        Returns:
+            JSON-ready scalars; the default is none.
+        """
+        return {}
+
     # -- persistence (no pickle: see lfbd.encoders.save_encoder) ----------------
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

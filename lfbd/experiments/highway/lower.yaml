@@ -8,3 +8,5 @@ encoder:
   name: gmm-topm
   n_components: 10
   m: 6
+  standardize: true      # as multimodal.yaml
+  reg_covar: 0.1

@@ -17,6 +17,8 @@ encoder:
   name: gmm-topm
   n_components: 20       # paper: 20 multimodal, 10 single-mode
   m: 6
+  standardize: true      # states in units of their spread (x spans 300 m, cos h 0.05)
+  reg_covar: 0.1         # a covariance floor: lane-keeping noise is not out-of-distribution
 archive:
   name: hashed
 emitters:

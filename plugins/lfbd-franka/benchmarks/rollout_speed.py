@@ -4,6 +4,7 @@ The same ``--n`` random policies through each fidelity level, ``--repeats`` time
 interleaved; prints the median and the spread, then one JSON line::
 
     python plugins/lfbd-franka/benchmarks/rollout_speed.py
+    python plugins/lfbd-franka/benchmarks/rollout_speed.py --quick   # 5 x 1 (CI)
 """
 
 from __future__ import annotations
@@ -22,7 +23,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=50)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--quick", action="store_true", help="5 policies, one repeat (seconds)"
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.n, args.repeats = 5, 1
     params = np.random.default_rng(0).uniform(0, 1, (args.n, 6))
     envs = {
         "kinematic": FrankaEnvironment(n_demos=2),

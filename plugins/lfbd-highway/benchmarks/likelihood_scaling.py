@@ -8,6 +8,8 @@ largest, and the share of valid elites "beyond the demonstrations" (less likely 
 every demonstration, as ``lfbd analyse`` counts them)::
 
     python plugins/lfbd-highway/benchmarks/likelihood_scaling.py runs/highway-multimodal
+    python plugins/lfbd-highway/benchmarks/likelihood_scaling.py --quick   # its own
+                                                  # small run (CI)
 
 The last line is the figures as JSON.
 """
@@ -16,6 +18,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -26,11 +30,26 @@ from lfbd.envs import EnvironmentSpec
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run", help="a finished highway run folder")
+    parser.add_argument("run", nargs="?", help="a finished highway run folder")
     parser.add_argument(
         "--reg-covar", type=float, nargs="+", default=[1e-6, 1e-3, 1e-2, 1e-1]
     )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="without RUN: a 2000-evaluation highway-multimodal run of its own",
+    )
     args = parser.parse_args()
+    if args.run is None:
+        if not args.quick:
+            parser.error("give a finished highway run folder (or --quick)")
+        args.run = str(Path(tempfile.mkdtemp()) / "highway-multimodal")
+        lfbd.run(
+            "highway-multimodal",
+            overrides=["evaluations=2000", "initial_samples=1000", "constraints=[]"],
+            out=args.run,
+            progress=False,
+        )
     run = lfbd.load_run(args.run)
     section = run.config.environment
     twin = EnvironmentSpec(section.name, {**section.kwargs, "simulator": "twin"}).make()

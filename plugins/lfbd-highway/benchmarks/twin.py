@@ -16,6 +16,7 @@ Drives the same policies in both simulators and prints
 ::
 
     python plugins/lfbd-highway/benchmarks/twin.py [--random 10000] [--paper-run]
+    python plugins/lfbd-highway/benchmarks/twin.py --quick   # seconds (CI)
 
 The last line is the figures as JSON.
 """
@@ -151,7 +152,16 @@ def main() -> None:
     parser.add_argument(
         "--workers", type=int, default=None, help="Ray workers for --paper-run"
     )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="300 random policies, a 2000-evaluation run, one timing repeat",
+    )
     args = parser.parse_args()
+    whole_episodes, small_run = 10_000, ["evaluations=6000", "initial_samples=2000"]
+    if args.quick:
+        args.random, args.repeats, whole_episodes = 300, 1, 300
+        small_run = ["evaluations=2000", "initial_samples=1000"]
     highway_env = HighwayOvertakingEnvironment(simulator="highway-env")
     twin = HighwayOvertakingEnvironment(simulator="twin")
     twin.evaluate(np.zeros((2, PARAM_DIM)))  # compile (or load numba's cache)
@@ -160,7 +170,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         small = lfbd.run(
             "highway-multimodal",
-            overrides=["evaluations=6000", "initial_samples=2000", "constraints=[]"],
+            overrides=[*small_run, "constraints=[]"],
             out=Path(folder) / "run",
             progress=False,
         )
@@ -183,7 +193,7 @@ def main() -> None:
     figures["speed"]["random"] = speed(
         f"{args.random} random policies", twin, highway_env, random, args.repeats
     )
-    whole = np.tile(elites, (max(1, 10_000 // len(elites)), 1))
+    whole = np.tile(elites, (max(1, whole_episodes // len(elites)), 1))
     figures["speed"]["whole_episodes"] = speed(
         f"{len(whole)} whole episodes", twin, highway_env, whole, args.repeats
     )

@@ -9,12 +9,14 @@ valid elite. Trains both runs at the paper's budget unless ``--gmm-run`` /
 ``--vae-run`` name existing run folders.
 
     python plugins/lfbd-vae/benchmarks/closest_to_demo.py
+    python plugins/lfbd-vae/benchmarks/closest_to_demo.py --quick   # small runs (CI)
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -26,10 +28,25 @@ from lfbd.envs import PlanningEnvironment
 from lfbd.trajectories import resample
 
 
-def _run(name: str, folder: str | None, out: Path) -> lfbd.Run:
+#: Small budgets of --quick: the same steps in seconds.
+QUICK = [
+    "evaluations=3000",
+    "initial_samples=1000",
+    "archive.centroids=200",
+    "archive.samples=5000",
+]
+
+
+def _run(
+    name: str, folder: str | None, out: Path, overrides: list[str] | None = None
+) -> lfbd.Run:
     if folder is not None:
         return lfbd.load_run(folder)
-    lfbd.run(name, out=out / name, overwrite=True, progress=False)
+    if overrides and name.endswith("-vae"):
+        overrides = [*overrides, "encoder.iterations=300"]
+    elif overrides:  # the top-m run has a hashed archive: no centroids
+        overrides = overrides[:2]
+    lfbd.run(name, out=out / name, overrides=overrides, overwrite=True, progress=False)
     return lfbd.load_run(out / name)
 
 
@@ -40,10 +57,17 @@ def main() -> None:
     parser.add_argument("--out", default="runs/closest-to-demo")
     parser.add_argument("--held-out-seed", type=int, default=123)
     parser.add_argument("--held-out", type=int, default=3, help="demos per side")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="3000-evaluation runs in a temporary folder, a 300-step VAE",
+    )
     args = parser.parse_args()
+    overrides = QUICK if args.quick else None
+    out = Path(tempfile.mkdtemp()) if args.quick else Path(args.out)
     runs = {
-        "gmm-topm": _run("planning-multimodal", args.gmm_run, Path(args.out)),
-        "vae": _run("planning-multimodal-vae", args.vae_run, Path(args.out)),
+        "gmm-topm": _run("planning-multimodal", args.gmm_run, out, overrides),
+        "vae": _run("planning-multimodal-vae", args.vae_run, out, overrides),
     }
     held_out = PlanningEnvironment(
         demo_seed=args.held_out_seed, n_demos_per_side=args.held_out

@@ -10,6 +10,7 @@ Prints a table, then one JSON line::
 
     python plugins/lfbd-vae/benchmarks/vae_speed.py
     python plugins/lfbd-vae/benchmarks/vae_speed.py --iterations 3000   # a quick look
+    python plugins/lfbd-vae/benchmarks/vae_speed.py --quick   # seconds (CI)
 """
 
 from __future__ import annotations
@@ -30,7 +31,14 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=30_000)
     parser.add_argument("--n", type=int, default=100_000)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="300 iterations, 2000 trajectories, one pass (seconds)",
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.iterations, args.n, args.repeats = 300, 2000, 1
 
     env = make("planning")
     demos = env.demos()

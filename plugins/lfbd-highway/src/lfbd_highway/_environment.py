@@ -36,10 +36,12 @@ class HighwayOvertakingEnvironment(Environment):
     got 10 m beyond the obstacle without crashing. Valid: passed, never crashed,
     never off the road.
 
-    Demonstrations: scripted drivers that change lane to the left (``upper``, smaller
-    y, drawn on top as highway-env does) or to the right (``lower``), varying when
-    the change starts, how sharp it is, and whether and when they return to the
-    middle lane; 20 per side with a fixed seed, each checked valid.
+    Demonstrations: human-like scripted drivers that change lane to the left
+    (``upper``, smaller y, drawn on top as highway-env does) or to the right
+    (``lower``), varying when the change starts, how sharp it is, whether and when
+    they return to the middle lane, their reaction delay, where in the lane they keep
+    and a smooth steering tremor (see :meth:`_driver`); 20 per side with a fixed
+    seed, each checked valid.
 
     Simulators: ``"highway-env"`` steps highway-env itself, one episode after the
     other; ``"twin"`` drives the whole batch at once in :class:`TwinScene`, a numba
@@ -229,42 +231,82 @@ class HighwayOvertakingEnvironment(Environment):
         policy = TanhPolicy(theta)
         return lambda state, _step: policy(self.features(state))
 
-    def _driver_row(self, rng: np.random.Generator, side: int) -> np.ndarray:
-        """A scripted driver's ``(5,)`` parameters (:data:`DRIVER_FIELDS`): a lane
-        change toward ``side``, maybe back later."""
+    def _driver(
+        self, rng: np.random.Generator, side: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A human-like scripted driver changing lane toward ``side``, maybe back.
+
+        Returns:
+            Its ``(7,)`` parameters (:data:`DRIVER_FIELDS`) and its ``(n_steps,)``
+            steering noise. Besides when the change starts, how sharp it is and
+            whether and when it returns, drivers differ as people do: a reaction
+            delay of 0 or 1 step (0.1 s more and this controller starts to weave,
+            and most of those drivers leave the road), a lane-keeping offset of up to ±0.4 m
+            from the lane centre, and a smooth steering tremor (an AR(1) process
+            with a correlation time of about 1 s and a standard deviation of 2-6 %
+            of the steering range). A lane-centred, noiseless driver would make
+            the mixture fit spikes, leaving every policy "less likely than the
+            demonstrations".
+        """
         start = int(rng.integers(3, 18))
         gain = float(rng.uniform(0.25, 0.8))
         damping = float(rng.uniform(5.0, 10.0))
         back = int(rng.integers(55, 120)) if rng.random() < 0.5 else -1
-        return np.array([start, gain, damping, back, MIDDLE_Y - side * LANE_WIDTH])
+        delay = int(rng.integers(0, 2))
+        lane_offset = float(rng.uniform(-0.4, 0.4))
+        row = np.array(
+            [start, gain, damping, back, MIDDLE_Y - side * LANE_WIDTH, delay, lane_offset]
+        )
+        return row, _tremor(rng, round(self.duration * 10), rng.uniform(0.02, 0.06))
 
     @staticmethod
-    def _controller(driver: np.ndarray) -> Controller:
-        """The steering of the scripted driver with ``(5,)`` parameters ``driver``."""
-        start, gain, damping, back, target_lane = driver
+    def _controller(driver: np.ndarray, noise: np.ndarray) -> Controller:
+        """The steering of the scripted driver with ``(7,)`` parameters ``driver``
+        and ``(n_steps,)`` steering noise ``noise`` (the twin's kernel computes the
+        same, operation for operation)."""
+        start, gain, damping, back, target_lane, delay, lane_offset = driver
+        seen: list[np.ndarray] = []
 
         def controller(state: np.ndarray, step: int) -> float:
+            if step == 0:  # a new episode
+                seen.clear()
+            seen.append(state)
+            observed = seen[max(step - int(delay), 0)]
             target = MIDDLE_Y
             if step >= start and (back < 0 or step < back):
                 target = target_lane
-            return float(
-                np.clip(gain * (target - state[1]) - damping * state[3], -1, 1)
+            target = target + lane_offset
+            action = (
+                gain * (target - observed[1]) - damping * observed[3] + noise[step]
             )
+            return float(min(max(action, -1.0), 1.0))
 
         return controller
 
     def drive_drivers(
-        self, drivers: np.ndarray
+        self, drivers: np.ndarray, noise: np.ndarray | None = None
     ) -> tuple[TrajectoryBatch, np.ndarray, np.ndarray]:
-        """Drives ``(n, 5)`` scripted drivers on this environment's simulator.
+        """Drives ``(n, 7)`` scripted drivers on this environment's simulator.
+
+        Args:
+            drivers: ``(n, 7)`` driver rows (:data:`DRIVER_FIELDS`).
+            noise: ``(n, n_steps)`` steering noise (``None``: none).
 
         Returns:
             The trajectories and ``(n,)`` bool crash and off-road flags.
         """
+        drivers = np.atleast_2d(np.asarray(drivers, dtype=np.float64))
+        if noise is None:
+            noise = np.zeros((len(drivers), round(self.duration * 10)))
         if self.simulator == "twin":
-            states, lengths, crashed, off_road = self.twin().drive_drivers(drivers)
+            states, lengths, crashed, off_road = self.twin().drive_drivers(
+                drivers, noise
+            )
             return _compact(states, lengths), crashed, off_road
-        episodes = [self.episode(self._controller(row)) for row in drivers]
+        episodes = [
+            self.episode(self._controller(row, tremor))
+            for row, tremor in zip(drivers, noise, strict=True)
+        ]
         return (
             TrajectoryBatch.from_list([e[0] for e in episodes]),
             np.array([e[1] for e in episodes], dtype=bool),
@@ -279,9 +321,8 @@ class HighwayOvertakingEnvironment(Environment):
             for _ in range(100 * self.n_demos_per_side):
                 if len(per_side[side]) == self.n_demos_per_side:
                     break
-                batch, crashed, off_road = self.drive_drivers(
-                    self._driver_row(rng, side)[None]
-                )
+                row, tremor = self._driver(rng, side)
+                batch, crashed, off_road = self.drive_drivers(row[None], tremor[None])
                 states = batch[0]
                 _, ok, _ = self._score(states, bool(crashed[0]), bool(off_road[0]))
                 if ok and self.passing_side([states])[0] == side:
@@ -339,6 +380,21 @@ class HighwayOvertakingEnvironment(Environment):
         frames.append(scene.render())
         scene.close()
         return frames
+
+
+def _tremor(
+    rng: np.random.Generator, n_steps: int, scale: float, correlation: float = 0.9
+) -> np.ndarray:
+    """``(n_steps,)`` smooth steering noise: a stationary AR(1) process with standard
+    deviation ``scale`` and lag-one correlation ``correlation``."""
+    shocks = rng.standard_normal(n_steps) * scale
+    noise = np.empty(n_steps)
+    noise[0] = shocks[0]
+    for step in range(1, n_steps):
+        noise[step] = correlation * noise[step - 1] + np.sqrt(1 - correlation**2) * (
+            shocks[step]
+        )
+    return noise
 
 
 def _compact(states: np.ndarray, lengths: np.ndarray) -> TrajectoryBatch:

@@ -20,8 +20,9 @@ matches highway-env's to rounding (see the plugin's equivalence test and benchma
   environment's clock (``time += 1 / policy_frequency``) reaches the duration.
 
 The policies run inside the same kernel: the tanh network of
-:class:`~lfbd_highway.TanhPolicy` or the scripted lane-change driver of the
-demonstrations. Episodes are independent and run in parallel (``numba.prange``).
+:class:`~lfbd_highway.TanhPolicy` or the scripted, human-like lane-change driver of
+the demonstrations (reaction delay, lane-keeping offset, steering noise given as an
+array so that both simulators drive the same noise). Episodes are independent and run in parallel (``numba.prange``).
 """
 
 from __future__ import annotations
@@ -40,9 +41,18 @@ from lfbd_highway._policy import LAYER_SIZES, PARAM_DIM
 __all__ = ["DRIVER_FIELDS", "TwinScene"]
 
 #: Columns of a scripted driver row: the step its lane change starts, the lateral
-#: gain, the heading damping, the step it returns to the middle lane (-1: never)
-#: and the y of its target lane.
-DRIVER_FIELDS = ("start", "gain", "damping", "back", "target_y")
+#: gain, the heading damping, the step it returns to the middle lane (-1: never),
+#: the y of its target lane, its reaction delay (steps: it steers on the state it saw
+#: that many steps ago) and its lane-keeping offset (m, added to every target y).
+DRIVER_FIELDS = (
+    "start",
+    "gain",
+    "damping",
+    "back",
+    "target_y",
+    "delay",
+    "lane_offset",
+)
 
 _POLICY, _DRIVER = 0, 1
 _WIDEST = max(LAYER_SIZES)
@@ -120,27 +130,49 @@ class TwinScene:
             raise ValueError(
                 f"params has shape {params.shape}; expected (n, {PARAM_DIM})."
             )
-        return self._drive(_POLICY, params, np.zeros((len(params), 5)))
+        n = len(params)
+        drivers = np.zeros((n, len(DRIVER_FIELDS)))
+        return self._drive(_POLICY, params, drivers, np.zeros((n, self.n_steps)))
 
     def drive_drivers(
-        self, drivers: np.ndarray
+        self, drivers: np.ndarray, noise: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Drives ``(n, 5)`` scripted drivers (columns :data:`DRIVER_FIELDS`); returns
-        as :meth:`drive_policies`."""
+        """Drives ``(n, 7)`` scripted drivers (columns :data:`DRIVER_FIELDS`).
+
+        Args:
+            drivers: ``(n, 7)`` driver rows.
+            noise: ``(n, n_steps)`` steering noise added to each driver's action at
+                each step before clipping (``None``: none).
+
+        Returns:
+            As :meth:`drive_policies`.
+        """
         drivers = np.ascontiguousarray(drivers, dtype=np.float64)
         if drivers.ndim != 2 or drivers.shape[1] != len(DRIVER_FIELDS):
             raise ValueError(
                 f"drivers has shape {drivers.shape}; expected "
                 f"(n, {len(DRIVER_FIELDS)})."
             )
-        return self._drive(_DRIVER, np.zeros((len(drivers), PARAM_DIM)), drivers)
+        n = len(drivers)
+        if noise is None:
+            noise = np.zeros((n, self.n_steps))
+        noise = np.ascontiguousarray(noise, dtype=np.float64)
+        if noise.shape != (n, self.n_steps):
+            raise ValueError(
+                f"noise has shape {noise.shape}; expected ({n}, {self.n_steps})."
+            )
+        return self._drive(_DRIVER, np.zeros((n, PARAM_DIM)), drivers, noise)
 
-    def _drive(self, kind: int, params: np.ndarray, drivers: np.ndarray):
+    def _drive(
+        self, kind: int, params: np.ndarray, drivers: np.ndarray, noise: np.ndarray
+    ):
         n = len(params)
         states = np.full((n, self.n_steps + 1, 4), np.nan)
         lengths = np.zeros(n, dtype=np.int64)
         flags = np.zeros((n, 2), dtype=np.bool_)
-        _drive_kernel(kind, params, drivers, self._numbers(), states, lengths, flags)
+        _drive_kernel(
+            kind, params, drivers, noise, self._numbers(), states, lengths, flags
+        )
         return states, lengths, flags[:, 0].copy(), flags[:, 1].copy()
 
 
@@ -299,7 +331,7 @@ def _on_road(x, y, heading, numbers):  # pragma: no cover - compiled
 
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _drive_kernel(
-    kind, params, drivers, numbers, states, lengths, flags
+    kind, params, drivers, noise, numbers, states, lengths, flags
 ):  # pragma: no cover - compiled
     lane_width = numbers[1]
     duration, dt, speed = numbers[4], numbers[5], numbers[6]
@@ -341,12 +373,19 @@ def _drive_kernel(
                 features[3] = states[e, t, 3]
                 action = _network_action(theta, features, h, z)
             else:
+                # the scripted driver (HighwayOvertakingEnvironment._controller)
                 driver = drivers[e]
                 target = middle_y
                 back = driver[3]
                 if step >= driver[0] and (back < 0 or step < back):
                     target = driver[4]
-                action = driver[1] * (target - y) - driver[2] * states[e, t, 3]
+                target = target + driver[6]
+                seen = max(t - int(driver[5]), 0)
+                action = (
+                    driver[1] * (target - states[e, seen, 1])
+                    - driver[2] * states[e, seen, 3]
+                    + noise[e, step]
+                )
                 action = min(max(action, -1.0), 1.0)
             # AbstractEnv.step: time += 1 / policy_frequency
             time += dt

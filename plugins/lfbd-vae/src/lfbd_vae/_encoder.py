@@ -21,6 +21,9 @@ __all__ = ["VAEEncoder"]
 #: so a trajectory's code never depends on the batch it came in (batch-split
 #: invariance holds bit for bit, whatever matrix kernel the batch size would pick).
 CHUNK = 2048
+#: Posterior-mean variance over the demonstrations above which a latent dimension
+#: counts as active (Burda et al., 2016).
+ACTIVE_VARIANCE = 0.01
 
 
 class VAEEncoder(Encoder):
@@ -63,7 +66,18 @@ class VAEEncoder(Encoder):
             plain VAE collapse onto the prior, so that different trajectories get
             nearly the same code (the paper's Fig. 7 B/D); beta < 1 keeps more of
             them in use. The likelihood reported is always the plain ELBO.
-        code_bound: Half-width of the measure space, in prior standard deviations.
+        free_bits: Nats of KL each latent dimension keeps for free (0: none): the
+            training loss floors each dimension's batch-mean KL at this value, so
+            no dimension is pushed onto the prior (Kingma et al., 2016). With
+            ``free_bits=0.5`` every latent dimension of the planning VAE stays in
+            use (``active_dims_``) where the plain ELBO keeps two of six.
+        code_box: The measure space: ``"prior"``, the box ``±code_bound`` (widened
+            to hold every demonstration's code); ``"demonstrations"``, the box of
+            the demonstrations' codes widened by ``code_margin`` of its width on
+            each side, so that the archive's cells lie where codes fall.
+        code_bound: Half-width of the ``"prior"`` box, in prior standard deviations.
+        code_margin: Widening of the ``"demonstrations"`` box, as a share of its
+            width per side.
         random_state: Seed of the weights' initialisation and of the training noise.
     """
 
@@ -78,7 +92,10 @@ class VAEEncoder(Encoder):
         learning_rate: Annotated[float, Field(gt=0)] = 1e-3,
         batch_size: Annotated[int, Field(gt=0)] | None = None,
         beta: Annotated[float, Field(gt=0)] = 1.0,
+        free_bits: Annotated[float, Field(ge=0)] = 0.0,
+        code_box: Literal["prior", "demonstrations"] = "prior",
         code_bound: Annotated[float, Field(gt=0)] = 3.0,
+        code_margin: Annotated[float, Field(ge=0)] = 0.5,
         random_state: int = 0,
     ) -> None:
         self.latent_dim = latent_dim
@@ -89,7 +106,10 @@ class VAEEncoder(Encoder):
         self.learning_rate = learning_rate
         self.batch_size = batch_size
         self.beta = beta
+        self.free_bits = free_bits
+        self.code_box = code_box
         self.code_bound = code_bound
+        self.code_margin = code_margin
         self.random_state = random_state
 
     # -- fitting ------------------------------------------------------------------
@@ -127,16 +147,34 @@ class VAEEncoder(Encoder):
             else:
                 picked = torch.randint(len(x), (self.batch_size,), generator=generator)
                 rows = x[picked]
-            loss = -module.elbo(rows, generator, beta=self.beta).mean() / self.n_points
+            loss = (
+                module.free_bits_loss(
+                    rows, generator, beta=self.beta, free_bits=self.free_bits
+                )
+                / self.n_points
+            )
             loss.backward()
             optimiser.step()
         module.eval()
         self.module_ = module
         self.fit_seconds_ = time.perf_counter() - start
         codes = self._posterior_means(points)
-        self.low_ = np.minimum(-self.code_bound, codes.min(axis=0))
-        self.high_ = np.maximum(self.code_bound, codes.max(axis=0))
+        #: Latent dimensions in use: the demonstrations' posterior means vary by
+        #: more than 0.01 along them (the "active units" of Burda et al., 2016).
+        self.active_dims_ = int((codes.var(axis=0) > ACTIVE_VARIANCE).sum())
+        if self.code_box == "demonstrations":
+            width = np.maximum(codes.max(axis=0) - codes.min(axis=0), 1e-3)
+            self.low_ = codes.min(axis=0) - self.code_margin * width
+            self.high_ = codes.max(axis=0) + self.code_margin * width
+        else:
+            self.low_ = np.minimum(-self.code_bound, codes.min(axis=0))
+            self.high_ = np.maximum(self.code_bound, codes.max(axis=0))
         return self
+
+    def fitted_summary(self) -> dict[str, Any]:
+        """Figures of the fitted VAE for the run's ``summary.json``."""
+        check_is_fitted(self, "module_")
+        return {"latent_dim": int(self.latent_dim), "active_dims": self.active_dims_}
 
     # -- encoding -----------------------------------------------------------------
 
@@ -207,7 +245,11 @@ class VAEEncoder(Encoder):
         }
         for name in ("mean_", "scale_", "low_", "high_"):
             arrays[name] = getattr(self, name)
-        meta = {"state_dim_": self.state_dim_, "fit_seconds_": self.fit_seconds_}
+        meta = {
+            "state_dim_": self.state_dim_,
+            "fit_seconds_": self.fit_seconds_,
+            "active_dims_": self.active_dims_,
+        }
         return meta, arrays
 
     def set_state(
@@ -215,6 +257,9 @@ class VAEEncoder(Encoder):
     ) -> VAEEncoder:
         self.state_dim_ = int(meta["state_dim_"])
         self.fit_seconds_ = float(meta["fit_seconds_"])
+        # absent from encoders saved before it was recorded
+        active = meta.get("active_dims_")
+        self.active_dims_ = None if active is None else int(active)
         for name in ("mean_", "scale_", "low_", "high_"):
             setattr(self, name, np.asarray(arrays[name], dtype=np.float64))
         module = self._new_module(self.n_points * self.state_dim_)

@@ -64,7 +64,21 @@ class VAE(nn.Module):
     @staticmethod
     def kl(mu: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
         """``(n,)`` ``KL(q(z | x) || N(0, I))``."""
-        return 0.5 * (mu**2 + log_var.exp() - 1.0 - log_var).sum(1)
+        return VAE.kl_per_dim(mu, log_var).sum(1)
+
+    @staticmethod
+    def kl_per_dim(mu: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
+        """``(n, latent_dim)`` ``KL(q(z_j | x) || N(0, 1))`` of each dimension."""
+        return 0.5 * (mu**2 + log_var.exp() - 1.0 - log_var)
+
+    def _sample(
+        self, x: torch.Tensor, generator: torch.Generator | None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        mu, log_var = self.posterior(x)
+        if generator is None:
+            return mu, log_var, mu
+        noise = torch.randn(mu.shape, generator=generator, dtype=mu.dtype)
+        return mu, log_var, mu + (0.5 * log_var).exp() * noise
 
     def elbo(
         self,
@@ -76,10 +90,24 @@ class VAE(nn.Module):
         """``(n,)`` evidence lower bound with one reparameterised sample of ``z``
         (``generator`` None: ``z`` = the posterior mean, deterministic); ``beta``
         weighs the KL term (1: the ELBO itself)."""
-        mu, log_var = self.posterior(x)
-        if generator is None:
-            z = mu
-        else:
-            noise = torch.randn(mu.shape, generator=generator, dtype=mu.dtype)
-            z = mu + (0.5 * log_var).exp() * noise
+        mu, log_var, z = self._sample(x, generator)
         return self.log_likelihood(x, z) - beta * self.kl(mu, log_var)
+
+    def free_bits_loss(
+        self,
+        x: torch.Tensor,
+        generator: torch.Generator | None = None,
+        *,
+        beta: float = 1.0,
+        free_bits: float = 0.0,
+    ) -> torch.Tensor:
+        """Scalar training loss: the negative ELBO averaged over the ``n`` rows, each
+        latent dimension's batch-mean KL floored at ``free_bits`` nats (Kingma et
+        al., 2016, "Improved variational inference with inverse autoregressive
+        flow"): a dimension is not pushed below that much information, so it
+        cannot collapse onto the prior. ``free_bits=0`` is ``-elbo(...).mean()``."""
+        if free_bits <= 0:  # the plain (beta-)ELBO, summed as elbo() sums it
+            return -self.elbo(x, generator, beta=beta).mean()
+        mu, log_var, z = self._sample(x, generator)
+        kl = self.kl_per_dim(mu, log_var).mean(0).clamp(min=free_bits)
+        return -self.log_likelihood(x, z).mean() + beta * kl.sum()

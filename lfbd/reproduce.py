@@ -1,0 +1,624 @@
+"""The paper's findings as checks that can fail: ``lfbd reproduce``.
+
+A :class:`Finding` is one claim of the paper (a table, a figure, a section), the
+runs it needs (cells of one sweep, so finished runs are reused as ``lfbd ablate``
+reuses them) and a check that reads those runs and says whether the claim holds,
+with the paper's figure and ours side by side. The thresholds sit in each check,
+beside the claim.
+
+:func:`reproduce` runs the needed runs and writes ``DIR/findings.json`` (a list of
+``{"id", "claim", "source", "holds", "paper", "ours", "runs"}``) and
+``DIR/report.md``. ``quick=True`` runs small budgets (minutes on a 2-core machine)
+and checks only the findings whose direction already holds there
+(:attr:`Finding.quick`); the others are reported as not checked.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from lfbd.ablation import Sweep, plan, run_sweep
+
+__all__ = ["FINDINGS", "Finding", "RunSet", "reproduce"]
+
+#: Budgets of ``--quick``: the same experiments, a fifth of the paper's evaluations
+#: for planning; the highway runs skip their final highway-env re-check.
+QUICK_PLANNING = {"evaluations": 20_000, "initial_samples": 5_000}
+QUICK_HIGHWAY = {"evaluations": 60_000, "initial_samples": 10_000, "constraints": []}
+PAPER_PROFILE = {"archive": {"name": "cvt", "centroids": 10_000}}
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One experiment the findings need: a sweep cell with its own seeds."""
+
+    label: str
+    experiment: str
+    settings: dict[str, Any] = field(default_factory=dict)
+    quick_settings: dict[str, Any] = field(default_factory=dict)
+    seeds: tuple[int, ...] = (0, 1, 2)
+
+
+class RunSet:
+    """The finished runs of the cells, as a check reads them.
+
+    Args:
+        results: The sweep's results table (one row per (cell, seed)).
+        folders: ``(label, seed) -> run folder``.
+    """
+
+    def __init__(
+        self, results: pd.DataFrame, folders: dict[tuple[str, int], Path]
+    ) -> None:
+        self.results = results
+        self.folders = folders
+
+    def column(self, label: str, metric: str) -> np.ndarray:
+        """``(seeds,)`` one metric of a cell's finished runs, by seed."""
+        rows = self.results[
+            (self.results["cell"] == label) & (self.results["status"] == "done")
+        ].sort_values("seed")
+        if rows.empty or metric not in rows:
+            raise LookupError(f"no finished run of {label!r} reports {metric!r}")
+        return rows[metric].to_numpy(dtype=float)
+
+    def run(self, label: str, seed: int = 0):
+        """The loaded run of one (cell, seed)."""
+        from lfbd.run_folder import load_run
+
+        return load_run(self.folders[(label, seed)])
+
+    def paths(self, labels: Sequence[str]) -> list[str]:
+        """The run folders of the cells, for the report."""
+        return [str(p) for (lab, _), p in sorted(self.folders.items()) if lab in labels]
+
+
+@dataclass(frozen=True)
+class Outcome:
+    holds: bool
+    paper: Any
+    ours: Any
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One claim of the paper and the check that tests it on our runs.
+
+    Attributes:
+        id: ``"F1"``...
+        claim: The claim, in one sentence.
+        source: Where the paper makes it.
+        cells: Labels of the cells it reads.
+        check: Reads a :class:`RunSet`, returns an :class:`Outcome`.
+        quick: Whether its direction already holds at the quick budget.
+        needs: Plugin distributions it needs (skipped without them).
+    """
+
+    id: str
+    claim: str
+    source: str
+    cells: tuple[str, ...]
+    check: Callable[[RunSet], Outcome]
+    quick: bool = True
+    needs: tuple[str, ...] = ()
+
+
+def _mean_std(values: np.ndarray) -> str:
+    return f"{np.mean(values):.0f} ± {np.std(values):.0f}"
+
+
+def _sides(run) -> tuple[np.ndarray, np.ndarray]:
+    """``(labels, log_likelihood)`` of a run's valid elites, in archive order."""
+    data = run.archive.data()
+    valid = data["valid"].astype(bool)
+    labels = run.environment.modes(run.valid_trajectories())
+    return np.asarray(labels), data["log_likelihood"][valid]
+
+
+# -- the checks ------------------------------------------------------------------
+
+
+def _f1(runs: RunSet) -> Outcome:
+    total = {s: runs.column(f"planning-{s}", "total_solutions") for s in SIDES}
+    # larger than either single-mode archive in every seed
+    larger = bool(
+        np.all(total["multimodal"] > np.maximum(total["upper"], total["lower"]))
+    )
+    labels, _ = _sides(runs.run("planning-multimodal"))
+    per_side = {side: int(np.sum(labels == side)) for side in ("above", "below")}
+    both = min(per_side.values()) >= 50  # a real share on each side, not a stray few
+    return Outcome(
+        larger and both,
+        {"multimodal": "7703 ± 20", "upper": "2329 ± 47", "lower": "3920 ± 29"},
+        {
+            **{s: _mean_std(v) for s, v in total.items()},
+            "multimodal valid by side (seed 0)": per_side,
+        },
+    )
+
+
+def _f2(runs: RunSet) -> Outcome:
+    ours, holds = {}, True
+    for demos, seen, unseen in (
+        ("upper", "above", "below"),
+        ("lower", "below", "above"),
+    ):
+        labels, likelihood = _sides(runs.run(f"planning-{demos}"))
+        n_unseen = int(np.sum(labels == unseen))
+        seen_ll = float(np.median(likelihood[labels == seen]))
+        unseen_ll = float(np.median(likelihood[labels == unseen])) if n_unseen else None
+        holds &= n_unseen > 0 and unseen_ll is not None and unseen_ll < seen_ll
+        ours[demos] = {
+            f"valid {unseen} (unseen)": n_unseen,
+            f"median log-likelihood {seen}": round(seen_ll, 2),
+            f"median log-likelihood {unseen}": None
+            if unseen_ll is None
+            else round(unseen_ll, 2),
+        }
+    return Outcome(
+        holds, "valid elites on the unseen side, less likely (Fig. 6 D/E)", ours
+    )
+
+
+def _f3(runs: RunSet, *, planning: bool) -> Outcome:
+    ours, holds = {}, True
+    for side in SIDES:
+        plain = runs.column(f"highway-{side}", "total_solutions")
+        more = runs.column(f"highway-{side}-likelihood", "total_solutions")
+        holds &= bool(np.all(more > plain))  # every seed
+        ours[f"highway {side}"] = f"{_mean_std(plain)} -> {_mean_std(more)}"
+    if planning:
+        plain = runs.column("planning-multimodal-paper", "total_solutions")
+        more = runs.column("planning-multimodal-likelihood-paper", "total_solutions")
+        holds &= bool(np.all(more <= plain))  # does not enlarge
+        ours["planning multimodal (paper profile)"] = (
+            f"{_mean_std(plain)} -> {_mean_std(more)}"
+        )
+    paper = {
+        "highway multimodal": "3900 -> 4781",
+        "highway upper": "1657 -> 1919",
+        "highway lower": "1187 -> 1237",
+        "planning multimodal": "7703 -> 3810",
+    }
+    return Outcome(holds, paper, ours)
+
+
+def _f4(runs: RunSet) -> Outcome:
+    totals = {
+        k: runs.column(f"gmm-{k}", "total_solutions") for k in ("K20", "K10", "K5")
+    }
+    holds = bool(
+        np.all(totals["K20"] > totals["K10"]) and np.all(totals["K10"] > totals["K5"])
+    )
+    return Outcome(
+        holds,
+        {"K20": "3810 ± 16", "K10": "1163", "K5": "120"},
+        {k: _mean_std(v) for k, v in totals.items()},
+    )
+
+
+def _f5(runs: RunSet) -> Outcome:
+    from lfbd import search
+    from lfbd.analysis import demo_distances
+    from lfbd.envs import PlanningEnvironment
+    from lfbd.trajectories import resample
+
+    run = runs.run("planning-multimodal")
+    valid_there = search.by_constraint(run, "planning-second-obstacle")
+    held_out = PlanningEnvironment(demo_seed=123, n_demos_per_side=3).demos()
+    valid = resample(run.valid_trajectories())
+    closer = []
+    for demo in held_out:
+        query = resample([demo])[0]
+        found = search.closest_to_demo(run, demo, n=5)
+        closest = demo_distances(query, resample(search.trajectories(run, found)))
+        median = float(np.median(demo_distances(query, valid)))
+        closer.append(float(np.mean(closest)) < median)
+    return Outcome(
+        len(valid_there) > 0 and all(closer),
+        {"second obstacle valid": 1738},
+        {
+            "second obstacle valid (seed 0)": len(valid_there),
+            "held-out demos whose 5 matches beat the median valid elite": (
+                f"{sum(closer)} of {len(closer)}"
+            ),
+        },
+    )
+
+
+def _f6(runs: RunSet) -> Outcome:
+    from lfbd_vae.baselines import gmr_baseline, vae_generator
+
+    run = runs.run("planning-multimodal")
+    gmr, _ = gmr_baseline(run)
+    vae, _ = vae_generator(run, run.valid_trajectories(), samples=500)
+
+    def evenness(shares: dict[str, float] | None) -> float:
+        """The smaller mode's share of the samples (0.5: perfectly even)."""
+        return min(shares.values()) if shares and len(shares) > 1 else 0.0
+
+    demo_even = evenness(vae["demonstrations"]["mode_share"])
+    archive_even = evenness(vae["archive"]["mode_share"])
+    mean_invalid = gmr["all"]["valid"] is False
+    per_mode_valid = all(
+        gmr[f"mode {side}"]["valid"] is True for side in ("above", "below")
+    )
+    return Outcome(
+        mean_invalid and per_mode_valid and demo_even < archive_even,
+        "GMR mean-seeking (Fig. 11); the demo-trained VAE less even (Fig. 7)",
+        {
+            "gmr": gmr,
+            "vae smaller mode share, demo-trained": round(demo_even, 3),
+            "vae smaller mode share, archive-trained": round(archive_even, 3),
+        },
+        note="The GAN of Fig. 12 (23 000 steps) is `lfbd baselines RUN`; not run here.",
+    )
+
+
+def _f7(runs: RunSet) -> Outcome:
+    valid_toy = runs.column("franka-workspace", "valid_solutions")
+    on_arm = runs.column(
+        "franka-workspace", "constraints.franka-multimodal.valid_solutions"
+    )
+    share = on_arm / np.maximum(valid_toy, 1)
+    return Outcome(
+        bool(np.all(share >= 0.25)),  # "a substantial share": at least a quarter
+        "5978 of 9076 (66 %)",
+        f"{_mean_std(on_arm)} of {_mean_std(valid_toy)} ({np.mean(share):.0%})",
+    )
+
+
+#: Where early and late demonstrations of one side cross (x = 0, |y| = amplitude).
+CROSSING_BAND = (2.0, 3.6)
+
+
+def _f8(runs: RunSet) -> Outcome:
+    run = runs.run("four-modes")
+    data = run.archive.data()
+    likelihood = data["log_likelihood"][data["valid"].astype(bool)]
+    trajectories = run.valid_trajectories()
+    at_zero = np.array(
+        [
+            np.interp(0.0, t[:, 0], t[:, 1]) if np.all(np.diff(t[:, 0]) > 0) else np.nan
+            for t in trajectories
+        ]
+    )
+    through = (np.abs(at_zero) >= CROSSING_BAND[0]) & (
+        np.abs(at_zero) <= CROSSING_BAND[1]
+    )
+    between = np.isfinite(at_zero) & ~through
+    a, b = float(np.median(likelihood[through])), float(np.median(likelihood[between]))
+    return Outcome(
+        a > b,
+        "paths through the modes' intersections the likeliest (Fig. 17 C)",
+        {
+            "median log-likelihood, through the crossings": round(a, 2),
+            "median log-likelihood, elsewhere at x = 0": round(b, 2),
+            "elites through / elsewhere": f"{through.sum()} / {between.sum()}",
+        },
+    )
+
+
+#: Table 1's wall times (s) of the planning rows.
+TABLE_1 = {"multimodal": 229.0, "upper": 153.0, "lower": 147.0}
+
+
+def _f9(runs: RunSet) -> Outcome:
+    ratios = {
+        side: float(
+            TABLE_1[side] / np.mean(runs.column(f"planning-{side}", "wall_time_s"))
+        )
+        for side in SIDES
+    }
+    return Outcome(
+        all(r > 1 for r in ratios.values()),  # faster than the paper's machine
+        {side: f"{t:.0f} s" for side, t in TABLE_1.items()},
+        {side: f"{r:.0f}x faster" for side, r in ratios.items()},
+        note="Ratios of wall times on different machines (the paper's: 6 cores).",
+    )
+
+
+SIDES = ("multimodal", "upper", "lower")
+
+CELLS: tuple[Cell, ...] = (
+    *(
+        Cell(f"planning-{s}", f"planning-{s}", quick_settings=QUICK_PLANNING)
+        for s in SIDES
+    ),
+    *(
+        Cell(f"planning-{s}-paper", f"planning-{s}", PAPER_PROFILE, QUICK_PLANNING)
+        for s in ("multimodal", "multimodal-likelihood")
+    ),
+    *(
+        Cell(f"highway-{s}", f"highway-{s}", quick_settings=QUICK_HIGHWAY)
+        for s in (*SIDES, *(f"{x}-likelihood" for x in SIDES))
+    ),
+    *(
+        Cell(
+            f"gmm-{label}",
+            "planning-multimodal-likelihood",
+            {"encoder.n_components": k, "encoder.m": m},
+            QUICK_PLANNING,
+        )
+        for label, k, m in (("K20", 20, 6), ("K10", 10, 6), ("K5", 5, 3))
+    ),
+    Cell("franka-workspace", "planning-franka-workspace", seeds=(0,)),
+    # App. A.7: the planning task with the four-mode demonstrations of
+    # four_mode_demos(), written into the output folder (demos.path set there).
+    Cell(
+        "four-modes", "planning-multimodal", quick_settings=QUICK_PLANNING, seeds=(0,)
+    ),
+)
+
+FINDINGS: tuple[Finding, ...] = (
+    Finding(
+        "F1",
+        "Multimodal demonstrations give a larger archive than either single-mode set, "
+        "with valid elites on both sides.",
+        "Table 2",
+        ("planning-multimodal", "planning-upper", "planning-lower"),
+        _f1,
+    ),
+    Finding(
+        "F2",
+        "Single-mode demonstrations still yield valid elites on the unseen side, less "
+        "likely than the seen side's.",
+        "Sec. 4.1, Fig. 6 D/E",
+        ("planning-upper", "planning-lower"),
+        _f2,
+    ),
+    Finding(
+        "F3",
+        "On the highway the likelihood dimension enlarges the archive; on planning it "
+        "does not.",
+        "Table 3, App. A.5.1",
+        (
+            *(f"highway-{s}" for s in SIDES),
+            *(f"highway-{s}-likelihood" for s in SIDES),
+            "planning-multimodal-paper",
+            "planning-multimodal-likelihood-paper",
+        ),
+        lambda runs: _f3(runs, planning=True),
+        quick=False,
+        needs=("lfbd-highway",),
+    ),
+    Finding(
+        "F4",
+        "Fewer mixture components give a smaller archive.",
+        "App. A.5.2",
+        ("gmm-K20", "gmm-K10", "gmm-K5"),
+        _f4,
+    ),
+    Finding(
+        "F5",
+        "A second obstacle leaves a non-empty valid subset, and the elites closest to "
+        "a held-out demonstration are closer to it than the median valid elite.",
+        "Sec. 5, Fig. 10",
+        ("planning-multimodal",),
+        _f5,
+    ),
+    Finding(
+        "F6",
+        "GMR on multimodal demonstrations predicts an invalid mean path and a valid "
+        "one per mode; a VAE generator trained on the demonstrations covers the "
+        "modes less evenly than one trained on the archive.",
+        "App. A.2.1 (Fig. 11), Sec. 5 (Fig. 7)",
+        ("planning-multimodal",),
+        _f6,
+        quick=False,
+        needs=("lfbd-vae",),
+    ),
+    Finding(
+        "F7",
+        "An archive trained on the toy transfers: a substantial share of its valid "
+        "elites is valid on the arm.",
+        "App. A.6",
+        ("franka-workspace",),
+        _f7,
+        quick=False,
+        needs=("lfbd-franka",),
+    ),
+    Finding(
+        "F8",
+        "With four-mode demonstrations, paths through the modes' intersections are "
+        "more likely than paths elsewhere between the modes.",
+        "App. A.7, Fig. 17",
+        ("four-modes",),
+        _f8,
+    ),
+    Finding(
+        "F9",
+        "Training time per experiment against Table 1, as ratios.",
+        "Table 1",
+        tuple(f"planning-{s}" for s in SIDES),
+        _f9,
+        quick=False,  # the quick runs' budget is not the paper's
+    ),
+)
+
+
+# -- the run ---------------------------------------------------------------------
+
+
+def four_mode_demos(n_states: int = 50) -> dict[str, np.ndarray]:
+    """App. A.7's 12 demonstrations in four modes: sine paths above / below the
+    obstacle, bulging early or late, three amplitudes each (as the "your own
+    demonstrations" tutorial makes them): ``name -> (n_states, 2)``."""
+    t = np.linspace(0.0, 1.0, n_states)
+    demos = {}
+    for side, side_name in ((1, "above"), (-1, "below")):
+        for skew, when in ((0.6, "early"), (-0.6, "late")):
+            for i, amplitude in enumerate((2.2, 2.8, 3.4)):
+                y = (
+                    side
+                    * amplitude
+                    * np.sin(np.pi * t)
+                    * (1 + skew * np.cos(np.pi * t))
+                )
+                demos[f"{side_name}-{when}_{i}"] = np.stack([-4 + 8 * t, y], axis=1)
+    return demos
+
+
+def _chosen(only: Sequence[str] | None) -> list[Finding]:
+    known = {f.id: f for f in FINDINGS}
+    if only is None:
+        return list(FINDINGS)
+    unknown = [i for i in only if i not in known]
+    if unknown:
+        raise ValueError(
+            f"unknown finding {unknown[0]!r}; the findings are {', '.join(known)}."
+        )
+    return [known[i] for i in only]
+
+
+def _missing(finding: Finding) -> list[str]:
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    missing = []
+    for name in finding.needs:
+        try:
+            distribution(name)
+        except PackageNotFoundError:
+            missing.append(name)
+    return missing
+
+
+def reproduce(
+    out: str | Path = "reproduce",
+    *,
+    quick: bool = False,
+    only: Sequence[str] | None = None,
+    parallel: int = 1,
+    ray_address: str | None = None,
+    log: Callable[[str], None] = print,
+) -> list[dict[str, Any]]:
+    """Runs the experiments behind the findings and checks each.
+
+    Args:
+        out: Output folder: ``runs/`` (reused by a later call), ``findings.json``
+            and ``report.md``.
+        quick: Small budgets; only the findings marked ``quick`` are checked.
+        only: Finding ids to check (default: all).
+        parallel: Runs side by side (as ``lfbd ablate --parallel``).
+        ray_address: Run on this Ray cluster (as ``lfbd ablate --ray-address``).
+        log: Called with one line per run and per finding.
+
+    Returns:
+        One dict per finding, as written to ``findings.json``.
+    """
+    root = Path(out)
+    findings = _chosen(only)
+    checked = [f for f in findings if (f.quick or not quick) and not _missing(f)]
+    labels = {label for f in checked for label in f.cells}
+    cells = [c for c in CELLS if c.label in labels]
+    root.mkdir(parents=True, exist_ok=True)
+    demos_file = (root / "four-modes-demos.npz").resolve()
+    np.savez(demos_file, **four_mode_demos())
+    started = time.perf_counter()
+    tables, folders = [], {}
+    for seeds in sorted({c.seeds for c in cells}):
+        group = [c for c in cells if c.seeds == seeds]
+        sweep = Sweep(
+            name="reproduce-quick" if quick else "reproduce",
+            cells=[_cell(c, quick, demos_file) for c in group],
+            seeds=list(seeds),
+            metrics=["total_solutions", "valid_solutions", "wall_time_s"],
+        )
+        folder = root / "runs" / ("seeds-" + "-".join(map(str, seeds)))
+        tables.append(
+            run_sweep(
+                sweep, out=folder, parallel=parallel, ray_address=ray_address, log=log
+            )
+        )
+        for planned in plan(sweep, folder):
+            folders[(planned.label, planned.seed)] = planned.path
+    runs = RunSet(
+        pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(), folders
+    )
+    records = []
+    for finding in findings:
+        record: dict[str, Any] = {
+            "id": finding.id,
+            "claim": finding.claim,
+            "source": finding.source,
+        }
+        missing = _missing(finding)
+        if missing:
+            record.update(holds=None, checked=False, why=f"needs {', '.join(missing)}")
+        elif quick and not finding.quick:
+            record.update(
+                holds=None,
+                checked=False,
+                why="its direction needs the paper's budget: run without --quick",
+            )
+        else:
+            try:
+                outcome = finding.check(runs)
+            except LookupError as error:  # a run failed or was skipped
+                record.update(holds=False, checked=True, why=str(error))
+            else:
+                record.update(
+                    holds=bool(outcome.holds),
+                    checked=True,
+                    paper=outcome.paper,
+                    ours=outcome.ours,
+                    note=outcome.note,
+                )
+            record["runs"] = runs.paths(finding.cells)
+        records.append(record)
+        state = {True: "holds", False: "DOES NOT HOLD", None: "not checked"}
+        log(f"{finding.id} {state[record['holds']]}: {finding.claim}")
+    (root / "findings.json").write_text(json.dumps(records, indent=2, default=str))
+    (root / "report.md").write_text(
+        _report(records, quick=quick, seconds=time.perf_counter() - started)
+    )
+    return records
+
+
+def _cell(cell: Cell, quick: bool, demos_file: Path) -> dict[str, Any]:
+    settings = {**cell.settings, **(cell.quick_settings if quick else {})}
+    if cell.label == "four-modes":
+        settings["demos"] = {"path": str(demos_file)}
+    return {"label": cell.label, "experiment": cell.experiment, **settings}
+
+
+def _report(records: list[dict[str, Any]], *, quick: bool, seconds: float) -> str:
+    """``report.md``: one table row per finding, then each one's figures."""
+    mode = "quick budgets (`--quick`)" if quick else "the paper's budgets"
+    lines = [
+        "# The paper's findings, checked",
+        "",
+        f"Runs at {mode}; {seconds / 60:.1f} min. Generated by `lfbd reproduce` from "
+        "`findings.json`.",
+        "",
+        "| id | claim | source | holds |",
+        "|---|---|---|---|",
+    ]
+    for r in records:
+        state = {True: "yes", False: "**no**", None: f"not checked ({r.get('why')})"}
+        lines.append(
+            f"| {r['id']} | {r['claim']} | {r['source']} | {state[r['holds']]} |"
+        )
+    for r in records:
+        if not r.get("checked"):
+            continue
+        lines += ["", f"## {r['id']}: {r['source']}", "", r["claim"], ""]
+        if "why" in r:
+            lines.append(f"Not computed: {r['why']}")
+            continue
+        lines += [
+            f"- paper: {json.dumps(r['paper'], default=str, ensure_ascii=False)}",
+            f"- ours: {json.dumps(r['ours'], default=str, ensure_ascii=False)}",
+        ]
+        if r.get("note"):
+            lines.append(f"- note: {r['note']}")
+    return "\n".join(lines) + "\n"
