@@ -11,6 +11,7 @@ exclude_docs: |
   tutorials/**/*.py
   tutorials/**/*.yaml
   tutorials/**/*.npz
+  reproduce/**
 
 theme:
   name: material
@@ -90,6 +91,7 @@ plugins:
 
 hooks:
   - docs/hooks/cli_help.py
+  - docs/hooks/findings.py
 
 validation:
   anchors: warn

@@ -169,7 +169,11 @@ def main() -> None:
         ("same archive (fast vs reference)", str(figures["same_archive"]), "True"),
         ("encoder, fast (traj/s)", f"{encode_per_s:,.0f}", ">= 200,000"),
         ("encoder, reference (traj/s)", f"{reference_encode_per_s:,.0f}", ""),
-        (f"hashed add, {10_000 // scale} batch (sol/s)", f"{add_per_s:,.0f}", ">= 500,000"),
+        (
+            f"hashed add, {10_000 // scale} batch (sol/s)",
+            f"{add_per_s:,.0f}",
+            ">= 500,000",
+        ),
         ("peak RSS (MiB)", f"{peak_rss_mib:.0f}", "<= 1024"),
     ]
     print(f"planning-multimodal, {args.evaluations} evaluations")

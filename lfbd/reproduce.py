@@ -27,12 +27,24 @@ import pandas as pd
 
 from lfbd.ablation import Sweep, plan, run_sweep
 
-__all__ = ["FINDINGS", "Finding", "RunSet", "reproduce"]
+__all__ = [
+    "FINDINGS",
+    "Finding",
+    "RunSet",
+    "findings_markdown",
+    "four_mode_demos",
+    "reproduce",
+]
 
 #: Budgets of ``--quick``: the same experiments, a fifth of the paper's evaluations
-#: for planning; the highway runs skip their final highway-env re-check.
+#: for planning, an eighth for the highway.
 QUICK_PLANNING = {"evaluations": 20_000, "initial_samples": 5_000}
-QUICK_HIGHWAY = {"evaluations": 60_000, "initial_samples": 10_000, "constraints": []}
+QUICK_HIGHWAY = {"evaluations": 60_000, "initial_samples": 10_000}
+#: The highway runs here skip the shipped configs' final re-check of every elite in
+#: highway-env (F3 reads archive sizes; the twin and highway-env agree elite for
+#: elite): 30 s a run instead of up to 14 min. ``lfbd ablate highway-encodings``
+#: runs the re-check.
+NO_RECHECK: dict[str, Any] = {"constraints": []}
 PAPER_PROFILE = {"archive": {"name": "cvt", "centroids": 10_000}}
 
 
@@ -53,13 +65,19 @@ class RunSet:
     Args:
         results: The sweep's results table (one row per (cell, seed)).
         folders: ``(label, seed) -> run folder``.
+        quick: Whether the runs have the quick budgets.
     """
 
     def __init__(
-        self, results: pd.DataFrame, folders: dict[tuple[str, int], Path]
+        self,
+        results: pd.DataFrame,
+        folders: dict[tuple[str, int], Path],
+        *,
+        quick: bool = False,
     ) -> None:
         self.results = results
         self.folders = folders
+        self.quick = quick
 
     def column(self, label: str, metric: str) -> np.ndarray:
         """``(seeds,)`` one metric of a cell's finished runs, by seed."""
@@ -101,6 +119,8 @@ class Finding:
         check: Reads a :class:`RunSet`, returns an :class:`Outcome`.
         quick: Whether its direction already holds at the quick budget.
         needs: Plugin distributions it needs (skipped without them).
+        full_cells: Cells it reads at the paper's budget only (its quick check
+            leaves that part out).
     """
 
     id: str
@@ -110,6 +130,11 @@ class Finding:
     check: Callable[[RunSet], Outcome]
     quick: bool = True
     needs: tuple[str, ...] = ()
+    full_cells: tuple[str, ...] = ()
+
+    def cells_for(self, quick: bool) -> tuple[str, ...]:
+        """The cells it reads at the quick or the paper's budget."""
+        return self.cells if quick else (*self.cells, *self.full_cells)
 
 
 def _mean_std(values: np.ndarray) -> str:
@@ -169,14 +194,14 @@ def _f2(runs: RunSet) -> Outcome:
     )
 
 
-def _f3(runs: RunSet, *, planning: bool) -> Outcome:
+def _f3(runs: RunSet) -> Outcome:
     ours, holds = {}, True
     for side in SIDES:
         plain = runs.column(f"highway-{side}", "total_solutions")
         more = runs.column(f"highway-{side}-likelihood", "total_solutions")
         holds &= bool(np.all(more > plain))  # every seed
         ours[f"highway {side}"] = f"{_mean_std(plain)} -> {_mean_std(more)}"
-    if planning:
+    if not runs.quick:  # the paper profile's 10^4 CVT centroids take 21 s a run
         plain = runs.column("planning-multimodal-paper", "total_solutions")
         more = runs.column("planning-multimodal-likelihood-paper", "total_solutions")
         holds &= bool(np.all(more <= plain))  # does not enlarge
@@ -266,14 +291,15 @@ def _f6(runs: RunSet) -> Outcome:
 
 def _f7(runs: RunSet) -> Outcome:
     valid_toy = runs.column("franka-workspace", "valid_solutions")
-    on_arm = runs.column(
-        "franka-workspace", "constraints.franka-multimodal.valid_solutions"
+    on_both = runs.column(
+        "franka-workspace", "constraints.franka-multimodal.valid_in_both"
     )
-    share = on_arm / np.maximum(valid_toy, 1)
+    share = on_both / np.maximum(valid_toy, 1)
     return Outcome(
         bool(np.all(share >= 0.25)),  # "a substantial share": at least a quarter
-        "5978 of 9076 (66 %)",
-        f"{_mean_std(on_arm)} of {_mean_std(valid_toy)} ({np.mean(share):.0%})",
+        "5978 of 9076 elites valid on the arm (66 %)",
+        f"{_mean_std(on_both)} of {_mean_std(valid_toy)} toy-valid elites valid on "
+        f"the arm ({np.mean(share):.0%})",
     )
 
 
@@ -339,7 +365,7 @@ CELLS: tuple[Cell, ...] = (
         for s in ("multimodal", "multimodal-likelihood")
     ),
     *(
-        Cell(f"highway-{s}", f"highway-{s}", quick_settings=QUICK_HIGHWAY)
+        Cell(f"highway-{s}", f"highway-{s}", NO_RECHECK, QUICK_HIGHWAY)
         for s in (*SIDES, *(f"{x}-likelihood" for x in SIDES))
     ),
     *(
@@ -384,12 +410,13 @@ FINDINGS: tuple[Finding, ...] = (
         (
             *(f"highway-{s}" for s in SIDES),
             *(f"highway-{s}-likelihood" for s in SIDES),
+        ),
+        _f3,
+        needs=("lfbd-highway",),
+        full_cells=(
             "planning-multimodal-paper",
             "planning-multimodal-likelihood-paper",
         ),
-        lambda runs: _f3(runs, planning=True),
-        quick=False,
-        needs=("lfbd-highway",),
     ),
     Finding(
         "F4",
@@ -518,11 +545,13 @@ def reproduce(
     root = Path(out)
     findings = _chosen(only)
     checked = [f for f in findings if (f.quick or not quick) and not _missing(f)]
-    labels = {label for f in checked for label in f.cells}
+    labels = {label for f in checked for label in f.cells_for(quick)}
     cells = [c for c in CELLS if c.label in labels]
     root.mkdir(parents=True, exist_ok=True)
     demos_file = (root / "four-modes-demos.npz").resolve()
-    np.savez(demos_file, **four_mode_demos())
+    demos: dict[str, Any] = four_mode_demos()
+    with demos_file.open("wb") as handle:
+        np.savez(handle, **demos)
     started = time.perf_counter()
     tables, folders = [], {}
     for seeds in sorted({c.seeds for c in cells}):
@@ -541,9 +570,8 @@ def reproduce(
         )
         for planned in plan(sweep, folder):
             folders[(planned.label, planned.seed)] = planned.path
-    runs = RunSet(
-        pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(), folders
-    )
+    results = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+    runs = RunSet(results, folders, quick=quick)
     records = []
     for finding in findings:
         record: dict[str, Any] = {
@@ -573,7 +601,7 @@ def reproduce(
                     ours=outcome.ours,
                     note=outcome.note,
                 )
-            record["runs"] = runs.paths(finding.cells)
+            record["runs"] = runs.paths(finding.cells_for(quick))
         records.append(record)
         state = {True: "holds", False: "DOES NOT HOLD", None: "not checked"}
         log(f"{finding.id} {state[record['holds']]}: {finding.claim}")
@@ -591,34 +619,49 @@ def _cell(cell: Cell, quick: bool, demos_file: Path) -> dict[str, Any]:
     return {"label": cell.label, "experiment": cell.experiment, **settings}
 
 
-def _report(records: list[dict[str, Any]], *, quick: bool, seconds: float) -> str:
-    """``report.md``: one table row per finding, then each one's figures."""
-    mode = "quick budgets (`--quick`)" if quick else "the paper's budgets"
-    lines = [
-        "# The paper's findings, checked",
-        "",
-        f"Runs at {mode}; {seconds / 60:.1f} min. Generated by `lfbd reproduce` from "
-        "`findings.json`.",
-        "",
-        "| id | claim | source | holds |",
-        "|---|---|---|---|",
-    ]
+def _plain(value: Any) -> str:
+    """A finding's figures as text: ``key: value; ...`` for dicts, nested alike."""
+    if isinstance(value, dict):
+        return "; ".join(f"{k}: {_plain(v)}" for k, v in value.items())
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value)
+
+
+def findings_markdown(records: list[dict[str, Any]], *, level: int = 2) -> str:
+    """Markdown of ``findings.json`` records: a table of every finding (whether it
+    holds), then one section per checked finding with the paper's figures and ours.
+
+    Args:
+        records: As :func:`reproduce` returns them.
+        level: Heading level of the sections (2: ``##``).
+    """
+    state = {True: "yes", False: "**no**", None: "not checked"}
+    lines = ["| id | source | claim | holds |", "|---|---|---|---|"]
     for r in records:
-        state = {True: "yes", False: "**no**", None: f"not checked ({r.get('why')})"}
-        lines.append(
-            f"| {r['id']} | {r['claim']} | {r['source']} | {state[r['holds']]} |"
-        )
+        holds = state[r["holds"]]
+        if r["holds"] is None:
+            holds += f" ({r.get('why')})"
+        lines.append(f"| {r['id']} | {r['source']} | {r['claim']} | {holds} |")
     for r in records:
         if not r.get("checked"):
             continue
-        lines += ["", f"## {r['id']}: {r['source']}", "", r["claim"], ""]
-        if "why" in r:
+        lines += ["", f"{'#' * level} {r['id']}: {r['source']}", "", r["claim"], ""]
+        if "ours" not in r:
             lines.append(f"Not computed: {r['why']}")
             continue
-        lines += [
-            f"- paper: {json.dumps(r['paper'], default=str, ensure_ascii=False)}",
-            f"- ours: {json.dumps(r['ours'], default=str, ensure_ascii=False)}",
-        ]
+        lines += [f"- paper: {_plain(r['paper'])}", f"- ours: {_plain(r['ours'])}"]
         if r.get("note"):
             lines.append(f"- note: {r['note']}")
     return "\n".join(lines) + "\n"
+
+
+def _report(records: list[dict[str, Any]], *, quick: bool, seconds: float) -> str:
+    """``report.md``: the findings' table and sections (:func:`findings_markdown`)."""
+    mode = "quick budgets (`--quick`)" if quick else "the paper's budgets"
+    head = (
+        "# The paper's findings, checked\n\n"
+        f"Runs at {mode}; {seconds / 60:.1f} min. Generated by `lfbd reproduce`; "
+        "the figures are `findings.json`'s.\n\n"
+    )
+    return head + findings_markdown(records)

@@ -1,12 +1,15 @@
 # 2-D path planning, lower demonstrations, with the VAE encoder (Sec. 5, Fig. 7; the
 # third encoding of Tables 2-3). Needs the plugin: pip install -e plugins/lfbd-vae.
-# VAE codes are continuous: a CVT archive of 10^4 cells over the code box.
+# VAE codes are continuous: a CVT archive of 10^4 cells over the code box. Without
+# free_bits and code_space the archive holds 17-50 elites (docs: The VAE and the baselines).
 base: lower.yaml
 name: planning-lower-vae
 encoder:
   name: vae
   latent_dim: 6          # the paper: the same encoding size as top-m
   iterations: 30000      # the paper: 30000
+  free_bits: 1.0         # a KL floor per latent dimension: none collapses onto the prior
+  code_space: principal  # codes along the demonstrations' principal directions (99 %)
 archive:
   name: cvt
   centroids: 10000

@@ -43,6 +43,38 @@ def test_demonstrations_are_valid_full_length_and_on_both_sides(env):
         assert valid
 
 
+def test_demonstrations_drive_as_people_do(env):
+    """Not lane-centred spikes: each driver keeps its own place in the lane and
+    steers with a tremor, so the mixture's likelihood carries information."""
+    demos = env.demos()
+    settled = np.concatenate([d[60:90] for d in demos])  # in the target lane
+    lane_offsets = settled[:, 1] - np.round(settled[:, 1] / 4.0) * 4.0
+    assert 0.1 < lane_offsets.std() < 0.6  # metres off the lane centre
+    assert np.abs(settled[:, 3]).max() > 1e-3  # the heading is never exactly 0
+    rows, tremor = env._driver(np.random.default_rng(0), side=1)
+    assert rows.shape == (7,) and tremor.shape == (150,)
+    assert 0.005 < tremor.std() < 0.1
+    assert np.corrcoef(tremor[:-1], tremor[1:])[0, 1] > 0.7  # smooth, not white
+
+
+def test_the_likelihood_dimension_spreads_over_its_bins():
+    """The shipped likelihood config fills more than half of the likelihood bins
+    with valid elites even in a small run (bin 0 alone before the drivers were
+    human-like)."""
+    result = lfbd.run(
+        "highway-multimodal-likelihood",
+        overrides=["evaluations=30000", "initial_samples=10000", "constraints=[]"],
+        save=False,
+        progress=False,
+    )
+    data = result.archive.data()
+    bins = data["measures"][data["valid"].astype(bool), -1]
+    assert len(np.unique(bins)) >= 6
+    demo_ll = result.encoder.log_likelihood(result.demos)
+    likely = data["log_likelihood"][data["valid"].astype(bool)] >= demo_ll.min()
+    assert likely.any()  # not every valid elite is beyond the demonstrations
+
+
 def test_single_mode_demo_sets():
     upper = HighwayOvertakingEnvironment(demos="upper", n_demos_per_side=3).demos()
     lower = HighwayOvertakingEnvironment(demos="lower", n_demos_per_side=3).demos()

@@ -64,11 +64,16 @@ def test_the_demonstration_drivers_drive_the_same_episodes(highway_env, twin):
 
 def test_the_scripted_drivers_match_including_failing_ones(highway_env, twin):
     rng = np.random.default_rng(3)
-    drivers = np.array([highway_env._driver_row(rng, side) for side in [1, -1] * 40])
+    rows, noise = zip(
+        *(highway_env._driver(rng, side) for side in [1, -1] * 40), strict=True
+    )
+    drivers, noise = np.array(rows), np.array(noise)
     drivers[::4, 1] *= 5.0  # sharp: some overshoot the outer lane and leave the road
     drivers[1::4, 0] = 60  # late: some hit the obstacle
-    a_states, a_crashed, a_off = highway_env.drive_drivers(drivers)
-    b_states, b_crashed, b_off = twin.drive_drivers(drivers)
+    drivers[2::8, 5] = 3  # slow to react: some weave off the road
+    noise[3::8] *= 10  # shaky: some steer off the road
+    a_states, a_crashed, a_off = highway_env.drive_drivers(drivers, noise)
+    b_states, b_crashed, b_off = twin.drive_drivers(drivers, noise)
     assert a_crashed.any() and a_off.any() and not (a_crashed | a_off).all()
     np.testing.assert_array_equal(a_states.offsets, b_states.offsets)
     np.testing.assert_array_equal(a_crashed, b_crashed)
@@ -106,8 +111,12 @@ def test_bad_simulator_and_shapes_are_named():
     assert isinstance(scene, TwinScene) and scene.n_steps == 150
     with pytest.raises(ValueError, match=r"expected \(n, 201\)"):
         scene.drive_policies(np.zeros((3, 200)))
-    with pytest.raises(ValueError, match=r"expected \(n, 5\)"):
+    with pytest.raises(ValueError, match=r"expected \(n, 7\)"):
         scene.drive_drivers(np.zeros(5))
+    with pytest.raises(
+        ValueError, match=r"noise has shape \(2, 10\); expected \(2, 150\)"
+    ):
+        scene.drive_drivers(np.zeros((2, 7)), np.zeros((2, 10)))
 
 
 def test_the_twin_passes_the_conformance_checks():

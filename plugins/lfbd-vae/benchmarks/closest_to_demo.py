@@ -27,7 +27,6 @@ from lfbd.analysis import demo_distances
 from lfbd.envs import PlanningEnvironment
 from lfbd.trajectories import resample
 
-
 #: Small budgets of --quick: the same steps in seconds.
 QUICK = [
     "evaluations=3000",

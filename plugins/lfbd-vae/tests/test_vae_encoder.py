@@ -87,6 +87,52 @@ def test_saved_without_pickle_and_reloaded(fitted, demos, tmp_path):
     again = load_encoder(tmp_path)
     np.testing.assert_array_equal(again.encode(demos), fitted.encode(demos))
     np.testing.assert_array_equal(again.measure_space.low, fitted.measure_space.low)
+    assert again.fitted_summary() == fitted.fitted_summary()
+
+
+def test_free_bits_keep_latent_dimensions_in_use(demos):
+    """The plain ELBO lets most dimensions collapse onto the prior (their codes do
+    not vary over the demonstrations); a KL floor per dimension keeps them."""
+    settings = {**SMALL, "iterations": 3000}
+    plain = VAEEncoder(**settings).fit(demos)
+    floored = VAEEncoder(**settings, free_bits=1.0).fit(demos)
+    assert plain.active_dims_ <= 3
+    assert floored.active_dims_ == 6
+    assert floored.fitted_summary() == {
+        "latent_dim": 6,
+        "active_dims": 6,
+        "code_dim": 6,
+    }
+    spread = floored.encode(demos).var(axis=0)
+    assert spread.min() > 0.01
+
+
+def test_principal_codes_whiten_the_demonstrations_codes(demos, tmp_path):
+    settings = {**SMALL, "iterations": 3000, "free_bits": 1.0}
+    latent = VAEEncoder(**settings).fit(demos)
+    principal = VAEEncoder(**settings, code_space="principal").fit(demos)
+    codes = principal.encode(demos)
+    k = codes.shape[1]
+    assert 1 <= k < 6 and principal.measure_space.dim == k
+    assert principal.fitted_summary()["code_dim"] == k
+    np.testing.assert_allclose(codes.mean(axis=0), 0, atol=1e-9)
+    np.testing.assert_allclose(np.cov(codes.T), np.eye(k), atol=1e-6)
+    # the same network: the principal codes are a linear map of the latent ones
+    mu = latent.encode(demos)
+    np.testing.assert_allclose(
+        codes, (mu - principal.code_mean_) @ principal.code_axes_.T
+    )
+    assert principal.encode([]).shape == (0, k)
+    save_encoder(principal, "vae", tmp_path)
+    np.testing.assert_array_equal(load_encoder(tmp_path).encode(demos), codes)
+
+
+def test_bad_free_bits_and_code_space_are_named():
+    import lfbd
+
+    for key, value in (("free_bits", -1.0), ("code_space", "archive")):
+        with pytest.raises(lfbd.ConfigError, match=key):
+            lfbd.load_config("planning-multimodal-vae", [f"encoder.{key}={value}"])
 
 
 def test_weights_that_do_not_fit_the_hyper_parameters_are_refused(fitted):
@@ -116,6 +162,8 @@ def test_a_run_with_the_cvt_archive(tmp_path):
         progress=False,
     )
     assert result.summary["valid_solutions"] > 0
+    assert result.summary["encoder"]["latent_dim"] == 6
+    assert 0 <= result.summary["encoder"]["active_dims"] <= 6
     loaded = lfbd.load_run(tmp_path / "run")
     data = loaded.archive.data()
     np.testing.assert_allclose(

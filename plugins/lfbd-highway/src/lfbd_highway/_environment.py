@@ -241,12 +241,12 @@ class HighwayOvertakingEnvironment(Environment):
             steering noise. Besides when the change starts, how sharp it is and
             whether and when it returns, drivers differ as people do: a reaction
             delay of 0 or 1 step (0.1 s more and this controller starts to weave,
-            and most of those drivers leave the road), a lane-keeping offset of up to ±0.4 m
-            from the lane centre, and a smooth steering tremor (an AR(1) process
-            with a correlation time of about 1 s and a standard deviation of 2-6 %
-            of the steering range). A lane-centred, noiseless driver would make
-            the mixture fit spikes, leaving every policy "less likely than the
-            demonstrations".
+            and most of those drivers leave the road), a lane-keeping offset of up
+            to ±0.4 m from the lane centre, and a smooth steering tremor (an AR(1)
+            process with a correlation time of about 1 s and a standard deviation
+            of 2-6 % of the steering range). A lane-centred, noiseless driver
+            makes the mixture fit spikes, leaving every policy "less likely than
+            the demonstrations".
         """
         start = int(rng.integers(3, 18))
         gain = float(rng.uniform(0.25, 0.8))
@@ -255,7 +255,15 @@ class HighwayOvertakingEnvironment(Environment):
         delay = int(rng.integers(0, 2))
         lane_offset = float(rng.uniform(-0.4, 0.4))
         row = np.array(
-            [start, gain, damping, back, MIDDLE_Y - side * LANE_WIDTH, delay, lane_offset]
+            [
+                start,
+                gain,
+                damping,
+                back,
+                MIDDLE_Y - side * LANE_WIDTH,
+                delay,
+                lane_offset,
+            ]
         )
         return row, _tremor(rng, round(self.duration * 10), rng.uniform(0.02, 0.06))
 
@@ -276,9 +284,7 @@ class HighwayOvertakingEnvironment(Environment):
             if step >= start and (back < 0 or step < back):
                 target = target_lane
             target = target + lane_offset
-            action = (
-                gain * (target - observed[1]) - damping * observed[3] + noise[step]
-            )
+            action = gain * (target - observed[1]) - damping * observed[3] + noise[step]
             return float(min(max(action, -1.0), 1.0))
 
         return controller
@@ -391,8 +397,8 @@ def _tremor(
     noise = np.empty(n_steps)
     noise[0] = shocks[0]
     for step in range(1, n_steps):
-        noise[step] = correlation * noise[step - 1] + np.sqrt(1 - correlation**2) * (
-            shocks[step]
+        noise[step] = (
+            correlation * noise[step - 1] + np.sqrt(1 - correlation**2) * (shocks[step])
         )
     return noise
 

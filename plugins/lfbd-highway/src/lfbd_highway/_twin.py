@@ -22,7 +22,8 @@ matches highway-env's to rounding (see the plugin's equivalence test and benchma
 The policies run inside the same kernel: the tanh network of
 :class:`~lfbd_highway.TanhPolicy` or the scripted, human-like lane-change driver of
 the demonstrations (reaction delay, lane-keeping offset, steering noise given as an
-array so that both simulators drive the same noise). Episodes are independent and run in parallel (``numba.prange``).
+array so that both simulators drive the same noise). Episodes are independent and
+run in parallel (``numba.prange``).
 """
 
 from __future__ import annotations

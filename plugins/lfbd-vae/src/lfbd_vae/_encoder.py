@@ -42,15 +42,17 @@ class VAEEncoder(Encoder):
     ``random_state`` (deterministic on the CPU). Weights and arithmetic are
     float32; codes and likelihoods are returned as float64 arrays.
 
-    - **Codes** ``(n, latent_dim)``: the posterior means, continuous. The measure
-      space is the box ``[-code_bound, code_bound]`` per dimension (the prior
-      N(0, I) puts 99.7 % of its mass inside ±3), widened to hold every
-      demonstration's code; codes outside fall into the archive's edge cells. Use
+    - **Codes** ``(n, code_dim)``: the posterior means (``code_dim = latent_dim``)
+      or their principal coordinates (``code_space="principal"``), continuous. The
+      measure space is the box ``[-code_bound, code_bound]`` per dimension (the
+      prior N(0, I), and the whitened principal coordinates of the demonstrations,
+      put most of their mass inside ±3), widened to hold every demonstration's
+      code; codes outside fall into the archive's edge cells. Use
       the ``cvt`` or ``grid`` archive (``hashed`` takes integer codes only).
     - **log_likelihood** ``(n,)``: the ELBO at the posterior mean (``z = mu``:
       ``log p(x | mu) - KL(q(z | x) || p(z))``) divided by ``n_points``: a per-state
       lower bound of the log-likelihood, higher for more demonstration-like paths.
-    - **distance**: Euclidean distance between posterior means.
+    - **distance**: Euclidean distance between codes.
 
     Args:
         latent_dim: Code length ``d_z`` (6, as the paper's top-m codes).
@@ -71,13 +73,21 @@ class VAEEncoder(Encoder):
             no dimension is pushed onto the prior (Kingma et al., 2016). With
             ``free_bits=0.5`` every latent dimension of the planning VAE stays in
             use (``active_dims_``) where the plain ELBO keeps two of six.
-        code_box: The measure space: ``"prior"``, the box ``±code_bound`` (widened
-            to hold every demonstration's code); ``"demonstrations"``, the box of
-            the demonstrations' codes widened by ``code_margin`` of its width on
-            each side, so that the archive's cells lie where codes fall.
-        code_bound: Half-width of the ``"prior"`` box, in prior standard deviations.
-        code_margin: Widening of the ``"demonstrations"`` box, as a share of its
-            width per side.
+        code_space: ``"latent"``: the codes are the posterior means themselves;
+            ``"principal"``: the posterior means projected onto the principal
+            directions of the demonstrations' posterior means that hold
+            ``code_variance`` of their variance, each scaled to unit variance over
+            the demonstrations (a whitening PCA fitted once, at ``fit``). Even with
+            every dimension in use, a VAE's codes of trajectories lie near a
+            low-dimensional subspace of the latent space (for the planning VAE,
+            three directions hold 99 % of the variance); a CVT archive over the
+            whole latent box then reaches only the few hundred cells that subspace
+            crosses, while one over the principal box fills.
+        code_variance: Share of the demonstrations' code variance the principal
+            directions keep (``code_space="principal"``).
+        code_bound: Half-width of the measure space's box, in standard deviations
+            (of the prior, or of the demonstrations' codes along each principal
+            direction), widened to hold every demonstration's code.
         random_state: Seed of the weights' initialisation and of the training noise.
     """
 
@@ -93,9 +103,9 @@ class VAEEncoder(Encoder):
         batch_size: Annotated[int, Field(gt=0)] | None = None,
         beta: Annotated[float, Field(gt=0)] = 1.0,
         free_bits: Annotated[float, Field(ge=0)] = 0.0,
-        code_box: Literal["prior", "demonstrations"] = "prior",
+        code_space: Literal["latent", "principal"] = "latent",
+        code_variance: Annotated[float, Field(gt=0, lt=1)] = 0.99,
         code_bound: Annotated[float, Field(gt=0)] = 3.0,
-        code_margin: Annotated[float, Field(ge=0)] = 0.5,
         random_state: int = 0,
     ) -> None:
         self.latent_dim = latent_dim
@@ -107,9 +117,9 @@ class VAEEncoder(Encoder):
         self.batch_size = batch_size
         self.beta = beta
         self.free_bits = free_bits
-        self.code_box = code_box
+        self.code_space = code_space
+        self.code_variance = code_variance
         self.code_bound = code_bound
-        self.code_margin = code_margin
         self.random_state = random_state
 
     # -- fitting ------------------------------------------------------------------
@@ -162,19 +172,47 @@ class VAEEncoder(Encoder):
         #: Latent dimensions in use: the demonstrations' posterior means vary by
         #: more than 0.01 along them (the "active units" of Burda et al., 2016).
         self.active_dims_ = int((codes.var(axis=0) > ACTIVE_VARIANCE).sum())
-        if self.code_box == "demonstrations":
-            width = np.maximum(codes.max(axis=0) - codes.min(axis=0), 1e-3)
-            self.low_ = codes.min(axis=0) - self.code_margin * width
-            self.high_ = codes.max(axis=0) + self.code_margin * width
-        else:
-            self.low_ = np.minimum(-self.code_bound, codes.min(axis=0))
-            self.high_ = np.maximum(self.code_bound, codes.max(axis=0))
+        if self.code_space == "principal":
+            self._fit_principal(codes)
+            codes = self._to_code(codes)
+        self.low_ = np.minimum(-self.code_bound, codes.min(axis=0))
+        self.high_ = np.maximum(self.code_bound, codes.max(axis=0))
         return self
+
+    def _fit_principal(self, codes: np.ndarray) -> None:
+        """The whitening PCA of the ``(n, latent_dim)`` demonstrations' codes:
+        ``code_mean_`` ``(latent_dim,)`` and ``code_axes_`` ``(k, latent_dim)``."""
+        from sklearn.decomposition import PCA
+
+        if len(codes) < 2 or not np.any(codes.var(axis=0) > 0):
+            raise ValueError(
+                "code_space='principal' needs demonstrations whose codes vary; "
+                "these all have the same code."
+            )
+        pca = PCA(n_components=self.code_variance, svd_solver="full").fit(codes)
+        self.code_mean_ = pca.mean_
+        self.code_axes_ = pca.components_ / np.sqrt(pca.explained_variance_)[:, None]
+
+    def _to_code(self, mu: np.ndarray) -> np.ndarray:
+        """``(n, latent_dim)`` posterior means -> ``(n, code_dim)`` codes."""
+        if self.code_space != "principal":
+            return mu
+        return (mu - self.code_mean_) @ self.code_axes_.T
+
+    @property
+    def code_dim_(self) -> int:
+        """Length of a code: ``latent_dim``, or the principal directions kept."""
+        check_is_fitted(self, "module_")
+        return len(self.low_)
 
     def fitted_summary(self) -> dict[str, Any]:
         """Figures of the fitted VAE for the run's ``summary.json``."""
         check_is_fitted(self, "module_")
-        return {"latent_dim": int(self.latent_dim), "active_dims": self.active_dims_}
+        return {
+            "latent_dim": int(self.latent_dim),
+            "active_dims": self.active_dims_,
+            "code_dim": self.code_dim_,
+        }
 
     # -- encoding -----------------------------------------------------------------
 
@@ -201,18 +239,19 @@ class VAEEncoder(Encoder):
         return np.concatenate(parts) if parts else np.empty((0, self.latent_dim))
 
     def encode_and_score(self, trajectories) -> tuple[np.ndarray, np.ndarray]:
-        """``(codes (n, latent_dim), log_likelihood (n,))``: posterior means and the
-        per-state ELBO at the mean."""
+        """``(codes (n, code_dim), log_likelihood (n,))``: posterior means (or their
+        principal coordinates, see ``code_space``) and the per-state ELBO at the
+        mean."""
         check_is_fitted(self, "module_")
         batch = self._as_batch(trajectories, self.state_dim_, "trajectories")
         if len(batch) == 0:
-            return np.empty((0, self.latent_dim)), np.empty(0)
+            return np.empty((0, self.code_dim_)), np.empty(0)
         points = resample(batch, self.n_points, by=self.resample)
         codes, scores = [], []
         for rows, mu, elbo in self._passes(points):
             codes.append(mu[:rows].copy())
             scores.append(elbo[:rows].astype(np.float64) / self.n_points)
-        return np.concatenate(codes), np.concatenate(scores)
+        return self._to_code(np.concatenate(codes)), np.concatenate(scores)
 
     def sample(self, n: int, seed: int = 0) -> np.ndarray:
         """``(n, n_points, state_dim)`` trajectories decoded from ``n`` draws of the
@@ -231,7 +270,7 @@ class VAEEncoder(Encoder):
         return MeasureSpace(low=self.low_, high=self.high_, discrete=False)
 
     def distance(self, z_a: np.ndarray, z_b: np.ndarray) -> np.ndarray:
-        """Euclidean distance between posterior means, ``(...)``."""
+        """Euclidean distance between codes, ``(...)``."""
         diff = np.asarray(z_a, dtype=np.float64) - np.asarray(z_b, dtype=np.float64)
         return np.sqrt((diff**2).sum(axis=-1))
 
@@ -243,7 +282,7 @@ class VAEEncoder(Encoder):
             f"weight.{name}": tensor.detach().numpy().copy()
             for name, tensor in self.module_.state_dict().items()
         }
-        for name in ("mean_", "scale_", "low_", "high_"):
+        for name in ("mean_", "scale_", "low_", "high_", *self._code_arrays()):
             arrays[name] = getattr(self, name)
         meta = {
             "state_dim_": self.state_dim_,
@@ -251,6 +290,9 @@ class VAEEncoder(Encoder):
             "active_dims_": self.active_dims_,
         }
         return meta, arrays
+
+    def _code_arrays(self) -> tuple[str, ...]:
+        return ("code_mean_", "code_axes_") if self.code_space == "principal" else ()
 
     def set_state(
         self, meta: dict[str, Any], arrays: dict[str, np.ndarray]
@@ -260,8 +302,21 @@ class VAEEncoder(Encoder):
         # absent from encoders saved before it was recorded
         active = meta.get("active_dims_")
         self.active_dims_ = None if active is None else int(active)
-        for name in ("mean_", "scale_", "low_", "high_"):
+        for name in ("mean_", "scale_", "low_", "high_", *self._code_arrays()):
+            if name not in arrays:
+                raise ValueError(
+                    f"the saved VAE has no {name!r}, which code_space="
+                    f"{self.code_space!r} needs."
+                )
             setattr(self, name, np.asarray(arrays[name], dtype=np.float64))
+        if self.code_space == "principal" and (
+            self.code_axes_.ndim != 2
+            or self.code_axes_.shape != (len(self.low_), self.latent_dim)
+            or self.code_mean_.shape != (self.latent_dim,)
+        ):
+            raise ValueError(
+                "the saved VAE's principal axes do not fit its hyper-parameters."
+            )
         module = self._new_module(self.n_points * self.state_dim_)
         weights = {
             key.removeprefix("weight."): torch.from_numpy(np.array(value))

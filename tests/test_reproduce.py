@@ -1,0 +1,105 @@
+"""``lfbd reproduce``: the checks can fail, the quick report holds, bad ids."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lfbd import cli, reproduce
+from lfbd.reproduce import FINDINGS, RunSet, four_mode_demos
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _runs(totals: dict[str, list[int]]) -> RunSet:
+    rows = [
+        {"cell": cell, "seed": seed, "status": "done", "total_solutions": total}
+        for cell, values in totals.items()
+        for seed, total in enumerate(values)
+    ]
+    return RunSet(pd.DataFrame(rows), {})
+
+
+def test_the_components_finding_holds_and_fails_with_the_numbers():
+    (f4,) = [f for f in FINDINGS if f.id == "F4"]
+    shrinking = {"gmm-K20": [900, 910], "gmm-K10": [500, 520], "gmm-K5": [90, 95]}
+    assert f4.check(_runs(shrinking)).holds
+    one_seed_off = {**shrinking, "gmm-K10": [500, 930]}  # K10 beats K20 in seed 1
+    assert not f4.check(_runs(one_seed_off)).holds
+
+
+def test_the_highway_likelihood_finding_needs_every_seed():
+    (f3,) = [f for f in FINDINGS if f.id == "F3"]
+    totals = {
+        **{f"highway-{s}": [100, 100, 100] for s in ("multimodal", "upper", "lower")},
+        **{
+            f"highway-{s}-likelihood": [110, 120, 101]
+            for s in ("multimodal", "upper", "lower")
+        },
+    }
+    runs = _runs(totals)
+    runs.quick = True  # the planning half is read at the paper's budget only
+    assert f3.check(runs).holds
+    totals["highway-upper-likelihood"][2] = 100  # equal in one seed: not enlarged
+    runs = _runs(totals)
+    runs.quick = True
+    assert not f3.check(runs).holds
+
+
+def test_every_finding_names_its_source_and_cells():
+    ids = [f.id for f in FINDINGS]
+    assert ids == [f"F{i}" for i in range(1, 10)]
+    known = {c.label for c in reproduce.CELLS}
+    for finding in FINDINGS:
+        assert finding.source and finding.claim.endswith(".")
+        assert set(finding.cells_for(quick=False)) <= known
+
+
+def test_the_four_mode_demos_are_the_tutorials(tmp_path):
+    script = ROOT / "docs" / "tutorials" / "four_modes" / "make_demos.py"
+    spec = importlib.util.spec_from_file_location("make_demos", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(str(tmp_path / "demos.npz"))
+    with np.load(tmp_path / "demos.npz", allow_pickle=False) as tutorial:
+        ours = four_mode_demos()
+        assert len(tutorial.files) == len(ours) == 12
+        expected = np.stack([tutorial[name] for name in tutorial.files])
+        np.testing.assert_allclose(np.stack(list(ours.values())), expected)
+
+
+def test_an_unknown_finding_is_refused_in_one_sentence(tmp_path, capsys):
+    code = cli.main(["reproduce", "--only", "F1", "F99", "--out", str(tmp_path)])
+    assert code == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "unknown finding 'F99'" in err and "F1, F2" in err
+    assert not (tmp_path / "findings.json").exists()
+
+
+@pytest.mark.slow
+def test_quick_reproduce_holds_every_checked_finding(tmp_path):
+    out = tmp_path / "quick"
+    done = subprocess.run(
+        [sys.executable, "-m", "lfbd.cli", "reproduce", "--quick", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    findings = json.loads((out / "findings.json").read_text())
+    assert [f["id"] for f in findings] == [f"F{i}" for i in range(1, 10)]
+    checked = [f for f in findings if f["checked"]]
+    assert {f["id"] for f in checked} >= {"F1", "F2", "F3", "F4", "F5", "F8"}
+    assert all(f["holds"] is True for f in checked)
+    assert all(f["runs"] and f["paper"] and f["ours"] for f in checked)
+    skipped = [f for f in findings if not f["checked"]]
+    assert all(f["holds"] is None and f["why"] for f in skipped)
+    report = (out / "report.md").read_text()
+    assert "| F1 |" in report and "| F9 |" in report and "not checked" in report
