@@ -3,7 +3,9 @@
 - **Demonstration coverage:** for each demonstration, the distance to the nearest
   valid elite's trajectory (mean point-wise Euclidean distance after resampling both
   to a common length) and to the valid elite whose code is closest (the search of
-  Alg. 3); mean and max over demonstrations.
+  Alg. 3); mean and max over demonstrations. And whether "likely" means "like the
+  demonstrations": the likeliest tenth's mean distance to their nearest
+  demonstration, against the median valid elite's.
 - **Modes:** with an environment that labels modes (``Environment.modes``), valid
   elites per mode, and per mode among the most likely tenth (Fig. 1D in numbers).
 - **Beyond the demonstrations:** valid elites less likely than the least likely
@@ -103,6 +105,9 @@ def analyse(run: Run, *, top_fraction: float = 0.1) -> dict[str, Any]:
         nearest.append(float(distances.min()))
         by_code = code_distances(run, valid_codes, code)
         matched.append(float(distances[np.argmin(by_code)]))
+    likelihood = data["log_likelihood"][valid]
+    top = likelihood >= np.quantile(likelihood, 1 - top_fraction)
+    to_nearest_demo = all_distances.min(axis=0)  # (n,) each elite's nearest demo
     result["coverage"] = {
         "nearest_valid_mean": float(np.mean(nearest)),
         "nearest_valid_max": float(np.max(nearest)),
@@ -110,14 +115,16 @@ def analyse(run: Run, *, top_fraction: float = 0.1) -> dict[str, Any]:
         "closest_code_max": float(np.max(matched)),
         "per_demo_nearest_valid": nearest,
         "per_demo_closest_code": matched,
+        # Does the likelihood mean "like the demonstrations"? The likeliest elites'
+        # distance to their nearest demonstration against the median elite's.
+        "likeliest_nearest_demo_mean": float(np.mean(to_nearest_demo[top])),
+        "valid_nearest_demo_median": float(np.median(to_nearest_demo)),
     }
 
     labels = env.modes(elites)
     if labels is None:
         result["modes"] = None
         return result
-    likelihood = data["log_likelihood"][valid]
-    top = likelihood >= np.quantile(likelihood, 1 - top_fraction)
     result["modes"] = {
         "demonstrations": _mode_counts(env.modes(demos)),
         "valid_elites": _mode_counts(labels),

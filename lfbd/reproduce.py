@@ -194,13 +194,42 @@ def _f2(runs: RunSet) -> Outcome:
     )
 
 
+def _informative(run) -> tuple[bool, dict[str, Any]]:
+    """Whether a likelihood-coded run's likelihood dimension carries information:
+    valid elites in at least 5 of its bins, not every valid elite less likely than
+    every demonstration, and the likeliest tenth nearer the demonstrations than the
+    median valid elite."""
+    from lfbd.analysis import analyse
+
+    data = run.archive.data()
+    valid = data["valid"].astype(bool)
+    bins = np.unique(data["measures"][valid, -1]).size
+    analysis = analyse(run)
+    beyond = analysis["beyond_demonstrations"] / max(analysis["valid_elites"], 1)
+    coverage = analysis["coverage"]
+    likeliest = coverage["likeliest_nearest_demo_mean"]
+    median = coverage["valid_nearest_demo_median"]
+    figures = {
+        "bins with valid elites": bins,
+        "beyond the demonstrations": f"{beyond:.1%}",
+        "likeliest tenth / median valid elite, distance to a demo (m)": (
+            f"{likeliest:.2f} / {median:.2f}"
+        ),
+    }
+    return bins >= 5 and beyond < 1 and likeliest < median, figures
+
+
 def _f3(runs: RunSet) -> Outcome:
-    ours, holds = {}, True
+    ours: dict[str, Any] = {}
+    holds = True
     for side in SIDES:
         plain = runs.column(f"highway-{side}", "total_solutions")
         more = runs.column(f"highway-{side}-likelihood", "total_solutions")
         holds &= bool(np.all(more > plain))  # every seed
         ours[f"highway {side}"] = f"{_mean_std(plain)} -> {_mean_std(more)}"
+        informative, figures = _informative(runs.run(f"highway-{side}-likelihood"))
+        holds &= informative
+        ours[f"highway {side}, + likelihood (seed 0)"] = figures
     if not runs.quick:  # the paper profile's 10^4 CVT centroids take 21 s a run
         plain = runs.column("planning-multimodal-paper", "total_solutions")
         more = runs.column("planning-multimodal-likelihood-paper", "total_solutions")
@@ -214,7 +243,13 @@ def _f3(runs: RunSet) -> Outcome:
         "highway lower": "1187 -> 1237",
         "planning multimodal": "7703 -> 3810",
     }
-    return Outcome(holds, paper, ours)
+    note = (
+        "Quick: the planning half (the paper profile) is checked at the paper's "
+        "budget only."
+        if runs.quick
+        else ""
+    )
+    return Outcome(holds, paper, ours, note)
 
 
 def _f4(runs: RunSet) -> Outcome:
@@ -404,8 +439,9 @@ FINDINGS: tuple[Finding, ...] = (
     ),
     Finding(
         "F3",
-        "On the highway the likelihood dimension enlarges the archive; on planning it "
-        "does not.",
+        "On the highway the likelihood dimension enlarges the archive (and carries "
+        "information: its bins fill, the likeliest elites are the most "
+        "demonstration-like); on planning it does not.",
         "Table 3, App. A.5.1",
         (
             *(f"highway-{s}" for s in SIDES),

@@ -222,6 +222,9 @@ def test_analysis_in_the_summary(run):
     assert len(coverage["per_demo_nearest_valid"]) == 28
     assert coverage["nearest_valid_mean"] <= coverage["closest_code_mean"]
     assert 0 < analysis["beyond_demonstrations"] < analysis["valid_elites"]
+    # planning's likeliest elites run nearer the demonstrations than the median one
+    likeliest = coverage["likeliest_nearest_demo_mean"]
+    assert 0 < likeliest < coverage["valid_nearest_demo_median"]
 
 
 @pytest.mark.slow
