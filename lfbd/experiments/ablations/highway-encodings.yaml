@@ -1,9 +1,10 @@
 # Tables 2 and 3, highway rows (needs the lfbd-highway plugin; cells are reported as
 # skipped without it). Paper budget: 5 x 10^5 evaluations per run on the batch twin of
 # the scene, every elite re-checked in highway-env at the end (the configs'
-# `constraints`): 16 min 23 s for all 18 on 2 cores with --parallel 2 (a multimodal run
-# alone: 2 min 12 s, most of it the re-check). `--set environment.simulator=highway-env
-# --set constraints=[]` drives highway-env itself (23.5 min per run on 2 Ray workers).
+# `constraints`): a multimodal run holds about 110 000 elites, 50 s of search and about
+# 13.5 min of re-check on one core (upper / lower: 30 000, 4 min); `--set constraints=[]`
+# skips the re-check (all 18 runs: 8 min). `--set environment.simulator=highway-env
+# --set constraints=[]` drives highway-env itself.
 name: highway-encodings
 grid:
   experiment:
