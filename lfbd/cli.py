@@ -278,9 +278,26 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="ID",
         help="findings to check (F1 ...)",
     )
-    repro.add_argument("--out", default="reproduce", metavar="DIR", help="folder")
-    repro.add_argument("--parallel", type=int, default=1, metavar="N")
-    repro.add_argument("--ray-address", default=None, metavar="ADDR")
+    repro.add_argument(
+        "--out",
+        default="reproduce",
+        metavar="DIR",
+        help="folder of the runs (reused by a later call), report.md and "
+        "findings.json (default reproduce)",
+    )
+    repro.add_argument(
+        "--parallel",
+        type=int,
+        default=1,
+        metavar="N",
+        help="runs side by side, as lfbd ablate --parallel",
+    )
+    repro.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="run on the Ray cluster at ADDR, as lfbd ablate --ray-address",
+    )
 
     convert = commands.add_parser(
         "convert-run",

@@ -303,24 +303,43 @@ def _f6(runs: RunSet) -> Outcome:
     vae, _ = vae_generator(run, run.valid_trajectories(), samples=500)
 
     def evenness(shares: dict[str, float] | None) -> float:
-        """The smaller mode's share of the samples (0.5: perfectly even)."""
+        """The smaller mode's share (0.5: perfectly even)."""
         return min(shares.values()) if shares and len(shares) > 1 else 0.0
 
     demo_even = evenness(vae["demonstrations"]["mode_share"])
     archive_even = evenness(vae["archive"]["mode_share"])
+    archive_itself = evenness(vae["archive_itself"]["mode_share"])
     mean_invalid = gmr["all"]["valid"] is False
     per_mode_valid = all(
         gmr[f"mode {side}"]["valid"] is True for side in ("above", "below")
     )
+    codes = {k: vae[k]["distinct_codes"] for k in ("demonstrations", "archive")}
+    note = ""
+    if demo_even >= archive_even:
+        note = (
+            "The VAE half does not hold here: each generator keeps its training "
+            f"set's balance (the demonstrations 50/50, the archive itself "
+            f"{1 - archive_itself:.0%}/{archive_itself:.0%}); by distinct top-m codes "
+            f"in 500 samples the archive-trained generator is the more diverse "
+            f"({codes['archive']} against {codes['demonstrations']})."
+        )
     return Outcome(
         mean_invalid and per_mode_valid and demo_even < archive_even,
         "GMR mean-seeking (Fig. 11); the demo-trained VAE less even (Fig. 7)",
         {
-            "gmr": gmr,
-            "vae smaller mode share, demo-trained": round(demo_even, 3),
-            "vae smaller mode share, archive-trained": round(archive_even, 3),
+            "GMR mean path valid: all demos / above / below": (
+                f"{gmr['all']['valid']} / {gmr['mode above']['valid']} / "
+                f"{gmr['mode below']['valid']}"
+            ),
+            "VAE samples, smaller mode's share: demo-trained / archive-trained": (
+                f"{demo_even:.2f} / {archive_even:.2f}"
+            ),
+            "VAE samples, distinct top-m codes: demo-trained / archive-trained": (
+                f"{codes['demonstrations']} / {codes['archive']}"
+            ),
         },
-        note="The GAN of Fig. 12 (23 000 steps) is `lfbd baselines RUN`; not run here.",
+        note=note
+        or "The GAN of Fig. 12 (23 000 steps) is `lfbd baselines RUN`; not run here.",
     )
 
 
