@@ -8,7 +8,8 @@ beside the claim.
 
 :func:`reproduce` runs the needed runs and writes ``DIR/findings.json`` (a list of
 ``{"id", "claim", "source", "holds", "paper", "ours", "runs"}``) and
-``DIR/report.md``. ``quick=True`` runs small budgets (minutes on a 2-core machine)
+``DIR/report.md``; each record also says its ``"budget"`` (``"quick"`` or
+``"paper"``). ``quick=True`` runs small budgets (minutes on a 2-core machine)
 and checks only the findings whose direction already holds there
 (:attr:`Finding.quick`); the others are reported as not checked.
 """
@@ -16,6 +17,7 @@ and checks only the findings whose direction already holds there
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -633,6 +635,7 @@ def reproduce(
             "id": finding.id,
             "claim": finding.claim,
             "source": finding.source,
+            "budget": "quick" if quick else "paper",
         }
         missing = _missing(finding)
         if missing:
@@ -656,7 +659,10 @@ def reproduce(
                     ours=outcome.ours,
                     note=outcome.note,
                 )
-            record["runs"] = runs.paths(finding.cells_for(quick))
+            record["runs"] = [  # relative to the output folder, which may move
+                os.path.relpath(path, root)
+                for path in runs.paths(finding.cells_for(quick))
+            ]
         records.append(record)
         state = {True: "holds", False: "DOES NOT HOLD", None: "not checked"}
         log(f"{finding.id} {state[record['holds']]}: {finding.claim}")
@@ -692,7 +698,20 @@ def findings_markdown(records: list[dict[str, Any]], *, level: int = 2) -> str:
         level: Heading level of the sections (2: ``##``).
     """
     state = {True: "yes", False: "**no**", None: "not checked"}
-    lines = ["| id | source | claim | holds |", "|---|---|---|---|"]
+    budgets = {r.get("budget", "paper") for r in records}
+    lines = [
+        "Budgets: "
+        + (
+            "the paper's."
+            if budgets == {"paper"}
+            else "the quick ones of `lfbd reproduce --quick`."
+            if budgets == {"quick"}
+            else "mixed."
+        ),
+        "",
+        "| id | source | claim | holds |",
+        "|---|---|---|---|",
+    ]
     for r in records:
         holds = state[r["holds"]]
         if r["holds"] is None:
