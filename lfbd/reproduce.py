@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from lfbd.ablation import Sweep, plan, run_sweep
+from lfbd.run_folder import Run, load_run
 
 __all__ = [
     "FINDINGS",
@@ -90,10 +91,8 @@ class RunSet:
             raise LookupError(f"no finished run of {label!r} reports {metric!r}")
         return rows[metric].to_numpy(dtype=float)
 
-    def run(self, label: str, seed: int = 0):
+    def run(self, label: str, seed: int = 0) -> Run:
         """The loaded run of one (cell, seed)."""
-        from lfbd.run_folder import load_run
-
         return load_run(self.folders[(label, seed)])
 
     def paths(self, labels: Sequence[str]) -> list[str]:
@@ -103,6 +102,9 @@ class RunSet:
 
 @dataclass(frozen=True)
 class Outcome:
+    """What a check found: whether the claim holds, the paper's figures and ours
+    (JSON-ready), and a note for the report (an explanation where it does not)."""
+
     holds: bool
     paper: Any
     ours: Any
@@ -143,7 +145,7 @@ def _mean_std(values: np.ndarray) -> str:
     return f"{np.mean(values):.0f} ± {np.std(values):.0f}"
 
 
-def _sides(run) -> tuple[np.ndarray, np.ndarray]:
+def _sides(run: Run) -> tuple[np.ndarray, np.ndarray]:
     """``(labels, log_likelihood)`` of a run's valid elites, in archive order."""
     data = run.archive.data()
     valid = data["valid"].astype(bool)
@@ -196,7 +198,7 @@ def _f2(runs: RunSet) -> Outcome:
     )
 
 
-def _informative(run) -> tuple[bool, dict[str, Any]]:
+def _informative(run: Run) -> tuple[bool, dict[str, Any]]:
     """Whether a likelihood-coded run's likelihood dimension carries information:
     valid elites in at least 5 of its bins, not every valid elite less likely than
     every demonstration, and the likeliest tenth nearer the demonstrations than the

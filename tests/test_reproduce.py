@@ -35,8 +35,11 @@ def test_the_components_finding_holds_and_fails_with_the_numbers():
     assert not f4.check(_runs(one_seed_off)).holds
 
 
-def test_the_highway_likelihood_finding_needs_every_seed():
+def test_the_highway_likelihood_finding_needs_every_seed(monkeypatch):
     (f3,) = [f for f in FINDINGS if f.id == "F3"]
+    # the archive sizes alone: each run's likelihood bins are read from its folder
+    monkeypatch.setattr(reproduce, "_informative", lambda run: (True, {}))
+    monkeypatch.setattr(RunSet, "run", lambda self, label, seed=0: None)
     totals = {
         **{f"highway-{s}": [100, 100, 100] for s in ("multimodal", "upper", "lower")},
         **{
