@@ -8,10 +8,11 @@ beside the claim.
 
 :func:`reproduce` runs the needed runs and writes ``DIR/findings.json`` (a list of
 ``{"id", "claim", "source", "holds", "paper", "ours", "runs"}``) and
-``DIR/report.md``; each record also says its ``"budget"`` (``"quick"`` or
-``"paper"``). ``quick=True`` runs small budgets (minutes on a 2-core machine)
-and checks only the findings whose direction already holds there
-(:attr:`Finding.quick`); the others are reported as not checked.
+``DIR/report.md`` with ``DIR/findings.png`` (the archive sizes compared); each
+record also says its ``"budget"`` (``"quick"`` or ``"paper"``). ``quick=True``
+runs small budgets (minutes on a 2-core machine) and checks only the findings whose
+direction already holds there (:attr:`Finding.quick`); the others are reported as
+not checked.
 """
 
 from __future__ import annotations
@@ -669,9 +670,10 @@ def reproduce(
         state = {True: "holds", False: "DOES NOT HOLD", None: "not checked"}
         log(f"{finding.id} {state[record['holds']]}: {finding.claim}")
     (root / "findings.json").write_text(json.dumps(records, indent=2, default=str))
-    (root / "report.md").write_text(
-        _report(records, quick=quick, seconds=time.perf_counter() - started)
-    )
+    report = _report(records, quick=quick, seconds=time.perf_counter() - started)
+    if _figure(runs, root / "findings.png"):
+        report += "\n![Archive sizes, ours and the paper's](findings.png)\n"
+    (root / "report.md").write_text(report)
     return records
 
 
@@ -730,6 +732,79 @@ def findings_markdown(records: list[dict[str, Any]], *, level: int = 2) -> str:
         if r.get("note"):
             lines.append(f"- note: {r['note']}")
     return "\n".join(lines) + "\n"
+
+
+#: The archive-size panels of ``findings.png``: (title, [(cell, label, paper total)]).
+SIZE_PANELS = (
+    (
+        "F1, Table 2: planning",
+        [
+            ("planning-multimodal", "multimodal", 7703),
+            ("planning-upper", "upper", 2329),
+            ("planning-lower", "lower", 3920),
+        ],
+    ),
+    (
+        "F3, Tables 2-3: highway, top-6 vs + likelihood",
+        [
+            (f"highway-{side}{extra}", f"{side}{mark}", paper)
+            for side, (plain, more) in {
+                "multimodal": (3900, 4781),
+                "upper": (1657, 1919),
+                "lower": (1187, 1237),
+            }.items()
+            for extra, mark, paper in (("", "", plain), ("-likelihood", " +L", more))
+        ],
+    ),
+    (
+        "F4, App. A.5.2: mixture components",
+        [("gmm-K20", "K=20", 3810), ("gmm-K10", "K=10", 1163), ("gmm-K5", "K=5", 120)],
+    ),
+)
+
+
+def _figure(runs: RunSet, path: Path) -> bool:
+    """``findings.png``: the archive sizes the findings compare, ours (mean ± std
+    over seeds) beside the paper's; returns whether there was anything to draw."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = []
+    for title, bars in SIZE_PANELS:
+        drawn = []
+        for cell, label, paper in bars:
+            try:
+                totals = runs.column(cell, "total_solutions")
+            except LookupError:
+                continue
+            drawn.append((label, float(np.mean(totals)), float(np.std(totals)), paper))
+        if drawn:
+            panels.append((title, drawn))
+    if not panels:
+        return False
+    fig, axes = plt.subplots(
+        1, len(panels), figsize=(4.6 * len(panels), 4), squeeze=False
+    )
+    for ax, (title, drawn) in zip(axes[0], panels, strict=True):
+        x = np.arange(len(drawn))
+        labels, means, stds, papers = zip(*drawn, strict=True)
+        ax.bar(
+            x - 0.2, means, 0.4, yerr=stds, capsize=3, label="lfbd", color="tab:blue"
+        )
+        ax.bar(x + 0.2, papers, 0.4, label="paper", color="0.6")
+        ax.set_xticks(x, labels, rotation=30, ha="right")
+        ax.set_ylabel("total solutions")
+        ax.set_title(title, fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].legend()
+    budget = "quick budgets" if runs.quick else "the paper's budgets"
+    fig.suptitle(f"Archive sizes, lfbd ({budget}) and the paper")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
 
 
 def _report(records: list[dict[str, Any]], *, quick: bool, seconds: float) -> str:
