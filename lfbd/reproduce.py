@@ -50,6 +50,8 @@ QUICK_HIGHWAY = {"evaluations": 60_000, "initial_samples": 10_000}
 #: runs the re-check.
 NO_RECHECK: dict[str, Any] = {"constraints": []}
 PAPER_PROFILE = {"archive": {"name": "cvt", "centroids": 10_000}}
+#: The demonstration sets of the planning and highway experiments.
+SIDES = ("multimodal", "upper", "lower")
 
 
 @dataclass(frozen=True)
@@ -411,8 +413,6 @@ def _f9(runs: RunSet) -> Outcome:
         note="Ratios of wall times on different machines (the paper's: 6 cores).",
     )
 
-
-SIDES = ("multimodal", "upper", "lower")
 
 CELLS: tuple[Cell, ...] = (
     *(
