@@ -94,6 +94,19 @@ class RunSet:
             raise LookupError(f"no finished run of {label!r} reports {metric!r}")
         return rows[metric].to_numpy(dtype=float)
 
+    def metric(self, label: str, prefix: str, suffix: str) -> str:
+        """The one results column of a cell's runs that starts with ``prefix`` and
+        ends with ``suffix`` (e.g. a constraint's figure, named after its
+        environment)."""
+        rows = self.results[self.results["cell"] == label].dropna(axis=1, how="all")
+        found = [c for c in rows if c.startswith(prefix) and c.endswith(suffix)]
+        if len(found) != 1:
+            raise LookupError(
+                f"the runs of {label!r} report {len(found)} columns "
+                f"{prefix}...{suffix}, not one"
+            )
+        return found[0]
+
     def run(self, label: str, seed: int = 0) -> Run:
         """The loaded run of one (cell, seed)."""
         return load_run(self.folders[(label, seed)])
@@ -352,8 +365,10 @@ def _f6(runs: RunSet) -> Outcome:
 
 def _f7(runs: RunSet) -> Outcome:
     valid_toy = runs.column("franka-workspace", "valid_solutions")
+    # the constraint is named after the arm's environment (``constraints.franka``)
     on_both = runs.column(
-        "franka-workspace", "constraints.franka-multimodal.valid_in_both"
+        "franka-workspace",
+        runs.metric("franka-workspace", "constraints.", ".valid_in_both"),
     )
     share = on_both / np.maximum(valid_toy, 1)
     return Outcome(
