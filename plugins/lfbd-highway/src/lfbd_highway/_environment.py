@@ -240,8 +240,8 @@ class HighwayOvertakingEnvironment(Environment):
             Its ``(7,)`` parameters (:data:`DRIVER_FIELDS`) and its ``(n_steps,)``
             steering noise. Besides when the change starts, how sharp it is and
             whether and when it returns, drivers differ as people do: a reaction
-            delay of 0 or 1 step (0.1 s more and this controller starts to weave,
-            and most of those drivers leave the road), a lane-keeping offset of up
+            delay of 0 or 1 step (from 2 steps on this controller weaves; with 3,
+            39 % of the drivers leave the road), a lane-keeping offset of up
             to ±0.4 m from the lane centre, and a smooth steering tremor (an AR(1)
             process with a correlation time of about 1 s and a standard deviation
             of 2-6 % of the steering range). A lane-centred, noiseless driver

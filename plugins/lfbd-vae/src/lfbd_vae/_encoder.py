@@ -71,8 +71,9 @@ class VAEEncoder(Encoder):
         free_bits: Nats of KL each latent dimension keeps for free (0: none): the
             training loss floors each dimension's batch-mean KL at this value, so
             no dimension is pushed onto the prior (Kingma et al., 2016). With
-            ``free_bits=0.5`` every latent dimension of the planning VAE stays in
-            use (``active_dims_``) where the plain ELBO keeps two of six.
+            ``free_bits=1.0`` (the shipped configs) all six latent dimensions of
+            the planning VAE stay in use (``active_dims_``) where the plain ELBO
+            keeps two.
         code_space: ``"latent"``: the codes are the posterior means themselves;
             ``"principal"``: the posterior means projected onto the principal
             directions of the demonstrations' posterior means that hold
@@ -169,8 +170,8 @@ class VAEEncoder(Encoder):
         self.module_ = module
         self.fit_seconds_ = time.perf_counter() - start
         codes = self._posterior_means(points)
-        #: Latent dimensions in use: the demonstrations' posterior means vary by
-        #: more than 0.01 along them (the "active units" of Burda et al., 2016).
+        # Latent dimensions in use: the demonstrations' posterior means vary by
+        # more than 0.01 along them (the "active units" of Burda et al., 2016).
         self.active_dims_ = int((codes.var(axis=0) > ACTIVE_VARIANCE).sum())
         if self.code_space == "principal":
             self._fit_principal(codes)
