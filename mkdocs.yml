@@ -11,7 +11,8 @@ exclude_docs: |
   tutorials/**/*.py
   tutorials/**/*.yaml
   tutorials/**/*.npz
-  reproduce/**
+  reproduce/*.md
+  reproduce/*.json
 
 theme:
   name: material

@@ -28,8 +28,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from lfbd import plugins
 from lfbd.ablation import Sweep, plan, run_sweep
 from lfbd.run_folder import Run, load_run
+from lfbd.trajectories import resample
 
 __all__ = [
     "FINDINGS",
@@ -56,13 +58,30 @@ SIDES = ("multimodal", "upper", "lower")
 
 @dataclass(frozen=True)
 class Cell:
-    """One experiment the findings need: a sweep cell with its own seeds."""
+    """One experiment the findings need: a sweep cell with its own seeds.
+
+    ``demos``, when given, makes the cell's demonstrations: they are written to
+    ``DIR/<label>-demos.npz`` and the cell's ``demos.path`` points there.
+    """
 
     label: str
     experiment: str
     settings: dict[str, Any] = field(default_factory=dict)
     quick_settings: dict[str, Any] = field(default_factory=dict)
     seeds: tuple[int, ...] = (0, 1, 2)
+    demos: Callable[[], dict[str, np.ndarray]] | None = None
+
+    def overrides(self, quick: bool, root: Path) -> dict[str, Any]:
+        """The sweep cell: label, experiment and overrides, writing its
+        demonstrations into ``root`` first when it makes its own."""
+        settings = {**self.settings, **(self.quick_settings if quick else {})}
+        if self.demos is not None:
+            path = (root / f"{self.label}-demos.npz").resolve()
+            arrays: dict[str, Any] = self.demos()
+            with path.open("wb") as handle:
+                np.savez(handle, **arrays)
+            settings["demos"] = {"path": str(path)}
+        return {"label": self.label, "experiment": self.experiment, **settings}
 
 
 class RunSet:
@@ -138,7 +157,8 @@ class Finding:
         cells: Labels of the cells it reads.
         check: Reads a :class:`RunSet`, returns an :class:`Outcome`.
         quick: Whether its direction already holds at the quick budget.
-        needs: Plugin distributions it needs (skipped without them).
+        needs: ``(group, name)`` of the plugins it needs, found through the
+            registry (skipped without them).
         full_cells: Cells it reads at the paper's budget only (its quick check
             leaves that part out).
     """
@@ -149,7 +169,7 @@ class Finding:
     cells: tuple[str, ...]
     check: Callable[[RunSet], Outcome]
     quick: bool = True
-    needs: tuple[str, ...] = ()
+    needs: tuple[tuple[str, str], ...] = ()
     full_cells: tuple[str, ...] = ()
 
     def cells_for(self, quick: bool) -> tuple[str, ...]:
@@ -383,17 +403,26 @@ def _f7(runs: RunSet) -> Outcome:
 CROSSING_BAND = (2.0, 3.6)
 
 
+def _y_where_x_is_zero(paths: np.ndarray) -> np.ndarray:
+    """``(n,)`` y where each ``(n, L, 2)`` path crosses x = 0, linearly
+    interpolated; NaN for paths that do not move strictly forward in x or never
+    reach x = 0."""
+    x, y = paths[..., 0], paths[..., 1]
+    forward = np.all(np.diff(x, axis=1) > 0, axis=1) & (x[:, 0] < 0) & (x[:, -1] >= 0)
+    after = np.argmax(x >= 0, axis=1).clip(1)  # first point at or past x = 0
+    rows = np.arange(len(paths))
+    x0, x1 = x[rows, after - 1], x[rows, after]
+    y0, y1 = y[rows, after - 1], y[rows, after]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossing = y0 + (0.0 - x0) * (y1 - y0) / (x1 - x0)
+    return np.where(forward, crossing, np.nan)
+
+
 def _f8(runs: RunSet) -> Outcome:
     run = runs.run("four-modes")
     data = run.archive.data()
     likelihood = data["log_likelihood"][data["valid"].astype(bool)]
-    trajectories = run.valid_trajectories()
-    at_zero = np.array(
-        [
-            np.interp(0.0, t[:, 0], t[:, 1]) if np.all(np.diff(t[:, 0]) > 0) else np.nan
-            for t in trajectories
-        ]
-    )
+    at_zero = _y_where_x_is_zero(resample(run.valid_trajectories()))
     through = (np.abs(at_zero) >= CROSSING_BAND[0]) & (
         np.abs(at_zero) <= CROSSING_BAND[1]
     )
@@ -452,10 +481,13 @@ CELLS: tuple[Cell, ...] = (
         for label, k, m in (("K20", 20, 6), ("K10", 10, 6), ("K5", 5, 3))
     ),
     Cell("franka-workspace", "planning-franka-workspace", seeds=(0,)),
-    # App. A.7: the planning task with the four-mode demonstrations of
-    # four_mode_demos(), written into the output folder (demos.path set there).
+    # App. A.7: the planning task with the four-mode demonstrations.
     Cell(
-        "four-modes", "planning-multimodal", quick_settings=QUICK_PLANNING, seeds=(0,)
+        "four-modes",
+        "planning-multimodal",
+        quick_settings=QUICK_PLANNING,
+        seeds=(0,),
+        demos=lambda: four_mode_demos(),
     ),
 )
 
@@ -487,7 +519,7 @@ FINDINGS: tuple[Finding, ...] = (
             *(f"highway-{s}-likelihood" for s in SIDES),
         ),
         _f3,
-        needs=("lfbd-highway",),
+        needs=(("environments", "highway"),),
         full_cells=(
             "planning-multimodal-paper",
             "planning-multimodal-likelihood-paper",
@@ -517,7 +549,7 @@ FINDINGS: tuple[Finding, ...] = (
         ("planning-multimodal",),
         _f6,
         quick=False,
-        needs=("lfbd-vae",),
+        needs=(("encoders", "vae"),),
     ),
     Finding(
         "F7",
@@ -527,7 +559,7 @@ FINDINGS: tuple[Finding, ...] = (
         ("franka-workspace",),
         _f7,
         quick=False,
-        needs=("lfbd-franka",),
+        needs=(("environments", "franka"),),
     ),
     Finding(
         "F8",
@@ -583,15 +615,12 @@ def _chosen(only: Sequence[str] | None) -> list[Finding]:
 
 
 def _missing(finding: Finding) -> list[str]:
-    from importlib.metadata import PackageNotFoundError, distribution
-
-    missing = []
-    for name in finding.needs:
-        try:
-            distribution(name)
-        except PackageNotFoundError:
-            missing.append(name)
-    return missing
+    """The plugins a finding needs that are not registered, as ``group 'name'``."""
+    return [
+        f"the {group[:-1]} plugin {name!r}"
+        for group, name in finding.needs
+        if name not in plugins.available(group)
+    ]
 
 
 def reproduce(
@@ -623,17 +652,13 @@ def reproduce(
     labels = {label for f in checked for label in f.cells_for(quick)}
     cells = [c for c in CELLS if c.label in labels]
     root.mkdir(parents=True, exist_ok=True)
-    demos_file = (root / "four-modes-demos.npz").resolve()
-    demos: dict[str, Any] = four_mode_demos()
-    with demos_file.open("wb") as handle:
-        np.savez(handle, **demos)
     started = time.perf_counter()
     tables, folders = [], {}
     for seeds in sorted({c.seeds for c in cells}):
         group = [c for c in cells if c.seeds == seeds]
         sweep = Sweep(
             name="reproduce-quick" if quick else "reproduce",
-            cells=[_cell(c, quick, demos_file) for c in group],
+            cells=[c.overrides(quick, root) for c in group],
             seeds=list(seeds),
             metrics=["total_solutions", "valid_solutions", "wall_time_s"],
         )
@@ -690,13 +715,6 @@ def reproduce(
         report += "\n![Archive sizes, ours and the paper's](findings.png)\n"
     (root / "report.md").write_text(report)
     return records
-
-
-def _cell(cell: Cell, quick: bool, demos_file: Path) -> dict[str, Any]:
-    settings = {**cell.settings, **(cell.quick_settings if quick else {})}
-    if cell.label == "four-modes":
-        settings["demos"] = {"path": str(demos_file)}
-    return {"label": cell.label, "experiment": cell.experiment, **settings}
 
 
 def _plain(value: Any) -> str:

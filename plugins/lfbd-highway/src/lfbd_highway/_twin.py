@@ -131,9 +131,9 @@ class TwinScene:
             raise ValueError(
                 f"params has shape {params.shape}; expected (n, {PARAM_DIM})."
             )
-        n = len(params)
-        drivers = np.zeros((n, len(DRIVER_FIELDS)))
-        return self._drive(_POLICY, params, drivers, np.zeros((n, self.n_steps)))
+        # The kernel reads the drivers' inputs only for drivers: empty here.
+        unused = np.empty((0, 0))
+        return self._drive(_POLICY, params, unused, unused)
 
     def drive_drivers(
         self, drivers: np.ndarray, noise: np.ndarray | None = None
@@ -162,7 +162,7 @@ class TwinScene:
             raise ValueError(
                 f"noise has shape {noise.shape}; expected ({n}, {self.n_steps})."
             )
-        return self._drive(_DRIVER, np.zeros((n, PARAM_DIM)), drivers, noise)
+        return self._drive(_DRIVER, np.empty((n, 0)), drivers, noise)
 
     def _drive(
         self, kind: int, params: np.ndarray, drivers: np.ndarray, noise: np.ndarray
