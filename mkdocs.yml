@@ -1,13 +1,13 @@
 site_name: lfbd
 site_description: Learning a diverse repertoire of policies from a few state-only demonstrations
-repo_url: https://github.com/lfbd/lfbd
 docs_dir: docs
 site_dir: site
 strict: true
+# Pages as page.html, not page/index.html: the built site also reads from file://.
+use_directory_urls: false
 exclude_docs: |
-  examples/**/README.md
-  examples/**/src/**
-  examples/**/tests/**
+  examples/**
+  hooks/**
   tutorials/**/*.py
   tutorials/**/*.yaml
   tutorials/**/*.npz
@@ -16,6 +16,8 @@ exclude_docs: |
 
 theme:
   name: material
+  # System fonts: the site loads nothing from outside itself.
+  font: false
   features:
     - content.code.copy
     - navigation.sections
@@ -93,6 +95,7 @@ plugins:
 hooks:
   - docs/hooks/cli_help.py
   - docs/hooks/findings.py
+  - docs/hooks/mermaid.py
 
 validation:
   anchors: warn
