@@ -56,6 +56,9 @@ nav:
       - lfbd.evaluators: reference/evaluators.md
       - lfbd.callbacks: reference/callbacks.md
       - lfbd.search: reference/search.md
+      - lfbd.analysis: reference/analysis.md
+      - lfbd.plots: reference/plots.md
+      - lfbd.ablation: reference/ablation.md
       - lfbd.testing: reference/testing.md
       - lfbd.plugins: reference/plugins.md
       - lfbd_vae and lfbd.export: reference/vae.md

@@ -1,12 +1,14 @@
 """lfbd: learning a diverse repertoire of policies from behaviourally diverse demos.
 
-The main entry points::
+The main entry points:
 
-    import lfbd
+```python
+import lfbd
 
-    result = lfbd.run("planning-multimodal", overrides=["evaluations=20000"])
-    again = lfbd.load_run(result.path)
-    again.archive.data(return_type="pandas")
+result = lfbd.run("planning-multimodal", overrides=["evaluations=20000"])
+again = lfbd.load_run(result.path)
+again.archive.data(return_type="pandas")
+```
 
 The names below are imported on first use (PEP 562), so that ``import lfbd`` and the
 command line's ``lfbd --help`` / ``lfbd plugins`` do not pay for ribs, scikit-learn and

@@ -1,27 +1,29 @@
 """Ablation sweeps: every (cell, seed) of a grid of config overrides, tabulated.
 
-A sweep file (YAML)::
+A sweep file (YAML):
 
-    name: encodings
-    base: planning-multimodal        # experiment name, or YAML path next to the file
-    grid:                            # cartesian product of these keys
-      experiment: [planning-multimodal, planning-upper]   # `experiment` picks the base
-      encoder.n_components: [10, 20]
-    cells:                           # and/or an explicit list of cells
-      - {label: k5, encoder.n_components: 5, encoder.m: 3}   # `label` names the cell
-    seeds: [0, 1, 2]                 # default [0, 1, 2]
-    set: {evaluations: 100000}       # overrides applied to every run
-    metrics: [total_solutions, valid_solutions, wall_time_s, cpu_time_s]
-    resources_per_run: {CPU: 1}      # what each run's Ray task asks for (ray_address)
-    max_retries: 3                   # re-executions of a task whose node died
+```yaml
+name: encodings
+base: planning-multimodal        # experiment name, or YAML path next to the file
+grid:                            # cartesian product of these keys
+  experiment: [planning-multimodal, planning-upper]   # `experiment` picks the base
+  encoder.n_components: [10, 20]
+cells:                           # and/or an explicit list of cells
+  - {label: k5, encoder.n_components: 5, encoder.m: 3}   # `label` names the cell
+seeds: [0, 1, 2]                 # default [0, 1, 2]
+set: {evaluations: 100000}       # overrides applied to every run
+metrics: [total_solutions, valid_solutions, wall_time_s, cpu_time_s]
+resources_per_run: {CPU: 1}      # what each run's Ray task asks for (ray_address)
+max_retries: 3                   # re-executions of a task whose node died
+```
 
-:func:`run_sweep` runs every (cell, seed) into
+[`run_sweep()`][lfbd.ablation.run_sweep] runs every (cell, seed) into
 ``ablations/<name>/runs/<cell>/seed<k>``, skipping runs that already finished (their
 ``summary.json`` exists), recording a run that fails with its error and carrying on,
 and reporting cells whose plugins are not installed as skipped; a run folder holding
 a checkpoint of the run's config signed by you is resumed from it. The runs go one
 after another, in a process pool (``parallel``) or as tasks on a Ray cluster
-(``ray_address``, :mod:`lfbd.cluster_sweep`). It writes
+(``ray_address``, `lfbd.cluster_sweep`). It writes
 ``results.csv`` (one row per run), ``table.md`` (one row per cell, mean ± std over
 seeds) and one bar plot per metric.
 """
@@ -34,7 +36,7 @@ import re
 import sys
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -355,7 +357,7 @@ def run_sweep(
     seeds: Sequence[int] | None = None,
     overrides: Sequence[str] = (),
     parallel: int = 1,
-    log=print,
+    log: Callable[[str], None] = print,
     allow_import_targets: bool = False,
     ray_address: str | None = None,
 ) -> pd.DataFrame:
@@ -369,7 +371,7 @@ def run_sweep(
         parallel: Runs executed side by side: a process pool, or with
             ``ray_address="local"`` the CPUs of an embedded Ray cluster.
         ray_address: Run every (cell, seed) as a task on this Ray cluster
-            (``"local"`` for an embedded one; see :mod:`lfbd.cluster_sweep`),
+            (``"local"`` for an embedded one; see `lfbd.cluster_sweep`),
             asking for the sweep's ``resources_per_run`` and retried up to its
             ``max_retries`` times when a node is lost.
         log: Called with one line per run.

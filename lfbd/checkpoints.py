@@ -4,15 +4,16 @@ A checkpoint file ``RUN_DIR/checkpoints/checkpoint-<iteration>.pkl`` starts with
 header line, ``lfbd-checkpoint 3 <payload sha256> <config identity> <signature>``,
 followed by the payload: the zlib-compressed pickle of the run loop's state (archive,
 scheduler with its emitters, every RNG, the metrics so far). The config identity
-(:attr:`lfbd.config.ExperimentConfig.identity`) ties the checkpoint to its run, so a
-checkpoint left by another config is never resumed.
+([`lfbd.config.ExperimentConfig.identity`][lfbd.config.ExperimentConfig.identity]) ties
+the checkpoint to its run, so a checkpoint left by another config is never resumed.
 
 A pickle can run any code when it is loaded, and anyone can compute a SHA-256, so the
 checksum only detects damage. The signature is an HMAC-SHA256 of the header's fields
-under a secret key kept in this user's config directory (:func:`key_path`, created on
-first use with mode 0600, as Jupyter keeps its notebook-trust secret): a checkpoint is
-unpickled only when its signature matches, that is, when this user wrote it, unless
-the caller says it trusts the file (``lfbd run --resume RUN --trust-checkpoint``).
+under a secret key kept in this user's config directory
+([`key_path()`][lfbd.checkpoints.key_path], created on first use with mode 0600, as
+Jupyter keeps its notebook-trust secret): a checkpoint is unpickled only when its
+signature matches, that is, when this user wrote it, unless the caller says it trusts
+the file (``lfbd run --resume RUN --trust-checkpoint``).
 
 A checkpoint is written to a temporary file, fsynced and renamed, and the previous
 checkpoints are deleted only once the new one is complete, so a kill at any moment

@@ -1,19 +1,20 @@
 """The ``lfbd`` command line.
 
-::
+```console
+lfbd run planning-multimodal --set evaluations=20000 --seed 1 --out runs/demo
+lfbd render runs/highway-multimodal --elite 0
+lfbd search runs/planning-multimodal --constraint planning-second-obstacle
+lfbd search runs/planning-multimodal --match-demo demo.csv --n 5
+lfbd search runs/planning-multimodal --likelihood most --n 10
+lfbd analyse runs/planning-multimodal
+lfbd plot runs/planning-multimodal
+lfbd export runs/planning-multimodal --valid-only
+lfbd ablate encodings --seeds 0 1 --set evaluations=20000
+lfbd reproduce --quick --out reproduce-quick
+lfbd plugins
+lfbd experiments
+```
 
-    lfbd run planning-multimodal --set evaluations=20000 --seed 1 --out runs/demo
-    lfbd render runs/highway-multimodal --elite 0
-    lfbd search runs/planning-multimodal --constraint planning-second-obstacle
-    lfbd search runs/planning-multimodal --match-demo demo.csv --n 5
-    lfbd search runs/planning-multimodal --likelihood most --n 10
-    lfbd analyse runs/planning-multimodal
-    lfbd plot runs/planning-multimodal
-    lfbd export runs/planning-multimodal --valid-only
-    lfbd ablate encodings --seeds 0 1 --set evaluations=20000
-    lfbd reproduce --quick --out reproduce-quick
-    lfbd plugins
-    lfbd experiments
 """
 
 from __future__ import annotations

@@ -1,17 +1,18 @@
 """A sweep on a Ray cluster: every (cell, seed) run as a Ray task.
 
-:func:`lfbd.ablation.run_sweep` with ``ray_address`` comes here. The driver (the
-process running ``lfbd ablate``) resolves every run's config itself, so a bad cell
-fails before anything is submitted, then submits one task per unfinished run,
+[`lfbd.ablation.run_sweep()`][lfbd.ablation.run_sweep] with ``ray_address`` comes here.
+The driver (the process running ``lfbd ablate``) resolves every run's config itself, so
+a bad cell fails before anything is submitted, then submits one task per unfinished run,
 asking for the sweep's ``resources_per_run`` (default one CPU), and collects the
 runs as they finish, in any order.
 
 Where things happen:
 
 - A task runs its experiment into a scratch folder on its node and returns the run
-  folder's files (:func:`lfbd.run_folder.pack_run_folder`) through Ray's object
-  store; the driver writes them into ``<sweep folder>/runs/<cell>/seed<k>`` with the
-  run-folder code. Nothing is left on the worker's disk; nothing but Ray is shared.
+  folder's files
+  ([`lfbd.run_folder.pack_run_folder()`][lfbd.run_folder.pack_run_folder]) through Ray's
+  object store; the driver writes them into ``<sweep folder>/runs/<cell>/seed<k>`` with
+  the run-folder code. Nothing is left on the worker's disk; nothing but Ray is shared.
 - A run's rollouts stay in its task (the ``local`` evaluator), unless its config
   names the ``ray`` evaluator: then its ``workers`` actors join the same cluster, so
   such a run occupies ``resources_per_run`` plus ``workers`` CPUs. Such a cell must
@@ -19,13 +20,14 @@ Where things happen:
 
 Losing a node: Ray re-executes a task whose worker process or node died, up to
 the sweep's ``max_retries`` times. While a run with a ``checkpoint:`` schedule goes
-on, each new checkpoint is sent to :class:`_SnapshotStore`, a small actor pinned to
-the driver's node, which writes it into the run's folder in the sweep, re-signed
-with the driver's key (:func:`lfbd.checkpoints.countersign`). A re-executed task, or
-the task of a restarted sweep, asks the store first and resumes from the newest
-checkpoint there; the store hands out only checkpoints signed with the driver's key
-and belonging to the run's config. Runs are deterministic per seed and a resumed
-run ends with the archive of an uninterrupted one, so the sweep's tables do not
+on, each new checkpoint is sent to
+[`_SnapshotStore`][lfbd.cluster_sweep._SnapshotStore], a small actor pinned to the
+driver's node, which writes it into the run's folder in the sweep, re-signed with the
+driver's key ([`lfbd.checkpoints.countersign()`][lfbd.checkpoints.countersign]). A
+re-executed task, or the task of a restarted sweep, asks the store first and resumes
+from the newest checkpoint there; the store hands out only checkpoints signed with the
+driver's key and belonging to the run's config. Runs are deterministic per seed and a
+resumed run ends with the archive of an uninterrupted one, so the sweep's tables do not
 depend on which node ran what, or how often.
 """
 
@@ -254,15 +256,16 @@ def run_on_cluster(
     Args:
         runs: ``(position in the sweep, planned run)`` pairs.
         resolve: A run's resolved config, or its results row when it cannot run
-            (:func:`lfbd.ablation.resolve`); called just before the run is
-            submitted, so that the first runs start while the rest are resolved.
+            ([`lfbd.ablation.resolve()`][lfbd.ablation.resolve]); called just before the
+            run is submitted, so that the first runs start while the rest are resolved.
         total: The sweep's number of runs (for the log).
         address: ``"local"`` (an embedded cluster of ``parallel`` CPUs, shut down at
             the end) or a cluster's address (``"auto"``, ``"host:port"``,
             ``"ray://host:port"``), left running. In a process already connected to
             Ray, that connection is used.
         parallel: CPUs of the embedded cluster.
-        resources: What each run's task asks for (see :func:`task_options`).
+        resources: What each run's task asks for (see
+            [`task_options()`][lfbd.cluster_sweep.task_options]).
         max_retries: Re-executions of a task whose worker or node died.
         log: Called with one line per event (started, resumed, checkpoint, done).
 

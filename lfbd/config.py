@@ -1,28 +1,30 @@
-"""Experiment configs: YAML files merged and overridden (:mod:`lfbd.overrides`),
-validated into typed pydantic models, plugin sections checked against each plugin's
-own parameters.
+"""Experiment configs: YAML files merged and overridden
+([`lfbd.overrides`][lfbd.overrides]), validated into typed pydantic models, plugin
+sections checked against each plugin's own parameters.
 
-A config looks like::
+A config looks like:
 
-    name: planning-multimodal
-    seed: 0
-    evaluations: 100000        # total budget, initial samples included
-    initial_samples: 10000
-    batch_size: 1000
-    environment: {name: planning, demos: multimodal}
-    encoder: {name: gmm-topm, n_components: 20, m: 6}
-    archive: {name: hashed}
-    emitters: [{name: gaussian, sigma: 0.5}]
-    evaluator: {name: local}
+```yaml
+name: planning-multimodal
+seed: 0
+evaluations: 100000        # total budget, initial samples included
+initial_samples: 10000
+batch_size: 1000
+environment: {name: planning, demos: multimodal}
+encoder: {name: gmm-topm, n_components: 20, m: 6}
+archive: {name: hashed}
+emitters: [{name: gaussian, sigma: 0.5}]
+evaluator: {name: local}
+```
 
 Every plugin section is ``{name: <registry name>, **kwargs}``. A file may start from
 another with ``base: other.yaml`` (a path relative to the file, or a shipped
 experiment's name); its keys are merged over the base's. Overrides are dotted keys,
 ``encoder.m=4`` or ``emitters.0.sigma=0.3``, with YAML values, ``~encoder.m`` to
 remove a key. A plugin section whose ``name`` changes starts empty, as a config group
-does in Hydra (see :mod:`lfbd.overrides`).
+does in Hydra (see [`lfbd.overrides`][lfbd.overrides]).
 
-YAML is read with :func:`lfbd.safe_yaml.load`: plain data only, bounded nesting and
+YAML is read with `lfbd.safe_yaml.load()`: plain data only, bounded nesting and
 alias expansion, and no interpolation (a shared file cannot pull environment
 variables or other files into a config).
 """
@@ -157,12 +159,12 @@ def environment_section(spec: str | Mapping[str, Any] | PluginSection) -> Plugin
 
 class DemosSection(BaseModel):
     """Where the demonstrations come from instead of the environment's own
-    :meth:`~lfbd.envs.Environment.demos`: exactly one of
+    [`demos()`][lfbd.envs.Environment.demos]: exactly one of
 
-    - ``path``: the user's own file (see :func:`lfbd.trajectory_files.load_demos`
+    - ``path``: the user's own file (see `lfbd.trajectory_files.load_demos()`
       for the formats);
     - ``environment``: another environment's demonstrations, as for
-      :func:`environment_section` (the Franka arm's for the planning toy laid out in
+      `environment_section()` (the Franka arm's for the planning toy laid out in
       the arm's workspace, App. A.6). Its states must have the run's state
       dimension.
     """
@@ -224,7 +226,7 @@ class ExperimentConfig(BaseModel):
             ``ray`` (actors; ``workers``, ``address``, ``chunk_size``, ...).
         plots: Whether to write PNG plots into the run folder.
         analysis: Whether to add the coverage / modes analysis
-            (:func:`lfbd.analysis.analyse`) to the summary.
+            ([`lfbd.analysis.analyse()`][lfbd.analysis.analyse]) to the summary.
         demos: The user's own demonstrations (or another environment's), or None
             for the environment's.
         constraints: Environments every elite is re-simulated in once the search
@@ -384,7 +386,8 @@ def check_plugin_section(
 def experiment_dirs() -> list[Path]:
     """Where experiment configs are looked for: ``./experiments`` (your own, first),
     then the ones shipped inside the package (``lfbd/experiments``, package data
-    found through :mod:`importlib.resources`, so an installed wheel has them)."""
+    found through [`importlib.resources`][importlib.resources], so an installed wheel
+    has them)."""
     here = Path.cwd() / "experiments"
     shipped = Path(str(importlib.resources.files("lfbd") / "experiments"))
     return [d for d in dict.fromkeys([here, shipped]) if d.is_dir()]
@@ -422,12 +425,12 @@ def _resolve_path(source: str | Path) -> Path:
 
 
 def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
-    """The top-level mapping of a YAML file, read with :func:`lfbd.safe_yaml.load`.
+    """The top-level mapping of a YAML file, read with `lfbd.safe_yaml.load()`.
 
     Raises:
         ConfigError: An unreadable file, invalid YAML, nesting or aliases beyond the
-            limits of :mod:`lfbd.safe_yaml`, an empty file or a top level that is
-            not a mapping; the message starts with ``what`` and the path.
+            limits of [`lfbd.safe_yaml`][lfbd.safe_yaml], an empty file or a top level
+            that is not a mapping; the message starts with ``what`` and the path.
     """
     label = f"{what} {str(path)!r}"
     if path.is_dir():
@@ -452,7 +455,7 @@ def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
 
 def load_config_tree(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     """A config file as a plain dict, its ``base:`` chain merged (see
-    :func:`lfbd.overrides.merge`), not yet validated."""
+    [`lfbd.overrides.merge()`][lfbd.overrides.merge]), not yet validated."""
     path = path.resolve()
     if path in seen:
         raise ConfigError(f"Config {str(path)!r} includes itself through 'base'.")
@@ -532,14 +535,14 @@ def load_config(
 ) -> ExperimentConfig:
     """Loads, merges, overrides and validates an experiment config.
 
-    Plugin sections follow config-group semantics (:mod:`lfbd.overrides`): a
-    section whose ``name`` changes starts empty.
+    Plugin sections follow config-group semantics ([`lfbd.overrides`][lfbd.overrides]):
+    a section whose ``name`` changes starts empty.
 
     Args:
         source: A YAML path, a short experiment name (``planning-multimodal``) or a
             dict.
         overrides: ``["key.sub=value", "~key", ...]``, ``{"key.sub": value}`` or
-            :class:`~lfbd.overrides.Override` objects (which name their source, such
+            [`Override`][lfbd.overrides.Override] objects (which name their source, such
             as ``--set key=value``, in messages).
         seed: Replaces the config's ``seed``.
         allow_import_targets: Let plugin sections name ``"package.module:Attr"``

@@ -4,9 +4,9 @@ code, reward, validity and likelihood, for offline learning or data augmentation
 ``lfbd export RUN`` writes ``RUN/export/archive-dataset.npz`` (plain numpy, no pickle):
 
 - ``states`` ``(total_states, state_dim)`` and ``offsets`` ``(n + 1,)``: the ``n``
-  trajectories in :class:`~lfbd.trajectories.TrajectoryBatch` layout (trajectory
-  ``i`` is ``states[offsets[i]:offsets[i + 1]]``), re-simulated from the elites
-  with their rollout seeds;
+  trajectories in [`TrajectoryBatch`][lfbd.trajectories.TrajectoryBatch] layout
+  (trajectory ``i`` is ``states[offsets[i]:offsets[i + 1]]``), re-simulated from the
+  elites with their rollout seeds;
 - per trajectory: ``solution`` ``(n, param_dim)``, ``code`` ``(n, d_z)``,
   ``reward``, ``valid``, ``log_likelihood``, ``rollout_seed``, ``cell`` (the archive
   cell index);
@@ -94,7 +94,8 @@ def write_dataset(run: Run, path: str | Path, *, valid_only: bool = False) -> Pa
 
 
 def load_dataset(path: str | Path) -> tuple[TrajectoryBatch, dict[str, Any]]:
-    """Reads a dataset written by :func:`write_dataset` (``allow_pickle=False``).
+    """Reads a dataset written by [`write_dataset()`][lfbd.export.write_dataset]
+    (``allow_pickle=False``).
 
     Returns:
         ``(trajectories, fields)``: the trajectories as a batch, and every other

@@ -1,22 +1,26 @@
 """The search loop (Alg. 2) as build → state → iterate.
 
-- :class:`Components` are what a run uses but never saves: the config, the
-  environment, the demonstrations, the fitted encoder and the evaluator. They are
+- [`Components`][lfbd.loop.Components] are what a run uses but never saves: the config,
+  the environment, the demonstrations, the fitted encoder and the evaluator. They are
   rebuilt on resume (the encoder comes from the checkpoint, not from a refit).
-- :class:`RunState` is everything that changes: the archive with the ribs
-  :class:`~ribs.schedulers.Scheduler` and its emitters (pickled together so that
+- [`RunState`][lfbd.loop.RunState] is everything that changes: the archive with the ribs
+  `Scheduler` and its emitters (pickled together so that
   their shared archive survives a checkpoint), the initial-sample RNG, the counters,
-  the metrics rows and the elapsed time. A checkpoint is a :class:`RunState`.
-- :func:`iterate` runs batches on them and yields one record (a metrics row) per
-  iteration; what happens with the records (progress bar, metrics file,
-  checkpoints, a logger) is up to the callbacks (:mod:`lfbd.callbacks`).
+  the metrics rows and the elapsed time. A checkpoint is a
+  [`RunState`][lfbd.loop.RunState].
+- [`iterate()`][lfbd.loop.iterate] runs batches on them and yields one record (a metrics
+  row) per iteration; what happens with the records (progress bar, metrics file,
+  checkpoints, a logger) is up to the callbacks ([`lfbd.callbacks`][lfbd.callbacks]).
 
-Example::
+Example:
 
-    components = Components.build(config, environment, demos, encoder)
-    state = RunState.fresh(components)
-    for record in iterate(components, state):
-        print(record["evaluations"], record["archive_size"])
+```python
+components = Components.build(config, environment, demos, encoder)
+state = RunState.fresh(components)
+for record in iterate(components, state):
+    print(record["evaluations"], record["archive_size"])
+```
+
 """
 
 from __future__ import annotations

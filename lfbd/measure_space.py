@@ -1,7 +1,8 @@
 """What an archive needs to know about an encoder's codes.
 
-A leaf module: encoders produce a :class:`MeasureSpace`, archive factories and the
-archive file format consume it, and neither side imports the other.
+A leaf module: encoders produce a [`MeasureSpace`][lfbd.measure_space.MeasureSpace],
+archive factories and the archive file format consume it, and neither side imports the
+other.
 """
 
 from __future__ import annotations

@@ -20,14 +20,17 @@ Overrides, as on the command line (``--set``):
   is an error, unless the same overrides switched that section to another plugin
   (the key went with the old plugin).
 
-Example::
+Example:
 
-    from lfbd.overrides import apply_overrides, parse_override
+```python
+from lfbd.overrides import apply_overrides, parse_override
 
-    tree = {"encoder": {"name": "gmm-topm", "n_components": 20, "m": 6}}
-    apply_overrides(tree, [parse_override("encoder.name=kmeans-topm"),
-                           parse_override("encoder.n_clusters=20")])
-    # {'encoder': {'name': 'kmeans-topm', 'n_clusters': 20}}
+tree = {"encoder": {"name": "gmm-topm", "n_components": 20, "m": 6}}
+apply_overrides(tree, [parse_override("encoder.name=kmeans-topm"),
+                       parse_override("encoder.n_clusters=20")])
+# {'encoder': {'name': 'kmeans-topm', 'n_clusters': 20}}
+```
+
 """
 
 from __future__ import annotations
@@ -127,11 +130,13 @@ def as_overrides(
     overrides: Mapping[str, Any] | Sequence[str | Override] | None,
     source: str | None = None,
 ) -> list[Override]:
-    """Normalises the accepted override forms to a list of :class:`Override`.
+    """Normalises the accepted override forms to a list of
+    [`Override`][lfbd.overrides.Override].
 
     Args:
         overrides: ``{"encoder.m": 4, "~encoder.n_components": None}``, a sequence of
-            ``"key=value"`` / ``"~key"`` strings, :class:`Override` objects, or None.
+            ``"key=value"`` / ``"~key"`` strings, [`Override`][lfbd.overrides.Override]
+            objects, or None.
         source: Prefix of each override's name in messages (e.g. ``--set`` or a sweep
             file's cell); default ``override``.
     """

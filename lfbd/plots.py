@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -13,6 +15,9 @@ import numpy as np
 from matplotlib.collections import LineCollection
 
 from lfbd.run_folder import Run, atomic_path, resimulate
+
+if TYPE_CHECKING:
+    from lfbd.envs import Environment
 
 __all__ = [
     "plot_archive_growth",
@@ -55,7 +60,8 @@ def _save(fig, path: Path) -> None:
 
 
 def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) -> Path:
-    """Writes :func:`trajectory_figure` to ``path`` (PNG)."""
+    """Writes [`trajectory_figure()`][lfbd.plots.trajectory_figure] to ``path``
+    (PNG)."""
     path = Path(path)
     _save(trajectory_figure(run, valid_only=valid_only), path)
     return path
@@ -172,8 +178,8 @@ def _draw_mixture(ax, encoder) -> int:
 
 def plot_transfer(
     run: Run,
-    environment,
-    trajectories,
+    environment: Environment,
+    trajectories: Sequence[np.ndarray],
     path: str | Path,
     *,
     title: str = "",
@@ -224,8 +230,8 @@ def plot_archive_growth(run: Run, path: str | Path) -> Path:
 
 
 def plot_search(
-    environment,
-    trajectories,
+    environment: Environment,
+    trajectories: Sequence[np.ndarray],
     path: str | Path,
     *,
     values: np.ndarray | None = None,

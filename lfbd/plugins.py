@@ -6,14 +6,16 @@ the same way: through the entry-point groups ``lfbd.environments``, ``lfbd.encod
 ``lfbd.archives``, ``lfbd.emitters`` and ``lfbd.evaluators``. The core registers its
 own built-ins in its ``pyproject.toml``.
 
-Example::
+Example:
 
-    from lfbd import plugins
+```python
+from lfbd import plugins
 
-    plugins.available("encoders")            # {"gmm-topm": "lfbd 0.1.0", ...}
-    Encoder = plugins.load("encoders", "gmm-topm")
-    Encoder = plugins.load("encoders", "my_pkg.encoders:MyEncoder")  # explicit path
-    plugins.register("encoders", "mine", MyEncoder)  # tests and notebooks
+plugins.available("encoders")            # {"gmm-topm": "lfbd 0.1.0", ...}
+Encoder = plugins.load("encoders", "gmm-topm")
+Encoder = plugins.load("encoders", "my_pkg.encoders:MyEncoder")  # explicit path
+plugins.register("encoders", "mine", MyEncoder)  # tests and notebooks
+```
 
 Loading is lazy: only the plugin asked for is imported.
 """
@@ -74,7 +76,7 @@ SUPPLIED_BY_LFBD: dict[str, frozenset[str]] = {
     "commands": frozenset(),
 }
 
-# Plugins registered at run time with :func:`register`, by kind then name.
+# Plugins registered at run time with `register`, by kind then name.
 _REGISTERED: dict[str, dict[str, Any]] = {kind: {} for kind in GROUPS}
 
 
@@ -92,11 +94,11 @@ class PluginInfo:
     """Where a plugin name comes from.
 
     Attributes:
-        kind: One of :data:`GROUPS`' keys, e.g. ``"encoders"``.
+        kind: One of `GROUPS`' keys, e.g. ``"encoders"``.
         name: The registry name, e.g. ``"gmm-topm"``.
         target: ``"module:attribute"`` the name resolves to.
         distribution: ``"name version"`` of the distribution providing it, or
-            ``"<registered>"`` for :func:`register`.
+            ``"<registered>"`` for [`register()`][lfbd.plugins.register].
     """
 
     kind: str
@@ -258,7 +260,8 @@ def missing_requirements(kind: str, name: str) -> list[str]:
     Read from the packaging metadata: the requirements of the distribution that
     provides the entry point, and of the extras its entry point names (the core's
     ``ray = "lfbd.evaluators._ray:RayEvaluator [ray]"`` needs ``lfbd[ray]``).
-    Plugins registered with :func:`register` have no metadata: an empty list.
+    Plugins registered with [`register()`][lfbd.plugins.register] have no metadata: an
+    empty list.
     """
     eps = _entry_points(kind).get(name)
     if not eps or name in _REGISTERED[kind]:
@@ -320,7 +323,8 @@ def register(kind: str, name: str, obj: Any, *, overwrite: bool = False) -> None
 
 
 def unregister(kind: str, name: str) -> None:
-    """Removes a name added with :func:`register` (no-op if absent)."""
+    """Removes a name added with [`register()`][lfbd.plugins.register] (no-op if
+    absent)."""
     _check_kind(kind)
     _REGISTERED[kind].pop(name, None)
 
@@ -383,7 +387,7 @@ def check_kwargs(
     """Checks the keyword arguments a config gives plugin ``obj`` (``name`` of
     ``kind``): by name against its signature (following ``**kwargs`` up the class
     hierarchy), by type against its annotations (pydantic), and that none is one
-    lfbd passes itself (:data:`SUPPLIED_BY_LFBD`) and none required is missing.
+    lfbd passes itself (`SUPPLIED_BY_LFBD`) and none required is missing.
 
     Raises:
         PluginParameterError: One sentence naming ``where.key``.
@@ -439,7 +443,8 @@ def _check_type(annotation: Any, value: Any, where: str, key: str) -> None:
 
 def validated(adapter: Any, value: Any, where: str, key: str | None = None) -> Any:
     """``value`` validated by the pydantic ``TypeAdapter`` ``adapter``, or a
-    :class:`PluginParameterError` of one sentence naming ``where`` and, inside a
+    [`PluginParameterError`][lfbd.plugins.PluginParameterError] of one sentence naming
+    ``where`` and, inside a
     nested value, the failing entry (``where = {...}: hidden.0: ...``)."""
     from pydantic import ValidationError
 

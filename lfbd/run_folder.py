@@ -1,25 +1,28 @@
 """The run folder: its layout, and the only code that writes or reads run files.
 
-Created safely, locked while written, every file replaced atomically; :class:`Run` is
-a run in memory and :func:`load_run` reads one back without running any code.
+Created safely, locked while written, every file replaced atomically; [`Run`][lfbd.Run]
+is a run in memory and [`load_run()`][lfbd.load_run] reads one back without running any
+code.
 
-Layout of ``runs/<name>/``::
+Layout of ``runs/<name>/``:
 
-    .lfbd-run          marker: this folder was made by lfbd (JSON: lfbd version)
-    .lfbd.lock         held (``filelock``) while a run writes the folder
-    .lfbd.lock.owner   host and PID of the holder, for the message a second run gets
-    config.yaml        the fully resolved config
-    demos.npz          the demonstrations the encoder was fitted on
-    encoder.json       the fitted encoder: registry name, parameters, JSON state
-    encoder.npz        ... and its arrays (see :func:`lfbd.encoders.save_encoder`)
-    archive.npz        the archive (see :mod:`lfbd.storage`)
-    metrics.csv        one row per iteration (the ``metrics-csv`` callback)
-    summary.json       the run's figures; ``completed`` says whether the budget is
-                       spent, ``pending`` which post-run steps are still to do
-    analysis.json      written by ``lfbd analyse``
-    *.png              plots
-    search/            ``lfbd search`` results, one stem per search
-    checkpoints/       signed resumable state while the run is unfinished
+```text
+.lfbd-run          marker: this folder was made by lfbd (JSON: lfbd version)
+.lfbd.lock         held (filelock) while a run writes the folder
+.lfbd.lock.owner   host and PID of the holder, for the message a second run gets
+config.yaml        the fully resolved config
+demos.npz          the demonstrations the encoder was fitted on
+encoder.json       the fitted encoder: registry name, parameters, JSON state
+encoder.npz        ... and its arrays (lfbd.encoders.save_encoder)
+archive.npz        the archive (lfbd.storage)
+metrics.csv        one row per iteration (the metrics-csv callback)
+summary.json       the run's figures; completed says whether the budget is
+                   spent, pending which post-run steps are still to do
+analysis.json      written by lfbd analyse
+*.png              plots
+search/            lfbd search results, one stem per search
+checkpoints/       signed resumable state while the run is unfinished
+```
 
 Rules a user can rely on:
 
@@ -111,10 +114,13 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
     If the block raises, ``path`` is left as it was and the temporary file removed.
 
-    Example::
+    Example:
 
-        with atomic_path(folder / "plot.png") as tmp:
-            fig.savefig(tmp, format="png")
+    ```python
+    with atomic_path(folder / "plot.png") as tmp:
+        fig.savefig(tmp, format="png")
+    ```
+
     """
     path = Path(path)
     fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -131,13 +137,13 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Writes ``data`` to ``path`` atomically (see :func:`atomic_path`)."""
+    """Writes ``data`` to ``path`` atomically (see `atomic_path()`)."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Writes ``text`` to ``path`` atomically (see :func:`atomic_path`)."""
+    """Writes ``text`` to ``path`` atomically (see `atomic_path()`)."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
@@ -145,9 +151,10 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 class RunFolder:
     """The folder of one run, locked while this object holds it.
 
-    Use :meth:`create` for a new run and :meth:`open` to continue or add to an
-    existing one; both return a held folder. Release it with :meth:`release` or a
-    ``with`` block.
+    Use [`create()`][lfbd.run_folder.RunFolder.create] for a new run and
+    [`open()`][lfbd.run_folder.RunFolder.open] to continue or add to an existing one;
+    both return a held folder. Release it with
+    [`release()`][lfbd.run_folder.RunFolder.release] or a ``with`` block.
 
     Attributes:
         path: The folder.
@@ -247,8 +254,9 @@ class RunFolder:
             self._lock.release()
 
     def discard(self) -> None:
-        """Releases a folder that :meth:`create` made and nothing was written to:
-        its marker goes, and the folder too if :meth:`create` made it."""
+        """Releases a folder that [`create()`][lfbd.run_folder.RunFolder.create] made
+        and nothing was written to: its marker goes, and the folder too if
+        [`create()`][lfbd.run_folder.RunFolder.create] made it."""
         if self.contents():
             self.release()
             return
@@ -541,8 +549,8 @@ def pack_run_folder(path: str | Path, *, checkpoints: bool = False) -> dict[str,
 
 
 def unpack_run_folder(files: Mapping[str, bytes], path: str | Path) -> None:
-    """Writes what :func:`pack_run_folder` gave into the folder ``path``, each file
-    atomically.
+    """Writes what [`pack_run_folder()`][lfbd.run_folder.pack_run_folder] gave into the
+    folder ``path``, each file atomically.
 
     Raises:
         RunFolderError: A name that is not a plain relative path inside the folder
@@ -593,11 +601,12 @@ def write_search_results(folder: str | Path, stem: str, frame) -> str:
 
 
 def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
-    """Reads a run folder written by :func:`run`.
+    """Reads a run folder written by `run()`.
 
     Nothing in the folder can make Python run code: the config is YAML and must name
-    registered plugins, the encoder is JSON plus ``.npz`` (:func:`load_encoder`),
-    the archive and demonstrations ``.npz`` read with ``allow_pickle=False``.
+    registered plugins, the encoder is JSON plus ``.npz``
+    ([`load_encoder()`][lfbd.encoders.load_encoder]), the archive and demonstrations
+    ``.npz`` read with ``allow_pickle=False``.
 
     Args:
         path: The run folder.
@@ -605,9 +614,9 @@ def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
             targets (only for folders you made yourself).
 
     Returns:
-        A :class:`Run` whose ``archive`` is a ribs archive with fields ``valid`` and
-        ``log_likelihood``, ``encoder`` the fitted encoder and ``environment`` rebuilt
-        from the config.
+        A [`Run`][lfbd.Run] whose ``archive`` is a ribs archive with fields ``valid``
+        and ``log_likelihood``, ``encoder`` the fitted encoder and ``environment``
+        rebuilt from the config.
 
     Raises:
         FileNotFoundError: ``path`` is not a run folder.

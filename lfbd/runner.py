@@ -2,16 +2,16 @@
 
 One run: build the environment from its spec, fit the encoder on the environment's
 demonstrations, evaluate ``initial_samples`` uniformly drawn policies, then ask the
-emitters (through a ribs :class:`~ribs.schedulers.Scheduler`) for batches of mutated
+emitters (through a ribs `Scheduler`) for batches of mutated
 elites until the evaluation budget is spent. Every batch is rolled out, encoded and
 told to the archive with the extra fields ``valid`` and ``log_likelihood``.
 
-A run folder (see :mod:`lfbd.run_folder` for its layout, lock and atomic writes) holds
-``config.yaml`` (fully resolved), ``demos.npz``, ``archive.npz``, ``encoder.pkl``,
-``metrics.csv`` (one row per iteration), ``summary.json`` and PNG plots;
-:func:`load_run` reads it back. The search's outputs are written before the post-run
-steps (analysis, plots), which ``summary.json`` lists in ``pending`` until they are
-done, so an interruption there never loses the search.
+A run folder (see [`lfbd.run_folder`][lfbd.run_folder] for its layout, lock and atomic
+writes) holds ``config.yaml`` (fully resolved), ``demos.npz``, ``archive.npz``,
+``encoder.pkl``, ``metrics.csv`` (one row per iteration), ``summary.json`` and PNG
+plots; [`load_run()`][lfbd.load_run] reads it back. The search's outputs are written
+before the post-run steps (analysis, plots), which ``summary.json`` lists in ``pending``
+until they are done, so an interruption there never loses the search.
 """
 
 from __future__ import annotations
@@ -92,9 +92,9 @@ def run(
 
     Args:
         config: A YAML path, a short name (``"planning-multimodal"``), a dict or an
-            :class:`~lfbd.config.ExperimentConfig`.
+            [`ExperimentConfig`][lfbd.ExperimentConfig].
         overrides: Dotted-key overrides, ``["encoder.m=4", "~encoder.m"]`` or
-            ``{"encoder.m": 4}`` (see :mod:`lfbd.overrides`).
+            ``{"encoder.m": 4}`` (see [`lfbd.overrides`][lfbd.overrides]).
         out: Run folder; default ``runs/<name>``.
         seed: Replaces the config's seed.
         progress: Show a tqdm progress bar.
@@ -104,11 +104,11 @@ def run(
             it a folder that holds files is refused.
         allow_import_targets: Let the config name ``"module:attr"`` import targets
             besides registered plugins (configs you wrote yourself only).
-        callbacks: :class:`~lfbd.callbacks.Callback` objects watching the run, after
+        callbacks: [`Callback`][lfbd.callbacks.Callback] objects watching the run, after
             the built-ins and the config's ``callbacks``.
 
     Returns:
-        The finished :class:`Run`.
+        The finished [`Run`][lfbd.Run].
 
     Raises:
         lfbd.config.ConfigError: The config is invalid (nothing has been computed).
@@ -177,9 +177,9 @@ def resume(
     same as that of an uninterrupted run with the same config and seed.
 
     A checkpoint is a pickle, and is unpickled only when it carries this user's
-    signature (see :mod:`lfbd.checkpoints`), unless ``trust_checkpoint``.
+    signature (see `lfbd.checkpoints`), unless ``trust_checkpoint``.
 
-    ``callbacks`` are added to the run's own, as for :func:`run`.
+    ``callbacks`` are added to the run's own, as for [`run()`][lfbd.run].
 
     Raises:
         lfbd.checkpoints.CheckpointError: The folder holds no intact checkpoint of

@@ -4,14 +4,17 @@
 shared references, so a few hundred bytes of nested aliases (a "billion laughs" file)
 stand for a document of billions of nodes: anything that copies or walks the result
 (merging, validation, ``yaml.safe_dump``) then runs out of memory. Deep nesting makes
-PyYAML's recursive composer raise ``RecursionError``. :func:`load` refuses both with
+PyYAML's recursive composer raise ``RecursionError``. `load()` refuses both with
 one sentence before the document is used.
 
-Example::
+Example:
 
-    from lfbd.safe_yaml import load
+```python
+from lfbd.safe_yaml import load
 
-    load("{name: gmm-topm, m: 4}", "--set encoder=...")   # {'name': 'gmm-topm', 'm': 4}
+load("{name: gmm-topm, m: 4}", "--set encoder=...")   # {'name': 'gmm-topm', 'm': 4}
+```
+
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ class _TooDeep(yaml.YAMLError):
 
 
 class _LimitedLoader(yaml.SafeLoader):
-    """A SafeLoader whose composer refuses nesting beyond :data:`MAX_DEPTH`."""
+    """A SafeLoader whose composer refuses nesting beyond
+    [`MAX_DEPTH`][lfbd.safe_yaml.MAX_DEPTH]."""
 
     def __init__(self, stream: str) -> None:
         super().__init__(stream)
@@ -96,9 +100,10 @@ def load(text: str, source: str) -> Any:
         source: What the text is (a file name, ``--set key=value``) for messages.
 
     Raises:
-        UnsafeYAMLError: Invalid YAML, nesting deeper than :data:`MAX_DEPTH` or more
-            than :data:`MAX_NODES` nodes once aliases are expanded; the message
-            names ``source``.
+        UnsafeYAMLError: Invalid YAML, nesting deeper than
+            [`MAX_DEPTH`][lfbd.safe_yaml.MAX_DEPTH] or more than
+            [`MAX_NODES`][lfbd.safe_yaml.MAX_NODES] nodes once aliases are expanded; the
+            message names ``source``.
     """
     loader = _LimitedLoader(text)
     try:

@@ -1,7 +1,7 @@
 """Post-hoc search over a trained archive (Sec. 4.2, Sec. 5, Fig. 10, App. A.3.2).
 
-Each search takes a :class:`~lfbd.run_folder.Run` (what :func:`lfbd.load_run` gives) and
-returns a pandas DataFrame of elites in the layout of ribs' ``ArchiveDataFrame``
+Each search takes a [`Run`][lfbd.Run] (what [`lfbd.load_run()`][lfbd.load_run] gives)
+and returns a pandas DataFrame of elites in the layout of ribs' ``ArchiveDataFrame``
 (``solution_*``, ``objective``, ``measures_*``, ``valid``, ``log_likelihood``,
 ``index``), best first, plus the columns the search adds.
 """
@@ -39,9 +39,9 @@ __all__ = [
     "valid_there",
 ]
 
-#: Distances between codes that :func:`closest_to_demo` understands.
-#: How codes can be compared: the encoder's own distance, the share of differing
-#: positions, or (continuous codes only) the straight-line distance.
+#: Distances between codes that [`closest_to_demo()`][lfbd.search.closest_to_demo]
+#: understands: the encoder's own distance, the share of differing positions, or
+#: (continuous codes only) the straight-line distance.
 DISTANCES = ("encoder", "hamming", "euclidean")
 
 
@@ -110,8 +110,9 @@ def constraint_spec(
     *,
     allow_import_targets: bool = False,
 ) -> EnvironmentSpec:
-    """The spec of a constraint environment given as in :func:`as_environment`
-    (what an evaluator needs to build it on its workers); an environment object
+    """The spec of a constraint environment given as in
+    [`as_environment()`][lfbd.search.as_environment] (what an evaluator needs to build
+    it on its workers); an environment object
     has no spec and is refused."""
     if isinstance(environment, EnvironmentSpec):
         return environment
@@ -146,7 +147,7 @@ def resimulate_in(
 
     Args:
         run: A loaded run.
-        environment: As for :func:`as_environment`.
+        environment: As for [`as_environment()`][lfbd.search.as_environment].
         evaluator: Where the rollouts run, built on ``environment``'s spec (Ray
             actors, say); by default in this process.
 
@@ -200,7 +201,7 @@ def by_constraint(
     Every elite is re-simulated in ``environment`` (an environment, a spec, a registry
     name such as ``"planning-second-obstacle"``, an experiment's name such as
     ``"franka-multimodal"`` or ``{"name": ..., **kwargs}``), in this process or on
-    ``evaluator`` (see :func:`resimulate_in`).
+    ``evaluator`` (see [`resimulate_in()`][lfbd.search.resimulate_in]).
 
     Returns:
         The elites valid there, with ``constraint_reward`` (their reward in the new
@@ -211,7 +212,8 @@ def by_constraint(
 
 
 def valid_there(frame: pd.DataFrame) -> pd.DataFrame:
-    """The rows of a :func:`resimulate_in` frame valid in the constraint
+    """The rows of a [`resimulate_in()`][lfbd.search.resimulate_in] frame valid in the
+    constraint
     environment (without the ``constraint_valid`` column), best there first."""
     kept = frame[frame["constraint_valid"].to_numpy(dtype=bool)]
     kept = kept.drop(columns="constraint_valid")

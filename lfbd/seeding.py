@@ -1,10 +1,11 @@
 """Every random stream of a run, derived from its one master seed.
 
-- :func:`component_seeds`: independent seeds for the run's components (initial
-  samples, archive, each emitter), split with :class:`numpy.random.SeedSequence`;
-- :func:`rollout_seeds`: one seed per rollout, from the run seed and the rollout's
-  position in the run only, so a stochastic environment gives the same result
-  wherever (on which worker, in which chunk) the rollout runs.
+- [`component_seeds()`][lfbd.seeding.component_seeds]: independent seeds for the run's
+  components (initial samples, archive, each emitter), split with
+  `numpy.random.SeedSequence`;
+- [`rollout_seeds()`][lfbd.seeding.rollout_seeds]: one seed per rollout, from the run
+  seed and the rollout's position in the run only, so a stochastic environment gives the
+  same result wherever (on which worker, in which chunk) the rollout runs.
 """
 
 from __future__ import annotations

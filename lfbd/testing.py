@@ -1,18 +1,21 @@
 """Conformance checks for plugins, in the manner of scikit-learn's ``check_estimator``.
 
 Each ``*_checks`` function returns the named checks of one plugin group; the matching
-``check_*`` runs them all and raises :class:`ConformanceError` naming the first
-broken promise and what to fix. :func:`parametrize_with_checks` turns them into one
-pytest case per (plugin, check)::
+``check_*`` runs them all and raises [`ConformanceError`][lfbd.testing.ConformanceError]
+naming the first broken promise and what to fix.
+[`parametrize_with_checks()`][lfbd.testing.parametrize_with_checks] turns them into one
+pytest case per (plugin, check):
 
-    from lfbd.testing import check_encoder, check_environment, parametrize_with_checks
+```python
+from lfbd.testing import check_encoder, check_environment, parametrize_with_checks
 
-    check_environment("planning")                       # a registry name or an instance
-    check_encoder(MyEncoder(n_clusters=8), demos)
+check_environment("planning")                       # a registry name or an instance
+check_encoder(MyEncoder(n_clusters=8), demos)
 
-    @parametrize_with_checks([environment_checks("mything")])
-    def test_conformance(check):
-        check()
+@parametrize_with_checks([environment_checks("mything")])
+def test_conformance(check):
+    check()
+```
 
 Checks: environments (parameter bounds, rollout shapes and dtypes, determinism under the
 given seeds, batch-split invariance, rebuild from the spec, demonstrations where it
@@ -74,7 +77,8 @@ class Check:
     Attributes:
         plugin: What is checked, for messages and test ids.
         name: The promise checked, e.g. ``"batch_split_invariance"``.
-        run: Raises :class:`ConformanceError` when the promise is broken.
+        run: Raises [`ConformanceError`][lfbd.testing.ConformanceError] when the promise
+            is broken.
     """
 
     plugin: str
@@ -117,7 +121,8 @@ def _same_rollouts(a: Rollouts, b: Rollouts) -> bool:
 def environment_checks(
     environment: Environment | EnvironmentSpec | str, *, n: int = 24, seed: int = 0
 ) -> list[Check]:
-    """The checks of an environment: a registry name, an :class:`EnvironmentSpec`
+    """The checks of an environment: a registry name, an
+    [`EnvironmentSpec`][lfbd.envs.EnvironmentSpec]
     (both also checked for a rebuild from the spec) or an instance."""
     spec: EnvironmentSpec | None = None
     if isinstance(environment, str):
@@ -262,7 +267,8 @@ def environment_checks(
 
 
 def check_environment(environment, **kwargs) -> None:
-    """Runs :func:`environment_checks`; raises :class:`ConformanceError`."""
+    """Runs [`environment_checks()`][lfbd.testing.environment_checks]; raises
+    [`ConformanceError`][lfbd.testing.ConformanceError]."""
     _run_all(environment_checks(environment, **kwargs))
 
 
@@ -277,7 +283,8 @@ def encoder_checks(
 
     Args:
         encoder: An unfitted encoder.
-        demos: Demonstrations (any form :class:`TrajectoryBatch` accepts).
+        demos: Demonstrations (any form
+            [`TrajectoryBatch`][lfbd.trajectories.TrajectoryBatch] accepts).
         name: Its registry name, for the save/load round trip (default: it is
             registered under a temporary name for the check).
     """
@@ -432,7 +439,8 @@ def encoder_checks(
 
 
 def check_encoder(encoder: Encoder, demos: Any = None, **kwargs) -> None:
-    """Runs :func:`encoder_checks`; raises :class:`ConformanceError`."""
+    """Runs [`encoder_checks()`][lfbd.testing.encoder_checks]; raises
+    [`ConformanceError`][lfbd.testing.ConformanceError]."""
     _run_all(encoder_checks(encoder, demos, **kwargs))
 
 
@@ -529,7 +537,8 @@ def archive_factory_checks(
 
 
 def check_archive_factory(factory: Callable[..., Any], **kwargs) -> None:
-    """Runs :func:`archive_factory_checks`; raises :class:`ConformanceError`."""
+    """Runs [`archive_factory_checks()`][lfbd.testing.archive_factory_checks]; raises
+    [`ConformanceError`][lfbd.testing.ConformanceError]."""
     _run_all(archive_factory_checks(factory, **kwargs))
 
 
@@ -571,7 +580,8 @@ def emitter_factory_checks(
 
 
 def check_emitter_factory(factory: Callable[..., Any], **kwargs) -> None:
-    """Runs :func:`emitter_factory_checks`; raises :class:`ConformanceError`."""
+    """Runs [`emitter_factory_checks()`][lfbd.testing.emitter_factory_checks]; raises
+    [`ConformanceError`][lfbd.testing.ConformanceError]."""
     _run_all(emitter_factory_checks(factory, **kwargs))
 
 
@@ -605,7 +615,8 @@ def evaluator_checks(
 
 
 def check_evaluator(factory: Callable[..., Any], **kwargs) -> None:
-    """Runs :func:`evaluator_checks`; raises :class:`ConformanceError`."""
+    """Runs [`evaluator_checks()`][lfbd.testing.evaluator_checks]; raises
+    [`ConformanceError`][lfbd.testing.ConformanceError]."""
     _run_all(evaluator_checks(factory, **kwargs))
 
 
@@ -645,7 +656,8 @@ def callback_checks(
 
 
 def check_callback(callback_factory: Callable[[], Any], **kwargs) -> None:
-    """Runs :func:`callback_checks`; raises :class:`ConformanceError`."""
+    """Runs [`callback_checks()`][lfbd.testing.callback_checks]; raises
+    [`ConformanceError`][lfbd.testing.ConformanceError]."""
     _run_all(callback_checks(callback_factory, **kwargs))
 
 

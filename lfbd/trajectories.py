@@ -118,7 +118,8 @@ class TrajectoryBatch:
 def as_trajectory_batch(
     trajectories: TrajectoryBatch | np.ndarray | Sequence[np.ndarray],
 ) -> TrajectoryBatch:
-    """A :class:`TrajectoryBatch` from itself, ``(n, T, d)`` or a ``(T_i, d)`` list."""
+    """A [`TrajectoryBatch`][lfbd.trajectories.TrajectoryBatch] from itself, ``(n, T,
+    d)`` or a ``(T_i, d)`` list."""
     if isinstance(trajectories, TrajectoryBatch):
         return trajectories
     if isinstance(trajectories, np.ndarray) and trajectories.dtype != object:

@@ -1,10 +1,10 @@
 """Reading state-only trajectories from files, with one-sentence errors.
 
-One trajectory (:func:`load_trajectory`, e.g. a search query): ``.npy`` (a ``(T, d)``
-array), ``.npz`` (one ``(T, d)`` array, or the array named ``states``), ``.csv`` (one
-state per row, an optional header row).
+One trajectory ([`load_trajectory()`][lfbd.trajectory_files.load_trajectory], e.g. a
+search query): ``.npy`` (a ``(T, d)`` array), ``.npz`` (one ``(T, d)`` array, or the
+array named ``states``), ``.csv`` (one state per row, an optional header row).
 
-A set of demonstrations (:func:`load_demos`, the config's ``demos: {path: ...}``):
+A set of demonstrations (`load_demos()`, the config's ``demos: {path: ...}``):
 ``.npz`` (one ``(T_i, d)`` array per demonstration, in key order; lengths may differ),
 ``.npy`` (an ``(n, T, d)`` array of equal lengths), or a folder of ``.csv`` files (one
 demonstration each, in file-name order).

@@ -46,7 +46,8 @@ def _chromium() -> str | None:
 
 
 class _Ids(html.parser.HTMLParser):
-    """The ``id`` (and ``name``) attributes of one HTML file: what ``#anchor`` can hit."""
+    """The ``id`` (and ``name``) attributes of one HTML file: what ``#anchor`` can
+    hit."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -70,7 +71,15 @@ def site(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("site")
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
     result = subprocess.run(
-        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(folder)],
+        [
+            sys.executable,
+            "-m",
+            "mkdocs",
+            "build",
+            "--strict",
+            "--site-dir",
+            str(folder),
+        ],
         cwd=ROOT,
         env=env,
         capture_output=True,
@@ -112,6 +121,15 @@ def browser():
         browser.close()
 
 
+# Material draws each diagram into a closed shadow root; opened here so the check can
+# read the SVG.
+_OPEN_SHADOW_ROOTS = """
+const attachShadow = Element.prototype.attachShadow;
+Element.prototype.attachShadow = function (init) {
+  return attachShadow.call(this, { ...init, mode: "open" });
+};
+"""
+
 _PAGE_FACTS = """() => {
   const main = document.querySelector("article") || document.body;
   const diagrams = [...document.querySelectorAll(".mermaid")].map((node) => {
@@ -129,6 +147,7 @@ def _page_defects(browser, server: str, site: Path, page: Path) -> list[str]:
     """Everything wrong with one built page as Chromium renders it."""
     defects: list[str] = []
     context = browser.new_context()
+    context.add_init_script(_OPEN_SHADOW_ROOTS)
     tab = context.new_page()
     tab.on("pageerror", lambda error: defects.append(f"JavaScript error: {error}"))
     tab.on(

@@ -4,7 +4,7 @@ Each factory is what an ``lfbd.archives`` entry point names. The run loop calls 
 with keyword arguments ``solution_dim``, ``measure_space``, ``extra_fields``,
 ``qd_score_offset`` and ``seed``, plus the user's own keyword arguments from the
 config's ``archive`` section. A third-party archive plugin is a callable with the
-same signature that returns a :class:`ribs.archives.ArchiveBase`.
+same signature that returns a `ribs.archives.ArchiveBase`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from lfbd.measure_space import MeasureSpace
 
 __all__ = ["cvt", "grid", "hashed"]
 
-#: A grid with more cells than this is refused up front (see :func:`grid`).
+#: A grid with more cells than this is refused up front (see
+#: [`grid()`][lfbd.archives.grid]).
 DEFAULT_MAX_CELLS = 10_000_000
 
 
@@ -33,7 +34,8 @@ def hashed(
     seed: int | None = None,
     initial_capacity: int = 1024,
 ) -> HashedArchive:
-    """A :class:`HashedArchive`: one cell per exact discrete code.
+    """A [`HashedArchive`][lfbd.archives.HashedArchive]: one cell per exact discrete
+    code.
 
     Raises:
         ValueError: The encoder's codes are continuous.
@@ -77,7 +79,7 @@ def grid(
     resolution: int | Sequence[int] | None = None,
     max_cells: int = DEFAULT_MAX_CELLS,
 ) -> GridArchive:
-    """A :class:`ribs.archives.GridArchive` over the measure space.
+    """A `ribs.archives.GridArchive` over the measure space.
 
     Args:
         resolution: Cells per dimension (an int for all, or one per dimension).
@@ -135,7 +137,7 @@ def cvt(
     centroids: int | Sequence[Sequence[float]] = 10_000,
     samples: int = 100_000,
 ) -> CVTArchive:
-    """A :class:`ribs.archives.CVTArchive` over the measure space's bounding box.
+    """A `ribs.archives.CVTArchive` over the measure space's bounding box.
 
     Args:
         centroids: Number of centroids (drawn by k-means on ``samples`` uniform

@@ -65,7 +65,7 @@ class HashedArchive(ArchiveBase):
     archive instead creates a cell the first time a code is seen and grows its
     storage by doubling, so memory is proportional to the number of elites.
 
-    Insertion follows :class:`ribs.archives.GridArchive` with its default
+    Insertion follows `ribs.archives.GridArchive` with its default
     ``learning_rate`` and ``threshold_min`` (plain MAP-Elites): a solution enters a
     cell when the cell is empty or the solution's objective is higher than the
     elite's; within a batch only the best solution per cell is inserted, ties going
@@ -82,12 +82,13 @@ class HashedArchive(ArchiveBase):
         solution_dim: Dimensionality of the solution space.
         measure_dim: Dimensionality of the measure (code) space.
         n_cells: Number of codes the encoder can produce, used for ``coverage`` and
-            ``norm_qd_score`` in :attr:`stats`; None leaves both NaN.
+            ``norm_qd_score`` in `stats`; None leaves both NaN.
         lower_bounds: ``(measure_dim,)`` smallest value of each (integer) measure.
         upper_bounds: ``(measure_dim,)`` largest value of each measure.
         initial_capacity: Cells allocated up front; storage doubles when full.
         qd_score_offset: Subtracted from every objective in the QD score.
-        seed: Seed of the generator used by :meth:`sample_elites`.
+        seed: Seed of the generator used by
+            [`sample_elites()`][lfbd.archives.HashedArchive.sample_elites].
         dtype: Float dtype of solutions, objectives and measures.
         extra_fields: ``{name: (shape, dtype)}`` of additional per-elite fields.
 
@@ -248,7 +249,7 @@ class HashedArchive(ArchiveBase):
 
     def index_of_single(self, measures: ArrayLike) -> Int:
         """Cell index of one ``(measure_dim,)`` code, -1 when it has no cell; see
-        :meth:`index_of`.
+        [`index_of()`][lfbd.archives.HashedArchive.index_of].
 
         Raises:
             ValueError: ``measures`` is not ``(measure_dim,)`` or is not finite.
@@ -259,7 +260,8 @@ class HashedArchive(ArchiveBase):
         return int(self.index_of(measures[None])[0])
 
     def _index_of_or_new(self, measures: np.ndarray) -> np.ndarray:
-        """Like :meth:`index_of`, creating cells (and storage) for unseen codes.
+        """Like [`index_of()`][lfbd.archives.HashedArchive.index_of], creating cells
+        (and storage) for unseen codes.
 
         Raises:
             ValueError: A measure is not an integer within the bounds.
@@ -348,7 +350,7 @@ class HashedArchive(ArchiveBase):
         measures: ArrayLike,
         **fields: ArrayLike,
     ) -> BatchData:
-        """Inserts a batch of solutions; semantics of :meth:`GridArchive.add`.
+        """Inserts a batch of solutions; semantics of `GridArchive.add()`.
 
         Args:
             solution: ``(batch_size, solution_dim)`` solution parameters.
@@ -389,7 +391,7 @@ class HashedArchive(ArchiveBase):
             raise
 
     def _insert(self, data: BatchData) -> BatchData:
-        """The body of :meth:`add` on validated data."""
+        """The body of [`add()`][lfbd.archives.HashedArchive.add] on validated data."""
         indices = self._index_of_or_new(data["measures"])
         batch_size = len(indices)
 
@@ -430,7 +432,7 @@ class HashedArchive(ArchiveBase):
         measures: ArrayLike,
         **fields: ArrayLike,
     ) -> SingleData:
-        """Inserts one solution; see :meth:`add`."""
+        """Inserts one solution; see [`add()`][lfbd.archives.HashedArchive.add]."""
         info = self.add(
             np.asarray(solution)[None],
             np.asarray(objective)[None],
@@ -456,7 +458,7 @@ class HashedArchive(ArchiveBase):
         return np.asarray(occupied), cast(BatchData, data)
 
     def retrieve(self, measures: ArrayLike) -> tuple[np.ndarray, BatchData]:
-        """Elites at a batch of codes; see :meth:`ArchiveBase.retrieve`."""
+        """Elites at a batch of codes; see `ArchiveBase.retrieve()`."""
         indices = self.index_of(measures)
         known = indices >= 0
         occupied, data = self._retrieve_cells(np.where(known, indices, 0))
@@ -466,7 +468,7 @@ class HashedArchive(ArchiveBase):
         return occupied, data
 
     def retrieve_single(self, measures: ArrayLike) -> tuple[bool, SingleData]:
-        """The elite at one code; see :meth:`ArchiveBase.retrieve_single`."""
+        """The elite at one code; see `ArchiveBase.retrieve_single()`."""
         occupied, data = self.retrieve(np.asarray(measures)[None])
         return bool(occupied[0]), {name: arr[0] for name, arr in data.items()}
 
@@ -475,11 +477,11 @@ class HashedArchive(ArchiveBase):
         fields: Collection[str] | str | None = None,
         return_type: Literal["dict", "tuple", "pandas"] | None = None,
     ) -> np.ndarray | BatchData | tuple[np.ndarray] | ArchiveDataFrame:
-        """Data of all elites; see :meth:`ArchiveBase.data`."""
+        """Data of all elites; see `ArchiveBase.data()`."""
         return self._store.data(fields, return_type)  # type: ignore[call-overload]
 
     def sample_elites(self, n: Int, replace: bool = True) -> BatchData:
-        """``n`` elites drawn uniformly; see :meth:`ArchiveBase.sample_elites`."""
+        """``n`` elites drawn uniformly; see `ArchiveBase.sample_elites()`."""
         if self.empty:
             raise IndexError("No elements in archive.")
         if not replace and n > len(self._store):

@@ -76,7 +76,7 @@ class MetricsCSV(Callback):
 
 
 class Checkpointer(Callback):
-    """Writes resumable checkpoints (:mod:`lfbd.checkpoints`) after every
+    """Writes resumable checkpoints (`lfbd.checkpoints`) after every
     ``every_iterations`` iterations and/or every ``every_seconds``, and one when the
     search is stopped early; keeps the newest ``keep``."""
 
@@ -141,7 +141,7 @@ def _snapshot(state, components):
 
 
 class InterruptHandler(Callback):
-    """Ctrl-C: the first SIGINT sets :attr:`requested` (as a callback: asks the loop
+    """Ctrl-C: the first SIGINT sets `requested` (as a callback: asks the loop
     to stop after the batch in flight; the run is then checkpointed and its outputs
     written); a second one raises ``KeyboardInterrupt`` at once. Only in the main
     thread. Also a context manager, for work that must not be cut (writing files).
@@ -152,7 +152,8 @@ class InterruptHandler(Callback):
         self.requested = False
 
     def install(self) -> None:
-        """Takes over SIGINT (until :meth:`restore`)."""
+        """Takes over SIGINT (until
+        [`restore()`][lfbd.callbacks.InterruptHandler.restore])."""
         if threading.current_thread() is not threading.main_thread():
             return
 

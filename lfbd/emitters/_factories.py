@@ -4,7 +4,7 @@ Each factory is what an ``lfbd.emitters`` entry point names. The run loop calls 
 as ``factory(archive, bounds=..., batch_size=..., seed=..., **user_kwargs)`` where
 ``bounds`` is the environment's ``(param_dim, 2)`` parameter bounds. A third-party
 emitter plugin is a callable with the same signature returning a
-:class:`ribs.emitters.EmitterBase`.
+`ribs.emitters.EmitterBase`.
 
 The uniform initial population of the paper (Alg. 2, lines 3-10) is drawn by the
 run loop for every emitter alike (``initial_samples``), so the emitters here only
@@ -45,7 +45,7 @@ def gaussian(
     sigma: PositiveFinite | list[PositiveFinite] = 0.5,
 ) -> GaussianEmitter:
     """The paper's mutation: Gaussian noise (std ``sigma``) on uniformly chosen elites,
-    clipped to the parameter bounds (:class:`ribs.emitters.GaussianEmitter`)."""
+    clipped to the parameter bounds (`ribs.emitters.GaussianEmitter`)."""
     return GaussianEmitter(
         archive,
         sigma=sigma,
@@ -67,7 +67,7 @@ def iso_line(
 ) -> IsoLineEmitter:
     """Iso+line-DD variation (Vassiliades & Mouret 2018).
 
-    A :class:`~ribs.emitters.IsoLineEmitter`.
+    An `IsoLineEmitter`.
     """
     return IsoLineEmitter(
         archive,
@@ -94,7 +94,7 @@ def cma_me(
 ) -> EvolutionStrategyEmitter:
     """CMA-ME (Fontaine et al. 2020).
 
-    A :class:`~ribs.emitters.EvolutionStrategyEmitter`.
+    An `EvolutionStrategyEmitter`.
     """
     return EvolutionStrategyEmitter(
         archive,

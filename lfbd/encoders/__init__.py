@@ -1,15 +1,21 @@
 """Encoders: projections of state trajectories onto behaviour codes.
 
-.. autosummary::
-
-    Encoder
-    MeasureSpace
-    GMMEncoderBase
-    GMMTopMEncoder
-    GMMTopMLikelihoodEncoder
-    GMMFrequencyEncoder
-    save_encoder
-    load_encoder
+- [`Encoder`][lfbd.encoders.Encoder]: Projects state trajectories onto codes (behaviour
+  descriptors).
+- [`MeasureSpace`][lfbd.encoders.MeasureSpace]: What an archive factory needs to know
+  about an encoder's codes.
+- [`GMMEncoderBase`][lfbd.encoders.GMMEncoderBase]: Fits the mixture and computes
+  batched per-state assignments and densities.
+- [`GMMTopMEncoder`][lfbd.encoders.GMMTopMEncoder]: Code = the ``m`` most frequently
+  assigned mixture components (Alg. 1).
+- [`GMMTopMLikelihoodEncoder`][lfbd.encoders.GMMTopMLikelihoodEncoder]: Top-m code plus
+  one dimension for the trajectory's average likelihood.
+- [`GMMFrequencyEncoder`][lfbd.encoders.GMMFrequencyEncoder]: Code = fraction of the
+  trajectory's states assigned to each of the K components.
+- [`save_encoder`][lfbd.encoders.save_encoder]: Writes a fitted encoder as
+  ``encoder.json`` and ``encoder.npz`` in ``folder``.
+- [`load_encoder`][lfbd.encoders.load_encoder]: Reads an encoder written by
+  `save_encoder`.
 """
 
 from lfbd.encoders._base import Encoder

@@ -19,10 +19,11 @@ class Encoder(BaseEstimator, abc.ABC):
 
     scikit-learn conventions: hyper-parameters are ``__init__`` arguments, ``fit``
     learns attributes with a trailing underscore and returns ``self``, and every
-    other method raises :class:`sklearn.exceptions.NotFittedError` before ``fit``.
+    other method raises `sklearn.exceptions.NotFittedError` before ``fit``.
 
-    Trajectory arguments accept a :class:`~lfbd.trajectories.TrajectoryBatch`, an
-    ``(n, T, state_dim)`` array or a list of ``(T_i, state_dim)`` arrays.
+    Trajectory arguments accept a
+    [`TrajectoryBatch`][lfbd.trajectories.TrajectoryBatch], an ``(n, T, state_dim)``
+    array or a list of ``(T_i, state_dim)`` arrays.
     """
 
     @abc.abstractmethod
@@ -77,12 +78,12 @@ class Encoder(BaseEstimator, abc.ABC):
         """What ``fit`` learned, as plain data: JSON-ready values and named arrays.
 
         With the hyper-parameters (``get_params()``), this rebuilds the fitted
-        encoder through :meth:`set_state`; :func:`lfbd.encoders.save_encoder` writes
-        it as JSON plus ``.npz`` (never a pickle). The default covers every fitted
-        attribute (public, trailing underscore) that is a numpy array, a number, a
-        string, a bool, None, or a list / dict of those. An encoder whose fitted
-        state holds other objects (a scikit-learn estimator, a torch module)
-        overrides both methods.
+        encoder through [`set_state()`][lfbd.encoders.Encoder.set_state];
+        [`lfbd.encoders.save_encoder()`][lfbd.encoders.save_encoder] writes it as JSON
+        plus ``.npz`` (never a pickle). The default covers every fitted attribute
+        (public, trailing underscore) that is a numpy array, a number, a string, a bool,
+        None, or a list / dict of those. An encoder whose fitted state holds other
+        objects (a scikit-learn estimator, a torch module) overrides both methods.
 
         Returns:
             ``(meta, arrays)``: ``{attribute: JSON value}`` and
@@ -109,7 +110,8 @@ class Encoder(BaseEstimator, abc.ABC):
         return meta, arrays
 
     def set_state(self, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> Encoder:
-        """Restores what :meth:`get_state` returned on an encoder built with the same
+        """Restores what [`get_state()`][lfbd.encoders.Encoder.get_state] returned on an
+        encoder built with the same
         hyper-parameters; returns ``self``."""
         for name, value in {**meta, **arrays}.items():
             if not name.endswith("_") or name.startswith("_"):

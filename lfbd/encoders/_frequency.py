@@ -17,7 +17,7 @@ class GMMFrequencyEncoder(GMMEncoderBase):
     The code is continuous (each entry in ``[0, 1]``, summing to 1), so it suits the
     ``grid`` and ``cvt`` archives rather than ``hashed``.
 
-    Args: see :class:`~lfbd.encoders.GMMEncoderBase`.
+    Args: see [`GMMEncoderBase`][lfbd.encoders.GMMEncoderBase].
     """
 
     def fit(self, demos) -> GMMFrequencyEncoder:

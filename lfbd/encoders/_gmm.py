@@ -1,11 +1,12 @@
 """Shared machinery of the Gaussian-mixture encoders (Sec. 4.1, App. A.4).
 
-A scikit-learn :class:`~sklearn.mixture.GaussianMixture` is fitted on all demonstration
+A scikit-learn `GaussianMixture` is fitted on all demonstration
 states. Encoding a batch then needs, for every state of every trajectory, the
 weighted log-density of each mixture component. Calling sklearn once per trajectory
-is dominated by per-call overhead, so :meth:`GMMEncoderBase._state_log_prob` computes
-the same quantity directly from the fitted means and precision Cholesky factors over
-all states of the batch at once, in chunks that bound memory.
+is dominated by per-call overhead, so
+[`GMMEncoderBase._state_log_prob()`][lfbd.encoders.GMMEncoderBase._state_log_prob]
+computes the same quantity directly from the fitted means and precision Cholesky factors
+over all states of the batch at once, in chunks that bound memory.
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ class GMMEncoderBase(Encoder):
             ``score``; the slow reference). All three give the same codes and, to
             1e-9, the same log-likelihoods.
         standardize: Fit the mixture on standardised states: a scikit-learn
-            :class:`~sklearn.preprocessing.StandardScaler` fitted on the
+            `StandardScaler` fitted on the
             demonstration states (zero mean, unit variance per state dimension)
             transforms every state before it is assigned or scored, and is saved
             with the encoder. Log-likelihoods are then densities of the
@@ -106,9 +107,9 @@ class GMMEncoderBase(Encoder):
             highway's heading against its position).
 
     Attributes:
-        gmm_: The fitted :class:`~sklearn.mixture.GaussianMixture` (on standardised
+        gmm_: The fitted `GaussianMixture` (on standardised
             states under ``standardize``).
-        scaler_: The fitted :class:`~sklearn.preprocessing.StandardScaler`, or None
+        scaler_: The fitted `StandardScaler`, or None
             without ``standardize``.
         n_components_: The number of components used (chosen one under ``"auto"``).
         bic_: ``{K: BIC}`` of the candidates tried (one entry without ``"auto"``).
@@ -276,7 +277,8 @@ class GMMEncoderBase(Encoder):
     _SCALER_ARRAYS = ("mean_", "scale_", "var_")
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        """The fitted mixture as plain arrays plus JSON (see :meth:`Encoder.get_state`).
+        """The fitted mixture as plain arrays plus JSON (see
+        [`Encoder.get_state()`][lfbd.encoders.Encoder.get_state]).
 
         Arrays: the mixture's ``gmm.weights_``, ``gmm.means_``, ``gmm.covariances_``,
         ``gmm.precisions_cholesky_`` and ``bhattacharyya_`` (and the scaler's
@@ -310,7 +312,8 @@ class GMMEncoderBase(Encoder):
     def set_state(
         self, meta: dict[str, Any], arrays: dict[str, np.ndarray]
     ) -> GMMEncoderBase:
-        """Rebuilds the fitted mixture from :meth:`get_state`'s data."""
+        """Rebuilds the fitted mixture from
+        [`get_state()`][lfbd.encoders.GMMEncoderBase.get_state]'s data."""
         k = int(meta["n_components_"])
         gmm = self._mixture(k)
         for name in self._MIXTURE_ARRAYS:

@@ -3,9 +3,11 @@
 ``encoder.json`` holds the format version, the encoder's registry name, its
 hyper-parameters (``get_params()``) and the JSON part of its fitted state;
 ``encoder.npz`` the array part, read back with ``allow_pickle=False``. Loading builds
-the class registered under that name (entry points or :func:`lfbd.plugins.register`
-only, never an import path from the file) and hands it the state through
-:meth:`Encoder.set_state`. Nothing in either file can make Python run code.
+the class registered under that name (entry points or
+[`lfbd.plugins.register()`][lfbd.plugins.register] only, never an import path from the
+file) and hands it the state through
+[`Encoder.set_state()`][lfbd.encoders.Encoder.set_state]. Nothing in either file can
+make Python run code.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from lfbd.encoders._base import Encoder
 
 __all__ = ["ENCODER_FILES", "EncoderFileError", "load_encoder", "save_encoder"]
 
-#: The files :func:`save_encoder` writes into a folder.
+#: The files [`save_encoder()`][lfbd.encoders.save_encoder] writes into a folder.
 ENCODER_FILES = ("encoder.json", "encoder.npz")
 _FORMAT = 1
 
@@ -54,10 +56,11 @@ def save_encoder(
 
     Args:
         encoder: A fitted encoder.
-        name: Its registry name (what :func:`load_encoder` builds).
+        name: Its registry name (what [`load_encoder()`][lfbd.encoders.load_encoder]
+            builds).
         folder: Where to write.
         writer: ``writer(path) -> context manager yielding a temporary path``, e.g.
-            :func:`lfbd.run_folder.atomic_path`; default: write in place.
+            `lfbd.run_folder.atomic_path()`; default: write in place.
 
     Returns:
         The paths written.
@@ -91,7 +94,7 @@ def save_encoder(
 
 
 def load_encoder(folder: str | Path) -> Encoder:
-    """Reads an encoder written by :func:`save_encoder`.
+    """Reads an encoder written by [`save_encoder()`][lfbd.encoders.save_encoder].
 
     Raises:
         FileNotFoundError: ``folder`` holds no ``encoder.json``.

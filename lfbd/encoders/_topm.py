@@ -24,7 +24,7 @@ def top_m_code(counts: np.ndarray, m: int) -> np.ndarray:
     Returns:
         ``(n, m)`` int64 component indices. Ties are broken by the lower component
         index; positions beyond the number of visited components hold
-        :data:`~lfbd.encoders.SENTINEL`.
+        `SENTINEL`.
     """
     order = np.argsort(-counts, axis=1, kind="stable")[:, :m]
     visited = np.take_along_axis(counts, order, axis=1) > 0
@@ -50,7 +50,7 @@ class GMMTopMEncoder(GMMEncoderBase):
     The mixture settings (``n_components``, ``n_components_candidates``,
     ``covariance_type``, ``random_state``, ``n_init``, ``standardize``, ...) are
     those of
-    :class:`~lfbd.encoders.GMMEncoderBase`.
+    [`GMMEncoderBase`][lfbd.encoders.GMMEncoderBase].
     """
 
     def __init__(
@@ -139,7 +139,7 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
     The mixture settings (``n_components``, ``n_components_candidates``,
     ``covariance_type``, ``random_state``, ``n_init``, ``standardize``, ...) are
     those of
-    :class:`~lfbd.encoders.GMMEncoderBase`.
+    [`GMMEncoderBase`][lfbd.encoders.GMMEncoderBase].
     """
 
     def __init__(

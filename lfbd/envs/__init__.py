@@ -1,15 +1,21 @@
 """Environments: batch-first simulators of parameterised policies.
 
-.. autosummary::
-
-    Environment
-    NoDemonstrationsError
-    Rollouts
-    PlanningEnvironment
-    SecondObstaclePlanningEnvironment
-    GymnasiumEnvironment
-    BatchedMLP
-    make
+- [`Environment`][lfbd.envs.Environment]: A simulator that rolls out a batch of
+  parameterised policies at once.
+- [`NoDemonstrationsError`][lfbd.envs.NoDemonstrationsError]: The environment ships no
+  demonstrations; the config must give its own with ``demos: {path: ...}``.
+- [`Rollouts`][lfbd.envs.Rollouts]: The outcome of evaluating a batch of ``n`` policy
+  parameter vectors.
+- [`PlanningEnvironment`][lfbd.envs.PlanningEnvironment]: 2-D path planning from
+  ``start`` to ``goal`` around circular obstacles.
+- [`SecondObstaclePlanningEnvironment`][lfbd.envs.SecondObstaclePlanningEnvironment]:
+  `PlanningEnvironment` with a second obstacle (post-hoc constraint search).
+- [`GymnasiumEnvironment`][lfbd.envs.GymnasiumEnvironment]: A gymnasium environment as
+  an lfbd environment: ``n`` policies, ``n`` episodes.
+- [`BatchedMLP`][lfbd.envs.BatchedMLP]: A ``tanh`` multi-layer perceptron whose weights
+  are a flat parameter vector.
+- [`make`][lfbd.envs.make]: Builds the environment registered as ``name`` (like
+  ``gymnasium.make``).
 
 ``GymnasiumEnvironment`` (and ``MaskedSyncVectorEnv``) import gymnasium, so they are
 loaded on first access only.

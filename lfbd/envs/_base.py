@@ -69,11 +69,12 @@ class Rollouts:
 class Environment(abc.ABC):
     """A simulator that rolls out a batch of parameterised policies at once.
 
-    Subclasses set :attr:`param_dim`, :attr:`param_bounds`, :attr:`state_dim` and
-    implement :meth:`evaluate`, and :meth:`demos` where the environment comes with
-    demonstrations of its own. Environments are built from a spec
-    (registry name + keyword arguments, see :func:`lfbd.envs.make`), never pickled
-    live, so that a worker process can rebuild its own copy.
+    Subclasses set `param_dim`, `param_bounds`, `state_dim` and
+    implement [`evaluate()`][lfbd.envs.Environment.evaluate], and
+    [`demos()`][lfbd.envs.Environment.demos] where the environment comes with
+    demonstrations of its own. Environments are built from a spec (registry name +
+    keyword arguments, see [`lfbd.envs.make()`][lfbd.envs.make]), never pickled live, so
+    that a worker process can rebuild its own copy.
     """
 
     #: Dimension of the policy parameter vector θ.
@@ -99,7 +100,8 @@ class Environment(abc.ABC):
                 ignore it; None means "unseeded".
 
         Returns:
-            :class:`Rollouts` with ``n`` trajectories, rewards and validity flags.
+            [`Rollouts`][lfbd.envs.Rollouts] with ``n`` trajectories, rewards and
+            validity flags.
         """
 
     def demos(self) -> TrajectoryBatch:

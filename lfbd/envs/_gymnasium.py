@@ -2,12 +2,13 @@
 feed-forward policies (built-in environment ``gymnasium``).
 
 A batch of ``n`` policies runs as ``n`` sub-environments of one
-:class:`MaskedSyncVectorEnv`: every step takes all ``n`` actions from one batched
-forward pass of the policies (:class:`lfbd.envs._policies.BatchedMLP`), and a
-sub-environment whose episode has ended is masked out, neither stepped nor reset,
-until the whole batch is done. Rollout ``i`` resets its sub-environment with seed
-``seeds[i]``, so a rollout does not depend on the batch it is part of, and an archive
-does not depend on how batches are split among workers.
+[`MaskedSyncVectorEnv`][lfbd.envs.MaskedSyncVectorEnv]: every step takes all ``n``
+actions from one batched forward pass of the policies
+([`lfbd.envs._policies.BatchedMLP`][lfbd.envs.BatchedMLP]), and a sub-environment whose
+episode has ended is masked out, neither stepped nor reset, until the whole batch is
+done. Rollout ``i`` resets its sub-environment with seed ``seeds[i]``, so a rollout does
+not depend on the batch it is part of, and an archive does not depend on how batches are
+split among workers.
 
 Needs the ``gymnasium`` package (``pip install lfbd[gymnasium]``).
 """
@@ -77,7 +78,7 @@ class MaskedSyncVectorEnv:
 
     Gymnasium's own ``SyncVectorEnv`` either resets a sub-environment whose
     episode has ended (autoreset ``NextStep``/``SameStep``) or refuses to step it
-    (``Disabled``); here such a sub-environment is simply held: :meth:`step` leaves
+    (``Disabled``); here such a sub-environment is simply held: `step()` leaves
     it untouched and reports its final observation again with zero reward. An
     episode rollout needs exactly that: every sub-environment runs one episode from
     its own seed.
@@ -157,7 +158,8 @@ class GymnasiumEnvironment(Environment):
             ``module:Id`` form is accepted only when ``module`` is already imported:
             a config never makes lfbd import code.
         policy: ``{name: mlp | linear, hidden: [widths], bounds: [low, high]}``
-            (:class:`PolicyConfig`); default ``{name: mlp, hidden: [8],
+            ([`PolicyConfig`][lfbd.envs._gymnasium.PolicyConfig]); default ``{name: mlp,
+            hidden: [8],
             bounds: [-1, 1]}``; keys left out keep their defaults.
         max_steps: Longest episode, in steps (also passed to ``gymnasium.make`` as
             ``max_episode_steps``).
@@ -306,7 +308,8 @@ class GymnasiumEnvironment(Environment):
         self, layers: list[tuple[np.ndarray, np.ndarray]], observations: np.ndarray
     ) -> np.ndarray:
         """Actions ``(n, action_dim)`` (Box) or ``(n,)`` ints (Discrete) of ``n``
-        policies (:meth:`BatchedMLP.unpack`) on ``(n, obs_dim)`` observations."""
+        policies ([`BatchedMLP.unpack()`][lfbd.envs.BatchedMLP.unpack]) on ``(n,
+        obs_dim)`` observations."""
         inputs = (np.asarray(observations, dtype=np.float64) - self._obs_center) * (
             self._obs_scale
         )

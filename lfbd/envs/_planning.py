@@ -70,8 +70,8 @@ class PlanningEnvironment(Environment):
     """2-D path planning from ``start`` to ``goal`` around circular obstacles.
 
     Args:
-        demos: Which demonstrations :meth:`demos` returns: ``"multimodal"`` (both
-            sides), ``"upper"`` or ``"lower"``.
+        demos: Which demonstrations [`demos()`][lfbd.envs.PlanningEnvironment.demos]
+            returns: ``"multimodal"`` (both sides), ``"upper"`` or ``"lower"``.
         n_demos_per_side: Demonstrations on each side of the obstacle (14 in the
             paper, so 28 multimodal).
         n_states: States per trajectory (50 in the paper).
@@ -310,10 +310,11 @@ class PlanningEnvironment(Environment):
 
 
 class SecondObstaclePlanningEnvironment(PlanningEnvironment):
-    """:class:`PlanningEnvironment` with a second obstacle (post-hoc constraint search).
+    """[`PlanningEnvironment`][lfbd.envs.PlanningEnvironment] with a second obstacle
+    (post-hoc constraint search).
 
     Takes the same arguments; ``obstacles`` defaults to the central obstacle plus
-    :data:`SECOND_OBSTACLE`.
+    `SECOND_OBSTACLE`.
     """
 
     def __init__(

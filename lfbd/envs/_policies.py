@@ -65,7 +65,8 @@ class BatchedMLP:
     def forward(
         self, layers: list[tuple[np.ndarray, np.ndarray]], inputs: np.ndarray
     ) -> np.ndarray:
-        """Outputs ``(n, output_width)`` of ``n`` policies (:meth:`unpack`) on their
+        """Outputs ``(n, output_width)`` of ``n`` policies
+        ([`unpack()`][lfbd.envs.BatchedMLP.unpack]) on their
         ``(n, input_width)`` inputs, policy ``i`` on row ``i``."""
         h = np.asarray(inputs, dtype=np.float64)
         last = len(layers) - 1

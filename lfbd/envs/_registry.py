@@ -33,7 +33,8 @@ def make(name: str, **kwargs: Any) -> Environment:
 
     Raises:
         lfbd.plugins.PluginError: ``name`` is unknown or fails to import.
-        TypeError: The object registered is not an :class:`Environment`.
+        TypeError: The object registered is not an
+            [`Environment`][lfbd.envs.Environment].
     """
     factory = plugins.load("environments", name)
     env = factory(**kwargs)

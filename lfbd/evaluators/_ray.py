@@ -115,8 +115,8 @@ def connect_ray(
 
     Args:
         address: None or ``"local"``: a new embedded instance of ``num_cpus`` CPUs
-            (:func:`init_local_ray`); else a cluster's address, joined within
-            ``connect_timeout_s``.
+            ([`init_local_ray()`][lfbd.evaluators.init_local_ray]); else a cluster's
+            address, joined within ``connect_timeout_s``.
     """
     ray = _import_ray()
     if ray.is_initialized():
@@ -183,10 +183,11 @@ class RayEvaluator(Evaluator):
 
     With no ``address``, an embedded local Ray is started with ``num_cpus=workers``
     (no dashboard, usage statistics off, workers' logs kept out of the terminal) and
-    shut down by :meth:`close`; if this process is already connected to Ray (a
-    notebook, a test session), that connection is used and left open. With an
-    ``address`` (``"auto"``, ``"host:port"`` or ``"ray://host:port"``, the last
-    needing ``ray[client]``) the evaluator joins that cluster and leaves it running.
+    shut down by [`close()`][lfbd.evaluators.RayEvaluator.close]; if this process is
+    already connected to Ray (a notebook, a test session), that connection is used and
+    left open. With an ``address`` (``"auto"``, ``"host:port"`` or
+    ``"ray://host:port"``, the last needing ``ray[client]``) the evaluator joins that
+    cluster and leaves it running.
 
     Args:
         spec: The environment spec every actor builds its environment from.
@@ -342,7 +343,8 @@ class RayEvaluator(Evaluator):
 
         When the cluster has no free CPU for a replacement (its node is gone), the
         slot is left empty and the batch goes on with the other actors;
-        :meth:`evaluate` refills empty slots when CPUs come back.
+        [`evaluate()`][lfbd.evaluators.RayEvaluator.evaluate] refills empty slots when
+        CPUs come back.
         """
         actor = self._actors[slot]
         if actor is None:

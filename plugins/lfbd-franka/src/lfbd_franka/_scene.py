@@ -1,7 +1,7 @@
 """The PyBullet scene: a Franka Panda on a table, a cube on the table, headless.
 
-One :class:`FrankaScene` owns one PyBullet client in DIRECT mode (no GUI, no
-display), so several scenes (one per Ray actor) never share state.
+One [`FrankaScene`][lfbd_franka._scene.FrankaScene] owns one PyBullet client in DIRECT
+mode (no GUI, no display), so several scenes (one per Ray actor) never share state.
 """
 
 from __future__ import annotations

@@ -40,16 +40,17 @@ class HighwayOvertakingEnvironment(Environment):
     (``upper``, smaller y, drawn on top as highway-env does) or to the right
     (``lower``), varying when the change starts, how sharp it is, whether and when
     they return to the middle lane, their reaction delay, where in the lane they keep
-    and a smooth steering tremor (see :meth:`_driver`); 20 per side with a fixed
-    seed, each checked valid.
+    and a smooth steering tremor (see
+    [`_driver()`][lfbd_highway.HighwayOvertakingEnvironment._driver]); 20 per side with
+    a fixed seed, each checked valid.
 
     Simulators: ``"highway-env"`` steps highway-env itself, one episode after the
-    other; ``"twin"`` drives the whole batch at once in :class:`TwinScene`, a numba
-    re-implementation of this scene's arithmetic that matches highway-env's
-    trajectories to rounding (about 1e-13 m), with the same episode lengths, validity
-    and rewards. Train on the twin and re-check the elites in highway-env with the
-    config key ``constraints: [{name: highway, simulator: highway-env}]`` (the
-    shipped ``highway-*`` configs do).
+    other; ``"twin"`` drives the whole batch at once in
+    [`TwinScene`][lfbd_highway.TwinScene], a numba re-implementation of this scene's
+    arithmetic that matches highway-env's trajectories to rounding (about 1e-13 m), with
+    the same episode lengths, validity and rewards. Train on the twin and re-check the
+    elites in highway-env with the config key ``constraints:
+    [{name: highway, simulator: highway-env}]`` (the shipped ``highway-*`` configs do).
 
     Args:
         demos: ``"multimodal"``, ``"upper"`` or ``"lower"``.
@@ -119,7 +120,7 @@ class HighwayOvertakingEnvironment(Environment):
         }
 
     def twin(self) -> TwinScene:
-        """The batch simulator of this scene (:class:`TwinScene`)."""
+        """The batch simulator of this scene ([`TwinScene`][lfbd_highway.TwinScene])."""
         config = OvertakingScene.default_config()
         return TwinScene(
             lanes=LANES,
@@ -237,16 +238,16 @@ class HighwayOvertakingEnvironment(Environment):
         """A human-like scripted driver changing lane toward ``side``, maybe back.
 
         Returns:
-            Its ``(7,)`` parameters (:data:`DRIVER_FIELDS`) and its ``(n_steps,)``
-            steering noise. Besides when the change starts, how sharp it is and
-            whether and when it returns, drivers differ as people do: a reaction
-            delay of 0 or 1 step (from 2 steps on this controller weaves; with 3,
-            39 % of the drivers leave the road), a lane-keeping offset of up
-            to ±0.4 m from the lane centre, and a smooth steering tremor (an AR(1)
-            process with a correlation time of about 1 s and a standard deviation
-            of 2-6 % of the steering range). A lane-centred, noiseless driver
-            makes the mixture fit spikes, leaving every policy "less likely than
-            the demonstrations".
+            Its ``(7,)`` parameters
+            ([`DRIVER_FIELDS`][lfbd_highway.HighwayOvertakingEnvironment.DRIVER_FIELDS])
+            and its ``(n_steps,)`` steering noise. Besides when the change starts, how
+            sharp it is and whether and when it returns, drivers differ as people do: a
+            reaction delay of 0 or 1 step (from 2 steps on this controller weaves; with
+            3, 39 % of the drivers leave the road), a lane-keeping offset of up to ±0.4
+            m from the lane centre, and a smooth steering tremor (an AR(1) process with
+            a correlation time of about 1 s and a standard deviation of 2-6 % of the
+            steering range). A lane-centred, noiseless driver makes the mixture fit
+            spikes, leaving every policy "less likely than the demonstrations".
         """
         start = int(rng.integers(3, 18))
         gain = float(rng.uniform(0.25, 0.8))
@@ -295,7 +296,8 @@ class HighwayOvertakingEnvironment(Environment):
         """Drives ``(n, 7)`` scripted drivers on this environment's simulator.
 
         Args:
-            drivers: ``(n, 7)`` driver rows (:data:`DRIVER_FIELDS`).
+            drivers: ``(n, 7)`` driver rows
+                ([`DRIVER_FIELDS`][lfbd_highway.HighwayOvertakingEnvironment.DRIVER_FIELDS]).
             noise: ``(n, n_steps)`` steering noise (``None``: none).
 
         Returns:

@@ -97,7 +97,7 @@ def vae_generator(
     describes ``samples`` decoded prior draws of each.
 
     Returns:
-        ``(figures, arrays)``: per training set its description (:func:`_describe`),
+        ``(figures, arrays)``: per training set its description (`_describe()`),
         and the ``(samples, 50, d)`` decoded samples.
     """
     codes = _code_encoder(run)
