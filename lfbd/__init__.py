@@ -1,6 +1,6 @@
 """lfbd: learning a diverse repertoire of policies from behaviourally diverse demos.
 
-The main entry points:
+The main entry points, each what the command of the same name does:
 
 ```python
 import lfbd
@@ -8,6 +8,11 @@ import lfbd
 result = lfbd.run("planning-multimodal", overrides=["evaluations=20000"])
 again = lfbd.load_run(result.path)
 again.archive.data(return_type="pandas")
+lfbd.analyse(again)        # analysis.json: coverage, modes, beyond the demos
+lfbd.plot(again)           # trajectories.png, archive_growth.png
+lfbd.search.by_likelihood(again, n=10)
+lfbd.resume("runs/stopped-early")
+lfbd.ablate("encodings", seeds=[0], overrides=["evaluations=20000"])
 ```
 
 The names below are imported on first use (PEP 562), so that ``import lfbd`` and the
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import pkgutil
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
@@ -28,12 +34,16 @@ __all__ = [
     "ExperimentConfig",
     "Run",
     "__version__",
+    "ablate",
+    "analyse",
     "load_config",
     "load_run",
+    "plot",
+    "resume",
     "run",
 ]
 
-#: Public name -> module that defines it.
+#: Public name -> module that defines it (``module:attribute`` when named otherwise).
 _LAZY = {
     "ConfigError": "lfbd.config",
     "ExperimentConfig": "lfbd.config",
@@ -41,17 +51,25 @@ _LAZY = {
     "Run": "lfbd.run_folder",
     "load_run": "lfbd.run_folder",
     "run": "lfbd.runner",
+    "resume": "lfbd.runner",
+    "analyse": "lfbd.analysis:analyse_run",
+    "plot": "lfbd.plots",
+    "ablate": "lfbd.ablation",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
+    from lfbd.ablation import ablate
+    from lfbd.analysis import analyse_run as analyse
     from lfbd.config import ConfigError, ExperimentConfig, load_config
+    from lfbd.plots import plot
     from lfbd.run_folder import Run, load_run
-    from lfbd.runner import run
+    from lfbd.runner import resume, run
 
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
+        module, _, attribute = _LAZY[name].partition(":")
+        value = getattr(importlib.import_module(module), attribute or name)
         globals()[name] = value
         return value
     if not name.startswith("_") and importlib.util.find_spec(f"lfbd.{name}"):
@@ -60,4 +78,6 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    """The public names and the public submodules (not this file's own imports)."""
+    submodules = {m.name for m in pkgutil.iter_modules(__path__) if m.name[0] != "_"}
+    return sorted(set(__all__) | submodules)

@@ -53,21 +53,26 @@ from lfbd.config import (
     ConfigError,
     ExperimentConfig,
     check_folder_name,
+    config_path,
     experiment_dirs,
     load_config,
+    load_config_tree,
+    missing_plugins,
     read_yaml_mapping,
 )
-from lfbd.overrides import OverrideError, as_overrides
+from lfbd.overrides import OverrideError, apply_overrides, as_overrides
 from lfbd.run_folder import is_finished, read_summary
 
 __all__ = [
     "PlannedRun",
     "Sweep",
+    "ablate",
     "execute",
     "first_columns",
     "limit_threads",
     "load_sweep",
     "plan",
+    "plugins_not_installed",
     "resolve",
     "run_sweep",
     "summarise",
@@ -246,6 +251,25 @@ def resolve(
             "status": "skipped" if missing else "failed",
             "error": str(error),
         }
+
+
+def plugins_not_installed(sweep: Sweep) -> list[str]:
+    """The plugins some cell of ``sweep`` names that are not installed, as
+    [`lfbd.config.missing_plugins()`][lfbd.config.missing_plugins] words them; the
+    configs are read, no plugin is loaded. A cell whose config is malformed is left
+    to [`resolve()`][lfbd.ablation.resolve] to report."""
+    missing: list[str] = []
+    for cell in sweep.cell_overrides():
+        keys = {k: v for k, v in cell.items() if k not in ("experiment", "label")}
+        try:
+            tree = load_config_tree(config_path(_base_of(sweep, cell)))
+            apply_overrides(
+                tree, [*as_overrides(keys, "cell"), *as_overrides(sweep.set, "set")]
+            )
+        except (ConfigError, OverrideError):
+            continue
+        missing += missing_plugins(tree)
+    return list(dict.fromkeys(missing))
 
 
 def first_columns(planned: PlannedRun) -> dict[str, Any]:
@@ -436,6 +460,24 @@ def run_sweep(
     (root / "table.md").write_text(_markdown(table, results, sweep))
     _plot(table, sweep, root)
     return results
+
+
+def ablate(sweep: Sweep | str | Path, **options: Any) -> pd.DataFrame:
+    """What ``lfbd ablate`` does (``lfbd.ablate`` at the top level): runs a sweep
+    given as a [`Sweep`][lfbd.ablation.Sweep], a sweep file or a shipped sweep's
+    name (``"encodings"``).
+
+    Args:
+        sweep: The sweep.
+        **options: Those of [`run_sweep()`][lfbd.ablation.run_sweep] (``out``,
+            ``seeds``, ``overrides``, ``parallel``, ``ray_address``, ...).
+
+    Returns:
+        One row per (cell, seed), as ``results.csv``.
+    """
+    if not isinstance(sweep, Sweep):
+        sweep = load_sweep(sweep)
+    return run_sweep(sweep, **options)
 
 
 def limit_threads(threads: int) -> None:

@@ -23,6 +23,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from lfbd import plugins
@@ -34,6 +35,12 @@ EXIT_BAD_INPUT = 2
 EXIT_RUNS_FAILED = 1
 
 
+def _version() -> str:
+    from lfbd import __version__
+
+    return f"lfbd {__version__}"
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lfbd",
@@ -43,6 +50,7 @@ def _build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--debug", action="store_true", help="show full tracebacks on errors"
     )
+    parser.add_argument("--version", action="version", version=_version())
     commands = parser.add_subparsers(dest="command", required=True)
     trusting = argparse.ArgumentParser(add_help=False)
     trusting.add_argument(
@@ -76,6 +84,12 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="replace the config's seed")
     run.add_argument("--out", default=None, help="run folder (default runs/<name>)")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    run.add_argument(
+        "--json",
+        action="store_true",
+        help="print the run's whole summary as JSON (for scripts) instead of where to "
+        "look next",
+    )
     run.add_argument(
         "--trust-checkpoint",
         action="store_true",
@@ -355,8 +369,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             trust_checkpoint=args.trust_checkpoint,
             allow_import_targets=args.allow_import_targets,
         )
-        print(json.dumps(_compact(result.summary), indent=2))
-        print(f"Run folder: {result.path}")
+        _report_run(result, as_json=args.json)
         return 0
     if args.config is None:
         raise ValueError("lfbd run needs a config (a YAML file or an experiment name).")
@@ -384,14 +397,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
         overwrite=args.overwrite,
         allow_import_targets=args.allow_import_targets,
     )
-    print(json.dumps(_compact(result.summary), indent=2))
-    print(f"Run folder: {result.path}")
+    _report_run(result, as_json=args.json)
     return 0
 
 
-def _cmd_render(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _report_run(result: Any, *, as_json: bool) -> None:
+    """What ``lfbd run`` prints: the summary as JSON for scripts, else the run's
+    figures in one line and where to look next."""
+    if as_json:
+        print(json.dumps(_compact(result.summary), indent=2))
+        return
+    summary, path = result.summary, result.path
+    figures = (
+        f"{summary.get('total_solutions', 0):,} elites, "
+        f"{summary.get('valid_solutions', 0):,} valid, from "
+        f"{summary.get('evaluations', 0):,} evaluations in "
+        f"{summary.get('wall_time_s', 0.0):.1f} s"
+    )
+    if not summary.get("completed", True):
+        figures += " (stopped early: lfbd run --resume continues it)"
+    print(f"Run folder: {path}  ({figures})")
+    plots = sorted(p.name for p in Path(path).glob("*.png"))
+    if plots:
+        print(f"  look at:   {', '.join(plots)}")
+    print("  figures:   summary.json (lfbd run --json prints it)")
+    if summary.get("pending"):
+        print(
+            f"  pending:   {', '.join(summary['pending'])} (lfbd run --resume {path})"
+        )
+    print(f"  search:    lfbd search {path} --likelihood most --n 10")
+    print(f"             lfbd search {path} --match-demo YOUR_DEMO.csv --n 5")
+    print(f"  analyse:   lfbd analyse {path}")
 
+
+def _cmd_render(args: argparse.Namespace) -> int:
     from lfbd.animation import render_elite
     from lfbd.run_folder import load_run
 
@@ -416,8 +455,6 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_search(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     import numpy as np
 
     from lfbd import safe_yaml, search
@@ -518,21 +555,15 @@ def _slug(text: str) -> str:
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
-    from lfbd.analysis import analyse
-    from lfbd.run_folder import RunFolder, load_run, write_analysis
+    from lfbd.analysis import analyse_run
 
-    run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
-    result = analyse(run)
-    with RunFolder.open(args.run_dir) as folder:
-        path = write_analysis(folder.path, result)
+    result = analyse_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     print(json.dumps(_compact(result), indent=2))
-    print(f"Wrote {path}")
+    print(f"Wrote {Path(args.run_dir) / 'analysis.json'}")
     return 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from lfbd.export import write_dataset, write_minari
     from lfbd.run_folder import RunFolder, load_run
 
@@ -555,18 +586,15 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from lfbd.run_folder import RunFolder, load_run, write_plots
+    from lfbd.plots import plot
 
-    run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
-    with RunFolder.open(args.run_dir) as folder:
-        written = write_plots(run, folder.path)
-    for path in written:
+    for path in plot(args.run_dir, allow_import_targets=args.allow_import_targets):
         print(f"Wrote {path}")
     return 0
 
 
 def _cmd_ablate(args: argparse.Namespace) -> int:
-    from lfbd.ablation import load_sweep, plan, run_sweep
+    from lfbd.ablation import load_sweep, plan, resolve, run_sweep
 
     sweep = load_sweep(args.sweep)
     overrides = list(args.overrides)
@@ -574,10 +602,21 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         raise ValueError(f"--parallel must be at least 1, got {args.parallel}.")
     if args.dry_run:
         planned = plan(sweep, args.out, args.seeds)
+        cannot_run: dict[str, str] = {}  # cell label -> why (the same for every seed)
         for p in planned:
-            state = "done" if p.finished else "to run"
+            if p.label not in cannot_run and not p.finished:
+                outcome = resolve(sweep, p, overrides, args.allow_import_targets)
+                cannot_run[p.label] = (
+                    f"{outcome['status']}: {outcome['error']}"
+                    if isinstance(outcome, dict)
+                    else ""
+                )
+        to_run = 0
+        for p in planned:
+            state = "done" if p.finished else cannot_run[p.label] or "to run"
+            to_run += state == "to run"
             print(f"{p.label} seed {p.seed} -> {p.path} ({state})")
-        print(f"{len(planned)} runs, {sum(not p.finished for p in planned)} to run")
+        print(f"{len(planned)} runs, {to_run} to run")
         return 0
     results = run_sweep(
         sweep,
@@ -625,8 +664,9 @@ def _cmd_plugins(_: argparse.Namespace) -> int:
     rows = [info for kind in plugins.GROUPS for info in plugins.describe(kind)]
     width = max((len(info.name) for info in rows), default=4)
     for kind in plugins.GROUPS:
-        print(f"{kind}:")
-        for info in plugins.describe(kind):
+        described = plugins.describe(kind)
+        print(f"{kind}:" if described else f"{kind}: (none installed)")
+        for info in described:
             problem = _plugin_problem(kind, info.name)
             mark = f"  [{problem}]" if problem else ""
             print(
@@ -636,21 +676,31 @@ def _cmd_plugins(_: argparse.Namespace) -> int:
 
 
 def _cmd_experiments(_: argparse.Namespace) -> int:
-    from lfbd.config import ConfigError, experiment_names, load_config_tree
+    from lfbd.ablation import load_sweep, plugins_not_installed, sweep_names
+    from lfbd.config import (
+        ConfigError,
+        experiment_names,
+        load_config_tree,
+        missing_plugins,
+    )
 
-    installed = plugins.available("environments")
-    shipped = plugins.shipped_plugins("environments")
+    def mark(missing: list[str]) -> str:
+        return f"  [needs {'; '.join(missing)}]" if missing else ""
+
+    print("experiments (lfbd run NAME):")
     for name, path in experiment_names().items():
-        mark = ""
         try:
-            environment = load_config_tree(path).get("environment", {}).get("name")
-        except (ConfigError, AttributeError):
-            environment = None
-        if environment is not None and environment not in installed:
-            where = shipped.get(environment)
-            install = f": pip install -e {where}" if where else ""
-            mark = f"  [needs environment {environment!r}{install}]"
-        print(f"{name:<32} {path}{mark}")
+            missing = missing_plugins(load_config_tree(path))
+        except ConfigError as error:
+            missing = [f"a valid config: {error}"]
+        print(f"  {name:<32} {path}{mark(missing)}")
+    print("sweeps (lfbd ablate NAME):")
+    for name, path in sweep_names().items():
+        try:
+            missing = plugins_not_installed(load_sweep(path))
+        except ValueError as error:
+            missing = [f"a valid sweep: {error}"]
+        print(f"  {name:<32} {path}{mark(missing)}")
     return 0
 
 
@@ -721,11 +771,36 @@ def _hide_plugin_arguments(
     return argv
 
 
+def _unrecognized(command: str, unknown: list[str]) -> str:
+    """argparse's message for unknown arguments, plus, for the commands that take
+    ``--set``, the override an unknown ``--option`` most likely meant."""
+    message = f"unrecognized arguments: {' '.join(unknown)}"
+    option = next((token for token in unknown if token.startswith("--")), None)
+    if command not in ("run", "ablate") or option is None:
+        return message
+    import difflib
+
+    from lfbd.config import ExperimentConfig
+
+    key, _, value = option[2:].partition("=")
+    if not value:
+        after = unknown[unknown.index(option) + 1 :]
+        value = after[0] if after and not after[0].startswith("-") else "VALUE"
+    keys = list(ExperimentConfig.model_fields)
+    close = difflib.get_close_matches(key.replace("-", "_"), keys, n=1, cutoff=0.5)
+    if close:
+        return f"{message}; a config key is set with --set: --set {close[0]}={value}"
+    example = "(e.g. --set evaluations=20000)"
+    return f"{message}; config keys are set with --set KEY=VALUE {example}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs the CLI; returns the exit code (2 for bad input)."""
     parser = _build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(_hide_plugin_arguments(argv, parser))
+    args, unknown = parser.parse_known_args(_hide_plugin_arguments(argv, parser))
+    if unknown:
+        parser.error(_unrecognized(args.command, unknown))
     try:
         if args.command not in _HANDLERS:  # a command from the lfbd.commands group
             at = argv.index(args.command)

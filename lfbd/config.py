@@ -66,10 +66,13 @@ __all__ = [
     "ExperimentConfig",
     "PluginSection",
     "check_folder_name",
+    "config_path",
     "environment_section",
     "experiment_names",
     "load_config",
     "load_config_tree",
+    "missing_plugins",
+    "named_plugins",
     "read_yaml_mapping",
 ]
 
@@ -148,6 +151,12 @@ def environment_section(spec: str | Mapping[str, Any] | PluginSection) -> Plugin
         if not isinstance(section, Mapping) or "name" not in section:
             raise ValueError(f"experiment {spec!r} has no environment section")
         return PluginSection(**section)
+    shipped = plugins.shipped_plugins("environments").get(spec)
+    if shipped is not None:
+        raise ValueError(
+            f"environment {spec!r} is provided by the plugin package in {shipped}, "
+            f"which is not installed: pip install -e {shipped}"
+        )
     known = sorted(plugins.available("environments"))
     close = difflib.get_close_matches(spec, [*known, *names], n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -405,7 +414,13 @@ def experiment_names() -> dict[str, Path]:
     return names
 
 
-def _resolve_path(source: str | Path) -> Path:
+def config_path(source: str | Path) -> Path:
+    """The YAML file ``source`` names: a path, or a shipped experiment's name.
+
+    Raises:
+        ConfigError: Neither an existing YAML file nor a known experiment (the
+            message suggests the closest name).
+    """
     path = Path(source)
     if path.suffix in {".yaml", ".yml"} or path.exists():
         if path.is_dir():
@@ -479,6 +494,71 @@ def load_config_tree(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
             "experiment."
         )
     return merge(load_config_tree(parent_path, (*seen, path)), raw)
+
+
+def _named_environment(spec: Any) -> str | None:
+    """The environment name a constraint or ``demos.environment`` spec names
+    (an experiment name stands for its environment); None when it names none."""
+    if isinstance(spec, Mapping):
+        spec = spec.get("name")
+    if not isinstance(spec, str) or not spec:
+        return None
+    if spec in plugins.available("environments"):
+        return spec
+    experiment = experiment_names().get(spec)
+    if experiment is None:
+        return spec
+    try:
+        section = load_config_tree(experiment).get("environment")
+    except ConfigError:
+        return None
+    return _named_environment(section)
+
+
+def named_plugins(tree: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """``(group, name)`` of every plugin a config tree names, read, not loaded.
+
+    Args:
+        tree: A config as a plain mapping (e.g. from
+            [`load_config_tree()`][lfbd.config.load_config_tree]), not yet validated.
+    """
+    found: list[tuple[str, str]] = []
+
+    def add(group: str, section: Any) -> None:
+        name = section.get("name") if isinstance(section, Mapping) else None
+        if isinstance(name, str) and name:
+            found.append((group, name))
+
+    add("environments", tree.get("environment"))
+    add("encoders", tree.get("encoder"))
+    add("archives", tree.get("archive"))
+    add("evaluators", tree.get("evaluator"))
+    for group, key in (("emitters", "emitters"), ("callbacks", "callbacks")):
+        sections = tree.get(key)
+        for section in sections if isinstance(sections, list) else []:
+            add(group, section)
+    demos = tree.get("demos")
+    specs = list(tree.get("constraints") or [])
+    if isinstance(demos, Mapping):
+        specs.append(demos.get("environment"))
+    for spec in specs:
+        if (name := _named_environment(spec)) is not None:
+            found.append(("environments", name))
+    return list(dict.fromkeys(found))
+
+
+def missing_plugins(tree: Mapping[str, Any]) -> list[str]:
+    """The plugins a config tree names that are not installed, each as
+    ``"encoder 'vae' (pip install -e plugins/lfbd-vae)"`` when a plugin package
+    shipped with lfbd's source provides it, else ``"encoder 'vae'"``."""
+    missing = []
+    for group, name in named_plugins(tree):
+        if ":" in name or name in plugins.available(group):
+            continue
+        where = plugins.shipped_plugins(group).get(name)
+        install = f" (pip install -e {where})" if where else ""
+        missing.append(f"{group[:-1]} {name!r}{install}")
+    return missing
 
 
 def _describe_validation_error(
@@ -556,7 +636,7 @@ def load_config(
         label = "config"
         tree = copy.deepcopy(dict(source))
     else:
-        path = _resolve_path(source)
+        path = config_path(source)
         label = str(path)
         tree = load_config_tree(path)
     try:

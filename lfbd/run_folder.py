@@ -194,8 +194,9 @@ class RunFolder:
                 if not folder.made_by_lfbd():
                     raise RunFolderError(
                         f"Run folder {str(path)!r} holds files that lfbd did not write "
-                        f"({_listing(leftovers)}); --overwrite only empties folders "
-                        "of earlier lfbd runs. Choose another --out."
+                        f"({_listing(leftovers)}); --overwrite (overwrite=True) only "
+                        "empties folders of earlier lfbd runs. Choose another folder "
+                        "(--out DIR; out= in Python)."
                     )
                 folder._empty(leftovers)
             atomic_write_text(
@@ -229,7 +230,8 @@ class RunFolder:
         except filelock.Timeout:
             raise RunFolderBusyError(
                 f"Run folder {str(path)!r} is in use by another lfbd run "
-                f"({_owner(path)}); wait for it to finish or choose another --out."
+                f"({_owner(path)}); wait for it to finish or choose another folder "
+                "(--out DIR; out= in Python)."
             ) from None
         except OSError as error:
             raise RunFolderError(
@@ -304,10 +306,15 @@ class RunFolder:
             state = "an unfinished run"
         else:
             state = f"files ({_listing(leftovers)})"
-        resume = f", --resume {where} to continue it" if resumable else ""
+        resume = (
+            f", continue it (--resume {where}; lfbd.resume({where!r}) in Python)"
+            if resumable
+            else ""
+        )
         return (
-            f"Run folder {where!r} already holds {state}; choose another --out"
-            f"{resume}, or pass --overwrite to empty it first."
+            f"Run folder {where!r} already holds {state}; choose another folder "
+            f"(--out DIR; out= in Python){resume}, or empty it first (--overwrite; "
+            "overwrite=True in Python)."
         )
 
     def _empty(self, leftovers: list[Path]) -> None:

@@ -71,7 +71,9 @@ def test_an_unfinished_run_points_to_resume(tmp_path):
     (out / "checkpoints").mkdir(parents=True)
     (out / "config.yaml").write_text("name: x\n")
     (out / "checkpoints" / "checkpoint-0000003.pkl").write_bytes(b"x")
-    with pytest.raises(RunFolderError, match=f"--resume {out} to continue it"):
+    with pytest.raises(
+        RunFolderError, match=f"continue it \\(--resume {out}; lfbd.resume"
+    ):
         small_run(out)
 
 
