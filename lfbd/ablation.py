@@ -30,6 +30,7 @@ seeds) and one bar plot per metric.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import os
 import re
@@ -52,6 +53,7 @@ from lfbd.checkpoints import list_checkpoints, signed_by_you
 from lfbd.config import (
     ConfigError,
     ExperimentConfig,
+    anchor_paths,
     check_folder_name,
     config_path,
     experiment_dirs,
@@ -222,6 +224,20 @@ def _base_of(sweep: Sweep, cell: dict[str, Any]) -> str:
     return str(candidate) if candidate.suffix in {".yaml", ".yml"} else base
 
 
+def _anchored(keys: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """A sweep file's overrides with the relative file paths they set made
+    absolute from the file's folder, as in a config file (see
+    [`lfbd.config.anchor_paths()`][lfbd.config.anchor_paths])."""
+    result = dict(keys)
+    for key in ("demos", "callbacks"):
+        if key in result:
+            result[key] = anchor_paths({key: copy.deepcopy(result[key])}, folder)[key]
+    if "demos.path" in result:
+        demos = anchor_paths({"demos": {"path": result["demos.path"]}}, folder)
+        result["demos.path"] = demos["demos"]["path"]
+    return result
+
+
 def resolve(
     sweep: Sweep,
     planned: PlannedRun,
@@ -234,8 +250,8 @@ def resolve(
     where = f"{sweep.source} cell {planned.label!r}:"
     try:
         all_overrides = [
-            *as_overrides(cell, where),
-            *as_overrides(sweep.set, f"{sweep.source} set:"),
+            *as_overrides(_anchored(cell, sweep.folder), where),
+            *as_overrides(_anchored(sweep.set, sweep.folder), f"{sweep.source} set:"),
             *as_overrides(list(overrides), "--set"),
         ]
         return load_config(

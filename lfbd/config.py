@@ -65,6 +65,7 @@ __all__ = [
     "DemosSection",
     "ExperimentConfig",
     "PluginSection",
+    "anchor_paths",
     "check_folder_name",
     "config_path",
     "environment_section",
@@ -468,13 +469,35 @@ def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
     return raw
 
 
+def anchor_paths(tree: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """Makes the relative file paths a config file names absolute, from ``folder``
+    (the file's own): ``demos.path`` and each callback's ``log_dir``, so a config
+    means the same files wherever it is run from, as its ``base:`` does. Paths given
+    with ``--set`` (or in Python) resolve from the working directory. Returns
+    ``tree``, changed in place."""
+
+    def anchored(value: Any) -> Any:
+        if isinstance(value, str) and value and not Path(value).is_absolute():
+            return str(folder / value)
+        return value
+
+    demos = tree.get("demos")
+    if isinstance(demos, dict) and "path" in demos:
+        demos["path"] = anchored(demos["path"])
+    callbacks = tree.get("callbacks")
+    for callback in callbacks if isinstance(callbacks, list) else []:
+        if isinstance(callback, dict) and "log_dir" in callback:
+            callback["log_dir"] = anchored(callback["log_dir"])
+    return tree
+
+
 def load_config_tree(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     """A config file as a plain dict, its ``base:`` chain merged (see
     [`lfbd.overrides.merge()`][lfbd.overrides.merge]), not yet validated."""
     path = path.resolve()
     if path in seen:
         raise ConfigError(f"Config {str(path)!r} includes itself through 'base'.")
-    raw = read_yaml_mapping(path)
+    raw = anchor_paths(read_yaml_mapping(path), path.parent)
     base = raw.pop("base", None)
     if base is None:
         return raw
@@ -646,6 +669,10 @@ def load_config(
         apply_overrides(tree, applied)
     except OverrideError as error:
         raise ConfigError(str(error)) from error
+    # A file's own paths are already absolute (from its folder); what overrides or a
+    # dict set, from the working directory: the resolved config names files, not
+    # places relative to wherever it is read next.
+    anchor_paths(tree, Path.cwd())
     source_of = _attribution(label, applied)
     try:
         experiment = ExperimentConfig.model_validate(tree)

@@ -76,7 +76,8 @@ def validate_trajectory(
 
 def _check_file(path: Path) -> None:
     if not path.is_file():
-        raise TrajectoryFileError(f"{path}: no such file.")
+        looked = "" if path.is_absolute() else f" (looked for {path.absolute()})"
+        raise TrajectoryFileError(f"{path}: no such file{looked}.")
     if path.stat().st_size == 0:
         raise TrajectoryFileError(f"{path}: the file is empty.")
 

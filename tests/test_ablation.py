@@ -101,7 +101,12 @@ def test_plan_and_dry_run(sweep_file, tmp_path, capsys):
         )
         == 0
     )
-    assert "8 runs, 8 to run" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    # The dry run resolves each cell's config: what would not run says why.
+    assert "8 runs, 4 to run" in out
+    assert "missing-plugin seed 0" in out and "(skipped: " in out
+    assert "no-such-environment" in out
+    assert "broken seed 1" in out and "(failed: " in out
     assert not (tmp_path / "x").exists()
 
 
@@ -242,3 +247,31 @@ def test_thread_limits_work_when_numba_is_already_imported():
     with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
         threads, total = pool.submit(_import_numba_then_limit_and_compile).result()
     assert (threads, total) == (1, 100.0)
+
+
+def test_a_sweep_files_demo_path_resolves_from_its_folder(tmp_path, monkeypatch):
+    from lfbd.ablation import resolve
+
+    (tmp_path / "sweep.yaml").write_text(
+        "name: mine\nbase: planning-lower\n"
+        "cells: [{label: own, demos.path: demos.npz}, {label: env}]\n"
+        "set: {callbacks: [{name: tensorboard, log_dir: tb}]}\n"
+    )
+    sweep = load_sweep(tmp_path / "sweep.yaml")
+    monkeypatch.chdir(tmp_path.parent)
+    own, env = (resolve(sweep, p) for p in plan(sweep, seeds=[0]))
+    assert own.demos.path == str(tmp_path / "demos.npz")
+    assert env.demos is None
+    assert own.callbacks[0].kwargs["log_dir"] == str(tmp_path / "tb")
+
+
+def test_ablate_from_python_takes_a_sweeps_name(tmp_path):
+    import lfbd
+
+    results = lfbd.ablate(
+        "gmm-components",
+        out=tmp_path,
+        seeds=[0],
+        overrides=["evaluations=600", "initial_samples=300", "batch_size=300"],
+    )
+    assert set(results["status"]) == {"done"} and len(results) == 3

@@ -42,6 +42,24 @@ def test_run_writes_a_run_folder(tmp_path, capsys):
     assert code == 0
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["seed"] == 3 and summary["evaluations"] == 1500
+    # A pointer to the figures and the next commands, not the summary itself.
+    out = capsys.readouterr().out
+    assert out.startswith(f"Run folder: {tmp_path / 'r'}  (")
+    assert f"{summary['valid_solutions']:,} valid" in out
+    assert "trajectories.png" in out and f"lfbd search {tmp_path / 'r'}" in out
+    assert '"qd_score"' not in out and len(out.splitlines()) < 10
+
+
+def test_run_json_prints_the_summary(tmp_path, capsys):
+    args = ["evaluations=1000", "initial_samples=500", "batch_size=500"]
+    sets = [part for a in args for part in ("--set", a)]
+    out = tmp_path / "r"
+    assert main(["run", "planning-lower", *sets, "--out", str(out), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert (
+        printed["total_solutions"]
+        == json.loads((out / "summary.json").read_text())["total_solutions"]
+    )
 
 
 @pytest.mark.parametrize(
@@ -112,24 +130,87 @@ def test_plugins_marks_missing_dependencies(capsys, monkeypatch):
     assert "[missing: ray (pip install 'lfbd[ray]')]" in line
 
 
-def test_experiments_mark_a_missing_environment_plugin(capsys, monkeypatch):
+def _without(monkeypatch, *missing: str) -> None:
+    """Plugins as if the shipped packages providing ``missing`` were not installed."""
     from lfbd import plugins
 
     real = plugins.available
 
-    def without_highway(kind):
-        names = real(kind)
-        return {k: v for k, v in names.items() if k != "highway"}
+    def available(kind):
+        return {k: v for k, v in real(kind).items() if k not in missing}
 
-    monkeypatch.setattr(plugins, "available", without_highway)
+    monkeypatch.setattr(plugins, "available", available)
+
+
+def _line(out: str, start: str) -> str:
+    return next(line for line in out.splitlines() if line.strip().startswith(start))
+
+
+def test_experiments_and_sweeps_are_marked_with_the_plugins_they_need(
+    capsys, monkeypatch
+):
+    _without(monkeypatch, "highway", "vae", "franka")
     assert main(["experiments"]) == 0
-    out = capsys.readouterr().out.splitlines()
-    highway = next(line for line in out if line.startswith("highway-multimodal "))
-    assert (
-        "[needs environment 'highway': pip install -e plugins/lfbd-highway]" in highway
+    out = capsys.readouterr().out
+    assert "[needs environment 'highway' (pip install -e plugins/lfbd-highway)]" in (
+        _line(out, "highway-multimodal ")
     )
-    planning = next(line for line in out if line.startswith("planning-multimodal "))
-    assert "needs" not in planning
+    assert "[needs encoder 'vae' (pip install -e plugins/lfbd-vae)]" in (
+        _line(out, "planning-multimodal-vae ")
+    )
+    # The workspace run trains on the toy but on the arm's demonstrations.
+    assert "[needs environment 'franka' (pip install -e plugins/lfbd-franka)]" in (
+        _line(out, "planning-franka-workspace ")
+    )
+    assert "needs" not in _line(out, "planning-multimodal ")
+    sweeps = out[out.index("sweeps (lfbd ablate NAME):") :]
+    assert "needs encoder 'vae'" in _line(sweeps, "encodings ")
+    assert "needs" not in _line(sweeps, "gmm-components ")
+
+
+def test_dry_run_says_which_cells_cannot_run(capsys, monkeypatch, tmp_path):
+    _without(monkeypatch, "vae")
+    assert main(["ablate", "encodings", "--dry-run", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "(skipped: " in _line(out, "planning-lower-vae seed 0")
+    assert "pip install -e plugins/lfbd-vae" in _line(out, "planning-lower-vae seed 0")
+    assert _line(out, "planning-lower seed 0").endswith("(to run)")
+    assert out.strip().endswith("27 runs, 18 to run")
+
+
+def test_run_without_the_arm_plugin_says_how_to_install_it(capsys, monkeypatch):
+    _without(monkeypatch, "franka")
+    assert main(["run", "planning-franka-workspace", "--no-progress"]) == 2
+    assert "pip install -e plugins/lfbd-franka" in capsys.readouterr().err
+
+
+def test_version(capsys):
+    import lfbd
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"lfbd {lfbd.__version__}"
+
+
+def test_an_unknown_run_option_suggests_the_override(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", "planning-multimodal", "--evals", "1000"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "unrecognized arguments: --evals 1000" in err
+    assert "--set evaluations=1000" in err
+
+
+def test_an_empty_plugin_group_says_so(capsys, monkeypatch):
+    from lfbd import plugins
+
+    real = plugins.describe
+    monkeypatch.setattr(
+        plugins, "describe", lambda kind: [] if kind == "commands" else real(kind)
+    )
+    assert main(["plugins"]) == 0
+    assert "commands: (none installed)" in capsys.readouterr().out
 
 
 def test_an_unknown_environment_of_a_shipped_plugin_suggests_installing_it(

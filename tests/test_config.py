@@ -1,6 +1,7 @@
 """Config loading, overrides and validation."""
 
 import pytest
+import yaml
 
 from lfbd.config import ConfigError, experiment_names, load_config
 
@@ -167,3 +168,64 @@ def test_a_constraint_on_the_runs_environment_starts_from_its_section():
 def test_bad_demos_and_constraints_are_named(overrides, message):
     with pytest.raises(ConfigError, match=message):
         load_config(BASE, overrides)
+
+
+def test_relative_paths_in_a_config_file_resolve_from_its_folder(tmp_path, monkeypatch):
+    folder = tmp_path / "project"
+    folder.mkdir()
+    (folder / "base.yaml").write_text(
+        "base: planning-lower\nname: base\ndemos: {path: demos.npz}\n"
+    )
+    (folder / "sub").mkdir()
+    (folder / "sub" / "run.yaml").write_text(
+        "base: ../base.yaml\nname: run\ncallbacks: [{name: tensorboard, log_dir: tb}]\n"
+    )
+    monkeypatch.chdir(tmp_path)  # not the config's folder
+    config = load_config(folder / "sub" / "run.yaml")
+    # Each file's paths from that file's folder, as its base: is.
+    assert config.demos.path == str(folder / "demos.npz")
+    assert config.callbacks[0].kwargs["log_dir"] == str(folder / "sub" / "tb")
+    # What the command line sets resolves from the working directory.
+    again = load_config(folder / "sub" / "run.yaml", ["demos.path=mine.npz"])
+    assert again.demos.path == str(tmp_path / "mine.npz")
+    # The resolved config names the files themselves: read again, it means the same.
+    copy = tmp_path / "elsewhere" / "config.yaml"
+    copy.parent.mkdir()
+    copy.write_text(yaml.safe_dump(again.to_dict()))
+    assert load_config(copy).identity == again.identity
+    absolute = load_config(
+        folder / "sub" / "run.yaml", [f"demos.path={tmp_path}/x.npz"]
+    )
+    assert absolute.demos.path == f"{tmp_path}/x.npz"
+
+
+def test_missing_plugins_of_a_config_tree_name_the_package(monkeypatch):
+    from lfbd import plugins
+    from lfbd.config import missing_plugins, named_plugins
+
+    tree = {
+        "environment": {"name": "planning"},
+        "encoder": {"name": "vae"},
+        "emitters": [{"name": "gaussian"}, {"name": "no-such-emitter"}],
+        "demos": {"environment": "franka-multimodal"},  # an experiment's name
+    }
+    assert named_plugins(tree) == [
+        ("environments", "planning"),
+        ("encoders", "vae"),
+        ("emitters", "gaussian"),
+        ("emitters", "no-such-emitter"),
+        ("environments", "franka"),
+    ]
+    real = plugins.available
+    monkeypatch.setattr(
+        plugins,
+        "available",
+        lambda kind: {
+            k: v for k, v in real(kind).items() if k not in ("vae", "franka")
+        },
+    )
+    assert missing_plugins(tree) == [
+        "encoder 'vae' (pip install -e plugins/lfbd-vae)",
+        "emitter 'no-such-emitter'",
+        "environment 'franka' (pip install -e plugins/lfbd-franka)",
+    ]

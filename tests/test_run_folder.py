@@ -38,8 +38,15 @@ def test_a_finished_run_is_not_overwritten(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2
     assert f"Run folder '{out}' already holds a finished run" in err
-    assert "--overwrite" in err and "another --out" in err
+    assert "--overwrite" in err and "(--out DIR; out= in Python)" in err
     assert (out / "archive.npz").read_bytes() == before
+
+
+def test_from_python_the_refusal_names_the_python_arguments(tmp_path):
+    out = tmp_path / "run"
+    small_run(out)
+    with pytest.raises(RunFolderError, match=r"overwrite=True in Python"):
+        small_run(out)
 
 
 def test_overwrite_empties_the_folder_first(tmp_path):

@@ -201,3 +201,25 @@ def test_demonstrations_from_another_environment(tmp_path):
             progress=False,
         )
     assert not (tmp_path / "never").exists()
+
+
+def test_the_commands_have_top_level_python_counterparts(tmp_path):
+    import lfbd
+
+    assert {"run", "resume", "analyse", "plot", "ablate", "load_run"} <= set(
+        lfbd.__all__
+    )
+    assert "Any" not in dir(lfbd) and "importlib" not in dir(lfbd)
+    assert "search" in dir(lfbd)  # the public submodules are listed
+    result = lfbd.run(
+        "planning-lower",
+        overrides=["evaluations=1000", "initial_samples=500", "batch_size=500"],
+        out=tmp_path / "run",
+        progress=False,
+    )
+    (tmp_path / "run" / "trajectories.png").unlink()
+    analysis = lfbd.analyse(result.path)
+    assert (tmp_path / "run" / "analysis.json").is_file()
+    assert analysis["valid_elites"] == result.summary["valid_solutions"]
+    assert lfbd.plot(result)[0] == tmp_path / "run" / "trajectories.png"
+    assert (tmp_path / "run" / "trajectories.png").is_file()

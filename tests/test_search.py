@@ -126,7 +126,7 @@ def test_bad_query_arrays_and_files_fail_with_one_sentence(
         load_trajectory(path, 2)
 
 
-def test_bad_files(tmp_path):
+def test_bad_files(tmp_path, monkeypatch):
     empty = tmp_path / "e.csv"
     empty.write_text("")
     with pytest.raises(TrajectoryFileError, match="empty"):
@@ -137,6 +137,9 @@ def test_bad_files(tmp_path):
         load_trajectory(ragged)
     with pytest.raises(TrajectoryFileError, match="no such file"):
         load_trajectory(tmp_path / "missing.npy")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(TrajectoryFileError, match=f"looked for {tmp_path}/gone.csv"):
+        load_trajectory("gone.csv")
     (tmp_path / "x.txt").write_text("1 2")
     with pytest.raises(TrajectoryFileError, match="unknown trajectory format"):
         load_trajectory(tmp_path / "x.txt")
