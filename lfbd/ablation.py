@@ -595,7 +595,10 @@ def _plot(table: pd.DataFrame, sweep: Sweep, root: Path) -> None:
         )
         ax.set_xticks(range(len(table)), table["cell"], rotation=30, ha="right")
         ax.set_ylabel(metric)
-        ax.set_title(f"{sweep.name}: {metric} (mean ± std over seeds)")
+        seeds = int(table["runs"].max()) if len(table) else 0
+        over = f"over {seeds} seeds" if seeds else "over seeds"
+        # Two lines: one would be cut off over a sweep of few cells.
+        ax.set_title(f"{sweep.name}: {metric}\nmean ± std {over}", fontsize=10)
         ax.grid(axis="y", alpha=0.3)
         fig.tight_layout()
         fig.savefig(root / f"{metric}.png", dpi=110)

@@ -516,7 +516,8 @@ def _cmd_search(args: argparse.Namespace) -> int:
             f"likelihood-{args.likelihood}",
             f"{args.likelihood} likely elites",
         )
-        values, label = frame["log_likelihood"].to_numpy(), "average log-likelihood"
+        values = frame["log_likelihood"].to_numpy()
+        label = str(getattr(run.encoder, "score_label", "score"))
     stem = write_search_results(out, _slug(args.name) if args.name else stem, frame)
     if found is None:
         found = search.trajectories(run, frame, environment) if len(frame) else []

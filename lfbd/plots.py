@@ -60,6 +60,11 @@ def _elite_subset(run: Run, valid_only: bool) -> tuple[dict[str, np.ndarray], li
     return elites, list(resimulate(run.environment, elites["solution"], seeds).states)
 
 
+def _score_label(run: Run) -> str:
+    """The colour bar's name for the encoder's score (``Encoder.score_label``)."""
+    return str(getattr(run.encoder, "score_label", "score"))
+
+
 def _save(fig, path: Path) -> None:
     """Saves ``fig`` to ``path`` atomically (format from the suffix); closes it."""
     with atomic_path(path) as tmp:
@@ -113,7 +118,7 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
             alpha=0.8,
         )
         ax.add_collection(lines)
-        fig.colorbar(lines, ax=ax, label="average log-likelihood")
+        fig.colorbar(lines, ax=ax, label=_score_label(run))
     data = run.archive.data("valid")
     n_pool = int(np.count_nonzero(data)) if valid_only else len(data)
     pool = f"{n_pool} valid elites" if valid_only else f"{n_pool} elites"
@@ -142,7 +147,7 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
                 alpha=0.6,
                 linewidths=0,
             )
-            fig.colorbar(scatter, ax=ax, label="average log-likelihood")
+            fig.colorbar(scatter, ax=ax, label=_score_label(run))
         ax.set_title("C. control points, sized by likelihood")
         # Control points lie in state coordinates: the trajectories' frame, widened
         # to hold every point (unless the background fixed the limits).
@@ -251,28 +256,35 @@ def plot_search(
 
     Args:
         environment: Draws the scene (``plot_background``).
-        trajectories: The found trajectories (first two state dimensions drawn).
+        trajectories: The found trajectories, best first (drawn last, on top).
         values: ``(n,)`` colour values (e.g. distances), or None for one colour.
         query: A ``(T, d)`` query demonstration drawn in black, or None.
     """
     path = Path(path)
     fig, ax = plt.subplots(figsize=(6.5, 5))
     environment.plot_background(ax)
-    segments = [t[:, :2] for t in trajectories]
+    # Given best first, drawn best last: on top of the thousands below it.
+    segments = [t[:, :2] for t in trajectories][::-1]
+    many = len(segments) > 300
+    width, alpha = (0.4, 0.35) if many else (1.0, 0.8)
     if values is not None and len(segments):
         lines = LineCollection(
-            segments, array=np.asarray(values), cmap="viridis_r", lw=1.0, alpha=0.8
+            segments,
+            array=np.asarray(values)[::-1],
+            cmap="viridis_r",
+            lw=width,
+            alpha=alpha,
         )
         ax.add_collection(lines)
         fig.colorbar(lines, ax=ax, label=value_label)
     else:
         ax.add_collection(
-            LineCollection(segments, colors="tab:blue", lw=0.6, alpha=0.6)
+            LineCollection(segments, colors="tab:blue", lw=width * 0.6, alpha=alpha)
         )
     if query is not None:
         ax.plot(query[:, 0], query[:, 1], "k--", lw=2.0, label="query", zorder=5)
         ax.legend(loc="upper right")
-    ax.set_title(title)
+    ax.set_title(f"{title} (best on top)" if many and title else title)
     fig.tight_layout()
     _save(fig, path)
     return path

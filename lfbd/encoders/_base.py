@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import abc
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator
@@ -24,7 +24,15 @@ class Encoder(BaseEstimator, abc.ABC):
     Trajectory arguments accept a
     [`TrajectoryBatch`][lfbd.trajectories.TrajectoryBatch], an ``(n, T, state_dim)``
     array or a list of ``(T_i, state_dim)`` arrays.
+
+    Attributes:
+        score_label: What the score of
+            [`encode_and_score()`][lfbd.encoders.Encoder.encode_and_score] measures,
+            as plots and reports name it (the mixture encoders': the average
+            log-likelihood; a plugin whose score is something else says so here).
     """
+
+    score_label: ClassVar[str] = "average log-likelihood"
 
     @abc.abstractmethod
     def fit(self, demos) -> Encoder:

@@ -16,6 +16,7 @@ from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.envs.common.observation import ObservationType
 from highway_env.road.lane import StraightLane
 from highway_env.road.road import Road, RoadNetwork
+from highway_env.vehicle.graphics import VehicleGraphics
 from highway_env.vehicle.objects import Obstacle
 
 __all__ = ["EgoStateObservation", "OvertakingScene"]
@@ -94,6 +95,9 @@ class OvertakingScene(AbstractEnv):
             heading=lane.heading_at(self.config["ego_start_x"]),
             speed=self.config["ego_speed"],
         )
+        # highway-env draws a plain kinematic vehicle in the obstacle's yellow: the
+        # ego car gets highway-env's own ego green (the obstacle turns red on a crash).
+        ego.color = VehicleGraphics.EGO_COLOR
         self.road.vehicles.append(ego)
         self.controlled_vehicles = [ego]
         self.road.objects.append(

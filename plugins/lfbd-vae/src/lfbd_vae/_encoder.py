@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 import torch
@@ -91,6 +91,8 @@ class VAEEncoder(Encoder):
             direction), widened to hold every demonstration's code.
         random_state: Seed of the weights' initialisation and of the training noise.
     """
+
+    score_label: ClassVar[str] = "ELBO per state"
 
     def __init__(
         self,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from sklearn.cluster import KMeans
@@ -23,6 +24,9 @@ class KMeansTopMEncoder(Encoder):
         n_init: k-means restarts (scikit-learn's ``n_init``).
         random_state: Seed of the k-means initialisation.
     """
+
+    # What encode_and_score's score is, for the colour bars of lfbd's plots.
+    score_label: ClassVar[str] = "minus mean squared distance to the centres"
 
     def __init__(
         self,
