@@ -493,7 +493,7 @@ def anchor_paths(tree: dict[str, Any], folder: Path) -> dict[str, Any]:
 
 def load_config_tree(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     """A config file as a plain dict, its ``base:`` chain merged (see
-    [`lfbd.overrides.merge()`][lfbd.overrides.merge]), not yet validated."""
+    `lfbd.overrides.merge()`), not yet validated."""
     path = path.resolve()
     if path in seen:
         raise ConfigError(f"Config {str(path)!r} includes itself through 'base'.")

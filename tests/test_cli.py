@@ -134,12 +134,12 @@ def _without(monkeypatch, *missing: str) -> None:
     """Plugins as if the shipped packages providing ``missing`` were not installed."""
     from lfbd import plugins
 
-    real = plugins.available
+    real = plugins._entry_points
 
-    def available(kind):
+    def entry_points(kind):
         return {k: v for k, v in real(kind).items() if k not in missing}
 
-    monkeypatch.setattr(plugins, "available", available)
+    monkeypatch.setattr(plugins, "_entry_points", entry_points)
 
 
 def _line(out: str, start: str) -> str:

@@ -1,10 +1,12 @@
-"""Every tutorial page's ``bash`` code blocks run as written, in a copy of the docs.
+"""The quickstart and every tutorial page run as written, in a copy of the docs.
 
-A tutorial page (``docs/tutorials/*.md``) marks the commands to run as ```` ```bash ````
-blocks (commands not to run, such as ``pip install``, are ```` ```console ````); they
-run in order in one shell from a scratch folder holding a copy of ``docs/``, as a reader
-in a clone would run them. ``<!-- tutorial-produces: PATH ... -->`` lists the files
-the commands must leave.
+A page (``docs/quickstart.md``, ``docs/tutorials/*.md``) marks the commands to run as
+```` ```bash ```` blocks (commands not to run, such as ``pip install``, are
+```` ```console ````); they run in order in one shell from a scratch folder holding a
+copy of ``docs/``, as a reader in a clone would run them. Then its ```` ```python ````
+blocks run, in order, as one script in the same folder; a block that only includes a
+file (``--8<--``) shows a file that the commands run or install, and is not run twice.
+``<!-- tutorial-produces: PATH ... -->`` lists the files the commands must leave.
 """
 
 from __future__ import annotations
@@ -20,7 +22,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 TUTORIALS = sorted((ROOT / "docs" / "tutorials").glob("*.md"))
+PAGES = [ROOT / "docs" / "quickstart.md", *TUTORIALS]
 BASH_BLOCK = re.compile(r"^```bash\n(.*?)^```", re.S | re.M)
+PYTHON_BLOCK = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
+INCLUDE = re.compile(r'^--8<-- "[^"]+"$')
 PRODUCES = re.compile(r"<!-- tutorial-produces: (.*?) -->")
 
 pytestmark = pytest.mark.slow
@@ -30,11 +35,27 @@ def commands(page: Path) -> str:
     return "\n".join(BASH_BLOCK.findall(page.read_text()))
 
 
-@pytest.mark.parametrize("page", TUTORIALS, ids=[p.stem for p in TUTORIALS])
+def python_snippets(page: Path) -> str:
+    """The page's own Python, in order (blocks that include a file left out)."""
+    blocks = PYTHON_BLOCK.findall(page.read_text())
+    return "\n".join(b for b in blocks if not INCLUDE.match(b.strip()))
+
+
+def test_python_snippets_are_found():
+    quickstart = python_snippets(ROOT / "docs" / "quickstart.md")
+    assert "lfbd.run(" in quickstart and "--8<--" not in quickstart
+    assert python_snippets(ROOT / "docs" / "tutorials" / "own-demos.md") == ""
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.stem for p in PAGES])
 def test_tutorial_commands_run(page, tmp_path):
     script = commands(page)
     if not script:
         pytest.skip(f"{page.name} has no bash block")
+    snippet = python_snippets(page)
+    if snippet:
+        (tmp_path / ".page_snippets.py").write_text(snippet)
+        script += "\npython .page_snippets.py"
     shutil.copytree(
         ROOT / "docs",
         tmp_path / "docs",
