@@ -678,30 +678,31 @@ def _cmd_plugins(_: argparse.Namespace) -> int:
 
 def _cmd_experiments(_: argparse.Namespace) -> int:
     from lfbd.ablation import load_sweep, plugins_not_installed, sweep_names
-    from lfbd.config import (
-        ConfigError,
-        experiment_names,
-        load_config_tree,
-        missing_plugins,
+    from lfbd.config import experiment_names, load_config_tree, missing_plugins
+
+    listings = (
+        (
+            "experiments (lfbd run NAME)",
+            experiment_names(),
+            "config",
+            lambda path: missing_plugins(load_config_tree(path)),
+        ),
+        (
+            "sweeps (lfbd ablate NAME)",
+            sweep_names(),
+            "sweep",
+            lambda path: plugins_not_installed(load_sweep(path)),
+        ),
     )
-
-    def mark(missing: list[str]) -> str:
-        return f"  [needs {'; '.join(missing)}]" if missing else ""
-
-    print("experiments (lfbd run NAME):")
-    for name, path in experiment_names().items():
-        try:
-            missing = missing_plugins(load_config_tree(path))
-        except ConfigError as error:
-            missing = [f"a valid config: {error}"]
-        print(f"  {name:<32} {path}{mark(missing)}")
-    print("sweeps (lfbd ablate NAME):")
-    for name, path in sweep_names().items():
-        try:
-            missing = plugins_not_installed(load_sweep(path))
-        except ValueError as error:
-            missing = [f"a valid sweep: {error}"]
-        print(f"  {name:<32} {path}{mark(missing)}")
+    for title, names, what, needs in listings:
+        print(f"{title}:")
+        for name, path in names.items():
+            try:
+                missing = needs(path)
+            except ValueError as error:  # ConfigError included
+                missing = [f"a valid {what}: {error}"]
+            mark = f"  [needs {'; '.join(missing)}]" if missing else ""
+            print(f"  {name:<32} {path}{mark}")
     return 0
 
 
