@@ -19,6 +19,7 @@ load("{name: gmm-topm, m: 4}", "--set encoder=...")   # {'name': 'gmm-topm', 'm'
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import yaml
@@ -56,6 +57,17 @@ class _LimitedLoader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
+
+
+# YAML 1.1 (PyYAML's) reads ``1e-6`` as a string: its floats need a dot. YAML 1.2, and
+# every user typing ``--set encoder.reg_covar=1e-6``, mean a number.
+_LimitedLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"^[-+]?(?:[0-9][0-9_]*|[0-9][0-9_]*\.[0-9_]*|\.[0-9_]+)[eE][-+]?[0-9]+$"
+    ),
+    list("-+0123456789."),
+)
 
 
 def _expanded_size(value: Any) -> int:

@@ -154,3 +154,11 @@ def test_removing_a_key_of_the_plugin_switched_from_is_allowed():
         ),
     )
     assert tree == {"encoder": {"name": "gmm-frequency"}}
+
+
+@pytest.mark.parametrize(("text", "value"), [("1e-6", 1e-6), ("2.5E+3", 2500.0)])
+def test_exponent_floats_are_numbers_as_in_yaml_1_2(text, value):
+    # PyYAML's YAML 1.1 reads 1e-6 as a string, which reached scikit-learn as one.
+    config = load_config("planning-lower", [f"encoder.reg_covar={text}"])
+    assert config.encoder.kwargs["reg_covar"] == value
+    assert parse_override("name=1e5x").value == "1e5x"
