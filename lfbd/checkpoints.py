@@ -10,7 +10,7 @@ the checkpoint to its run, so a checkpoint left by another config is never resum
 A pickle can run any code when it is loaded, and anyone can compute a SHA-256, so the
 checksum only detects damage. The signature is an HMAC-SHA256 of the header's fields
 under a secret key kept in this user's config directory
-([`key_path()`][lfbd.checkpoints.key_path], created on first use with mode 0600, as
+(`key_path()`, created on first use with mode 0600, as
 Jupyter keeps its notebook-trust secret): a checkpoint is unpickled only when its
 signature matches, that is, when this user wrote it, unless the caller says it trusts
 the file (``lfbd run --resume RUN --trust-checkpoint``).

@@ -10,7 +10,7 @@ Where things happen:
 
 - A task runs its experiment into a scratch folder on its node and returns the run
   folder's files
-  ([`lfbd.run_folder.pack_run_folder()`][lfbd.run_folder.pack_run_folder]) through Ray's
+  (`lfbd.run_folder.pack_run_folder()`) through Ray's
   object store; the driver writes them into ``<sweep folder>/runs/<cell>/seed<k>`` with
   the run-folder code. Nothing is left on the worker's disk; nothing but Ray is shared.
 - A run's rollouts stay in its task (the ``local`` evaluator), unless its config
@@ -21,9 +21,9 @@ Where things happen:
 Losing a node: Ray re-executes a task whose worker process or node died, up to
 the sweep's ``max_retries`` times. While a run with a ``checkpoint:`` schedule goes
 on, each new checkpoint is sent to
-[`_SnapshotStore`][lfbd.cluster_sweep._SnapshotStore], a small actor pinned to the
+`_SnapshotStore`, a small actor pinned to the
 driver's node, which writes it into the run's folder in the sweep, re-signed with the
-driver's key ([`lfbd.checkpoints.countersign()`][lfbd.checkpoints.countersign]). A
+driver's key (`lfbd.checkpoints.countersign()`). A
 re-executed task, or the task of a restarted sweep, asks the store first and resumes
 from the newest checkpoint there; the store hands out only checkpoints signed with the
 driver's key and belonging to the run's config. Runs are deterministic per seed and a
@@ -265,7 +265,7 @@ def run_on_cluster(
             Ray, that connection is used.
         parallel: CPUs of the embedded cluster.
         resources: What each run's task asks for (see
-            [`task_options()`][lfbd.cluster_sweep.task_options]).
+            `task_options()`).
         max_retries: Re-executions of a task whose worker or node died.
         log: Called with one line per event (started, resumed, checkpoint, done).
 

@@ -396,7 +396,7 @@ def check_plugin_section(
 def experiment_dirs() -> list[Path]:
     """Where experiment configs are looked for: ``./experiments`` (your own, first),
     then the ones shipped inside the package (``lfbd/experiments``, package data
-    found through [`importlib.resources`][importlib.resources], so an installed wheel
+    found through `importlib.resources`, so an installed wheel
     has them)."""
     here = Path.cwd() / "experiments"
     shipped = Path(str(importlib.resources.files("lfbd") / "experiments"))
@@ -445,7 +445,7 @@ def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
 
     Raises:
         ConfigError: An unreadable file, invalid YAML, nesting or aliases beyond the
-            limits of [`lfbd.safe_yaml`][lfbd.safe_yaml], an empty file or a top level
+            limits of `lfbd.safe_yaml`, an empty file or a top level
             that is not a mapping; the message starts with ``what`` and the path.
     """
     label = f"{what} {str(path)!r}"

@@ -1,14 +1,14 @@
 """The search loop (Alg. 2) as build → state → iterate.
 
-- [`Components`][lfbd.loop.Components] are what a run uses but never saves: the config,
+- `Components` are what a run uses but never saves: the config,
   the environment, the demonstrations, the fitted encoder and the evaluator. They are
   rebuilt on resume (the encoder comes from the checkpoint, not from a refit).
-- [`RunState`][lfbd.loop.RunState] is everything that changes: the archive with the ribs
+- `RunState` is everything that changes: the archive with the ribs
   `Scheduler` and its emitters (pickled together so that
   their shared archive survives a checkpoint), the initial-sample RNG, the counters,
   the metrics rows and the elapsed time. A checkpoint is a
-  [`RunState`][lfbd.loop.RunState].
-- [`iterate()`][lfbd.loop.iterate] runs batches on them and yields one record (a metrics
+  `RunState`.
+- `iterate()` runs batches on them and yields one record (a metrics
   row) per iteration; what happens with the records (progress bar, metrics file,
   checkpoints, a logger) is up to the callbacks ([`lfbd.callbacks`][lfbd.callbacks]).
 

@@ -1,17 +1,17 @@
 """The paper's findings as checks that can fail: ``lfbd reproduce``.
 
-A [`Finding`][lfbd.reproduce.Finding] is one claim of the paper (a table, a figure, a
+A `Finding` is one claim of the paper (a table, a figure, a
 section), the runs it needs (cells of one sweep, so finished runs are reused as ``lfbd
 ablate`` reuses them) and a check that reads those runs and says whether the claim
 holds, with the paper's figure and ours side by side. The thresholds sit in each check,
 beside the claim.
 
-[`reproduce()`][lfbd.reproduce.reproduce] runs the needed runs and writes
+`reproduce()` runs the needed runs and writes
 ``DIR/findings.json`` (a list of ``{"id", "claim", "source", "holds", "paper", "ours",
 "runs"}``) and ``DIR/report.md`` with ``DIR/findings.png`` (the archive sizes compared);
 each record also says its ``"budget"`` (``"quick"`` or ``"paper"``). ``quick=True``
 runs small budgets (minutes on a 2-core machine) and checks only the findings whose
-direction already holds there ([`Finding.quick`][lfbd.reproduce.Finding.quick]); the
+direction already holds there (`Finding.quick`); the
 others are reported as not checked.
 """
 
@@ -155,8 +155,8 @@ class Finding:
         claim: The claim, in one sentence.
         source: Where the paper makes it.
         cells: Labels of the cells it reads.
-        check: Reads a [`RunSet`][lfbd.reproduce.RunSet], returns an
-            [`Outcome`][lfbd.reproduce.Outcome].
+        check: Reads a `RunSet`, returns an
+            `Outcome`.
         quick: Whether its direction already holds at the quick budget.
         needs: ``(group, name)`` of the plugins it needs, found through the
             registry (skipped without them).
@@ -732,7 +732,7 @@ def findings_markdown(records: list[dict[str, Any]], *, level: int = 2) -> str:
     holds), then one section per checked finding with the paper's figures and ours.
 
     Args:
-        records: As [`reproduce()`][lfbd.reproduce.reproduce] returns them.
+        records: As `reproduce()` returns them.
         level: Heading level of the sections (2: ``##``).
     """
     state = {True: "yes", False: "**no**", None: "not checked"}
@@ -843,7 +843,7 @@ def _figure(runs: RunSet, path: Path) -> bool:
 
 def _report(records: list[dict[str, Any]], *, quick: bool, seconds: float) -> str:
     """``report.md``: the findings' table and sections
-    ([`findings_markdown()`][lfbd.reproduce.findings_markdown])."""
+    (`findings_markdown()`)."""
     mode = "quick budgets (`--quick`)" if quick else "the paper's budgets"
     head = (
         "# The paper's findings, checked\n\n"

@@ -151,10 +151,10 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 class RunFolder:
     """The folder of one run, locked while this object holds it.
 
-    Use [`create()`][lfbd.run_folder.RunFolder.create] for a new run and
-    [`open()`][lfbd.run_folder.RunFolder.open] to continue or add to an existing one;
+    Use `create()` for a new run and
+    `open()` to continue or add to an existing one;
     both return a held folder. Release it with
-    [`release()`][lfbd.run_folder.RunFolder.release] or a ``with`` block.
+    `release()` or a ``with`` block.
 
     Attributes:
         path: The folder.
@@ -256,9 +256,9 @@ class RunFolder:
             self._lock.release()
 
     def discard(self) -> None:
-        """Releases a folder that [`create()`][lfbd.run_folder.RunFolder.create] made
+        """Releases a folder that `create()` made
         and nothing was written to: its marker goes, and the folder too if
-        [`create()`][lfbd.run_folder.RunFolder.create] made it."""
+        `create()` made it."""
         if self.contents():
             self.release()
             return
@@ -556,7 +556,7 @@ def pack_run_folder(path: str | Path, *, checkpoints: bool = False) -> dict[str,
 
 
 def unpack_run_folder(files: Mapping[str, bytes], path: str | Path) -> None:
-    """Writes what [`pack_run_folder()`][lfbd.run_folder.pack_run_folder] gave into the
+    """Writes what `pack_run_folder()` gave into the
     folder ``path``, each file atomically.
 
     Raises:

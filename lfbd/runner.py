@@ -6,7 +6,7 @@ emitters (through a ribs `Scheduler`) for batches of mutated
 elites until the evaluation budget is spent. Every batch is rolled out, encoded and
 told to the archive with the extra fields ``valid`` and ``log_likelihood``.
 
-A run folder (see [`lfbd.run_folder`][lfbd.run_folder] for its layout, lock and atomic
+A run folder (see `lfbd.run_folder` for its layout, lock and atomic
 writes) holds ``config.yaml`` (fully resolved), ``demos.npz``, ``archive.npz``,
 ``encoder.pkl``, ``metrics.csv`` (one row per iteration), ``summary.json`` and PNG
 plots; [`load_run()`][lfbd.load_run] reads it back. The search's outputs are written

@@ -42,7 +42,7 @@ class _TooDeep(yaml.YAMLError):
 
 class _LimitedLoader(yaml.SafeLoader):
     """A SafeLoader whose composer refuses nesting beyond
-    [`MAX_DEPTH`][lfbd.safe_yaml.MAX_DEPTH]."""
+    `MAX_DEPTH`."""
 
     def __init__(self, stream: str) -> None:
         super().__init__(stream)
@@ -113,8 +113,8 @@ def load(text: str, source: str) -> Any:
 
     Raises:
         UnsafeYAMLError: Invalid YAML, nesting deeper than
-            [`MAX_DEPTH`][lfbd.safe_yaml.MAX_DEPTH] or more than
-            [`MAX_NODES`][lfbd.safe_yaml.MAX_NODES] nodes once aliases are expanded; the
+            `MAX_DEPTH` or more than
+            `MAX_NODES` nodes once aliases are expanded; the
             message names ``source``.
     """
     loader = _LimitedLoader(text)

@@ -1,6 +1,6 @@
 """Reading state-only trajectories from files, with one-sentence errors.
 
-One trajectory ([`load_trajectory()`][lfbd.trajectory_files.load_trajectory], e.g. a
+One trajectory (`load_trajectory()`, e.g. a
 search query): ``.npy`` (a ``(T, d)`` array), ``.npz`` (one ``(T, d)`` array, or the
 array named ``states``), ``.csv`` (one state per row, an optional header row).
 

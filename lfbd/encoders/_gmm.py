@@ -4,7 +4,7 @@ A scikit-learn `GaussianMixture` is fitted on all demonstration
 states. Encoding a batch then needs, for every state of every trajectory, the
 weighted log-density of each mixture component. Calling sklearn once per trajectory
 is dominated by per-call overhead, so
-[`GMMEncoderBase._state_log_prob()`][lfbd.encoders.GMMEncoderBase._state_log_prob]
+`GMMEncoderBase._state_log_prob()`
 computes the same quantity directly from the fitted means and precision Cholesky factors
 over all states of the batch at once, in chunks that bound memory.
 """

@@ -10,7 +10,7 @@
   ``start`` to ``goal`` around circular obstacles.
 - [`SecondObstaclePlanningEnvironment`][lfbd.envs.SecondObstaclePlanningEnvironment]:
   `PlanningEnvironment` with a second obstacle (post-hoc constraint search).
-- [`GymnasiumEnvironment`][lfbd.envs.GymnasiumEnvironment]: A gymnasium environment as
+- `GymnasiumEnvironment`: A gymnasium environment as
   an lfbd environment: ``n`` policies, ``n`` episodes.
 - [`BatchedMLP`][lfbd.envs.BatchedMLP]: A ``tanh`` multi-layer perceptron whose weights
   are a flat parameter vector.

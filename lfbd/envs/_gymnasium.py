@@ -2,7 +2,7 @@
 feed-forward policies (built-in environment ``gymnasium``).
 
 A batch of ``n`` policies runs as ``n`` sub-environments of one
-[`MaskedSyncVectorEnv`][lfbd.envs.MaskedSyncVectorEnv]: every step takes all ``n``
+`MaskedSyncVectorEnv`: every step takes all ``n``
 actions from one batched forward pass of the policies
 ([`lfbd.envs._policies.BatchedMLP`][lfbd.envs.BatchedMLP]), and a sub-environment whose
 episode has ended is masked out, neither stepped nor reset, until the whole batch is

@@ -47,7 +47,7 @@ class FrankaEnvironment(Environment):
         height: Height of the tool point above the table.
         ik_tolerance, goal_tolerance: Metres.
         substeps: Physics steps per waypoint (``dynamic``).
-        n_demos: Demonstrations [`demos()`][lfbd_franka.FrankaEnvironment.demos]
+        n_demos: Demonstrations `demos()`
             generates (the paper: 140).
         demo_seed: Their seed.
     """

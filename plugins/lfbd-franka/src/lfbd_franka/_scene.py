@@ -1,6 +1,6 @@
 """The PyBullet scene: a Franka Panda on a table, a cube on the table, headless.
 
-One [`FrankaScene`][lfbd_franka._scene.FrankaScene] owns one PyBullet client in DIRECT
+One `FrankaScene` owns one PyBullet client in DIRECT
 mode (no GUI, no display), so several scenes (one per Ray actor) never share state.
 """
 

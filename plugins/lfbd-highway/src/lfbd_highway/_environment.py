@@ -41,12 +41,12 @@ class HighwayOvertakingEnvironment(Environment):
     (``lower``), varying when the change starts, how sharp it is, whether and when
     they return to the middle lane, their reaction delay, where in the lane they keep
     and a smooth steering tremor (see
-    [`_driver()`][lfbd_highway.HighwayOvertakingEnvironment._driver]); 20 per side with
+    `_driver()`); 20 per side with
     a fixed seed, each checked valid.
 
     Simulators: ``"highway-env"`` steps highway-env itself, one episode after the
     other; ``"twin"`` drives the whole batch at once in
-    [`TwinScene`][lfbd_highway.TwinScene], a numba re-implementation of this scene's
+    `TwinScene`, a numba re-implementation of this scene's
     arithmetic that matches highway-env's trajectories to rounding (about 1e-13 m), with
     the same episode lengths, validity and rewards. Train on the twin and re-check the
     elites in highway-env with the config key ``constraints:
@@ -120,7 +120,7 @@ class HighwayOvertakingEnvironment(Environment):
         }
 
     def twin(self) -> TwinScene:
-        """The batch simulator of this scene ([`TwinScene`][lfbd_highway.TwinScene])."""
+        """The batch simulator of this scene (`TwinScene`)."""
         config = OvertakingScene.default_config()
         return TwinScene(
             lanes=LANES,
@@ -239,7 +239,7 @@ class HighwayOvertakingEnvironment(Environment):
 
         Returns:
             Its ``(7,)`` parameters
-            ([`DRIVER_FIELDS`][lfbd_highway.HighwayOvertakingEnvironment.DRIVER_FIELDS])
+            (`DRIVER_FIELDS`)
             and its ``(n_steps,)`` steering noise. Besides when the change starts, how
             sharp it is and whether and when it returns, drivers differ as people do: a
             reaction delay of 0 or 1 step (from 2 steps on this controller weaves; with
@@ -297,7 +297,7 @@ class HighwayOvertakingEnvironment(Environment):
 
         Args:
             drivers: ``(n, 7)`` driver rows
-                ([`DRIVER_FIELDS`][lfbd_highway.HighwayOvertakingEnvironment.DRIVER_FIELDS]).
+                (`DRIVER_FIELDS`).
             noise: ``(n, n_steps)`` steering noise (``None``: none).
 
         Returns:

@@ -1,6 +1,6 @@
 """The overtaking scene for whole batches: highway-env's arithmetic in numba.
 
-Everything an episode of [`OvertakingScene`][lfbd_highway.OvertakingScene] computes, in
+Everything an episode of `OvertakingScene` computes, in
 the same order and with the same floating-point operations, so that a trajectory driven
 here matches highway-env's to rounding (see the plugin's equivalence test and
 benchmark):
@@ -21,7 +21,7 @@ benchmark):
   environment's clock (``time += 1 / policy_frequency``) reaches the duration.
 
 The policies run inside the same kernel: the tanh network of
-[`TanhPolicy`][lfbd_highway.TanhPolicy] or the scripted, human-like lane-change driver
+`TanhPolicy` or the scripted, human-like lane-change driver
 of the demonstrations (reaction delay, lane-keeping offset, steering noise given as an
 array so that both simulators drive the same noise). Episodes are independent and
 run in parallel (``numba.prange``).
@@ -62,7 +62,7 @@ _WIDEST = max(LAYER_SIZES)
 
 @dataclass(frozen=True)
 class TwinScene:
-    """The scene's numbers, as [`OvertakingScene`][lfbd_highway.OvertakingScene] builds
+    """The scene's numbers, as `OvertakingScene` builds
     it.
 
     Vehicle and obstacle sizes and the lane geometry are read from highway-env's
@@ -141,7 +141,7 @@ class TwinScene:
         self, drivers: np.ndarray, noise: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Drives ``(n, 7)`` scripted drivers (columns
-        [`DRIVER_FIELDS`][lfbd_highway._twin.DRIVER_FIELDS]).
+        `DRIVER_FIELDS`).
 
         Args:
             drivers: ``(n, 7)`` driver rows.
@@ -149,7 +149,7 @@ class TwinScene:
                 each step before clipping (``None``: none).
 
         Returns:
-            As [`drive_policies()`][lfbd_highway.TwinScene.drive_policies].
+            As `drive_policies()`.
         """
         drivers = np.ascontiguousarray(drivers, dtype=np.float64)
         if drivers.ndim != 2 or drivers.shape[1] != len(DRIVER_FIELDS):
