@@ -134,6 +134,10 @@ def test_render_frames(env):
     assert frames[0].ndim == 3 and frames[0].shape[2] == 3
     assert frames[0].dtype == np.uint8
     assert frames[0].std() > 0  # a drawn road, not a blank surface
+    # The ego car in highway-env's ego green, the obstacle in its yellow.
+    pixels = frames[0].reshape(-1, 3)
+    for colour in ((50, 200, 0), (200, 200, 0)):
+        assert (np.abs(pixels.astype(int) - colour).sum(axis=1) < 10).any(), colour
 
 
 def test_cli_render_writes_a_gif(tmp_path):
