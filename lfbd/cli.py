@@ -421,10 +421,6 @@ def _report_run(result: Any, *, as_json: bool) -> None:
     if plots:
         print(f"  look at:   {', '.join(plots)}")
     print("  figures:   summary.json (lfbd run --json prints it)")
-    if summary.get("pending"):
-        print(
-            f"  pending:   {', '.join(summary['pending'])} (lfbd run --resume {path})"
-        )
     print(f"  search:    lfbd search {path} --likelihood most --n 10")
     print(f"             lfbd search {path} --match-demo YOUR_DEMO.csv --n 5")
     print(f"  analyse:   lfbd analyse {path}")
