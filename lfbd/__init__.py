@@ -52,18 +52,17 @@ _LAZY = {
     "load_run": "lfbd.run_folder",
     "run": "lfbd.runner",
     "resume": "lfbd.runner",
-    "analyse": "lfbd.analysis:analyse_run",
-    "plot": "lfbd.plots",
+    "analyse": "lfbd.steps",
+    "plot": "lfbd.steps",
     "ablate": "lfbd.ablation",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
     from lfbd.ablation import ablate
-    from lfbd.analysis import analyse_run as analyse
     from lfbd.config import ConfigError, ExperimentConfig, load_config
-    from lfbd.plots import plot
     from lfbd.run_folder import Run, load_run
     from lfbd.runner import resume, run
+    from lfbd.steps import analyse, plot
 
 
 def __getattr__(name: str) -> Any:

@@ -14,17 +14,16 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numba
 import numpy as np
 
-from lfbd.run_folder import Run, RunFolder, load_run, write_analysis
+from lfbd.run_folder import Run
 from lfbd.search import code_distances
 from lfbd.trajectories import TrajectoryBatch, resample
 
-__all__ = ["analyse", "analyse_run", "demo_distances", "resample"]
+__all__ = ["analyse", "demo_distances", "resample"]
 
 #: Common length trajectories are resampled to before point-wise comparison.
 RESAMPLE_LENGTH = 50
@@ -69,27 +68,6 @@ def _mode_counts(labels: np.ndarray | None) -> dict[str, int] | None:
         return None
     names, counts = np.unique(np.asarray(labels, dtype=str), return_counts=True)
     return {str(k): int(v) for k, v in zip(names, counts, strict=True)}
-
-
-def analyse_run(
-    run: Run | str | Path, *, allow_import_targets: bool = False
-) -> dict[str, Any]:
-    """What ``lfbd analyse`` does: [`analyse()`][lfbd.analysis.analyse] a run and,
-    when it has a folder, write ``analysis.json`` there and the figures into its
-    ``summary.json`` (``lfbd.analyse`` at the top level).
-
-    Args:
-        run: A run, or the path of its folder.
-        allow_import_targets: Let the folder's config name ``"module:attr"`` import
-            targets (folders you made yourself only).
-    """
-    if not isinstance(run, Run):
-        run = load_run(run, allow_import_targets=allow_import_targets)
-    result = analyse(run)
-    if run.path is not None:
-        with RunFolder.open(run.path) as folder:
-            write_analysis(folder.path, result)
-    return result
 
 
 def analyse(run: Run, *, top_fraction: float = 0.1) -> dict[str, Any]:

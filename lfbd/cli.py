@@ -451,8 +451,6 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_search(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from lfbd import safe_yaml, search
     from lfbd.plots import plot_search
     from lfbd.run_folder import load_run, write_search_results
@@ -464,8 +462,6 @@ def _cmd_search(args: argparse.Namespace) -> int:
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     out = Path(args.out) if args.out else Path(args.run_dir) / "search"
     query_states = None
-    environment = run.environment
-    found: Any = None
     if args.constraint is not None:
         from lfbd.evaluators import RayEvaluator
 
@@ -473,21 +469,26 @@ def _cmd_search(args: argparse.Namespace) -> int:
             safe_yaml.load(args.constraint, "--constraint"),
             allow_import_targets=args.allow_import_targets,
         )
-        environment = spec.make()
         evaluator = RayEvaluator(spec, workers=args.workers) if args.workers else None
         try:
             every, rollouts = search.resimulate_in(run, spec, evaluator=evaluator)
         finally:
             if evaluator is not None:
                 evaluator.close()
-        frame = search.valid_there(every)
-        if args.n is not None:
-            frame = frame.head(args.n)
-        found = [rollouts.states[i] for i in every.index.get_indexer(frame.index)]
         stem = f"constraint-{_slug(args.constraint)}"
-        title = f"{len(frame)} elites valid in {args.constraint}"
-        values, label = frame["constraint_reward"].to_numpy(), "reward there"
-    elif args.match_demo is not None:
+        frame, written = search.write_constraint_results(
+            run,
+            spec.make(),
+            every,
+            rollouts,
+            out,
+            _slug(args.name) if args.name else stem,
+            label=args.constraint,
+            n=args.n,
+        )
+        _print_found(frame, written[0].with_suffix(""))
+        return 0
+    if args.match_demo is not None:
         from lfbd.trajectory_files import load_trajectory
 
         query_states = load_trajectory(args.match_demo, run.environment.state_dim)
@@ -515,33 +516,28 @@ def _cmd_search(args: argparse.Namespace) -> int:
         values = frame["log_likelihood"].to_numpy()
         label = str(getattr(run.encoder, "score_label", "score"))
     stem = write_search_results(out, _slug(args.name) if args.name else stem, frame)
-    if found is None:
-        found = search.trajectories(run, frame, environment) if len(frame) else []
     plot_search(
-        environment,
-        found,
+        run.environment,
+        search.trajectories(run, frame, run.environment) if len(frame) else [],
         out / f"{stem}.png",
         values=values,
         value_label=label,
         query=query_states,
         title=title,
     )
-    shown = [
-        c
-        for c in (
-            "index",
-            "objective",
-            "valid",
-            "log_likelihood",
-            "constraint_reward",
-            "distance",
-        )
-        if c in frame.columns
-    ]
+    _print_found(frame, out / stem)
+    return 0
+
+
+def _print_found(frame: Any, stem: Path) -> None:
+    """The first rows of a search's results and where they were written."""
+    import numpy as np
+
+    columns = ("index", "objective", "valid", "log_likelihood", "constraint_reward")
+    shown = [c for c in (*columns, "distance") if c in frame.columns]
     with np.printoptions(precision=4):
         print(frame[shown].head(20).to_string(index=False))
-    print(f"{len(frame)} elites; wrote {out / stem}.csv, .json and .png")
-    return 0
+    print(f"{len(frame)} elites; wrote {stem}.csv, .json and .png")
 
 
 def _slug(text: str) -> str:
@@ -552,9 +548,9 @@ def _slug(text: str) -> str:
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
-    from lfbd.analysis import analyse_run
+    from lfbd.steps import analyse
 
-    result = analyse_run(args.run_dir, allow_import_targets=args.allow_import_targets)
+    result = analyse(args.run_dir, allow_import_targets=args.allow_import_targets)
     print(json.dumps(_compact(result), indent=2))
     print(f"Wrote {Path(args.run_dir) / 'analysis.json'}")
     return 0
@@ -583,7 +579,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from lfbd.plots import plot
+    from lfbd.steps import plot
 
     for path in plot(args.run_dir, allow_import_targets=args.allow_import_targets):
         print(f"Wrote {path}")

@@ -14,20 +14,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
 
-from lfbd.run_folder import (
-    Run,
-    RunFolder,
-    atomic_path,
-    load_run,
-    resimulate,
-    write_plots,
-)
+from lfbd.run_folder import Run, atomic_path, resimulate
 
 if TYPE_CHECKING:
     from lfbd.envs import Environment
+    from lfbd.trajectories import TrajectoryBatch
 
 __all__ = [
-    "plot",
     "plot_archive_growth",
     "plot_run",
     "plot_search",
@@ -244,7 +237,7 @@ def plot_archive_growth(run: Run, path: str | Path) -> Path:
 
 def plot_search(
     environment: Environment,
-    trajectories: Sequence[np.ndarray],
+    trajectories: Sequence[np.ndarray] | TrajectoryBatch,
     path: str | Path,
     *,
     values: np.ndarray | None = None,
@@ -298,31 +291,3 @@ def plot_run(run: Run, folder: str | Path) -> list[Path]:
         plot_trajectories(run, folder / "trajectories.png"),
         plot_archive_growth(run, folder / "archive_growth.png"),
     ]
-
-
-def plot(
-    run: Run | str | Path,
-    folder: str | Path | None = None,
-    *,
-    allow_import_targets: bool = False,
-) -> list[Path]:
-    """What ``lfbd plot`` does: draws a run's plots (``lfbd.plot`` at the top level).
-
-    Args:
-        run: A run, or the path of its folder.
-        folder: Where to write them; default the run's own folder, whose
-            ``summary.json`` then records them as done.
-        allow_import_targets: Let the folder's config name ``"module:attr"`` import
-            targets (folders you made yourself only).
-
-    Returns:
-        The paths written.
-    """
-    if not isinstance(run, Run):
-        run = load_run(run, allow_import_targets=allow_import_targets)
-    if folder is not None:
-        return plot_run(run, folder)
-    if run.path is None:
-        raise ValueError("This run has no folder: pass the folder to plot into.")
-    with RunFolder.open(run.path) as held:
-        return write_plots(run, held.path)

@@ -18,7 +18,7 @@ archive.npz        the archive (lfbd.storage)
 metrics.csv        one row per iteration (the metrics-csv callback)
 summary.json       the run's figures; completed says whether the budget is
                    spent, pending which post-run steps are still to do
-analysis.json      written by lfbd analyse
+analysis.json      the analysis (also in summary.json)
 *.png              plots
 search/            lfbd search results, one stem per search
 checkpoints/       signed resumable state while the run is unfinished
@@ -78,15 +78,12 @@ __all__ = [
     "is_complete",
     "is_finished",
     "load_run",
-    "mark_done",
     "pack_run_folder",
     "read_summary",
     "resimulate",
     "unpack_run_folder",
-    "write_analysis",
     "write_config",
     "write_demos",
-    "write_plots",
     "write_search_outputs",
     "write_search_results",
     "write_summary",
@@ -496,38 +493,6 @@ def write_search_outputs(result: Run, path: Path) -> None:
     save_encoder(result.encoder, config.encoder.name, path, writer=atomic_path)
     # Written last: a run folder with a summary holds a whole search.
     write_summary(result.summary, path)
-
-
-def write_analysis(path: str | Path, analysis: dict[str, Any]) -> Path:
-    """Writes ``analysis.json`` and puts the analysis into ``summary.json``."""
-    path = Path(path)
-    target = path / "analysis.json"
-    atomic_write_text(target, json.dumps(analysis, indent=2) + "\n")
-    summary = read_summary(path)
-    if summary is not None:
-        summary["analysis"] = analysis
-        mark_done(summary, "analysis")
-        write_summary(summary, path)
-    return target
-
-
-def write_plots(run: Run, path: str | Path) -> list[Path]:
-    """Draws the run's plots into its folder and marks them done in the summary."""
-    from lfbd.plots import plot_run
-
-    path = Path(path)
-    written = plot_run(run, path)
-    summary = read_summary(path)
-    if summary is not None:
-        mark_done(summary, "plots")
-        write_summary(summary, path)
-    return written
-
-
-def mark_done(summary: dict[str, Any], step: str) -> None:
-    """Removes ``step`` from the summary's list of post-run steps still to do."""
-    if step in summary.get("pending", []):
-        summary["pending"] = [p for p in summary["pending"] if p != step]
 
 
 #: How deep a packed run folder's files may lie (``search/x.csv`` is 2).

@@ -17,7 +17,6 @@ until they are done, so an interruption there never loses the search.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import shutil
 import sys
@@ -57,9 +56,9 @@ from lfbd.run_folder import (
     write_config,
     write_demos,
     write_search_outputs,
-    write_search_results,
     write_summary,
 )
+from lfbd.steps import POST_RUN_STEPS
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 from lfbd.trajectory_files import load_demos
 
@@ -359,13 +358,9 @@ def _drive(
         path=path,
         demos=components.demos,
     )
-    pending = [
-        step
-        for step in ("constraints", "analysis", "plots")
-        if getattr(config, step) and (step != "plots" or path is not None)
-    ]
-    if interrupted:
-        pending = []  # the search itself is unfinished: resume first
+    steps = [] if interrupted else [s for s in POST_RUN_STEPS if s.wanted(result)]
+    # The search itself unfinished: nothing is pending, resume first.
+    pending = [step.name for step in steps]
     result.summary["pending"] = pending  # shrinks as the post-run steps finish
     # Wall time of this session's phases (the one place timing is kept; a resumed
     # run's earlier sessions are in wall_time_s only).
@@ -380,52 +375,25 @@ def _drive(
         interrupted_writing = False
     if interrupted:
         raise RunInterrupted(path)
-    step = "writing"
+    doing = "writing"
     try:
         if interrupted_writing:
             raise KeyboardInterrupt
-        if config.constraints:
-            step = "constraints"
+        for step in steps:
+            doing = step.name
             start = time.perf_counter()
-            result.summary["constraints"] = check_constraints(result, path)
-            pending.remove("constraints")
-            timing["constraints_s"] = time.perf_counter() - start
+            step.apply(result)
+            pending.remove(step.name)
+            timing[f"{step.name}_s"] = time.perf_counter() - start
             if path is not None:
                 write_summary(result.summary, path)
-        if config.analysis:
-            step = "analysis"
-            from lfbd.analysis import analyse
-
-            start = time.perf_counter()
-            result.summary["analysis"] = analyse(result)
-            pending.remove("analysis")
-            timing["analysis_s"] = time.perf_counter() - start
-            if path is not None:
-                write_summary(result.summary, path)
-        if config.plots and path is not None:
-            step = "plots"
-            start = time.perf_counter()
-            from lfbd.plots import plot_run
-
-            plot_run(result, path)
-            pending.remove("plots")
-            timing["plots_s"] = time.perf_counter() - start
-            write_summary(result.summary, path)
     except KeyboardInterrupt:
         if path is None:
-            raise RunInterrupted(None, f"Interrupted during the {step}.") from None
-        commands = {
-            "constraints": " && ".join(
-                f"lfbd search {path} --constraint '{json.dumps(c.model_dump())}'"
-                for c in config.constraints
-            ),
-            "analysis": f"lfbd analyse {path}",
-            "plots": f"lfbd plot {path}",
-        }
-        finish = " && ".join(commands[p] for p in pending)
+            raise RunInterrupted(None, f"Interrupted during the {doing}.") from None
+        finish = " && ".join(s.command(result) for s in steps if s.name in pending)
         raise RunInterrupted(
             path,
-            f"Interrupted during the {step}; the search is complete and saved in "
+            f"Interrupted during the {doing}; the search is complete and saved in "
             f"{path} (archive, encoder, metrics, summary)."
             + (f" Finish with: {finish}" if finish else ""),
         ) from None
@@ -434,70 +402,6 @@ def _drive(
         if not keep:
             shutil.rmtree(path / "checkpoints", ignore_errors=True)
     return result
-
-
-def check_constraints(run: Run, path: Path | None = None) -> dict[str, dict[str, int]]:
-    """Re-simulates every elite of ``run`` in each of its config's ``constraints``,
-    on an evaluator of the run's kind (its Ray workers, say).
-
-    With a run folder ``path``, each environment's valid elites are written as
-    ``search/constraint-<name>.csv`` / ``.json`` (and ``.png`` when the run
-    plots), as ``lfbd search RUN --constraint NAME`` writes them.
-
-    Returns:
-        Per environment (named by its registry name, ``-2``, ``-3``, ... for a
-        repeated one): ``elites`` re-simulated, ``valid_solutions`` valid there,
-        ``valid_in_both`` valid in the run's environment too, ``valid_only_there``
-        and ``valid_only_here``.
-    """
-    from lfbd import search
-
-    config = run.config
-    factory = plugins.load("evaluators", config.evaluator.name)
-    figures: dict[str, dict[str, int]] = {}
-    for section in config.constraints:
-        label, k = section.name, 2
-        while label in figures:
-            label, k = f"{section.name}-{k}", k + 1
-        spec = EnvironmentSpec(section.name, section.kwargs)
-        with factory(spec, **config.evaluator.kwargs) as evaluator:
-            frame, rollouts = search.resimulate_in(run, spec, evaluator=evaluator)
-        here = frame["valid"].to_numpy(dtype=bool)
-        there = frame["constraint_valid"].to_numpy(dtype=bool)
-        figures[label] = {
-            "elites": len(frame),
-            "valid_solutions": int(there.sum()),
-            "valid_in_both": int((here & there).sum()),
-            "valid_only_there": int((there & ~here).sum()),
-            "valid_only_here": int((here & ~there).sum()),
-        }
-        if path is None:
-            continue
-        found = search.valid_there(frame)
-        stem = write_search_results(path / "search", f"constraint-{label}", found)
-        if config.plots:
-            from lfbd.plots import plot_search, plot_transfer
-
-            order = frame.index.get_indexer(found.index)
-            valid_states = [rollouts.states[i] for i in order]
-            title = f"{len(found)} of {len(frame)} elites valid in {label}"
-            environment = spec.make()
-            plot_search(
-                environment,
-                valid_states,
-                path / "search" / f"{stem}.png",
-                values=found["constraint_reward"].to_numpy(),
-                value_label="reward there",
-                title=title,
-            )
-            plot_transfer(
-                run,
-                environment,
-                valid_states,
-                path / "search" / f"{stem}-side-by-side.png",
-                title=f"{config.name}: {title}",
-            )
-    return figures
 
 
 def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryBatch:

@@ -29,6 +29,7 @@ __all__ = [
     "as_environment",
     "by_constraint",
     "by_likelihood",
+    "check_constraints",
     "closest_to_demo",
     "code_distances",
     "constraint_spec",
@@ -37,6 +38,7 @@ __all__ = [
     "solutions",
     "trajectories",
     "valid_there",
+    "write_constraint_results",
 ]
 
 #: Distances between codes that [`closest_to_demo()`][lfbd.search.closest_to_demo]
@@ -209,6 +211,126 @@ def by_constraint(
     """
     frame, _ = resimulate_in(run, environment, evaluator=evaluator)
     return valid_there(frame)
+
+
+def write_constraint_results(
+    run: Run,
+    environment: Environment,
+    frame: pd.DataFrame,
+    rollouts: Rollouts,
+    folder: Path,
+    stem: str,
+    *,
+    label: str,
+    n: int | None = None,
+    plots: bool = True,
+    side_by_side: bool = False,
+) -> tuple[pd.DataFrame, list[Path]]:
+    """Writes what a constraint search found: the elites valid there as
+    ``<stem>.csv`` / ``.json`` in ``folder`` and, with ``plots``, their trajectories
+    there (``<stem>.png``; with ``side_by_side`` also beside the run's own,
+    ``<stem>-side-by-side.png``).
+
+    Args:
+        run: The run searched.
+        environment: The constraint environment (draws the plots' scene).
+        frame: [`resimulate_in()`][lfbd.search.resimulate_in]'s frame and ``rollouts``.
+        rollouts: The rollouts in ``frame``'s order.
+        folder: Where the files go (``RUN/search``).
+        stem: Their name; a free variant is taken when an earlier search used it.
+        label: The constraint's name in the plots' titles.
+        n: Keep the ``n`` best only (all by default).
+
+    Returns:
+        The valid elites written, best there first, and the files written.
+    """
+    from lfbd.plots import plot_search, plot_transfer
+    from lfbd.run_folder import write_search_results
+
+    found = valid_there(frame)
+    if n is not None:
+        found = found.head(n)
+    stem = write_search_results(folder, stem, found)
+    written = [folder / f"{stem}.csv", folder / f"{stem}.json"]
+    if not plots:
+        return found, written
+    states = [rollouts.states[i] for i in frame.index.get_indexer(found.index)]
+    title = f"{len(found)} of {len(frame)} elites valid in {label}"
+    written.append(
+        plot_search(
+            environment,
+            states,
+            folder / f"{stem}.png",
+            values=found["constraint_reward"].to_numpy(),
+            value_label="reward there",
+            title=title,
+        )
+    )
+    if side_by_side:
+        written.append(
+            plot_transfer(
+                run,
+                environment,
+                states,
+                folder / f"{stem}-side-by-side.png",
+                title=f"{run.config.name}: {title}",
+            )
+        )
+    return found, written
+
+
+def check_constraints(
+    run: Run, path: Path | None = None
+) -> tuple[dict[str, dict[str, int]], list[Path]]:
+    """Re-simulates every elite of ``run`` in each of its config's ``constraints``,
+    on an evaluator of the run's kind (its Ray workers, say): the ``constraints``
+    post-run step.
+
+    With a run folder ``path``, each environment's valid elites are written as
+    ``search/constraint-<name>.csv`` / ``.json`` (and ``.png`` when the run
+    plots), as ``lfbd search RUN --constraint NAME`` writes them.
+
+    Returns:
+        Per environment (named by its registry name, ``-2``, ``-3``, ... for a
+        repeated one): ``elites`` re-simulated, ``valid_solutions`` valid there,
+        ``valid_in_both`` valid in the run's environment too, ``valid_only_there``
+        and ``valid_only_here``; and the files written.
+    """
+    from lfbd import plugins
+
+    config = run.config
+    factory = plugins.load("evaluators", config.evaluator.name)
+    figures: dict[str, dict[str, int]] = {}
+    written: list[Path] = []
+    for section in config.constraints:
+        label, k = section.name, 2
+        while label in figures:
+            label, k = f"{section.name}-{k}", k + 1
+        spec = EnvironmentSpec(section.name, section.kwargs)
+        with factory(spec, **config.evaluator.kwargs) as evaluator:
+            frame, rollouts = resimulate_in(run, spec, evaluator=evaluator)
+        here = frame["valid"].to_numpy(dtype=bool)
+        there = frame["constraint_valid"].to_numpy(dtype=bool)
+        figures[label] = {
+            "elites": len(frame),
+            "valid_solutions": int(there.sum()),
+            "valid_in_both": int((here & there).sum()),
+            "valid_only_there": int((there & ~here).sum()),
+            "valid_only_here": int((here & ~there).sum()),
+        }
+        if path is not None:
+            written += write_constraint_results(
+                run,
+                spec.make() if config.plots else run.environment,
+                frame,
+                rollouts,
+                path / "search",
+                f"constraint-{label}",
+                label=label,
+                plots=config.plots,
+                side_by_side=True,
+            )[1]
+    return figures, written
 
 
 def valid_there(frame: pd.DataFrame) -> pd.DataFrame:

@@ -54,9 +54,12 @@ def test_overwrite_empties_the_folder_first(tmp_path):
     small_run(out)
     (out / "search").mkdir()
     (out / "search" / "old.csv").write_text("stale")
-    (out / "analysis.json").write_text("{}")
+    (out / "stale.txt").write_text("{}")
     result = small_run(out, experiment="planning-upper", overwrite=True)
-    assert not (out / "search").exists() and not (out / "analysis.json").exists()
+    assert not (out / "search").exists() and not (out / "stale.txt").exists()
+    # The new run's own analysis, not the old one's.
+    analysis = json.loads((out / "analysis.json").read_text())
+    assert analysis == result.summary["analysis"]
     assert lfbd.load_run(out).config.name == "planning-upper"
     assert result.summary["completed"] is True
 

@@ -1,0 +1,202 @@
+"""Post-run steps: what is done with a run once its search is saved.
+
+Each step is an object with one interface: a ``name`` (what ``summary.json`` lists in
+``pending`` until the step is done), whether a run wants it, what it does to the run
+(its figures go into ``run.summary``, its files into the run folder) and the command
+that does it on its own. ``lfbd run`` applies
+[`POST_RUN_STEPS`][lfbd.steps.POST_RUN_STEPS] in order after writing the search;
+``lfbd analyse`` and ``lfbd plot`` apply one of them to a saved run with
+[`apply_to_folder()`][lfbd.steps.apply_to_folder]. A new step is a subclass of
+[`Step`][lfbd.steps.Step] added to the tuple.
+"""
+
+from __future__ import annotations
+
+import abc
+import json
+from pathlib import Path
+from typing import Any, ClassVar
+
+from lfbd.run_folder import (
+    Run,
+    RunFolder,
+    atomic_write_text,
+    load_run,
+    read_summary,
+    write_summary,
+)
+
+__all__ = [
+    "POST_RUN_STEPS",
+    "AnalysisStep",
+    "ConstraintsStep",
+    "PlotsStep",
+    "Step",
+    "analyse",
+    "apply_to_folder",
+    "plot",
+]
+
+
+class Step(abc.ABC):
+    """One post-run step.
+
+    Attributes:
+        name: Its entry in ``summary.json``'s ``pending`` list, and its config flag
+            (``constraints``, ``analysis``, ``plots``).
+    """
+
+    name: ClassVar[str]
+
+    def wanted(self, run: Run) -> bool:
+        """Whether ``run``'s config asks for this step (default: its config key is
+        set; a step that only writes files also needs a run folder)."""
+        return bool(getattr(run.config, self.name))
+
+    @abc.abstractmethod
+    def apply(self, run: Run) -> list[Path]:
+        """Does the step: its figures into ``run.summary``, its files into
+        ``run.path`` when the run has a folder; returns the files written."""
+
+    @abc.abstractmethod
+    def command(self, run: Run) -> str:
+        """The shell command that does this step on the saved run (for the message
+        of a run interrupted before it)."""
+
+
+class ConstraintsStep(Step):
+    """Re-simulates every elite in each of the config's ``constraints``
+    (`lfbd.search.check_constraints()`)."""
+
+    name = "constraints"
+
+    def apply(self, run: Run) -> list[Path]:
+        from lfbd.search import check_constraints
+
+        run.summary["constraints"], written = check_constraints(run, run.path)
+        return written
+
+    def command(self, run: Run) -> str:
+        return " && ".join(
+            f"lfbd search {run.path} --constraint '{json.dumps(c.model_dump())}'"
+            for c in run.config.constraints
+        )
+
+
+class AnalysisStep(Step):
+    """Coverage, modes and the elites beyond the demonstrations
+    ([`lfbd.analysis.analyse()`][lfbd.analysis.analyse]), in ``summary.json`` and
+    ``analysis.json``."""
+
+    name = "analysis"
+
+    def apply(self, run: Run) -> list[Path]:
+        from lfbd.analysis import analyse
+
+        run.summary["analysis"] = analysis = analyse(run)
+        if run.path is None:
+            return []
+        target = run.path / "analysis.json"
+        atomic_write_text(target, json.dumps(analysis, indent=2) + "\n")
+        return [target]
+
+    def command(self, run: Run) -> str:
+        return f"lfbd analyse {run.path}"
+
+
+class PlotsStep(Step):
+    """The run's plots ([`lfbd.plots.plot_run()`][lfbd.plots.plot_run]), when it has a
+    folder to draw them into."""
+
+    name = "plots"
+
+    def wanted(self, run: Run) -> bool:
+        return run.path is not None and super().wanted(run)
+
+    def apply(self, run: Run) -> list[Path]:
+        from lfbd.plots import plot_run
+
+        return [] if run.path is None else plot_run(run, run.path)
+
+    def command(self, run: Run) -> str:
+        return f"lfbd plot {run.path}"
+
+
+#: The post-run steps in the order ``lfbd run`` applies them.
+POST_RUN_STEPS: tuple[Step, ...] = (ConstraintsStep(), AnalysisStep(), PlotsStep())
+
+
+def apply_to_folder(step: Step, run: Run) -> list[Path]:
+    """Applies ``step`` to a saved run, holding its folder, and records it done in
+    ``summary.json`` (what ``lfbd analyse`` and ``lfbd plot`` do).
+
+    Raises:
+        ValueError: The run has no folder.
+    """
+    if run.path is None:
+        raise ValueError(f"This run has no folder to write its {step.name} into.")
+    with RunFolder.open(run.path) as folder:
+        written = step.apply(run)
+        # Only a folder that holds a whole search has a summary (written last).
+        if read_summary(folder.path) is not None:
+            run.summary["pending"] = [
+                p for p in run.summary.get("pending", []) if p != step.name
+            ]
+            write_summary(run.summary, folder.path)
+    return written
+
+
+def _loaded(run: Run | str | Path, allow_import_targets: bool) -> Run:
+    if isinstance(run, Run):
+        return run
+    return load_run(run, allow_import_targets=allow_import_targets)
+
+
+def analyse(
+    run: Run | str | Path, *, allow_import_targets: bool = False
+) -> dict[str, Any]:
+    """What ``lfbd analyse`` does (``lfbd.analyse`` at the top level): the
+    [`AnalysisStep`][lfbd.steps.AnalysisStep], written into the run's folder when
+    it has one.
+
+    Args:
+        run: A run, or the path of its folder.
+        allow_import_targets: Let the folder's config name ``"module:attr"`` import
+            targets (folders you made yourself only).
+
+    Returns:
+        The analysis (see [`lfbd.analysis`](analysis.md)).
+    """
+    run = _loaded(run, allow_import_targets)
+    step = AnalysisStep()
+    if run.path is None:
+        step.apply(run)
+    else:
+        apply_to_folder(step, run)
+    return run.summary["analysis"]
+
+
+def plot(
+    run: Run | str | Path,
+    folder: str | Path | None = None,
+    *,
+    allow_import_targets: bool = False,
+) -> list[Path]:
+    """What ``lfbd plot`` does (``lfbd.plot`` at the top level): the run's plots.
+
+    Args:
+        run: A run, or the path of its folder.
+        folder: Where to draw them; default the run's own folder, whose
+            ``summary.json`` then records them as done.
+        allow_import_targets: Let the folder's config name ``"module:attr"`` import
+            targets (folders you made yourself only).
+
+    Returns:
+        The paths written.
+    """
+    from lfbd.plots import plot_run
+
+    run = _loaded(run, allow_import_targets)
+    if folder is not None:
+        return plot_run(run, folder)
+    return apply_to_folder(PlotsStep(), run)
