@@ -16,17 +16,27 @@ and each checked valid: the arm follows it without touching the cube or the tabl
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from lfbd.trajectories import TrajectoryBatch
 
-if TYPE_CHECKING:
-    from lfbd_franka._environment import FrankaEnvironment
-
 __all__ = ["human_like_demos"]
+
+
+class _Scene(Protocol):
+    """What the demonstrations need of the arm's environment: the table's layout
+    (``(2,)`` arrays, metres) and the validity of a batch of pointer paths."""
+
+    cube_half_extents: np.ndarray
+    cube_center: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+
+    def validate_states(self, batch: TrajectoryBatch) -> np.ndarray: ...
+
 
 MIN_LENGTH, MAX_LENGTH = 240, 726
 
@@ -37,7 +47,7 @@ def _minimum_jerk(n: int) -> np.ndarray:
     return 10 * tau**3 - 15 * tau**4 + 6 * tau**5
 
 
-def _one(env: FrankaEnvironment, side: int, rng: np.random.Generator) -> np.ndarray:
+def _one(env: _Scene, side: int, rng: np.random.Generator) -> np.ndarray:
     hx = env.cube_half_extents[0]
     clearance = rng.uniform(0.12, 0.2)
     beside = env.cube_center + np.array([side * (hx + clearance), rng.normal(0, 0.02)])
@@ -69,7 +79,7 @@ def _one(env: FrankaEnvironment, side: int, rng: np.random.Generator) -> np.ndar
     return path + tremor
 
 
-def human_like_demos(env: FrankaEnvironment, n: int, seed: int) -> TrajectoryBatch:
+def human_like_demos(env: _Scene, n: int, seed: int) -> TrajectoryBatch:
     """``n`` valid demonstrations, alternately far and near side, seeded."""
     rng = np.random.default_rng(seed)
     demos: list[np.ndarray] = []

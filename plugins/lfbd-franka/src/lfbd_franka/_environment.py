@@ -11,6 +11,7 @@ from pydantic import Field
 
 from lfbd.envs import Environment, Rollouts, clamped_bspline_basis
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+from lfbd_franka._demos import human_like_demos
 from lfbd_franka._scene import TABLE_TOP, FrankaScene
 
 __all__ = ["FrankaEnvironment"]
@@ -211,8 +212,6 @@ class FrankaEnvironment(Environment):
         """``n_demos`` human-like pointer paths around the cube, half on each side,
         of 240 to 726 states (seeded; computed once per environment)."""
         if self._demos is None:
-            from lfbd_franka._demos import human_like_demos
-
             self._demos = human_like_demos(self, self.n_demos, self.demo_seed)
         return self._demos
 
