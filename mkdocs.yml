@@ -58,7 +58,7 @@ nav:
       - lfbd.search: reference/search.md
       - lfbd.analysis: reference/analysis.md
       - lfbd.plots: reference/plots.md
-      - lfbd.ablation: reference/ablation.md
+      - lfbd.ablation and the sweep: reference/ablation.md
       - lfbd.testing: reference/testing.md
       - lfbd.plugins: reference/plugins.md
       - lfbd_vae and lfbd.export: reference/vae.md

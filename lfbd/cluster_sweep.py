@@ -36,10 +36,10 @@ from __future__ import annotations
 import shutil
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lfbd.ablation import PlannedRun, execute, first_columns, limit_threads
 from lfbd.callbacks import Callback, RunContext
 from lfbd.checkpoints import countersign, list_checkpoints, signed_by_you
 from lfbd.config import ExperimentConfig, load_config
@@ -49,8 +49,16 @@ from lfbd.run_folder import (
     pack_run_folder,
     unpack_run_folder,
 )
+from lfbd.sweep import (
+    PlannedRun,
+    Sweep,
+    execute,
+    first_columns,
+    limit_threads,
+    resolve,
+)
 
-__all__ = ["run_on_cluster", "task_options"]
+__all__ = ["RayCluster", "run_on_cluster", "task_options"]
 
 #: The files a resumable snapshot of a run folder holds besides its checkpoint.
 _SNAPSHOT_FILES = ("config.yaml", "demos.npz")
@@ -256,7 +264,7 @@ def run_on_cluster(
     Args:
         runs: ``(position in the sweep, planned run)`` pairs.
         resolve: A run's resolved config, or its results row when it cannot run
-            ([`lfbd.ablation.resolve()`][lfbd.ablation.resolve]); called just before the
+            ([`lfbd.sweep.resolve()`][lfbd.sweep.resolve]); called just before the
             run is submitted, so that the first runs start while the rest are resolved.
         total: The sweep's number of runs (for the log).
         address: ``"local"`` (an embedded cluster of ``parallel`` CPUs, shut down at
@@ -333,6 +341,46 @@ def run_on_cluster(
     finally:
         if owns:
             ray.shutdown()
+
+
+@dataclass(frozen=True)
+class RayCluster:
+    """The sweep executor that runs each (cell, seed) as a Ray task (see the module
+    docstring), asking for the sweep's ``resources_per_run`` and retrying up to its
+    ``max_retries`` times when a node is lost.
+
+    Attributes:
+        address: ``"local"`` (an embedded cluster of ``parallel`` CPUs) or a
+            cluster's address, as for
+            [`run_on_cluster()`][lfbd.cluster_sweep.run_on_cluster].
+        parallel: CPUs of an embedded cluster.
+    """
+
+    address: str
+    parallel: int = 1
+
+    def run(
+        self,
+        sweep: Sweep,
+        runs: Sequence[tuple[int, PlannedRun]],
+        *,
+        overrides: Sequence[str],
+        allow_import_targets: bool,
+        total: int,
+        log: Callable[[str], None],
+    ) -> dict[int, dict[str, Any]]:
+        """See `lfbd.sweep_executors.SweepExecutor.run()`."""
+        return run_on_cluster(
+            runs,
+            lambda planned: resolve(sweep, planned, overrides, allow_import_targets),
+            total=total,
+            address=self.address,
+            parallel=self.parallel,
+            resources=sweep.resources_per_run,
+            max_retries=sweep.max_retries,
+            log=log,
+            allow_import_targets=allow_import_targets,
+        )
 
 
 def _placeable(
