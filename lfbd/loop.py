@@ -208,6 +208,7 @@ class RunState:
         last = self.rows[-1] if self.rows else {}
         stats = self.archive.stats
         fitted = encoder.fitted_summary()
+        regions = encoder.state_regions()
         return {
             "name": config.name,
             "seed": config.seed,
@@ -217,7 +218,7 @@ class RunState:
             "qd_score": float(stats.qd_score),
             "coverage": float(stats.coverage),
             "best_reward": last.get("best_reward", float("nan")),
-            "n_components": int(getattr(encoder, "n_components_", 0)) or None,
+            "n_components": len(regions[0]) if regions is not None else None,
             "code_dim": encoder.measure_space.dim,
             **({"encoder": fitted} if fitted else {}),
             "completed": self.done(config),

@@ -153,15 +153,15 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
 
 
 def _draw_mixture(ax, encoder) -> int:
-    """Draws the 2-sigma ellipse of every mixture component in the first two state
-    dimensions (the paper's Fig. 14), for encoders with a fitted mixture; returns
-    how many were drawn."""
+    """Draws the 2-sigma ellipse of every state region of the encoder
+    (``Encoder.state_regions``: a mixture's components, the paper's Fig. 14) in
+    the first two state dimensions; returns how many were drawn."""
     from matplotlib.patches import Ellipse
 
-    if not hasattr(encoder, "component_means") or not hasattr(encoder, "gmm_"):
+    regions = encoder.state_regions()
+    if regions is None:
         return 0
-    means = encoder.component_means()[:, :2]
-    covariances = encoder.component_covariances()[:, :2, :2]
+    means, covariances = regions[0][:, :2], regions[1][:, :2, :2]
     for mean, covariance in zip(means, covariances, strict=True):
         variances, axes = np.linalg.eigh(covariance)
         angle = np.degrees(np.arctan2(axes[1, 1], axes[0, 1]))

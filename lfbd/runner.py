@@ -25,8 +25,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
-
 from lfbd import plugins
 from lfbd.callbacks import (
     Callback,
@@ -43,7 +41,7 @@ from lfbd.checkpoints import (
 )
 from lfbd.config import ConfigError, ExperimentConfig, load_config
 from lfbd.envs import Environment, EnvironmentSpec
-from lfbd.loop import METRIC_COLUMNS, Clock, Components, RunState, iterate
+from lfbd.loop import Clock, Components, RunState, iterate
 from lfbd.overrides import Override
 from lfbd.run_folder import (
     EXTRA_FIELDS,
@@ -348,16 +346,7 @@ def _drive(
             components.evaluator.close()
     interrupted = context.interrupted
     timing["search_s"] = time.perf_counter() - search_start
-    result = Run(
-        config=config,
-        environment=components.environment,
-        encoder=components.encoder,
-        archive=state.archive,
-        metrics=pd.DataFrame(state.rows, columns=METRIC_COLUMNS),
-        summary=state.summary(components),
-        path=path,
-        demos=components.demos,
-    )
+    result = context.as_run()
     steps = [] if interrupted else [s for s in POST_RUN_STEPS if s.wanted(result)]
     # The search itself unfinished: nothing is pending, resume first.
     pending = [step.name for step in steps]

@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lfbd.loop import Components, RunState
+from lfbd.loop import METRIC_COLUMNS, Components, RunState
+from lfbd.run_folder import Run
 
 __all__ = ["Callback", "RunContext"]
 
@@ -33,6 +34,22 @@ class RunContext:
     stop_requested: bool = False
     interrupted: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def as_run(self) -> Run:
+        """The run as it stands: a [`Run`][lfbd.Run] of the archive, metrics and
+        summary so far (what ``lfbd run`` returns once the search ends)."""
+        import pandas as pd
+
+        return Run(
+            config=self.components.config,
+            environment=self.components.environment,
+            encoder=self.components.encoder,
+            archive=self.state.archive,
+            metrics=pd.DataFrame(self.state.rows, columns=METRIC_COLUMNS),
+            summary=self.state.summary(self.components),
+            path=self.path,
+            demos=self.components.demos,
+        )
 
 
 class Callback:

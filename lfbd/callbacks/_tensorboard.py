@@ -49,21 +49,9 @@ class TensorBoardLogger(Callback):
             return
         if self.figure and not run.interrupted and len(run.state.archive):
             from lfbd.plots import trajectory_figure
-            from lfbd.run_folder import Run
 
-            components = run.components
-            snapshot = Run(
-                config=components.config,
-                environment=components.environment,
-                encoder=components.encoder,
-                archive=run.state.archive,
-                metrics=None,
-                summary={},
-                path=run.path,
-                demos=components.demos,
-            )
             self._writer.add_figure(
-                "trajectories", trajectory_figure(snapshot), run.state.evaluations
+                "trajectories", trajectory_figure(run.as_run()), run.state.evaluations
             )
         self._writer.close()
         self._writer = None

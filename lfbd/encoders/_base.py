@@ -71,6 +71,14 @@ class Encoder(BaseEstimator, abc.ABC):
             ``(...)`` non-negative distances, 0 for equal codes.
         """
 
+    def state_regions(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The regions of the state space whose visits the codes count, for plots
+        and summaries: ``(K, d)`` centres and ``(K, d, d)`` covariances in state
+        units, or None for an encoder without such regions (the default). The
+        mixture encoders give their components (drawn as ellipses, Fig. 14; K is
+        the summary's ``n_components``)."""
+        return None
+
     def fitted_summary(self) -> dict[str, Any]:
         """Figures of the fitted encoder worth keeping in a run's ``summary.json``
         (under ``"encoder"``), e.g. how many latent dimensions a VAE uses.

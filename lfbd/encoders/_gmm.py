@@ -236,6 +236,10 @@ class GMMEncoderBase(Encoder):
             return batch
         return TrajectoryBatch(scaler.transform(batch.states), batch.offsets)
 
+    def state_regions(self) -> tuple[np.ndarray, np.ndarray]:
+        """The fitted components' means and covariances, in state units."""
+        return self.component_means(), self.component_covariances()
+
     def component_means(self) -> np.ndarray:
         """``(k, d)`` mean of every fitted mixture component, in state units."""
         check_is_fitted(self, "gmm_")
