@@ -60,6 +60,28 @@ def _build_parser() -> argparse.ArgumentParser:
         "registered plugins (only for files you wrote yourself: importing runs code)",
     )
 
+    _add_run(commands, trusting)
+    _add_render(commands, trusting)
+    _add_search(commands, trusting)
+    _add_run_folder_outputs(commands, trusting)
+    _add_ablate(commands, trusting)
+    _add_reproduce(commands)
+    _add_convert(commands)
+    commands.add_parser("plugins", help="list every plugin name and its distribution")
+    commands.add_parser("experiments", help="list the shipped experiment configs")
+    for name, distribution in plugins.available("commands").items():
+        if name in commands.choices:  # a plugin cannot replace a core command
+            continue
+        commands.add_parser(
+            name,
+            help=f"(from {distribution}) run `lfbd {name} --help` for its options",
+            add_help=False,
+        )
+    return parser
+
+
+def _add_run(commands: Any, trusting: argparse.ArgumentParser) -> None:
+    """``lfbd run``: one experiment, or the continuation of one."""
     run = commands.add_parser("run", help="run one experiment", parents=[trusting])
     run.add_argument(
         "config",
@@ -116,6 +138,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "instead of starting an embedded one (sets evaluator.name=ray)",
     )
 
+
+def _add_render(commands: Any, trusting: argparse.ArgumentParser) -> None:
+    """``lfbd render``: a GIF of one elite."""
     render = commands.add_parser(
         "render", help="write a GIF of one elite's rollout", parents=[trusting]
     )
@@ -142,6 +167,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     render.add_argument("--fps", type=float, default=10.0)
 
+
+def _add_search(commands: Any, trusting: argparse.ArgumentParser) -> None:
+    """``lfbd search``: the post-hoc searches (Alg. 3)."""
     search = commands.add_parser(
         "search", help="post-hoc search over a run's archive", parents=[trusting]
     )
@@ -205,6 +233,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "of in this process",
     )
 
+
+def _add_run_folder_outputs(commands: Any, trusting: argparse.ArgumentParser) -> None:
+    """``lfbd analyse``, ``lfbd plot`` and ``lfbd export``: a saved run's outputs."""
     analyse = commands.add_parser(
         "analyse",
         help="demonstration coverage and modes of a run's archive",
@@ -239,6 +270,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "datasets folder (default RUN/export/minari)",
     )
 
+
+def _add_ablate(commands: Any, trusting: argparse.ArgumentParser) -> None:
+    """``lfbd ablate``: a sweep."""
     ablate = commands.add_parser(
         "ablate", help="run every (cell, seed) of a sweep", parents=[trusting]
     )
@@ -276,6 +310,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "--dry-run", action="store_true", help="list the runs without running them"
     )
 
+
+def _add_reproduce(commands: Any) -> None:
+    """``lfbd reproduce``: the paper's findings as checks."""
     repro = commands.add_parser(
         "reproduce",
         help="run the experiments behind the paper's findings and check each "
@@ -314,6 +351,9 @@ def _build_parser() -> argparse.ArgumentParser:
         help="run on the Ray cluster at ADDR, as lfbd ablate --ray-address",
     )
 
+
+def _add_convert(commands: Any) -> None:
+    """``lfbd convert-run``: an old run folder's pickled encoder to JSON."""
     convert = commands.add_parser(
         "convert-run",
         help="rewrite the pickled encoder of a run folder from an older lfbd",
@@ -324,18 +364,6 @@ def _build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="required: you vouch that you made this folder (unpickling can run code)",
     )
-
-    commands.add_parser("plugins", help="list every plugin name and its distribution")
-    commands.add_parser("experiments", help="list the shipped experiment configs")
-    for name, distribution in plugins.available("commands").items():
-        if name in commands.choices:  # a plugin cannot replace a core command
-            continue
-        commands.add_parser(
-            name,
-            help=f"(from {distribution}) run `lfbd {name} --help` for its options",
-            add_help=False,
-        )
-    return parser
 
 
 def _compact(value):
