@@ -56,6 +56,7 @@ nav:
       - lfbd.evaluators: reference/evaluators.md
       - lfbd.callbacks: reference/callbacks.md
       - lfbd.search: reference/search.md
+      - lfbd.layout and lfbd.steps: reference/run-folder.md
       - lfbd.analysis: reference/analysis.md
       - lfbd.plots: reference/plots.md
       - lfbd.ablation and the sweep: reference/ablation.md

@@ -35,6 +35,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from lfbd.layout import RunLayout
+
 __all__ = [
     "CheckpointError",
     "CheckpointSignatureError",
@@ -48,7 +50,7 @@ __all__ = [
 
 _MAGIC = b"lfbd-checkpoint"
 _FORMAT = b"3"
-_NAME = re.compile(r"checkpoint-(\d+)\.pkl")
+_NAME = re.compile(RunLayout.CHECKPOINT_REGEX)
 
 
 class CheckpointError(RuntimeError):
@@ -144,7 +146,7 @@ def write_checkpoint(
     folder.mkdir(parents=True, exist_ok=True)
     payload = zlib.compress(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL), 1)
     header = _signed_header(hashlib.sha256(payload).hexdigest(), identity)
-    path = folder / f"checkpoint-{iteration:07d}.pkl"
+    path = folder / RunLayout.CHECKPOINT_PATTERN.format(iteration=iteration)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as handle:
         handle.write(header + b"\n")

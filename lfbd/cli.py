@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from lfbd import plugins
+from lfbd.layout import RunLayout
 
 __all__ = ["main"]
 
@@ -488,7 +489,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be at least 1, got {args.workers}.")
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
-    out = Path(args.out) if args.out else Path(args.run_dir) / "search"
+    out = Path(args.out) if args.out else RunLayout(args.run_dir).search
     query_states = None
     if args.constraint is not None:
         from lfbd.evaluators import RayEvaluator
@@ -580,7 +581,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 
     result = analyse(args.run_dir, allow_import_targets=args.allow_import_targets)
     print(json.dumps(_compact(result), indent=2))
-    print(f"Wrote {Path(args.run_dir) / 'analysis.json'}")
+    print(f"Wrote {RunLayout(args.run_dir).analysis}")
     return 0
 
 
@@ -591,14 +592,14 @@ def _cmd_export(args: argparse.Namespace) -> int:
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     with RunFolder.open(args.run_dir) as folder:
         if args.format == "minari":
-            where = Path(args.out) if args.out else folder.path / "export" / "minari"
+            where = Path(args.out) if args.out else folder.layout.export_minari
             dataset_id = write_minari(run, where, valid_only=args.valid_only)
             print(
                 f"Wrote Minari dataset {dataset_id!r} under {where}; load it with "
                 f"MINARI_DATASETS_PATH={where} and minari.load_dataset({dataset_id!r})"
             )
             return 0
-        default = folder.path / "export" / "archive-dataset.npz"
+        default = folder.layout.export_dataset
         path = write_dataset(
             run, Path(args.out) if args.out else default, valid_only=args.valid_only
         )

@@ -43,6 +43,7 @@ from typing import Any
 from lfbd.callbacks import Callback, RunContext
 from lfbd.checkpoints import countersign, list_checkpoints, signed_by_you
 from lfbd.config import ExperimentConfig, load_config
+from lfbd.layout import RunLayout
 from lfbd.run_folder import (
     RunFolder,
     atomic_write_bytes,
@@ -61,7 +62,7 @@ from lfbd.sweep import (
 __all__ = ["RayCluster", "run_on_cluster", "task_options"]
 
 #: The files a resumable snapshot of a run folder holds besides its checkpoint.
-_SNAPSHOT_FILES = ("config.yaml", "demos.npz")
+_SNAPSHOT_FILES = (RunLayout.CONFIG, RunLayout.DEMOS)
 #: How often the driver looks for news from the tasks while it waits, seconds.
 _POLL_S = 0.5
 
@@ -88,7 +89,7 @@ class _SnapshotStore:
         holds a checkpoint of the run's config ``identity`` signed with this user's
         key."""
         path = Path(folder)
-        newest = list_checkpoints(path / "checkpoints")
+        newest = list_checkpoints(RunLayout(path).checkpoints)
         if not newest:
             return None
         if not signed_by_you(newest[0], identity=identity):
@@ -109,12 +110,12 @@ class _SnapshotStore:
             self._fresh.add(key)
         for name, data in files.items():
             if name.startswith("checkpoints/"):
-                target = path / "checkpoints" / Path(name).name
+                target = RunLayout(path).checkpoints / Path(name).name
                 target.parent.mkdir(exist_ok=True)
                 atomic_write_bytes(target, countersign(data, f"{key} {name}"))
             elif name in _SNAPSHOT_FILES:
                 atomic_write_bytes(path / name, data)
-        for old in list_checkpoints(path / "checkpoints")[2:]:
+        for old in list_checkpoints(RunLayout(path).checkpoints)[2:]:
             old.unlink(missing_ok=True)
         checkpoint = next(n for n in files if n.startswith("checkpoints/"))
         self.news.append((key, f"checkpoint {Path(checkpoint).stem} kept"))
@@ -139,7 +140,7 @@ class _ShipCheckpoints(Callback):
     def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
         if run.path is None:
             return
-        newest = list_checkpoints(run.path / "checkpoints")
+        newest = list_checkpoints(RunLayout(run.path).checkpoints)
         if not newest or newest[0].name == self.sent:
             return
         import ray

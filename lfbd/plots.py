@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
 
+from lfbd.layout import RunLayout
 from lfbd.run_folder import Run, atomic_path, resimulate
 
 if TYPE_CHECKING:
@@ -288,6 +289,6 @@ def plot_run(run: Run, folder: str | Path) -> list[Path]:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     return [
-        plot_trajectories(run, folder / "trajectories.png"),
-        plot_archive_growth(run, folder / "archive_growth.png"),
+        plot_trajectories(run, RunLayout(folder).trajectories_plot),
+        plot_archive_growth(run, RunLayout(folder).archive_growth_plot),
     ]

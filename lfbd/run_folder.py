@@ -1,28 +1,11 @@
-"""The run folder: its layout, and the only code that writes or reads run files.
+"""The run folder: created, locked, written and read back.
 
 Created safely, locked while written, every file replaced atomically; [`Run`][lfbd.Run]
 is a run in memory and [`load_run()`][lfbd.load_run] reads one back without running any
 code.
 
-Layout of ``runs/<name>/``:
-
-```text
-.lfbd-run          marker: this folder was made by lfbd (JSON: lfbd version)
-.lfbd.lock         held (filelock) while a run writes the folder
-.lfbd.lock.owner   host and PID of the holder, for the message a second run gets
-config.yaml        the fully resolved config
-demos.npz          the demonstrations the encoder was fitted on
-encoder.json       the fitted encoder: registry name, parameters, JSON state
-encoder.npz        ... and its arrays (lfbd.encoders.save_encoder)
-archive.npz        the archive (lfbd.storage)
-metrics.csv        one row per iteration (the metrics-csv callback)
-summary.json       the run's figures; completed says whether the budget is
-                   spent, pending which post-run steps are still to do
-analysis.json      the analysis (also in summary.json)
-*.png              plots
-search/            lfbd search results, one stem per search
-checkpoints/       signed resumable state while the run is unfinished
-```
+The files of ``runs/<name>/`` are named by [`RunLayout`][lfbd.layout.RunLayout]
+(`lfbd.layout`), the one module that spells them.
 
 Rules a user can rely on:
 
@@ -58,6 +41,7 @@ from ribs.archives import ArchiveBase
 from lfbd.config import ExperimentConfig, load_config
 from lfbd.encoders import Encoder, EncoderFileError, load_encoder, save_encoder
 from lfbd.envs import Environment, EnvironmentSpec, Rollouts
+from lfbd.layout import RunLayout
 from lfbd.storage import load_archive, save_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
@@ -89,10 +73,10 @@ __all__ = [
     "write_summary",
 ]
 
-MARKER_NAME = ".lfbd-run"
-LOCK_NAME = ".lfbd.lock"
-_OWNER_NAME = LOCK_NAME + ".owner"
-_BOOKKEEPING = {MARKER_NAME, LOCK_NAME, _OWNER_NAME}
+MARKER_NAME = RunLayout.MARKER
+LOCK_NAME = RunLayout.LOCK
+_OWNER_NAME = RunLayout.LOCK_OWNER
+_BOOKKEEPING = RunLayout.BOOKKEEPING
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
@@ -161,6 +145,7 @@ class RunFolder:
         self, path: Path, lock: filelock.BaseFileLock, *, created: bool = False
     ) -> None:
         self.path = path
+        self.layout = RunLayout(path)
         self._lock = lock
         self._created = created
 
@@ -197,7 +182,7 @@ class RunFolder:
                     )
                 folder._empty(leftovers)
             atomic_write_text(
-                path / MARKER_NAME, json.dumps({"lfbd_version": _version()}) + "\n"
+                RunLayout(path).marker, json.dumps({"lfbd_version": _version()}) + "\n"
             )
         except BaseException:
             folder.release()
@@ -213,7 +198,7 @@ class RunFolder:
                 another run holds it.
         """
         path = Path(path)
-        if not (path / "config.yaml").is_file():
+        if not RunLayout(path).config.is_file():
             raise RunFolderError(
                 f"{str(path)!r} is not an lfbd run folder: no config.yaml."
             )
@@ -221,7 +206,7 @@ class RunFolder:
 
     @classmethod
     def _acquire(cls, path: Path) -> RunFolder:
-        lock = filelock.FileLock(str(path / LOCK_NAME), timeout=0)
+        lock = filelock.FileLock(str(RunLayout(path).lock), timeout=0)
         try:
             lock.acquire()
         except filelock.Timeout:
@@ -236,7 +221,8 @@ class RunFolder:
             ) from error
         try:
             atomic_write_text(
-                path / _OWNER_NAME, f"host {socket.gethostname()}, PID {os.getpid()}\n"
+                RunLayout(path).lock_owner,
+                f"host {socket.gethostname()}, PID {os.getpid()}\n",
             )
         except OSError as error:
             lock.release()
@@ -249,7 +235,7 @@ class RunFolder:
         """Releases the lock (idempotent)."""
         if self._lock.is_locked:
             with contextlib.suppress(OSError):
-                (self.path / _OWNER_NAME).unlink(missing_ok=True)
+                self.layout.lock_owner.unlink(missing_ok=True)
             self._lock.release()
 
     def discard(self) -> None:
@@ -259,9 +245,9 @@ class RunFolder:
         if self.contents():
             self.release()
             return
-        (self.path / MARKER_NAME).unlink(missing_ok=True)
+        self.layout.marker.unlink(missing_ok=True)
         self.release()
-        (self.path / LOCK_NAME).unlink(missing_ok=True)
+        self.layout.lock.unlink(missing_ok=True)
         if self._created:
             with contextlib.suppress(OSError):
                 self.path.rmdir()
@@ -281,22 +267,24 @@ class RunFolder:
     def made_by_lfbd(self) -> bool:
         """Whether the folder holds an lfbd run (its marker, or the config and
         archive or checkpoints of a run from before the marker existed)."""
-        if (self.path / MARKER_NAME).is_file():
+        if self.layout.marker.is_file():
             return True
-        config = (self.path / "config.yaml").is_file()
+        config = self.layout.config.is_file()
         return config and any(
-            (self.path / name).exists() for name in ("archive.npz", "checkpoints")
+            path.exists() for path in (self.layout.archive, self.layout.checkpoints)
         )
 
     def _occupied_message(self, leftovers: list[Path]) -> str:
         where = str(self.path)
-        summary = self.path / "summary.json"
+        summary = self.layout.summary
         finished = False
         if summary.is_file():
             with contextlib.suppress(ValueError, OSError):
                 finished = json.loads(summary.read_text()).get("completed") is True
-        checkpoints = self.path / "checkpoints"
-        resumable = checkpoints.is_dir() and any(checkpoints.glob("checkpoint-*.pkl"))
+        checkpoints = self.layout.checkpoints
+        resumable = checkpoints.is_dir() and any(
+            checkpoints.glob(RunLayout.CHECKPOINT_GLOB)
+        )
         if finished:
             state = "a finished run"
         elif resumable:
@@ -340,7 +328,7 @@ def _make_folder(path: Path) -> bool:
 
 def _owner(path: Path) -> str:
     try:
-        return (path / _OWNER_NAME).read_text().strip() or "owner unknown"
+        return RunLayout(path).lock_owner.read_text().strip() or "owner unknown"
     except OSError:
         return "owner unknown"
 
@@ -427,7 +415,7 @@ class Run:
 
 def read_summary(path: str | Path) -> dict[str, Any] | None:
     """The run's ``summary.json``, or None when it has none or it is not JSON."""
-    summary = Path(path) / "summary.json"
+    summary = RunLayout(Path(path)).summary
     if not summary.is_file():
         return None
     try:
@@ -453,7 +441,7 @@ def is_complete(path: str | Path) -> bool:
     ``completed``)."""
     path = Path(path)
     try:
-        return json.loads((path / "summary.json").read_text()).get("completed") is True
+        return json.loads(RunLayout(path).summary.read_text()).get("completed") is True
     except (OSError, ValueError, AttributeError):
         return False
 
@@ -467,13 +455,13 @@ def write_demos(demos: TrajectoryBatch, path: Path) -> None:
 
 def write_config(config: ExperimentConfig, path: Path) -> None:
     atomic_write_text(
-        path / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False)
+        RunLayout(path).config, yaml.safe_dump(config.to_dict(), sort_keys=False)
     )
 
 
 def write_summary(summary: dict[str, Any], path: Path) -> None:
     """Writes ``summary.json`` into the run folder ``path`` atomically."""
-    atomic_write_text(path / "summary.json", json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(RunLayout(path).summary, json.dumps(summary, indent=2) + "\n")
 
 
 def write_search_outputs(result: Run, path: Path) -> None:
@@ -481,7 +469,7 @@ def write_search_outputs(result: Run, path: Path) -> None:
     (``metrics.csv`` is the ``metrics-csv`` callback's)."""
     config = result.config
     save_archive(
-        path / "archive.npz",
+        RunLayout(path).archive,
         result.archive,
         archive_type=config.archive.name,
         archive_kwargs=config.archive.kwargs,
@@ -513,7 +501,7 @@ def pack_run_folder(path: str | Path, *, checkpoints: bool = False) -> dict[str,
             continue
         if relative.name in (LOCK_NAME, _OWNER_NAME) or relative.name.endswith(".tmp"):
             continue
-        if relative.parts[0] == "checkpoints" and not checkpoints:
+        if relative.parts[0] == RunLayout.CHECKPOINTS and not checkpoints:
             continue
         if len(relative.parts) <= _PACK_DEPTH:
             files[relative.as_posix()] = entry.read_bytes()
@@ -598,25 +586,24 @@ def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
         lfbd.config.ConfigError: ``config.yaml`` is not a valid config.
     """
     path = Path(path)
-    if not (path / "config.yaml").is_file():
+    layout = RunLayout(path)
+    if not layout.config.is_file():
         raise FileNotFoundError(
             f"{str(path)!r} is not an lfbd run folder: no config.yaml."
         )
-    if not (path / "encoder.json").is_file() and (path / "encoder.pkl").is_file():
+    if not layout.encoder_json.is_file() and layout.legacy_encoder.is_file():
         raise RunFolderError(
             f"{str(path)!r} was written by an older lfbd that saved its encoder as a "
             "pickle (encoder.pkl), which can run arbitrary code when opened, so lfbd "
             "no longer opens it. If you made this folder yourself, convert it with: "
             f"lfbd convert-run {path} --trust-pickle"
         )
-    for name in ("archive.npz", "encoder.json"):
-        if not (path / name).is_file():
+    for required in (layout.archive, layout.encoder_json):
+        if not required.is_file():
             raise FileNotFoundError(
-                f"{str(path)!r} is not an lfbd run folder: no {name}."
+                f"{str(path)!r} is not an lfbd run folder: no {required.name}."
             )
-    config = load_config(
-        path / "config.yaml", allow_import_targets=allow_import_targets
-    )
+    config = load_config(layout.config, allow_import_targets=allow_import_targets)
     environment = EnvironmentSpec(
         config.environment.name, config.environment.kwargs
     ).make()
@@ -625,13 +612,13 @@ def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
     except EncoderFileError as error:
         raise RunFolderError(str(error)) from error
     try:
-        archive = load_archive(path / "archive.npz")
+        archive = load_archive(layout.archive)
     except Exception as error:  # any damage of the file is reported by name
         raise RunFolderError(
-            f"{str(path / 'archive.npz')!r} is damaged or not an lfbd archive "
+            f"{str(layout.archive)!r} is damaged or not an lfbd archive "
             f"({type(error).__name__}: {error})."
         ) from error
-    metrics_path, summary_path = path / "metrics.csv", path / "summary.json"
+    metrics_path, summary_path = layout.metrics, layout.summary
     try:
         metrics = (
             pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame()
@@ -644,7 +631,7 @@ def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
         raise RunFolderError(
             f"{str(summary_path)!r} is not valid JSON: {error}"
         ) from error
-    demos_path = path / "demos.npz"
+    demos_path = layout.demos
     return Run(
         config=config,
         environment=environment,
@@ -670,12 +657,12 @@ def convert_pickled_run(path: str | Path) -> Path:
         The folder.
     """
     with RunFolder.open(path) as folder:
-        pickled = folder.path / "encoder.pkl"
+        pickled = RunLayout(folder.path).legacy_encoder
         if not pickled.is_file():
             raise RunFolderError(
                 f"{str(folder.path)!r} holds no encoder.pkl to convert."
             )
-        config = load_config(folder.path / "config.yaml")
+        config = load_config(RunLayout(folder.path).config)
         with open(pickled, "rb") as handle:
             encoder = pickle.load(handle)  # the user vouched for this file
         if not isinstance(encoder, Encoder):

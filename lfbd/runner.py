@@ -41,6 +41,7 @@ from lfbd.checkpoints import (
 )
 from lfbd.config import ConfigError, ExperimentConfig, load_config
 from lfbd.envs import Environment, EnvironmentSpec
+from lfbd.layout import RunLayout
 from lfbd.loop import Clock, Components, RunState, iterate
 from lfbd.overrides import Override
 from lfbd.run_folder import (
@@ -150,7 +151,7 @@ def run(
             raise
         if folder is not None:
             write_config(config, folder.path)
-            write_demos(demos, folder.path / "demos.npz")
+            write_demos(demos, RunLayout(folder.path).demos)
         chosen = [*_callbacks(config, progress=progress, save=save), *callbacks]
         return _drive(components, state, folder, chosen, started)
     finally:
@@ -187,23 +188,23 @@ def resume(
     folder = RunFolder.open(path)
     try:
         config = load_config(
-            folder.path / "config.yaml", allow_import_targets=allow_import_targets
+            RunLayout(folder.path).config, allow_import_targets=allow_import_targets
         )
-        if not list_checkpoints(folder.path / "checkpoints") and is_complete(
+        if not list_checkpoints(RunLayout(folder.path).checkpoints) and is_complete(
             folder.path
         ):
             raise CheckpointError(
                 f"The run in {folder.path} is complete; there is nothing to resume."
             )
         saved, checkpoint = latest_checkpoint(
-            folder.path / "checkpoints",
+            RunLayout(folder.path).checkpoints,
             identity=config.identity,
             warn=_warn,
             trust=trust_checkpoint,
         )
         spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
         environment = spec.make()
-        demos_path = folder.path / "demos.npz"
+        demos_path = RunLayout(folder.path).demos
         if demos_path.is_file():
             demos = TrajectoryBatch.from_list(load_demos(demos_path))
         elif config.demos is None:  # a folder from before demos.npz was always kept
@@ -389,7 +390,7 @@ def _drive(
     if path is not None and state.done(config):
         keep = config.checkpoint is not None and config.checkpoint.keep_after_completion
         if not keep:
-            shutil.rmtree(path / "checkpoints", ignore_errors=True)
+            shutil.rmtree(RunLayout(path).checkpoints, ignore_errors=True)
     return result
 
 

@@ -20,6 +20,7 @@ from pydantic import ValidationError
 from lfbd.config import check_plugin_section, environment_section
 from lfbd.envs import Environment, EnvironmentSpec, Rollouts
 from lfbd.evaluators import Evaluator
+from lfbd.layout import RunLayout
 from lfbd.run_folder import Run, resimulate
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_trajectory, validate_trajectory
@@ -324,7 +325,7 @@ def check_constraints(
                 spec.make() if config.plots else run.environment,
                 frame,
                 rollouts,
-                path / "search",
+                RunLayout(path).search,
                 f"constraint-{label}",
                 label=label,
                 plots=config.plots,

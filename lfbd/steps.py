@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 from typing import Any, ClassVar
 
+from lfbd.layout import RunLayout
 from lfbd.run_folder import (
     Run,
     RunFolder,
@@ -96,7 +97,7 @@ class AnalysisStep(Step):
         run.summary["analysis"] = analysis = analyse(run)
         if run.path is None:
             return []
-        target = run.path / "analysis.json"
+        target = RunLayout(run.path).analysis
         atomic_write_text(target, json.dumps(analysis, indent=2) + "\n")
         return [target]
 

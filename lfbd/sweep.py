@@ -37,6 +37,7 @@ from lfbd.config import (
     missing_plugins,
     read_yaml_mapping,
 )
+from lfbd.layout import RunLayout
 from lfbd.overrides import OverrideError, apply_overrides, as_overrides
 from lfbd.run_folder import is_finished, read_summary
 
@@ -291,7 +292,7 @@ def execute(
     row = first_columns(planned)
     start_wall, start_cpu = time.perf_counter(), time.process_time()
     try:
-        newest = list_checkpoints(path / "checkpoints")
+        newest = list_checkpoints(RunLayout(path).checkpoints)
         if newest and (
             trust_checkpoint or signed_by_you(newest[0], identity=config.identity)
         ):

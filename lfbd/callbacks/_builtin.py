@@ -12,6 +12,7 @@ from tqdm.auto import tqdm
 
 from lfbd.callbacks._base import Callback, RunContext
 from lfbd.checkpoints import write_checkpoint
+from lfbd.layout import RunLayout
 from lfbd.loop import METRIC_COLUMNS
 from lfbd.run_folder import atomic_path
 
@@ -71,7 +72,7 @@ class MetricsCSV(Callback):
         if run.path is None:
             return
         frame = pd.DataFrame(run.state.rows, columns=METRIC_COLUMNS)
-        with atomic_path(run.path / "metrics.csv") as tmp:
+        with atomic_path(RunLayout(run.path).metrics) as tmp:
             frame.to_csv(tmp, index=False)
 
 
@@ -124,7 +125,7 @@ class Checkpointer(Callback):
         }
         assert run.path is not None  # callers check: only runs with a folder
         write_checkpoint(
-            run.path / "checkpoints",
+            RunLayout(run.path).checkpoints,
             len(state.rows),
             saved,
             identity=components.config.identity,

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from lfbd.callbacks._base import Callback, RunContext
+from lfbd.layout import RunLayout
 
 __all__ = ["TensorBoardLogger"]
 
@@ -31,9 +32,9 @@ class TensorBoardLogger(Callback):
         if self.log_dir is not None:
             folder = Path(self.log_dir)
         elif run.path is not None:
-            folder = run.path / "tensorboard"
+            folder = RunLayout(run.path).tensorboard
         else:
-            folder = Path("runs") / "tensorboard" / run.components.config.name
+            folder = RunLayout(Path("runs")).tensorboard / run.components.config.name
         self._writer = SummaryWriter(logdir=str(folder))
 
     def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:

@@ -22,11 +22,12 @@ import numpy as np
 
 from lfbd import plugins
 from lfbd.encoders._base import Encoder
+from lfbd.layout import RunLayout
 
 __all__ = ["ENCODER_FILES", "EncoderFileError", "load_encoder", "save_encoder"]
 
 #: The files [`save_encoder()`][lfbd.encoders.save_encoder] writes into a folder.
-ENCODER_FILES = ("encoder.json", "encoder.npz")
+ENCODER_FILES = (RunLayout.ENCODER_JSON, RunLayout.ENCODER_NPZ)
 _FORMAT = 1
 
 

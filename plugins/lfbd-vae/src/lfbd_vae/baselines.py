@@ -42,6 +42,7 @@ from torch import nn
 from lfbd.encoders import GMMTopMEncoder
 from lfbd.envs import Environment
 from lfbd.export import load_dataset, write_dataset
+from lfbd.layout import RunLayout
 from lfbd.run_folder import Run, RunFolder, atomic_path, atomic_write_text, load_run
 from lfbd.trajectories import TrajectoryBatch, resample
 from lfbd_vae._encoder import VAEEncoder
@@ -314,7 +315,7 @@ def _run_baselines(
     seed: int,
 ) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    dataset = run_dir / "export" / "archive-dataset-valid.npz"
+    dataset = RunLayout(run_dir).export / "archive-dataset-valid.npz"
     if not dataset.is_file():
         write_dataset(run, dataset, valid_only=True)
     archive_trajectories, _ = load_dataset(dataset)
