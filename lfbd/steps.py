@@ -123,8 +123,8 @@ class PlotsStep(Step):
         return f"lfbd plot {run.path}"
 
 
-#: The post-run steps in the order ``lfbd run`` applies them.
 POST_RUN_STEPS: tuple[Step, ...] = (ConstraintsStep(), AnalysisStep(), PlotsStep())
+"""The post-run steps in the order ``lfbd run`` applies them."""
 
 
 def apply_to_folder(step: Step, run: Run) -> list[Path]:
