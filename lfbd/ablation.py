@@ -42,6 +42,7 @@ from lfbd.sweep import (
     DEFAULT_METRICS,
     PlannedRun,
     Sweep,
+    SweepJob,
     execute,
     finished_row,
     first_columns,
@@ -130,16 +131,10 @@ def run_sweep(
             todo.append((i, p))
     if todo:
         chosen = executor or executor_for(parallel, ray_address, len(todo))
-        rows.update(
-            chosen.run(
-                sweep,
-                todo,
-                overrides=list(overrides),
-                allow_import_targets=allow_import_targets,
-                total=len(planned),
-                log=log,
-            )
+        job = SweepJob(
+            sweep, todo, list(overrides), allow_import_targets, len(planned), log
         )
+        rows.update(chosen.run(job))
     results = pd.DataFrame([rows[i] for i in range(len(planned))])
     root.mkdir(parents=True, exist_ok=True)
     results.to_csv(root / "results.csv", index=False)

@@ -52,7 +52,7 @@ from lfbd.run_folder import (
 )
 from lfbd.sweep import (
     PlannedRun,
-    Sweep,
+    SweepJob,
     execute,
     first_columns,
     limit_threads,
@@ -360,27 +360,20 @@ class RayCluster:
     address: str
     parallel: int = 1
 
-    def run(
-        self,
-        sweep: Sweep,
-        runs: Sequence[tuple[int, PlannedRun]],
-        *,
-        overrides: Sequence[str],
-        allow_import_targets: bool,
-        total: int,
-        log: Callable[[str], None],
-    ) -> dict[int, dict[str, Any]]:
+    def run(self, job: SweepJob) -> dict[int, dict[str, Any]]:
         """See `lfbd.sweep_executors.SweepExecutor.run()`."""
         return run_on_cluster(
-            runs,
-            lambda planned: resolve(sweep, planned, overrides, allow_import_targets),
-            total=total,
+            job.runs,
+            lambda planned: resolve(
+                job.sweep, planned, job.overrides, job.allow_import_targets
+            ),
+            total=job.total,
             address=self.address,
             parallel=self.parallel,
-            resources=sweep.resources_per_run,
-            max_retries=sweep.max_retries,
-            log=log,
-            allow_import_targets=allow_import_targets,
+            resources=job.sweep.resources_per_run,
+            max_retries=job.sweep.max_retries,
+            log=job.log,
+            allow_import_targets=job.allow_import_targets,
         )
 
 

@@ -45,6 +45,7 @@ __all__ = [
     "DEFAULT_METRICS",
     "PlannedRun",
     "Sweep",
+    "SweepJob",
     "execute",
     "finished_row",
     "first_columns",
@@ -385,3 +386,30 @@ def log_row(
     status = row["status"]
     detail = f": {row['error']}" if row.get("error") else ""
     log(f"[{i + 1}/{total}] {row['cell']} seed {row['seed']}: {status}{detail}")
+
+
+@dataclass(frozen=True)
+class SweepJob:
+    """The unfinished runs of a sweep, handed to an executor.
+
+    Attributes:
+        sweep: The sweep the runs belong to.
+        runs: The unfinished runs and their positions in the sweep.
+        overrides: ``key=value`` overrides applied to every run.
+        allow_import_targets: As for [`resolve()`][lfbd.sweep.resolve].
+        total: The sweep's number of runs (for the log).
+        log: Called with one line per run.
+    """
+
+    sweep: Sweep
+    runs: Sequence[tuple[int, PlannedRun]]
+    overrides: Sequence[str] = ()
+    allow_import_targets: bool = False
+    total: int = 0
+    log: Callable[[str], None] = print
+
+    def resolve_and_execute(self, planned: PlannedRun) -> dict[str, Any]:
+        """Resolves and runs one of the runs in this process; returns its row."""
+        return resolve_and_execute(
+            self.sweep, planned, list(self.overrides), self.allow_import_targets
+        )

@@ -13,13 +13,12 @@ processes sharing the cores) and ``RayCluster`` (one Ray task per run,
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any, Protocol
 
-from lfbd.sweep import PlannedRun, Sweep, limit_threads, log_row, resolve_and_execute
+from lfbd.sweep import SweepJob, limit_threads, log_row, resolve_and_execute
 
 __all__ = ["ProcessPool", "Serial", "SweepExecutor", "executor_for"]
 
@@ -27,27 +26,9 @@ __all__ = ["ProcessPool", "Serial", "SweepExecutor", "executor_for"]
 class SweepExecutor(Protocol):
     """Runs a sweep's unfinished runs; see the module docstring."""
 
-    def run(
-        self,
-        sweep: Sweep,
-        runs: Sequence[tuple[int, PlannedRun]],
-        *,
-        overrides: Sequence[str],
-        allow_import_targets: bool,
-        total: int,
-        log: Callable[[str], None],
-    ) -> dict[int, dict[str, Any]]:
-        """Resolves and runs each ``(position, planned run)``; returns
-        ``{position: results row}`` (a run that fails is a row, never an error).
-
-        Args:
-            sweep: The sweep the runs belong to.
-            runs: The unfinished runs and their positions in the sweep.
-            overrides: ``key=value`` overrides applied to every run.
-            allow_import_targets: As for [`lfbd.sweep.resolve()`][lfbd.sweep.resolve].
-            total: The sweep's number of runs (for the log).
-            log: Called with one line per run.
-        """
+    def run(self, job: SweepJob) -> dict[int, dict[str, Any]]:
+        """Resolves and runs each of ``job.runs``; returns ``{position: results
+        row}`` (a run that fails is a row, never an error)."""
         ...
 
 
@@ -55,22 +36,11 @@ class SweepExecutor(Protocol):
 class Serial:
     """One run after another, in this process."""
 
-    def run(
-        self,
-        sweep: Sweep,
-        runs: Sequence[tuple[int, PlannedRun]],
-        *,
-        overrides: Sequence[str],
-        allow_import_targets: bool,
-        total: int,
-        log: Callable[[str], None],
-    ) -> dict[int, dict[str, Any]]:
+    def run(self, job: SweepJob) -> dict[int, dict[str, Any]]:
         rows: dict[int, dict[str, Any]] = {}
-        for i, planned in runs:
-            rows[i] = resolve_and_execute(
-                sweep, planned, list(overrides), allow_import_targets
-            )
-            log_row(log, i, total, rows[i])
+        for i, planned in job.runs:
+            rows[i] = job.resolve_and_execute(planned)
+            log_row(job.log, i, job.total, rows[i])
         return rows
 
 
@@ -85,16 +55,7 @@ class ProcessPool:
 
     parallel: int
 
-    def run(
-        self,
-        sweep: Sweep,
-        runs: Sequence[tuple[int, PlannedRun]],
-        *,
-        overrides: Sequence[str],
-        allow_import_targets: bool,
-        total: int,
-        log: Callable[[str], None],
-    ) -> dict[int, dict[str, Any]]:
+    def run(self, job: SweepJob) -> dict[int, dict[str, Any]]:
         threads = max(1, (os.cpu_count() or 1) // self.parallel)
         rows: dict[int, dict[str, Any]] = {}
         with ProcessPoolExecutor(
@@ -106,16 +67,16 @@ class ProcessPool:
             futures = {
                 i: pool.submit(
                     resolve_and_execute,
-                    sweep,
+                    job.sweep,
                     planned,
-                    list(overrides),
-                    allow_import_targets,
+                    list(job.overrides),
+                    job.allow_import_targets,
                 )
-                for i, planned in runs
+                for i, planned in job.runs
             }
             for i, future in futures.items():
                 rows[i] = future.result()
-                log_row(log, i, total, rows[i])
+                log_row(job.log, i, job.total, rows[i])
         return rows
 
 
