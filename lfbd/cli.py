@@ -443,8 +443,6 @@ def _report_run(result: Any, *, as_json: bool) -> None:
         f"{summary.get('evaluations', 0):,} evaluations in "
         f"{summary.get('wall_time_s', 0.0):.1f} s"
     )
-    if not summary.get("completed", True):
-        figures += " (stopped early: lfbd run --resume continues it)"
     print(f"Run folder: {path}  ({figures})")
     plots = sorted(p.name for p in Path(path).glob("*.png"))
     if plots:
@@ -507,7 +505,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
         stem = f"constraint-{_slug(args.constraint)}"
         frame, written = search.write_constraint_results(
             run,
-            spec.make(),
+            spec,
             every,
             rollouts,
             out,
@@ -543,7 +541,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
             f"{args.likelihood} likely elites",
         )
         values = frame["log_likelihood"].to_numpy()
-        label = str(getattr(run.encoder, "score_label", "score"))
+        label = run.encoder.score_label
     stem = write_search_results(out, _slug(args.name) if args.name else stem, frame)
     plot_search(
         run.environment,

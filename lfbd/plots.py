@@ -54,11 +54,6 @@ def _elite_subset(run: Run, valid_only: bool) -> tuple[dict[str, np.ndarray], li
     return elites, list(resimulate(run.environment, elites["solution"], seeds).states)
 
 
-def _score_label(run: Run) -> str:
-    """The colour bar's name for the encoder's score (``Encoder.score_label``)."""
-    return str(getattr(run.encoder, "score_label", "score"))
-
-
 def _save(fig, path: Path) -> None:
     """Saves ``fig`` to ``path`` atomically (format from the suffix); closes it."""
     with atomic_path(path) as tmp:
@@ -112,7 +107,7 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
             alpha=0.8,
         )
         ax.add_collection(lines)
-        fig.colorbar(lines, ax=ax, label=_score_label(run))
+        fig.colorbar(lines, ax=ax, label=run.encoder.score_label)
     data = run.archive.data("valid")
     n_pool = int(np.count_nonzero(data)) if valid_only else len(data)
     pool = f"{n_pool} valid elites" if valid_only else f"{n_pool} elites"
@@ -141,7 +136,7 @@ def trajectory_figure(run: Run, *, valid_only: bool = True) -> plt.Figure:
                 alpha=0.6,
                 linewidths=0,
             )
-            fig.colorbar(scatter, ax=ax, label=_score_label(run))
+            fig.colorbar(scatter, ax=ax, label=run.encoder.score_label)
         ax.set_title("C. control points, sized by likelihood")
         # Control points lie in state coordinates: the trajectories' frame, widened
         # to hold every point (unless the background fixed the limits).
@@ -278,7 +273,9 @@ def plot_search(
     if query is not None:
         ax.plot(query[:, 0], query[:, 1], "k--", lw=2.0, label="query", zorder=5)
         ax.legend(loc="upper right")
-    ax.set_title(f"{title} (best on top)" if many and title else title)
+    ax.set_title(
+        f"{title}\n(best drawn on top)" if many and title else title, fontsize=10
+    )
     fig.tight_layout()
     _save(fig, path)
     return path

@@ -657,12 +657,12 @@ def convert_pickled_run(path: str | Path) -> Path:
         The folder.
     """
     with RunFolder.open(path) as folder:
-        pickled = RunLayout(folder.path).legacy_encoder
+        pickled = folder.layout.legacy_encoder
         if not pickled.is_file():
             raise RunFolderError(
                 f"{str(folder.path)!r} holds no encoder.pkl to convert."
             )
-        config = load_config(RunLayout(folder.path).config)
+        config = load_config(folder.layout.config)
         with open(pickled, "rb") as handle:
             encoder = pickle.load(handle)  # the user vouched for this file
         if not isinstance(encoder, Encoder):

@@ -6,12 +6,14 @@ emitters (through a ribs `Scheduler`) for batches of mutated
 elites until the evaluation budget is spent. Every batch is rolled out, encoded and
 told to the archive with the extra fields ``valid`` and ``log_likelihood``.
 
-A run folder (see `lfbd.run_folder` for its layout, lock and atomic
-writes) holds ``config.yaml`` (fully resolved), ``demos.npz``, ``archive.npz``,
-``encoder.pkl``, ``metrics.csv`` (one row per iteration), ``summary.json`` and PNG
-plots; [`load_run()`][lfbd.load_run] reads it back. The search's outputs are written
-before the post-run steps (analysis, plots), which ``summary.json`` lists in ``pending``
-until they are done, so an interruption there never loses the search.
+A run folder (its files named by `lfbd.layout`, its lock and atomic writes in
+`lfbd.run_folder`) holds ``config.yaml`` (fully resolved), ``demos.npz``,
+``archive.npz``, ``encoder.json`` + ``encoder.npz``, ``metrics.csv`` (one row per
+iteration), ``summary.json``, ``analysis.json`` and PNG plots;
+[`load_run()`][lfbd.load_run] reads it back. The search's outputs are written before
+the post-run steps (`lfbd.steps`: constraint checks, analysis, plots), which
+``summary.json`` lists in ``pending`` until they are done, so an interruption there
+never loses the search.
 """
 
 from __future__ import annotations
@@ -151,7 +153,7 @@ def run(
             raise
         if folder is not None:
             write_config(config, folder.path)
-            write_demos(demos, RunLayout(folder.path).demos)
+            write_demos(demos, folder.layout.demos)
         chosen = [*_callbacks(config, progress=progress, save=save), *callbacks]
         return _drive(components, state, folder, chosen, started)
     finally:
@@ -188,23 +190,21 @@ def resume(
     folder = RunFolder.open(path)
     try:
         config = load_config(
-            RunLayout(folder.path).config, allow_import_targets=allow_import_targets
+            folder.layout.config, allow_import_targets=allow_import_targets
         )
-        if not list_checkpoints(RunLayout(folder.path).checkpoints) and is_complete(
-            folder.path
-        ):
+        if not list_checkpoints(folder.layout.checkpoints) and is_complete(folder.path):
             raise CheckpointError(
                 f"The run in {folder.path} is complete; there is nothing to resume."
             )
         saved, checkpoint = latest_checkpoint(
-            RunLayout(folder.path).checkpoints,
+            folder.layout.checkpoints,
             identity=config.identity,
             warn=_warn,
             trust=trust_checkpoint,
         )
         spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
         environment = spec.make()
-        demos_path = RunLayout(folder.path).demos
+        demos_path = folder.layout.demos
         if demos_path.is_file():
             demos = TrajectoryBatch.from_list(load_demos(demos_path))
         elif config.demos is None:  # a folder from before demos.npz was always kept
@@ -348,8 +348,8 @@ def _drive(
     interrupted = context.interrupted
     timing["search_s"] = time.perf_counter() - search_start
     result = context.as_run()
+    # An unfinished search has no post-run steps pending: it is resumed first.
     steps = [] if interrupted else [s for s in POST_RUN_STEPS if s.wanted(result)]
-    # The search itself unfinished: nothing is pending, resume first.
     pending = [step.name for step in steps]
     result.summary["pending"] = pending  # shrinks as the post-run steps finish
     # Wall time of this session's phases (the one place timing is kept; a resumed

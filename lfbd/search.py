@@ -216,7 +216,7 @@ def by_constraint(
 
 def write_constraint_results(
     run: Run,
-    environment: Environment,
+    environment: Environment | EnvironmentSpec,
     frame: pd.DataFrame,
     rollouts: Rollouts,
     folder: Path,
@@ -234,7 +234,8 @@ def write_constraint_results(
 
     Args:
         run: The run searched.
-        environment: The constraint environment (draws the plots' scene).
+        environment: The constraint environment, or its spec (built only to draw
+            the plots' scene).
         frame: [`resimulate_in()`][lfbd.search.resimulate_in]'s frame and ``rollouts``.
         rollouts: The rollouts in ``frame``'s order.
         folder: Where the files go (``RUN/search``).
@@ -248,15 +249,18 @@ def write_constraint_results(
     from lfbd.plots import plot_search, plot_transfer
     from lfbd.run_folder import write_search_results
 
-    found = valid_there(frame)
-    if n is not None:
-        found = found.head(n)
+    valid = valid_there(frame)
+    found = valid if n is None else valid.head(n)
     stem = write_search_results(folder, stem, found)
     written = [folder / f"{stem}.csv", folder / f"{stem}.json"]
     if not plots:
         return found, written
+    if isinstance(environment, EnvironmentSpec):
+        environment = environment.make()
     states = [rollouts.states[i] for i in frame.index.get_indexer(found.index)]
-    title = f"{len(found)} of {len(frame)} elites valid in {label}"
+    title = f"{len(valid)} of {len(frame)} elites valid in {label}"
+    if len(found) < len(valid):
+        title += f"; the {len(found)} best"
     written.append(
         plot_search(
             environment,
@@ -322,7 +326,7 @@ def check_constraints(
         if path is not None:
             written += write_constraint_results(
                 run,
-                spec.make() if config.plots else run.environment,
+                spec,
                 frame,
                 rollouts,
                 RunLayout(path).search,

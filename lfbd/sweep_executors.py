@@ -80,9 +80,7 @@ class ProcessPool:
         return rows
 
 
-def executor_for(
-    parallel: int = 1, ray_address: str | None = None, n_runs: int = 2
-) -> SweepExecutor:
+def executor_for(parallel: int, ray_address: str | None, n_runs: int) -> SweepExecutor:
     """The executor that ``run_sweep``'s ``parallel`` and ``ray_address`` ask for:
     a Ray cluster when an address is given (``"local"``: an embedded one of
     ``parallel`` CPUs), a process pool for ``parallel > 1`` and more than one run,
