@@ -48,7 +48,7 @@ _LAZY = {
     "ConfigError": "lfbd.config",
     "ExperimentConfig": "lfbd.config",
     "load_config": "lfbd.config",
-    "Run": "lfbd.run_folder",
+    "Run": "lfbd.results",
     "load_run": "lfbd.run_folder",
     "run": "lfbd.runner",
     "resume": "lfbd.runner",
@@ -60,7 +60,8 @@ _LAZY = {
 if TYPE_CHECKING:  # pragma: no cover
     from lfbd.ablation import ablate
     from lfbd.config import ConfigError, ExperimentConfig, load_config
-    from lfbd.run_folder import Run, load_run
+    from lfbd.results import Run
+    from lfbd.run_folder import load_run
     from lfbd.runner import resume, run
     from lfbd.steps import analyse, plot
 

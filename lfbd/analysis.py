@@ -19,7 +19,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from lfbd.run_folder import Run
+from lfbd.results import Run
 from lfbd.search import code_distances
 from lfbd.trajectories import TrajectoryBatch, resample
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lfbd.run_folder import Run, atomic_path
+from lfbd.atomic import atomic_path
+from lfbd.results import Run
 
 __all__ = ["elite_by_index", "elite_by_rank", "render_elite", "write_gif"]
 

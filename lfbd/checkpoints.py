@@ -15,7 +15,7 @@ Jupyter keeps its notebook-trust secret): a checkpoint is unpickled only when it
 signature matches, that is, when this user wrote it, unless the caller says it trusts
 the file (``lfbd run --resume RUN --trust-checkpoint``).
 
-A checkpoint is written to a temporary file, fsynced and renamed, and the previous
+A checkpoint is written atomically ([`lfbd.atomic`][lfbd.atomic]), and the previous
 checkpoints are deleted only once the new one is complete, so a kill at any moment
 leaves at least one intact checkpoint. Reading verifies the checksum and falls back
 to the previous checkpoint when the newest is corrupt or truncated. Files in the
@@ -35,6 +35,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from lfbd.atomic import TEMPORARY_SUFFIX, atomic_path
 from lfbd.layout import RunLayout
 
 __all__ = [
@@ -120,7 +121,7 @@ def list_checkpoints(
         match = _NAME.fullmatch(path.name)
         if match and path.is_file():
             found.append((int(match.group(1)), path))
-        elif warn is not None and not path.name.endswith(".tmp"):
+        elif warn is not None and not path.name.endswith(TEMPORARY_SUFFIX):
             warn(f"lfbd: warning: ignoring {path}: not a checkpoint file name.")
     return [path for _, path in sorted(found, reverse=True)]
 
@@ -147,18 +148,9 @@ def write_checkpoint(
     payload = zlib.compress(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL), 1)
     header = _signed_header(hashlib.sha256(payload).hexdigest(), identity)
     path = folder / RunLayout.CHECKPOINT_PATTERN.format(iteration=iteration)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as handle:
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
         handle.write(header + b"\n")
         handle.write(payload)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-    directory = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(directory)
-    finally:
-        os.close(directory)
     for old in list_checkpoints(folder)[keep:]:
         old.unlink(missing_ok=True)
     return path

@@ -668,7 +668,7 @@ def _plugin_problem(kind: str, name: str) -> str:
 
 
 def _cmd_convert_run(args: argparse.Namespace) -> int:
-    from lfbd.run_folder import convert_pickled_run
+    from lfbd.legacy import convert_pickled_run
 
     if not args.trust_pickle:
         raise ValueError(

@@ -10,7 +10,7 @@ Where things happen:
 
 - A task runs its experiment into a scratch folder on its node and returns the run
   folder's files
-  (`lfbd.run_folder.pack_run_folder()`) through Ray's
+  ([`pack_run_folder()`][lfbd.cluster_snapshots.pack_run_folder]) through Ray's
   object store; the driver writes them into ``<sweep folder>/runs/<cell>/seed<k>`` with
   the run-folder code. Nothing is left on the worker's disk; nothing but Ray is shared.
 - A run's rollouts stay in its task (the ``local`` evaluator), unless its config
@@ -21,7 +21,7 @@ Where things happen:
 Losing a node: Ray re-executes a task whose worker process or node died, up to
 the sweep's ``max_retries`` times. While a run with a ``checkpoint:`` schedule goes
 on, each new checkpoint is sent to
-`_SnapshotStore`, a small actor pinned to the
+[`SnapshotStore`][lfbd.cluster_snapshots.SnapshotStore], a small actor pinned to the
 driver's node, which writes it into the run's folder in the sweep, re-signed with the
 driver's key (`lfbd.checkpoints.countersign()`). A
 re-executed task, or the task of a restarted sweep, asks the store first and resumes
@@ -40,16 +40,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lfbd.callbacks import Callback, RunContext
-from lfbd.checkpoints import countersign, list_checkpoints, signed_by_you
-from lfbd.config import ExperimentConfig, load_config
-from lfbd.layout import RunLayout
-from lfbd.run_folder import (
-    RunFolder,
-    atomic_write_bytes,
+from lfbd.cluster_snapshots import (
+    ShipCheckpoints,
+    SnapshotStore,
     pack_run_folder,
     unpack_run_folder,
 )
+from lfbd.config import ExperimentConfig, load_config
+from lfbd.run_folder import RunFolder
 from lfbd.sweep import (
     PlannedRun,
     SweepJob,
@@ -61,93 +59,8 @@ from lfbd.sweep import (
 
 __all__ = ["RayCluster", "run_on_cluster", "task_options"]
 
-#: The files a resumable snapshot of a run folder holds besides its checkpoint.
-_SNAPSHOT_FILES = (RunLayout.CONFIG, RunLayout.DEMOS)
 #: How often the driver looks for news from the tasks while it waits, seconds.
 _POLL_S = 0.5
-
-
-def _snapshot_of(path: Path, checkpoint: Path) -> dict[str, bytes]:
-    """What a run folder needs to be resumed elsewhere: its config, its
-    demonstrations and one checkpoint, as packed files."""
-    files = {name: (path / name).read_bytes() for name in _SNAPSHOT_FILES}
-    files[f"checkpoints/{checkpoint.name}"] = checkpoint.read_bytes()
-    return files
-
-
-class _SnapshotStore:
-    """Body of the actor on the driver's node that keeps each unfinished run's
-    newest checkpoint in the run's folder of the sweep (``folder``, a path on the
-    driver's machine, named by each call), and the news for the driver's log."""
-
-    def __init__(self) -> None:
-        self.news: list[tuple[str, str]] = []
-        self._fresh: set[str] = set()
-
-    def snapshot(self, key: str, folder: str, identity: str) -> dict[str, bytes] | None:
-        """The run folder's config, demonstrations and newest checkpoint, when it
-        holds a checkpoint of the run's config ``identity`` signed with this user's
-        key."""
-        path = Path(folder)
-        newest = list_checkpoints(RunLayout(path).checkpoints)
-        if not newest:
-            return None
-        if not signed_by_you(newest[0], identity=identity):
-            self.news.append(
-                (key, f"ignoring {newest[0]}: not this run's, or not signed by you")
-            )
-            return None
-        if not all((path / name).is_file() for name in _SNAPSHOT_FILES):
-            return None
-        return _snapshot_of(path, newest[0])
-
-    def put(self, key: str, folder: str, files: dict[str, bytes]) -> None:
-        """Writes a task's snapshot into ``folder``: its checkpoint countersigned,
-        the older ones removed (the newest two are kept)."""
-        path = Path(folder)
-        if key not in self._fresh:  # the first snapshot of this session
-            RunFolder.create(path, overwrite=True).release()
-            self._fresh.add(key)
-        for name, data in files.items():
-            if name.startswith("checkpoints/"):
-                target = RunLayout(path).checkpoints / Path(name).name
-                target.parent.mkdir(exist_ok=True)
-                atomic_write_bytes(target, countersign(data, f"{key} {name}"))
-            elif name in _SNAPSHOT_FILES:
-                atomic_write_bytes(path / name, data)
-        for old in list_checkpoints(RunLayout(path).checkpoints)[2:]:
-            old.unlink(missing_ok=True)
-        checkpoint = next(n for n in files if n.startswith("checkpoints/"))
-        self.news.append((key, f"checkpoint {Path(checkpoint).stem} kept"))
-
-    def tell(self, key: str, message: str) -> None:
-        self.news.append((key, message))
-
-    def drain(self) -> list[tuple[str, str]]:
-        news, self.news = self.news, []
-        return news
-
-
-class _ShipCheckpoints(Callback):
-    """Sends every new checkpoint of the run in a task to the snapshot store."""
-
-    def __init__(self, store: Any, key: str, folder: str) -> None:
-        self.store = store
-        self.key = key
-        self.folder = folder
-        self.sent: str | None = None
-
-    def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
-        if run.path is None:
-            return
-        newest = list_checkpoints(RunLayout(run.path).checkpoints)
-        if not newest or newest[0].name == self.sent:
-            return
-        import ray
-
-        files = _snapshot_of(run.path, newest[0])
-        ray.get(self.store.put.remote(self.key, self.folder, files))
-        self.sent = newest[0].name
 
 
 def _run_task(
@@ -187,7 +100,7 @@ def _run_task(
             path,
             allow_import_targets=allow_import_targets,
             trust_checkpoint=snapshot is not None,  # vetted by the store
-            callbacks=[_ShipCheckpoints(store, key, folder)],
+            callbacks=[ShipCheckpoints(store, key, folder)],
         )
         row["node"] = node
         files = pack_run_folder(path) if row["status"] == "done" else {}
@@ -292,7 +205,7 @@ def run_on_cluster(
     try:
         here = ray.get_runtime_context().get_node_id()
         store: Any = (
-            ray.remote(_SnapshotStore)
+            ray.remote(SnapshotStore)
             .options(
                 num_cpus=0,
                 scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False),

@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from lfbd.run_folder import Run, atomic_path, resimulate
+from lfbd.atomic import atomic_path
+from lfbd.results import Run, resimulate
 from lfbd.trajectories import TrajectoryBatch
 
 __all__ = [

@@ -39,7 +39,7 @@ from lfbd.config import ExperimentConfig
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.evaluators import Evaluator
-from lfbd.run_folder import EXTRA_FIELDS
+from lfbd.results import EXTRA_FIELDS
 from lfbd.seeding import component_seeds, rollout_seeds
 from lfbd.trajectories import TrajectoryBatch
 

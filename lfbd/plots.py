@@ -14,8 +14,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
 
+from lfbd.atomic import atomic_path
 from lfbd.layout import RunLayout
-from lfbd.run_folder import Run, atomic_path, resimulate
+from lfbd.results import Run, resimulate
 
 if TYPE_CHECKING:
     from lfbd.envs import Environment

@@ -30,7 +30,8 @@ import pandas as pd
 
 from lfbd import plugins
 from lfbd.ablation import Sweep, plan, run_sweep
-from lfbd.run_folder import Run, load_run
+from lfbd.results import Run
+from lfbd.run_folder import load_run
 from lfbd.trajectories import resample
 
 __all__ = [

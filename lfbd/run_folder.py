@@ -1,8 +1,8 @@
 """The run folder: created, locked, written and read back.
 
-Created safely, locked while written, every file replaced atomically; [`Run`][lfbd.Run]
-is a run in memory and [`load_run()`][lfbd.load_run] reads one back without running any
-code.
+Created safely, locked while written, every file replaced atomically
+([`lfbd.atomic`][lfbd.atomic]); [`load_run()`][lfbd.load_run] reads a
+[`Run`][lfbd.Run] back without running any code.
 
 The files of ``runs/<name>/`` are named by [`RunLayout`][lfbd.layout.RunLayout]
 (`lfbd.layout`), the one module that spells them.
@@ -23,12 +23,8 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import pickle
 import shutil
 import socket
-import tempfile
-from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,36 +32,26 @@ import filelock
 import numpy as np
 import pandas as pd
 import yaml
-from ribs.archives import ArchiveBase
 
+from lfbd.atomic import atomic_path, atomic_write_text
 from lfbd.config import ExperimentConfig, load_config
-from lfbd.encoders import Encoder, EncoderFileError, load_encoder, save_encoder
-from lfbd.envs import Environment, EnvironmentSpec, Rollouts
+from lfbd.encoders import EncoderFileError, load_encoder, save_encoder
+from lfbd.envs import EnvironmentSpec
 from lfbd.layout import RunLayout
+from lfbd.results import EXTRA_FIELDS, Run
 from lfbd.storage import load_archive, save_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
 
 __all__ = [
-    "EXTRA_FIELDS",
-    "LOCK_NAME",
-    "MARKER_NAME",
-    "Run",
     "RunFolder",
     "RunFolderBusyError",
     "RunFolderError",
-    "atomic_path",
-    "atomic_write_bytes",
-    "atomic_write_text",
-    "convert_pickled_run",
     "free_stem",
     "is_complete",
     "is_finished",
     "load_run",
-    "pack_run_folder",
     "read_summary",
-    "resimulate",
-    "unpack_run_folder",
     "write_config",
     "write_demos",
     "write_search_outputs",
@@ -73,12 +59,7 @@ __all__ = [
     "write_summary",
 ]
 
-MARKER_NAME = RunLayout.MARKER
-LOCK_NAME = RunLayout.LOCK
-_OWNER_NAME = RunLayout.LOCK_OWNER
 _BOOKKEEPING = RunLayout.BOOKKEEPING
-_UMASK = os.umask(0)
-os.umask(_UMASK)
 
 
 class RunFolderError(ValueError):
@@ -87,46 +68,6 @@ class RunFolderError(ValueError):
 
 class RunFolderBusyError(RunFolderError):
     """Another process holds the run folder's lock."""
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
-    """A temporary path next to ``path`` that replaces ``path`` when the block ends.
-
-    If the block raises, ``path`` is left as it was and the temporary file removed.
-
-    Example:
-
-    ```python
-    with atomic_path(folder / "plot.png") as tmp:
-        fig.savefig(tmp, format="png")
-    ```
-
-    """
-    path = Path(path)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        yield tmp
-        with open(tmp, "rb+") as handle:
-            os.fsync(handle.fileno())
-        os.chmod(tmp, 0o666 & ~_UMASK)  # as an ordinary open() would have made it
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Writes ``data`` to ``path`` atomically (see `atomic_path()`)."""
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Writes ``text`` to ``path`` atomically (see `atomic_path()`)."""
-    with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
 
 
 class RunFolder:
@@ -348,69 +289,7 @@ def _version() -> str:
         return "unknown"
 
 
-# -- the run and its files -----------------------------------------------------------
-
-#: Fields every elite stores besides solution, objective and measures:
-#: ``rollout_seed`` is the seed its rollout ran with, so that re-simulating an elite
-#: of a stochastic environment gives back the trajectory that was encoded.
-EXTRA_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
-    "valid": ((), np.bool_),
-    "log_likelihood": ((), np.float64),
-    "rollout_seed": ((), np.uint64),
-}
-
-
-def resimulate(
-    environment: Environment, solutions: np.ndarray, seeds: np.ndarray | None
-) -> Rollouts:
-    """Rolls out ``(n, param_dim)`` elites again with their ``(n,)`` rollout seeds
-    (None for archives from before elites kept them: unseeded)."""
-    if seeds is not None:
-        seeds = np.asarray(seeds, dtype=np.uint64)
-    return environment.evaluate(solutions, seeds)
-
-
-@dataclass
-class Run:
-    """A finished (or loaded) run.
-
-    Attributes:
-        config: The resolved experiment config.
-        environment: The environment, rebuilt from the config's spec.
-        encoder: The fitted encoder.
-        archive: The ribs archive; elites carry ``valid`` and ``log_likelihood``.
-        metrics: One row per iteration (see ``metrics.csv``).
-        summary: The figures of ``summary.json``.
-        path: The run folder, or None for a run kept in memory only.
-        demos: The demonstrations the encoder was fitted on.
-    """
-
-    config: ExperimentConfig
-    environment: Environment
-    encoder: Encoder
-    archive: ArchiveBase
-    metrics: pd.DataFrame
-    summary: dict[str, Any]
-    path: Path | None = None
-    demos: Any = field(default=None, repr=False)
-    _valid_states: TrajectoryBatch | None = field(default=None, repr=False)
-
-    def valid_trajectories(self) -> TrajectoryBatch:
-        """States of every valid elite, in the order of ``archive.data()``.
-
-        The elites are re-simulated on the first call and the result is kept, so the
-        analysis and the plots of a run simulate them once.
-        """
-        if self._valid_states is None:
-            data = self.archive.data()
-            valid = data["valid"].astype(bool)
-            seeds = data.get("rollout_seed")
-            self._valid_states = resimulate(
-                self.environment,
-                data["solution"][valid],
-                None if seeds is None else seeds[valid],
-            ).states
-        return self._valid_states
+# -- the run's files -----------------------------------------------------------
 
 
 def read_summary(path: str | Path) -> dict[str, Any] | None:
@@ -478,63 +357,9 @@ def write_search_outputs(result: Run, path: Path) -> None:
         extra_fields=EXTRA_FIELDS,
         qd_score_offset=result.environment.qd_score_offset,
     )
-    save_encoder(result.encoder, config.encoder.name, path, writer=atomic_path)
+    save_encoder(result.encoder, config.encoder.name, path)
     # Written last: a run folder with a summary holds a whole search.
     write_summary(result.summary, path)
-
-
-#: How deep a packed run folder's files may lie (``search/x.csv`` is 2).
-_PACK_DEPTH = 3
-
-
-def pack_run_folder(path: str | Path, *, checkpoints: bool = False) -> dict[str, bytes]:
-    """The files of a run folder as ``{relative/posix/name: bytes}``, to move a run
-    between machines (a sweep's Ray task sends its run back this way).
-
-    Lock files are left out, and ``checkpoints/`` unless ``checkpoints``.
-    """
-    path = Path(path)
-    files: dict[str, bytes] = {}
-    for entry in sorted(path.rglob("*")):
-        relative = entry.relative_to(path)
-        if not entry.is_file() or entry.is_symlink():
-            continue
-        if relative.name in (LOCK_NAME, _OWNER_NAME) or relative.name.endswith(".tmp"):
-            continue
-        if relative.parts[0] == RunLayout.CHECKPOINTS and not checkpoints:
-            continue
-        if len(relative.parts) <= _PACK_DEPTH:
-            files[relative.as_posix()] = entry.read_bytes()
-    return files
-
-
-def unpack_run_folder(files: Mapping[str, bytes], path: str | Path) -> None:
-    """Writes what `pack_run_folder()` gave into the
-    folder ``path``, each file atomically.
-
-    Raises:
-        RunFolderError: A name that is not a plain relative path inside the folder
-            (absolute, ``..``, a backslash, too deep, or a lock file's name).
-    """
-    path = Path(path)
-    for name in files:
-        parts = name.split("/")
-        if (
-            not name
-            or name.startswith("/")
-            or "\\" in name
-            or any(part in ("", ".", "..") for part in parts)
-            or len(parts) > _PACK_DEPTH
-            or parts[-1] in (LOCK_NAME, _OWNER_NAME)
-        ):
-            raise RunFolderError(
-                f"Refusing to unpack {name!r} into {str(path)!r}: not a plain file "
-                "name inside the run folder."
-            )
-    for name, data in files.items():
-        target = path.joinpath(*name.split("/"))
-        target.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(target, data)
 
 
 def free_stem(folder: Path, stem: str) -> str:
@@ -644,31 +469,3 @@ def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
         if demos_path.is_file()
         else environment.demos(),
     )
-
-
-def convert_pickled_run(path: str | Path) -> Path:
-    """Rewrites the ``encoder.pkl`` of a run folder made by an older lfbd as
-    ``encoder.json`` + ``encoder.npz`` and removes the pickle.
-
-    Unpickling runs whatever code the file holds: call this only on folders you made
-    yourself (``lfbd convert-run RUN --trust-pickle``).
-
-    Returns:
-        The folder.
-    """
-    with RunFolder.open(path) as folder:
-        pickled = folder.layout.legacy_encoder
-        if not pickled.is_file():
-            raise RunFolderError(
-                f"{str(folder.path)!r} holds no encoder.pkl to convert."
-            )
-        config = load_config(folder.layout.config)
-        with open(pickled, "rb") as handle:
-            encoder = pickle.load(handle)  # the user vouched for this file
-        if not isinstance(encoder, Encoder):
-            raise RunFolderError(
-                f"{str(pickled)!r} holds a {type(encoder).__name__}, not an encoder."
-            )
-        save_encoder(encoder, config.encoder.name, folder.path, writer=atomic_path)
-        pickled.unlink()
-        return folder.path

@@ -44,14 +44,13 @@ from lfbd.checkpoints import (
 from lfbd.config import ConfigError, ExperimentConfig, load_config
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.layout import RunLayout
+from lfbd.legacy import convert_pickled_run
 from lfbd.loop import Clock, Components, RunState, iterate
 from lfbd.overrides import Override
+from lfbd.results import EXTRA_FIELDS, Run
 from lfbd.run_folder import (
-    EXTRA_FIELDS,
-    Run,
     RunFolder,
     RunFolderError,
-    convert_pickled_run,
     is_complete,
     load_run,
     write_config,

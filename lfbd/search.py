@@ -21,7 +21,7 @@ from lfbd.config import check_plugin_section, environment_section
 from lfbd.envs import Environment, EnvironmentSpec, Rollouts
 from lfbd.evaluators import Evaluator
 from lfbd.layout import RunLayout
-from lfbd.run_folder import Run, resimulate
+from lfbd.results import Run, resimulate
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_trajectory, validate_trajectory
 

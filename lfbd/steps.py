@@ -17,15 +17,10 @@ import json
 from pathlib import Path
 from typing import Any, ClassVar
 
+from lfbd.atomic import atomic_write_text
 from lfbd.layout import RunLayout
-from lfbd.run_folder import (
-    Run,
-    RunFolder,
-    atomic_write_text,
-    load_run,
-    read_summary,
-    write_summary,
-)
+from lfbd.results import Run
+from lfbd.run_folder import RunFolder, load_run, read_summary, write_summary
 
 __all__ = [
     "POST_RUN_STEPS",

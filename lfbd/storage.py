@@ -16,7 +16,6 @@ Plain numpy reads it: ``np.load(path)["field/objective"]``,
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +23,7 @@ import numpy as np
 from ribs.archives import ArchiveBase
 
 from lfbd import plugins
+from lfbd.atomic import atomic_path
 from lfbd.measure_space import MeasureSpace
 
 __all__ = ["FORMAT_VERSION", "load_archive", "read_header", "save_archive"]
@@ -60,7 +60,7 @@ def save_archive(
     extra_fields: dict[str, tuple[tuple[int, ...], Any]],
     qd_score_offset: float,
 ) -> None:
-    """Writes ``archive`` to ``path`` atomically (temporary file, then rename)."""
+    """Writes ``archive`` to ``path`` atomically ([`lfbd.atomic`][lfbd.atomic])."""
     path = Path(path)
     header = {
         "format_version": FORMAT_VERSION,
@@ -84,12 +84,8 @@ def save_archive(
     centroids = getattr(archive, "centroids", None)
     if centroids is not None:
         arrays["centroids"] = np.asarray(centroids)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as handle:
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
         np.savez_compressed(handle, **arrays)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
 
 
 def read_header(path: str | Path) -> dict[str, Any]:

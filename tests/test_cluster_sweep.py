@@ -12,7 +12,8 @@ import pytest
 import lfbd
 from lfbd.ablation import load_sweep, run_sweep
 from lfbd.checkpoints import list_checkpoints, signed_by_you
-from lfbd.run_folder import RunFolderError, pack_run_folder, unpack_run_folder
+from lfbd.cluster_snapshots import pack_run_folder, unpack_run_folder
+from lfbd.run_folder import RunFolderError
 from tests.conftest import REPOSITORY
 from tests.helpers import assert_same_archive
 

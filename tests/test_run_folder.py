@@ -11,13 +11,9 @@ from pathlib import Path
 import pytest
 
 import lfbd
+from lfbd.atomic import atomic_write_text
 from lfbd.cli import main
-from lfbd.run_folder import (
-    RunFolder,
-    RunFolderBusyError,
-    RunFolderError,
-    atomic_write_text,
-)
+from lfbd.run_folder import RunFolder, RunFolderBusyError, RunFolderError
 
 SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
 CLI_SMALL = [a for o in SMALL for a in ("--set", o)] + ["--no-progress"]
@@ -146,7 +142,7 @@ def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
     class Boom(Exception):
         pass
 
-    from lfbd.run_folder import atomic_path
+    from lfbd.atomic import atomic_path
 
     with pytest.raises(Boom), atomic_path(path) as tmp:
         tmp.write_text("half")

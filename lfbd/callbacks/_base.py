@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from lfbd.loop import METRIC_COLUMNS, Components, RunState
-from lfbd.run_folder import Run
+from lfbd.results import Run
 
 __all__ = ["Callback", "RunContext"]
 

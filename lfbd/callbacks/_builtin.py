@@ -10,11 +10,11 @@ from typing import Any
 import pandas as pd
 from tqdm.auto import tqdm
 
+from lfbd.atomic import atomic_path
 from lfbd.callbacks._base import Callback, RunContext
 from lfbd.checkpoints import write_checkpoint
 from lfbd.layout import RunLayout
 from lfbd.loop import METRIC_COLUMNS
-from lfbd.run_folder import atomic_path
 
 __all__ = ["Checkpointer", "InterruptHandler", "MetricsCSV", "ProgressBar"]
 

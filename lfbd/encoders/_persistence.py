@@ -13,14 +13,13 @@ make Python run code.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
-from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lfbd import plugins
+from lfbd.atomic import atomic_path, atomic_write_text
 from lfbd.encoders._base import Encoder
 from lfbd.layout import RunLayout
 
@@ -50,18 +49,15 @@ def save_encoder(
     encoder: Encoder,
     name: str,
     folder: str | Path,
-    *,
-    writer: Callable[[Path], AbstractContextManager[Path]] | None = None,
 ) -> list[Path]:
-    """Writes a fitted encoder as ``encoder.json`` and ``encoder.npz`` in ``folder``.
+    """Writes a fitted encoder as ``encoder.json`` and ``encoder.npz`` in ``folder``,
+    each atomically ([`lfbd.atomic`][lfbd.atomic]).
 
     Args:
         encoder: A fitted encoder.
         name: Its registry name (what [`load_encoder()`][lfbd.encoders.load_encoder]
             builds).
         folder: Where to write.
-        writer: ``writer(path) -> context manager yielding a temporary path``, e.g.
-            `lfbd.run_folder.atomic_path()`; default: write in place.
 
     Returns:
         The paths written.
@@ -83,14 +79,9 @@ def save_encoder(
                 f"{np.asarray(array).dtype}; only numeric and bool arrays are saved."
             )
     json_path, npz_path = (folder / f for f in ENCODER_FILES)
-    if writer is None:
-        json_path.write_text(text)
-        np.savez(npz_path, **arrays)
-    else:
-        with writer(npz_path) as tmp, open(tmp, "wb") as handle:
-            np.savez(handle, **arrays)
-        with writer(json_path) as tmp:
-            tmp.write_text(text)
+    with atomic_path(npz_path) as tmp, open(tmp, "wb") as handle:
+        np.savez(handle, **arrays)
+    atomic_write_text(json_path, text)
     return [json_path, npz_path]
 
 

@@ -39,11 +39,13 @@ import numpy as np
 import torch
 from torch import nn
 
+from lfbd.atomic import atomic_path, atomic_write_text
 from lfbd.encoders import GMMTopMEncoder
 from lfbd.envs import Environment
 from lfbd.export import load_dataset, write_dataset
 from lfbd.layout import RunLayout
-from lfbd.run_folder import Run, RunFolder, atomic_path, atomic_write_text, load_run
+from lfbd.results import Run
+from lfbd.run_folder import RunFolder, load_run
 from lfbd.trajectories import TrajectoryBatch, resample
 from lfbd_vae._encoder import VAEEncoder
 from lfbd_vae._model import mlp

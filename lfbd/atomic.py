@@ -1,0 +1,87 @@
+"""Atomic file writes: the one writer every lfbd file goes through.
+
+A file is written to a temporary name in its own folder, flushed to disk (``fsync``),
+renamed over the target, and the folder itself is flushed, so that the rename survives
+a power cut. A kill at any moment leaves either the old file or the new one, never
+half of one; if writing fails, the temporary file is removed and the target is left
+as it was.
+
+Example:
+
+```python
+from lfbd.atomic import atomic_path, atomic_write_text
+
+with atomic_path(folder / "plot.png") as tmp:
+    fig.savefig(tmp, format="png")
+atomic_write_text(folder / "summary.json", text)
+```
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+__all__ = [
+    "TEMPORARY_SUFFIX",
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "fsync_folder",
+]
+
+#: How the temporary files of a write end (readers of a folder skip them).
+TEMPORARY_SUFFIX = ".tmp"
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def fsync_folder(folder: str | Path) -> None:
+    """Flushes the entries of ``folder`` (a rename into it) to disk."""
+    descriptor = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path next to ``path`` that replaces ``path`` when the block ends.
+
+    The block writes the temporary file; when it ends, the file is fsynced, given the
+    mode an ordinary ``open()`` would have given it, renamed onto ``path``, and the
+    folder is fsynced. If the block raises, ``path`` is left as it was and the
+    temporary file is removed.
+    """
+    path = Path(path)
+    fd, name = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.", suffix=TEMPORARY_SUFFIX
+    )
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as handle:
+            os.fsync(handle.fileno())
+        os.chmod(tmp, 0o666 & ~_UMASK)
+        os.replace(tmp, path)
+        fsync_folder(path.parent)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Writes ``data`` to ``path`` atomically (see `atomic_path()`)."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Writes ``text`` (UTF-8) to ``path`` atomically (see `atomic_path()`)."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
