@@ -56,10 +56,11 @@ nav:
       - lfbd.evaluators: reference/evaluators.md
       - lfbd.callbacks: reference/callbacks.md
       - lfbd.search: reference/search.md
-      - lfbd.layout and lfbd.steps: reference/run-folder.md
+      - Run folders (layout, steps, atomic writes): reference/run-folder.md
       - lfbd.analysis: reference/analysis.md
       - lfbd.plots: reference/plots.md
       - lfbd.ablation and the sweep: reference/ablation.md
+      - lfbd.reproduce and the findings: reference/reproduce.md
       - lfbd.testing: reference/testing.md
       - lfbd.plugins: reference/plugins.md
       - lfbd_vae and lfbd.export: reference/vae.md

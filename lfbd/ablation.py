@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from lfbd.atomic import atomic_path, atomic_write_text, save_figure
 from lfbd.sweep import (
     DEFAULT_METRICS,
     PlannedRun,
@@ -137,9 +138,10 @@ def run_sweep(
         rows.update(chosen.run(job))
     results = pd.DataFrame([rows[i] for i in range(len(planned))])
     root.mkdir(parents=True, exist_ok=True)
-    results.to_csv(root / "results.csv", index=False)
+    with atomic_path(root / "results.csv") as tmp:
+        results.to_csv(tmp, index=False)
     table = summarise(results, sweep)
-    (root / "table.md").write_text(_markdown(table, results, sweep))
+    atomic_write_text(root / "table.md", _markdown(table, results, sweep))
     _plot(table, sweep, root)
     return results
 
@@ -245,5 +247,4 @@ def _plot(table: pd.DataFrame, sweep: Sweep, root: Path) -> None:
         ax.set_title(f"{sweep.name}: {metric}\nmean ± std {over}", fontsize=10)
         ax.grid(axis="y", alpha=0.3)
         fig.tight_layout()
-        fig.savefig(root / f"{metric}.png", dpi=110)
-        plt.close(fig)
+        save_figure(fig, root / f"{metric}.png")

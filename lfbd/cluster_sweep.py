@@ -201,7 +201,6 @@ def run_on_cluster(
     import ray
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-    rows: dict[int, dict[str, Any]] = {}
     try:
         here = ray.get_runtime_context().get_node_id()
         store: Any = (
@@ -213,48 +212,79 @@ def run_on_cluster(
             .remote()
         )
         task = ray.remote(_run_task).options(**task_options(resources, max_retries))
-        by_key = {_key(p): (i, p) for i, p in runs}
-        queue = list(runs)
-        pending: dict[Any, tuple[int, PlannedRun, float]] = {}
-        while queue or pending:
-            # Only what the cluster can run now is submitted: a task waiting in
-            # Ray's queue would be handed the CPU its running neighbour lends
-            # while it briefly waits on the store, and start a fresh worker.
-            cpus = float(ray.cluster_resources().get("CPU", 0))
-            busy = sum(need for _, _, need in pending.values())
-            while queue and (
-                not pending or busy + float(resources.get("CPU", 1)) <= cpus
-            ):
-                i, planned = queue.pop(0)
-                config = _placeable(planned, resolve(planned), resources, cpus)
-                if isinstance(config, dict):  # skipped, or failed
-                    rows[i] = config
-                    _say(log, i, total, planned, _status(config))
-                    continue
-                ref = task.remote(
-                    config.to_dict(),
-                    planned,
-                    str(planned.path.resolve()),
-                    store,
-                    allow_import_targets,
-                )
-                pending[ref] = (i, planned, _cpus(config, resources))
-                busy += pending[ref][2]
-            if not pending:
-                continue
-            ready, _ = ray.wait(list(pending), num_returns=1, timeout=_POLL_S)
-            for key, message in ray.get(store.drain.remote()):
-                i, planned = by_key[key]
-                _say(log, i, total, planned, message)
-            for ref in ready:
-                i, planned, _ = pending.pop(ref)
-                rows[i] = _collect(ray, ref, planned)
-                _say(log, i, total, planned, _status(rows[i]))
+        dispatch = _Dispatch(
+            ray, task, store, resolve, resources, total, log, allow_import_targets
+        )
+        rows = dispatch.run(runs)
         ray.kill(store)
         return rows
     finally:
         if owns:
             ray.shutdown()
+
+
+@dataclass
+class _Dispatch:
+    """The driver's loop of `run_on_cluster()`: submits what the cluster can run
+    now, relays the store's news, collects finished tasks."""
+
+    ray: Any
+    task: Any
+    store: Any
+    resolve: Callable[[PlannedRun], ExperimentConfig | dict[str, Any]]
+    resources: Mapping[str, float]
+    total: int
+    log: Callable[[str], None]
+    allow_import_targets: bool
+
+    def run(self, runs: Sequence[tuple[int, PlannedRun]]) -> dict[int, dict[str, Any]]:
+        ray = self.ray
+        by_key = {_key(p): (i, p) for i, p in runs}
+        queue = list(runs)
+        pending: dict[Any, tuple[int, PlannedRun, float]] = {}
+        rows: dict[int, dict[str, Any]] = {}
+        while queue or pending:
+            self._submit_what_fits(queue, pending, rows)
+            if not pending:
+                continue
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=_POLL_S)
+            for key, message in ray.get(self.store.drain.remote()):
+                i, planned = by_key[key]
+                _say(self.log, i, self.total, planned, message)
+            for ref in ready:
+                i, planned, _ = pending.pop(ref)
+                rows[i] = _collect(ray, ref, planned)
+                _say(self.log, i, self.total, planned, _status(rows[i]))
+        return rows
+
+    def _submit_what_fits(
+        self,
+        queue: list[tuple[int, PlannedRun]],
+        pending: dict[Any, tuple[int, PlannedRun, float]],
+        rows: dict[int, dict[str, Any]],
+    ) -> None:
+        # Only what the cluster can run now is submitted: a task waiting in Ray's
+        # queue would be handed the CPU its running neighbour lends while it
+        # briefly waits on the store, and start a fresh worker.
+        cpus = float(self.ray.cluster_resources().get("CPU", 0))
+        busy = sum(need for _, _, need in pending.values())
+        per_run = float(self.resources.get("CPU", 1))
+        while queue and (not pending or busy + per_run <= cpus):
+            i, planned = queue.pop(0)
+            config = _placeable(planned, self.resolve(planned), self.resources, cpus)
+            if isinstance(config, dict):  # skipped, or failed
+                rows[i] = config
+                _say(self.log, i, self.total, planned, _status(config))
+                continue
+            ref = self.task.remote(
+                config.to_dict(),
+                planned,
+                str(planned.path.resolve()),
+                self.store,
+                self.allow_import_targets,
+            )
+            pending[ref] = (i, planned, _cpus(config, self.resources))
+            busy += pending[ref][2]
 
 
 @dataclass(frozen=True)

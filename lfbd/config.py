@@ -24,9 +24,7 @@ experiment's name); its keys are merged over the base's. Overrides are dotted ke
 remove a key. A plugin section whose ``name`` changes starts empty, as a config group
 does in Hydra (see [`lfbd.overrides`][lfbd.overrides]).
 
-YAML is read with `lfbd.safe_yaml.load()`: plain data only, bounded nesting and
-alias expansion, and no interpolation (a shared file cannot pull environment
-variables or other files into a config).
+Files are read into plain trees by [`lfbd.config_tree`][lfbd.config_tree].
 """
 
 from __future__ import annotations
@@ -34,9 +32,7 @@ from __future__ import annotations
 import copy
 import difflib
 import hashlib
-import importlib.resources
 import json
-import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -50,13 +46,23 @@ from pydantic import (
     model_validator,
 )
 
-from lfbd import plugins, safe_yaml
+from lfbd import plugins
+from lfbd.config_tree import (
+    ConfigError,
+    anchor_paths,
+    config_path,
+    experiment_names,
+    load_config_tree,
+    missing_plugins,
+    named_plugins,
+    read_yaml_mapping,
+)
 from lfbd.overrides import (
     Override,
     OverrideError,
     apply_overrides,
     as_overrides,
-    merge,
+    attribution,
 )
 
 __all__ = [
@@ -76,20 +82,6 @@ __all__ = [
     "named_plugins",
     "read_yaml_mapping",
 ]
-
-
-class ConfigError(ValueError):
-    """A config is malformed; the message is one sentence naming the key or file.
-
-    Attributes:
-        key: Where in the section at fault the error lies, when known (e.g.
-            ``("m",)`` for ``encoder.m``), so that the caller can name the override
-            that set it.
-    """
-
-    def __init__(self, message: str, *, key: tuple[str, ...] = ()) -> None:
-        super().__init__(message)
-        self.key = key
 
 
 def check_folder_name(name: str, what: str) -> None:
@@ -152,12 +144,6 @@ def environment_section(spec: str | Mapping[str, Any] | PluginSection) -> Plugin
         if not isinstance(section, Mapping) or "name" not in section:
             raise ValueError(f"experiment {spec!r} has no environment section")
         return PluginSection(**section)
-    shipped = plugins.shipped_plugins("environments").get(spec)
-    if shipped is not None:
-        raise ValueError(
-            f"environment {spec!r} is provided by the plugin package in {shipped}, "
-            f"which is not installed: pip install -e {shipped}"
-        )
     known = sorted(plugins.available("environments"))
     close = difflib.get_close_matches(spec, [*known, *names], n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -390,200 +376,6 @@ def check_plugin_section(
     return obj
 
 
-# -- loading -----------------------------------------------------------------
-
-
-def experiment_dirs() -> list[Path]:
-    """Where experiment configs are looked for: ``./experiments`` (your own, first),
-    then the ones shipped inside the package (``lfbd/experiments``, package data
-    found through `importlib.resources`, so an installed wheel
-    has them)."""
-    here = Path.cwd() / "experiments"
-    shipped = Path(str(importlib.resources.files("lfbd") / "experiments"))
-    return [d for d in dict.fromkeys([here, shipped]) if d.is_dir()]
-
-
-def experiment_names() -> dict[str, Path]:
-    """Short names of the configs: ``experiments/<group>/<file>.yaml`` is
-    ``<group>-<file>`` (e.g. ``planning-multimodal``)."""
-    names: dict[str, Path] = {}
-    for root in experiment_dirs():
-        for path in sorted(root.glob("*/*.yaml")):
-            if path.parent.name == "ablations":  # sweep files, not experiments
-                continue
-            names.setdefault(f"{path.parent.name}-{path.stem}", path)
-    return names
-
-
-def config_path(source: str | Path) -> Path:
-    """The YAML file ``source`` names: a path, or a shipped experiment's name.
-
-    Raises:
-        ConfigError: Neither an existing YAML file nor a known experiment (the
-            message suggests the closest name).
-    """
-    path = Path(source)
-    if path.suffix in {".yaml", ".yml"} or path.exists():
-        if path.is_dir():
-            raise ConfigError(f"Config {str(path)!r} is a folder, not a YAML file.")
-        if not path.is_file():
-            raise ConfigError(f"Config file {str(path)!r} does not exist.")
-        return path
-    names = experiment_names()
-    if str(source) in names:
-        return names[str(source)]
-    close = difflib.get_close_matches(str(source), sorted(names), n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    raise ConfigError(
-        f"{str(source)!r} is neither a YAML file nor a known experiment.{hint} "
-        f"Known experiments: {', '.join(sorted(names)) or 'none'}."
-    )
-
-
-def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
-    """The top-level mapping of a YAML file, read with `lfbd.safe_yaml.load()`.
-
-    Raises:
-        ConfigError: An unreadable file, invalid YAML, nesting or aliases beyond the
-            limits of `lfbd.safe_yaml`, an empty file or a top level
-            that is not a mapping; the message starts with ``what`` and the path.
-    """
-    label = f"{what} {str(path)!r}"
-    if path.is_dir():
-        raise ConfigError(f"{label} is a folder, not a YAML file.")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as error:
-        raise ConfigError(f"{label} is not a UTF-8 text file.") from error
-    except OSError as error:
-        reason = error.strerror or type(error).__name__
-        raise ConfigError(f"{label} cannot be read: {reason}.") from error
-    try:
-        raw = safe_yaml.load(text, label)
-    except safe_yaml.UnsafeYAMLError as error:
-        raise ConfigError(str(error)) from error
-    if raw is None:
-        raise ConfigError(f"{label} is empty.")
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{label} must hold a mapping at top level.")
-    return raw
-
-
-def anchor_paths(tree: dict[str, Any], folder: Path) -> dict[str, Any]:
-    """Makes the relative file paths a config file names absolute, from ``folder``
-    (the file's own): ``demos.path`` and each callback's ``log_dir``, so a config
-    means the same files wherever it is run from, as its ``base:`` does. Paths given
-    with ``--set`` (or in Python) resolve from the working directory. Returns
-    ``tree``, changed in place."""
-
-    def anchored(value: Any) -> Any:
-        if isinstance(value, str) and value and not Path(value).is_absolute():
-            return str(folder / value)
-        return value
-
-    demos = tree.get("demos")
-    if isinstance(demos, dict) and "path" in demos:
-        demos["path"] = anchored(demos["path"])
-    callbacks = tree.get("callbacks")
-    for callback in callbacks if isinstance(callbacks, list) else []:
-        if isinstance(callback, dict) and "log_dir" in callback:
-            callback["log_dir"] = anchored(callback["log_dir"])
-    return tree
-
-
-def load_config_tree(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
-    """A config file as a plain dict, its ``base:`` chain merged (see
-    `lfbd.overrides.merge()`), not yet validated."""
-    path = path.resolve()
-    if path in seen:
-        raise ConfigError(f"Config {str(path)!r} includes itself through 'base'.")
-    raw = anchor_paths(read_yaml_mapping(path), path.parent)
-    base = raw.pop("base", None)
-    if base is None:
-        return raw
-    if not isinstance(base, str) or not base:
-        raise ConfigError(f"{str(path)!r}: 'base' must be a file name, got {base!r}.")
-    parent_path = path.parent / base
-    if not parent_path.is_file() and not parent_path.is_dir():
-        # `base: planning-multimodal` names a shipped experiment.
-        names = experiment_names()
-        if base in names:
-            parent_path = names[base]
-    if parent_path.is_dir():
-        raise ConfigError(f"{str(path)!r}: base {base!r} is a folder, not a YAML file.")
-    if not parent_path.is_file():
-        raise ConfigError(
-            f"{str(path)!r}: base {base!r} is neither a file next to it nor a known "
-            "experiment."
-        )
-    return merge(load_config_tree(parent_path, (*seen, path)), raw)
-
-
-def _named_environment(spec: Any) -> str | None:
-    """The environment name a constraint or ``demos.environment`` spec names
-    (an experiment name stands for its environment); None when it names none."""
-    if isinstance(spec, Mapping):
-        spec = spec.get("name")
-    if not isinstance(spec, str) or not spec:
-        return None
-    if spec in plugins.available("environments"):
-        return spec
-    experiment = experiment_names().get(spec)
-    if experiment is None:
-        return spec
-    try:
-        section = load_config_tree(experiment).get("environment")
-    except ConfigError:
-        return None
-    return _named_environment(section)
-
-
-def named_plugins(tree: Mapping[str, Any]) -> list[tuple[str, str]]:
-    """``(group, name)`` of every plugin a config tree names, read, not loaded.
-
-    Args:
-        tree: A config as a plain mapping (e.g. from
-            [`load_config_tree()`][lfbd.config.load_config_tree]), not yet validated.
-    """
-    found: list[tuple[str, str]] = []
-
-    def add(group: str, section: Any) -> None:
-        name = section.get("name") if isinstance(section, Mapping) else None
-        if isinstance(name, str) and name:
-            found.append((group, name))
-
-    add("environments", tree.get("environment"))
-    add("encoders", tree.get("encoder"))
-    add("archives", tree.get("archive"))
-    add("evaluators", tree.get("evaluator"))
-    for group, key in (("emitters", "emitters"), ("callbacks", "callbacks")):
-        sections = tree.get(key)
-        for section in sections if isinstance(sections, list) else []:
-            add(group, section)
-    demos = tree.get("demos")
-    specs = list(tree.get("constraints") or [])
-    if isinstance(demos, Mapping):
-        specs.append(demos.get("environment"))
-    for spec in specs:
-        if (name := _named_environment(spec)) is not None:
-            found.append(("environments", name))
-    return list(dict.fromkeys(found))
-
-
-def missing_plugins(tree: Mapping[str, Any]) -> list[str]:
-    """The plugins a config tree names that are not installed, each as
-    ``"encoder 'vae' (pip install -e plugins/lfbd-vae)"`` when a plugin package
-    shipped with lfbd's source provides it, else ``"encoder 'vae'"``."""
-    missing = []
-    for group, name in named_plugins(tree):
-        if ":" in name or name in plugins.available(group):
-            continue
-        where = plugins.shipped_plugins(group).get(name)
-        install = f" (pip install -e {where})" if where else ""
-        missing.append(f"{group[:-1]} {name!r}{install}")
-    return missing
-
-
 def _describe_validation_error(
     error: ValidationError, source: Callable[[tuple[str, ...], str], str]
 ) -> str:
@@ -610,23 +402,33 @@ def _describe_validation_error(
     return f"{source(loc, message)}: config key {location!r} = {value!r}: {message}."
 
 
-def _attribution(
-    label: str, overrides: Sequence[Override]
-) -> Callable[[tuple[str, ...], str], str]:
-    """Names what caused an error at a config location: the last override that set
-    that location (or a key above or below it), else the config's file."""
-
-    def source(loc: tuple[str, ...], message: str) -> str:
-        for override in reversed(overrides):
-            path = override.path
-            n = min(len(path), len(loc))
-            if loc and path[:n] == loc[:n]:
-                return override.describe()
-            if not loc and re.search(rf"\b{re.escape(path[0])}\b", message):
-                return override.describe()
-        return label
-
-    return source
+def _plugin_sections(
+    experiment: ExperimentConfig,
+) -> list[tuple[str, PluginSection, tuple[str, ...]]]:
+    """``(group, section, where in the config)`` of every plugin the config names."""
+    sections: list[tuple[str, PluginSection, tuple[str, ...]]] = [
+        ("environments", experiment.environment, ("environment",)),
+        ("encoders", experiment.encoder, ("encoder",)),
+        ("archives", experiment.archive, ("archive",)),
+        *(
+            ("emitters", emitter, ("emitters", str(i)))
+            for i, emitter in enumerate(experiment.emitters)
+        ),
+        ("evaluators", experiment.evaluator, ("evaluator",)),
+        *(
+            ("callbacks", callback, ("callbacks", str(i)))
+            for i, callback in enumerate(experiment.callbacks)
+        ),
+        *(
+            ("environments", constraint, ("constraints", str(i)))
+            for i, constraint in enumerate(experiment.constraints)
+        ),
+    ]
+    if experiment.demos is not None and experiment.demos.environment is not None:
+        sections.append(
+            ("environments", experiment.demos.environment, ("demos", "environment"))
+        )
+    return sections
 
 
 def load_config(
@@ -673,33 +475,12 @@ def load_config(
     # dict set, from the working directory: the resolved config names files, not
     # places relative to wherever it is read next.
     anchor_paths(tree, Path.cwd())
-    source_of = _attribution(label, applied)
+    source_of = attribution(label, applied)
     try:
         experiment = ExperimentConfig.model_validate(tree)
     except ValidationError as error:
         raise ConfigError(_describe_validation_error(error, source_of)) from error
-    sections = [
-        ("environments", experiment.environment, ("environment",)),
-        ("encoders", experiment.encoder, ("encoder",)),
-        ("archives", experiment.archive, ("archive",)),
-        *(
-            ("emitters", emitter, ("emitters", str(i)))
-            for i, emitter in enumerate(experiment.emitters)
-        ),
-        ("evaluators", experiment.evaluator, ("evaluator",)),
-        *(
-            ("callbacks", callback, ("callbacks", str(i)))
-            for i, callback in enumerate(experiment.callbacks)
-        ),
-        *(
-            ("environments", constraint, ("constraints", str(i)))
-            for i, constraint in enumerate(experiment.constraints)
-        ),
-    ]
-    if experiment.demos is not None and experiment.demos.environment is not None:
-        sections.append(
-            ("environments", experiment.demos.environment, ("demos", "environment"))
-        )
+    sections = _plugin_sections(experiment)
     for kind, section, where in sections:
         try:
             check_plugin_section(

@@ -36,7 +36,8 @@ apply_overrides(tree, [parse_override("encoder.name=kmeans-topm"),
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterable, Mapping, Sequence
+import re
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,6 +50,7 @@ __all__ = [
     "OverrideError",
     "apply_overrides",
     "as_overrides",
+    "attribution",
     "merge",
     "parse_override",
 ]
@@ -301,3 +303,24 @@ def _index(part: str, node: list, override: Override) -> int:
             f"{len(node)} entries; {len(node)} appends one)."
         )
     return index
+
+
+def attribution(
+    label: str, overrides: Sequence[Override]
+) -> Callable[[tuple[str, ...], str], str]:
+    """``source(loc, message)``: what caused an error at the config location ``loc``
+    (a key path), for messages: the last of ``overrides`` that set that location (or
+    a key above or below it, or a top-level key the message names), else ``label``
+    (the config's file)."""
+
+    def source(loc: tuple[str, ...], message: str) -> str:
+        for override in reversed(overrides):
+            path = override.path
+            n = min(len(path), len(loc))
+            if loc and path[:n] == loc[:n]:
+                return override.describe()
+            if not loc and re.search(rf"\b{re.escape(path[0])}\b", message):
+                return override.describe()
+        return label
+
+    return source

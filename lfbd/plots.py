@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
 
-from lfbd.atomic import atomic_path
+from lfbd.atomic import save_figure
 from lfbd.layout import RunLayout
 from lfbd.results import Run, resimulate
 
@@ -55,18 +55,11 @@ def _elite_subset(run: Run, valid_only: bool) -> tuple[dict[str, np.ndarray], li
     return elites, list(resimulate(run.environment, elites["solution"], seeds).states)
 
 
-def _save(fig, path: Path) -> None:
-    """Saves ``fig`` to ``path`` atomically (format from the suffix); closes it."""
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-
-
 def plot_trajectories(run: Run, path: str | Path, *, valid_only: bool = True) -> Path:
     """Writes [`trajectory_figure()`][lfbd.plots.trajectory_figure] to ``path``
     (PNG)."""
     path = Path(path)
-    _save(trajectory_figure(run, valid_only=valid_only), path)
+    save_figure(trajectory_figure(run, valid_only=valid_only), path)
     return path
 
 
@@ -211,7 +204,7 @@ def plot_transfer(
         ax.set_title(label)
     fig.suptitle(title or run.config.name)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     return path
 
 
@@ -228,7 +221,7 @@ def plot_archive_growth(run: Run, path: str | Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     return path
 
 
@@ -278,7 +271,7 @@ def plot_search(
         f"{title}\n(best drawn on top)" if many and title else title, fontsize=10
     )
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     return path
 
 

@@ -28,7 +28,6 @@ import importlib.metadata as metadata
 import inspect
 import typing
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 __all__ = [
@@ -45,7 +44,6 @@ __all__ = [
     "missing_requirements",
     "plugin_parameters",
     "register",
-    "shipped_plugins",
     "unregister",
     "validated",
 ]
@@ -211,46 +209,12 @@ def load(kind: str, name: str) -> Any:
     if ":" in name:
         return _load_target(name, f"{kind[:-1]} {name!r}")
     names = sorted(set(eps) | set(_REGISTERED[kind]))
-    shipped = shipped_plugins(kind).get(name)
-    if shipped is not None:
-        raise PluginNotFoundError(
-            f"Unknown {kind[:-1]} {name!r}: it is provided by the plugin package in "
-            f"{shipped}, which is not installed: pip install -e {shipped}"
-        )
     close = difflib.get_close_matches(name, names, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
     raise PluginNotFoundError(
         f"Unknown {kind[:-1]} {name!r}.{hint} Available: {', '.join(names) or 'none'}"
         " (or give an explicit 'package.module:Class')."
     )
-
-
-def shipped_plugins(kind: str) -> dict[str, str]:
-    """Names of a kind that the plugin packages shipped with lfbd's source
-    (``plugins/*``, ``docs/examples/*``) provide, mapped to the package's folder.
-
-    Read from their ``pyproject.toml`` files, whether installed or not; empty when
-    lfbd is not run from a source checkout (or on Python 3.10, without tomllib).
-    """
-    group = _check_kind(kind)
-    try:
-        import tomllib
-    except ImportError:  # Python 3.10
-        return {}
-    root = Path(__file__).resolve().parents[1]
-    found: dict[str, str] = {}
-    folders = [*root.glob("plugins/*/pyproject.toml")]
-    folders += root.glob("docs/examples/*/pyproject.toml")
-    for pyproject in sorted(folders):
-        try:
-            data = tomllib.loads(pyproject.read_text())
-        except (OSError, ValueError):
-            continue
-        entry_points = data.get("project", {}).get("entry-points", {}).get(group, {})
-        folder = pyproject.parent.relative_to(root).as_posix()
-        for name in entry_points:
-            found.setdefault(name, folder)
-    return found
 
 
 def missing_requirements(kind: str, name: str) -> list[str]:

@@ -385,6 +385,24 @@ def write_search_results(folder: str | Path, stem: str, frame) -> str:
     return stem
 
 
+def _read_metrics_and_summary(layout: RunLayout) -> tuple[pd.DataFrame, dict]:
+    """``metrics.csv`` and ``summary.json`` (empty when missing)."""
+    metrics_path, summary_path = layout.metrics, layout.summary
+    try:
+        metrics = (
+            pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame()
+        )
+    except (ValueError, OSError) as error:
+        raise RunFolderError(f"{str(metrics_path)!r} is damaged: {error}") from error
+    try:
+        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    except (ValueError, OSError) as error:
+        raise RunFolderError(
+            f"{str(summary_path)!r} is not valid JSON: {error}"
+        ) from error
+    return metrics, summary
+
+
 def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
     """Reads a run folder written by `run()`.
 
@@ -443,19 +461,7 @@ def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
             f"{str(layout.archive)!r} is damaged or not an lfbd archive "
             f"({type(error).__name__}: {error})."
         ) from error
-    metrics_path, summary_path = layout.metrics, layout.summary
-    try:
-        metrics = (
-            pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame()
-        )
-    except (ValueError, OSError) as error:
-        raise RunFolderError(f"{str(metrics_path)!r} is damaged: {error}") from error
-    try:
-        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
-    except (ValueError, OSError) as error:
-        raise RunFolderError(
-            f"{str(summary_path)!r} is not valid JSON: {error}"
-        ) from error
+    metrics, summary = _read_metrics_and_summary(layout)
     demos_path = layout.demos
     return Run(
         config=config,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -20,19 +21,21 @@ from pydantic import ValidationError
 from lfbd.config import check_plugin_section, environment_section
 from lfbd.envs import Environment, EnvironmentSpec, Rollouts
 from lfbd.evaluators import Evaluator
-from lfbd.layout import RunLayout
 from lfbd.results import Run, resimulate
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_trajectory, validate_trajectory
 
 __all__ = [
     "DISTANCES",
+    "ConstraintQuery",
+    "ConstraintResults",
     "as_environment",
     "by_constraint",
     "by_likelihood",
     "check_constraints",
     "closest_to_demo",
     "code_distances",
+    "config_queries",
     "constraint_spec",
     "measures",
     "resimulate_in",
@@ -284,58 +287,113 @@ def write_constraint_results(
     return found, written
 
 
+@dataclass(frozen=True)
+class ConstraintQuery:
+    """One constraint environment to re-simulate a run's elites in, and how what
+    is found there is written.
+
+    Attributes:
+        spec: The constraint environment.
+        label: Its name in the figures and the plots' titles.
+        stem: The name of its files (``<stem>.csv``, ``.json``, ``.png``).
+        n: Keep the ``n`` best valid elites only (all by default).
+        side_by_side: Also draw them beside the run's own (``<stem>-side-by-side.png``).
+    """
+
+    spec: EnvironmentSpec
+    label: str
+    stem: str
+    n: int | None = None
+    side_by_side: bool = True
+
+
+@dataclass
+class ConstraintResults:
+    """What [`check_constraints()`][lfbd.search.check_constraints] found.
+
+    Attributes:
+        figures: Per query label: ``elites`` re-simulated, ``valid_solutions`` valid
+            there, ``valid_in_both`` valid in the run's environment too,
+            ``valid_only_there`` and ``valid_only_here``.
+        found: Per query label: the valid elites written, best there first.
+        written: The files written.
+    """
+
+    figures: dict[str, dict[str, int]] = field(default_factory=dict)
+    found: dict[str, pd.DataFrame] = field(default_factory=dict)
+    written: list[Path] = field(default_factory=list)
+
+
+def config_queries(run: Run) -> list[ConstraintQuery]:
+    """The queries of the run's config's ``constraints`` (a repeated environment is
+    labelled ``-2``, ``-3``, ...), written as ``constraint-<label>``."""
+    queries: list[ConstraintQuery] = []
+    for section in run.config.constraints:
+        label, k = section.name, 2
+        while any(query.label == label for query in queries):
+            label, k = f"{section.name}-{k}", k + 1
+        spec = EnvironmentSpec(section.name, section.kwargs)
+        queries.append(ConstraintQuery(spec, label, f"constraint-{label}"))
+    return queries
+
+
 def check_constraints(
-    run: Run, path: Path | None = None
-) -> tuple[dict[str, dict[str, int]], list[Path]]:
-    """Re-simulates every elite of ``run`` in each of its config's ``constraints``,
-    on an evaluator of the run's kind (its Ray workers, say): the ``constraints``
-    post-run step.
+    run: Run,
+    folder: Path | None = None,
+    *,
+    queries: list[ConstraintQuery] | None = None,
+    evaluator: tuple[str, Mapping[str, Any]] | None = None,
+    plots: bool | None = None,
+) -> ConstraintResults:
+    """Re-simulates every elite of ``run`` in each constraint environment: the
+    ``constraints`` post-run step, and ``lfbd search RUN --constraint ENV``.
 
-    With a run folder ``path``, each environment's valid elites are written as
-    ``search/constraint-<name>.csv`` / ``.json`` (and ``.png`` when the run
-    plots), as ``lfbd search RUN --constraint NAME`` writes them.
-
-    Returns:
-        Per environment (named by its registry name, ``-2``, ``-3``, ... for a
-        repeated one): ``elites`` re-simulated, ``valid_solutions`` valid there,
-        ``valid_in_both`` valid in the run's environment too, ``valid_only_there``
-        and ``valid_only_here``; and the files written.
+    Args:
+        run: The run.
+        folder: Where the valid elites of each query are written (``RUN/search``);
+            None writes nothing.
+        queries: The constraint environments; default the run's config's
+            ([`config_queries()`][lfbd.search.config_queries]).
+        evaluator: ``(registry name, keyword arguments)`` of the evaluator the
+            rollouts run on; default the run's (its Ray workers, say).
+        plots: Draw what was found; default as the run's config says.
     """
     from lfbd import plugins
 
     config = run.config
-    factory = plugins.load("evaluators", config.evaluator.name)
-    figures: dict[str, dict[str, int]] = {}
-    written: list[Path] = []
-    for section in config.constraints:
-        label, k = section.name, 2
-        while label in figures:
-            label, k = f"{section.name}-{k}", k + 1
-        spec = EnvironmentSpec(section.name, section.kwargs)
-        with factory(spec, **config.evaluator.kwargs) as evaluator:
-            frame, rollouts = resimulate_in(run, spec, evaluator=evaluator)
+    name, kwargs = evaluator or (config.evaluator.name, config.evaluator.kwargs)
+    factory = plugins.load("evaluators", name)
+    results = ConstraintResults()
+    for query in config_queries(run) if queries is None else queries:
+        with factory(query.spec, **kwargs) as on:
+            frame, rollouts = resimulate_in(run, query.spec, evaluator=on)
         here = frame["valid"].to_numpy(dtype=bool)
         there = frame["constraint_valid"].to_numpy(dtype=bool)
-        figures[label] = {
+        results.figures[query.label] = {
             "elites": len(frame),
             "valid_solutions": int(there.sum()),
             "valid_in_both": int((here & there).sum()),
             "valid_only_there": int((there & ~here).sum()),
             "valid_only_here": int((here & ~there).sum()),
         }
-        if path is not None:
-            written += write_constraint_results(
-                run,
-                spec,
-                frame,
-                rollouts,
-                RunLayout(path).search,
-                f"constraint-{label}",
-                label=label,
-                plots=config.plots,
-                side_by_side=True,
-            )[1]
-    return figures, written
+        if folder is None:
+            results.found[query.label] = valid_there(frame)
+            continue
+        found, written = write_constraint_results(
+            run,
+            query.spec,
+            frame,
+            rollouts,
+            folder,
+            query.stem,
+            label=query.label,
+            n=query.n,
+            plots=config.plots if plots is None else plots,
+            side_by_side=query.side_by_side,
+        )
+        results.found[query.label] = found
+        results.written += written
+    return results
 
 
 def valid_there(frame: pd.DataFrame) -> pd.DataFrame:

@@ -14,13 +14,17 @@ from __future__ import annotations
 
 import abc
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from lfbd.atomic import atomic_write_text
 from lfbd.layout import RunLayout
 from lfbd.results import Run
 from lfbd.run_folder import RunFolder, load_run, read_summary, write_summary
+
+if TYPE_CHECKING:
+    from lfbd.search import ConstraintQuery
 
 __all__ = [
     "POST_RUN_STEPS",
@@ -60,17 +64,46 @@ class Step(abc.ABC):
         of a run interrupted before it)."""
 
 
+@dataclass
 class ConstraintsStep(Step):
-    """Re-simulates every elite in each of the config's ``constraints``
-    (`lfbd.search.check_constraints()`)."""
+    """Re-simulates every elite in constraint environments
+    ([`lfbd.search.check_constraints()`][lfbd.search.check_constraints]): by
+    default the config's ``constraints``, whose figures go into the summary.
 
-    name = "constraints"
+    Attributes:
+        queries: Other constraint environments (what ``lfbd search RUN --constraint
+            ENV`` asks); their figures stay out of the summary.
+        evaluator: ``(registry name, keyword arguments)`` of the evaluator; default
+            the run's.
+        plots: Draw what is found; default as the run's config says.
+        folder: Where the files go; default ``RUN/search``.
+        found: After `apply()`: per query label, the valid elites found.
+    """
+
+    name: ClassVar[str] = "constraints"
+    queries: list[ConstraintQuery] | None = None
+    evaluator: tuple[str, dict[str, Any]] | None = None
+    plots: bool | None = None
+    folder: Path | None = None
+    found: dict[str, Any] = field(default_factory=dict, init=False)
 
     def apply(self, run: Run) -> list[Path]:
         from lfbd.search import check_constraints
 
-        run.summary["constraints"], written = check_constraints(run, run.path)
-        return written
+        folder = self.folder
+        if folder is None and run.path is not None:
+            folder = RunLayout(run.path).search
+        results = check_constraints(
+            run,
+            folder,
+            queries=self.queries,
+            evaluator=self.evaluator,
+            plots=self.plots,
+        )
+        if self.queries is None:
+            run.summary["constraints"] = results.figures
+        self.found = results.found
+        return results.written
 
     def command(self, run: Run) -> str:
         return " && ".join(

@@ -23,7 +23,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from lfbd import plugins
+from lfbd import catalog, plugins
 from lfbd.checkpoints import list_checkpoints, signed_by_you
 from lfbd.config import (
     ConfigError,
@@ -31,7 +31,6 @@ from lfbd.config import (
     anchor_paths,
     check_folder_name,
     config_path,
-    experiment_dirs,
     load_config,
     load_config_tree,
     missing_plugins,
@@ -124,12 +123,9 @@ class PlannedRun:
 
 
 def sweep_names() -> dict[str, Path]:
-    """Short names of the shipped sweeps, ``experiments/ablations/<name>.yaml``."""
-    names: dict[str, Path] = {}
-    for root in experiment_dirs():
-        for path in sorted((root / "ablations").glob("*.yaml")):
-            names.setdefault(path.stem, path)
-    return names
+    """The file of every sweep lfbd knows by name ([`lfbd.catalog`][lfbd.catalog]:
+    ``./experiments/ablations``, then lfbd's and each plugin's)."""
+    return {name: entry.path for name, entry in catalog.sweeps().items()}
 
 
 def load_sweep(source: str | Path) -> Sweep:
@@ -206,7 +202,7 @@ def _base_of(sweep: Sweep, cell: dict[str, Any]) -> str:
 def _anchored(keys: dict[str, Any], folder: Path) -> dict[str, Any]:
     """A sweep file's overrides with the relative file paths they set made
     absolute from the file's folder, as in a config file (see
-    [`lfbd.config.anchor_paths()`][lfbd.config.anchor_paths])."""
+    [`lfbd.config_tree.anchor_paths()`][lfbd.config_tree.anchor_paths])."""
     result = dict(keys)
     for key in ("demos", "callbacks"):
         if key in result:
@@ -224,7 +220,8 @@ def resolve(
     allow_import_targets: bool = False,
 ) -> ExperimentConfig | dict[str, Any]:
     """The resolved config of one (cell, seed), or its results row when it cannot
-    run: ``skipped`` (a plugin is not installed) or ``failed`` (a bad config)."""
+    run: ``skipped`` (a plugin, or the experiment a plugin ships, is not installed)
+    or ``failed`` (a bad config)."""
     cell = {k: v for k, v in planned.cell.items() if k not in ("experiment", "label")}
     where = f"{sweep.source} cell {planned.label!r}:"
     try:
@@ -240,7 +237,10 @@ def resolve(
             allow_import_targets=allow_import_targets,
         )
     except (ConfigError, OverrideError) as error:
-        missing = isinstance(error.__cause__, plugins.PluginNotFoundError)
+        missing = isinstance(
+            error.__cause__,
+            plugins.PluginNotFoundError | catalog.ExperimentNotFoundError,
+        )
         return {
             **first_columns(planned),
             "status": "skipped" if missing else "failed",
@@ -250,7 +250,8 @@ def resolve(
 
 def plugins_not_installed(sweep: Sweep) -> list[str]:
     """The plugins some cell of ``sweep`` names that are not installed, as
-    [`lfbd.config.missing_plugins()`][lfbd.config.missing_plugins] words them; the
+    [`missing_plugins()`][lfbd.config_tree.missing_plugins] words them, and the
+    experiments no installed package ships (``"experiment 'x'"``); the
     configs are read, no plugin is loaded. A cell whose config is malformed is left
     to [`resolve()`][lfbd.sweep.resolve] to report."""
     missing: list[str] = []
@@ -261,7 +262,9 @@ def plugins_not_installed(sweep: Sweep) -> list[str]:
             apply_overrides(
                 tree, [*as_overrides(keys, "cell"), *as_overrides(sweep.set, "set")]
             )
-        except (ConfigError, OverrideError):
+        except (ConfigError, OverrideError) as error:
+            if isinstance(error.__cause__, catalog.ExperimentNotFoundError):
+                missing.append(f"experiment {str(error.__cause__)!r}")
             continue
         missing += missing_plugins(tree)
     return list(dict.fromkeys(missing))

@@ -131,41 +131,64 @@ def test_plugins_marks_missing_dependencies(capsys, monkeypatch):
 
 
 def _without(monkeypatch, *missing: str) -> None:
-    """Plugins as if the shipped packages providing ``missing`` were not installed."""
-    from lfbd import plugins
+    """As if the shipped plugin packages ``missing`` (``"highway"``, ...) were not
+    installed: neither their plugins nor their experiments are found."""
+    from lfbd import catalog, plugins
 
     real = plugins._entry_points
+    real_experiments = catalog._entry_points
 
     def entry_points(kind):
         return {k: v for k, v in real(kind).items() if k not in missing}
 
     monkeypatch.setattr(plugins, "_entry_points", entry_points)
+    monkeypatch.setattr(
+        catalog,
+        "_entry_points",
+        lambda: [p for p in real_experiments() if p.name not in missing],
+    )
 
 
 def _line(out: str, start: str) -> str:
     return next(line for line in out.splitlines() if line.strip().startswith(start))
 
 
-def test_experiments_and_sweeps_are_marked_with_the_plugins_they_need(
-    capsys, monkeypatch
-):
+def test_experiments_and_sweeps_name_their_source(capsys):
+    assert main(["experiments"]) == 0
+    out = capsys.readouterr().out
+    assert " lfbd " in _line(out, "planning-multimodal ")
+    assert " lfbd-highway " in _line(out, "highway-multimodal ")
+    assert " lfbd-vae " in _line(out, "planning-multimodal-vae ")
+    assert " lfbd-franka " in _line(out, "planning-franka-workspace ")
+    sweeps = out[out.index("sweeps (lfbd ablate NAME):") :]
+    assert " lfbd-highway " in _line(sweeps, "highway-encodings ")
+
+
+def test_experiments_and_sweeps_are_marked_with_what_they_need(capsys, monkeypatch):
     _without(monkeypatch, "highway", "vae", "franka")
     assert main(["experiments"]) == 0
     out = capsys.readouterr().out
-    assert "[needs environment 'highway' (pip install -e plugins/lfbd-highway)]" in (
-        _line(out, "highway-multimodal ")
-    )
-    assert "[needs encoder 'vae' (pip install -e plugins/lfbd-vae)]" in (
-        _line(out, "planning-multimodal-vae ")
-    )
-    # The workspace run trains on the toy but on the arm's demonstrations.
-    assert "[needs environment 'franka' (pip install -e plugins/lfbd-franka)]" in (
-        _line(out, "planning-franka-workspace ")
-    )
+    experiments = out[: out.index("sweeps (lfbd ablate NAME):")]
+    # A plugin's experiments go with it ...
+    assert "highway-multimodal " not in experiments
+    assert "planning-multimodal-vae " not in experiments
     assert "needs" not in _line(out, "planning-multimodal ")
+    # ... and the core's sweep that names them says what it misses.
     sweeps = out[out.index("sweeps (lfbd ablate NAME):") :]
-    assert "needs encoder 'vae'" in _line(sweeps, "encodings ")
+    assert "[needs experiment 'planning-multimodal-vae'" in _line(sweeps, "encodings ")
     assert "needs" not in _line(sweeps, "gmm-components ")
+
+
+def test_a_config_naming_a_missing_plugin_is_marked(capsys, monkeypatch, tmp_path):
+    _without(monkeypatch, "vae")
+    mine = tmp_path / "experiments" / "mine"
+    mine.mkdir(parents=True)
+    (mine / "vae.yaml").write_text("base: planning-lower\nencoder: {name: vae}\n")
+    monkeypatch.chdir(tmp_path)
+    assert main(["experiments"]) == 0
+    line = _line(capsys.readouterr().out, "mine-vae ")
+    assert "./experiments" in line
+    assert "[needs encoder 'vae']" in line
 
 
 def test_dry_run_says_which_cells_cannot_run(capsys, monkeypatch, tmp_path):
@@ -173,15 +196,16 @@ def test_dry_run_says_which_cells_cannot_run(capsys, monkeypatch, tmp_path):
     assert main(["ablate", "encodings", "--dry-run", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "(skipped: " in _line(out, "planning-lower-vae seed 0")
-    assert "pip install -e plugins/lfbd-vae" in _line(out, "planning-lower-vae seed 0")
+    assert "'planning-lower-vae'" in _line(out, "planning-lower-vae seed 0")
     assert _line(out, "planning-lower seed 0").endswith("(to run)")
     assert out.strip().endswith("27 runs, 18 to run")
 
 
-def test_run_without_the_arm_plugin_says_how_to_install_it(capsys, monkeypatch):
+def test_run_without_the_arm_plugin_names_the_experiment(capsys, monkeypatch):
     _without(monkeypatch, "franka")
     assert main(["run", "planning-franka-workspace", "--no-progress"]) == 2
-    assert "pip install -e plugins/lfbd-franka" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "'planning-franka-workspace' is neither a YAML file nor a known" in err
 
 
 def test_version(capsys):
@@ -213,15 +237,11 @@ def test_an_empty_plugin_group_says_so(capsys, monkeypatch):
     assert "commands: (none installed)" in capsys.readouterr().out
 
 
-def test_an_unknown_environment_of_a_shipped_plugin_suggests_installing_it(
-    monkeypatch,
-):
+def test_an_unknown_environment_lists_the_installed_ones(monkeypatch):
     from lfbd import plugins
 
     monkeypatch.setattr(plugins, "_entry_points", lambda kind: {})
-    with pytest.raises(
-        plugins.PluginError, match="pip install -e plugins/lfbd-highway"
-    ):
+    with pytest.raises(plugins.PluginError, match="Unknown environment 'highway'"):
         plugins.load("environments", "highway")
 
 

@@ -34,7 +34,9 @@ def test_the_colour_bars_name_the_encoders_score(run, monkeypatch):
 
 def test_a_search_plot_draws_the_best_on_top(run, tmp_path, monkeypatch):
     drawn = {}
-    monkeypatch.setattr(plots, "_save", lambda figure, path: drawn.update(fig=figure))
+    monkeypatch.setattr(
+        plots, "save_figure", lambda figure, path: drawn.update(fig=figure)
+    )
     best, worst = np.zeros((5, 2)), np.ones((5, 2))
     plots.plot_search(
         run.environment, [best, worst], tmp_path / "x.png", values=np.array([1.0, 9.0])

@@ -12,8 +12,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lfbd import cli, reproduce
-from lfbd.reproduce import FINDINGS, RunSet, four_mode_demos
+from lfbd import cli, paper
+from lfbd.findings import RunSet
+from lfbd.paper import FINDINGS, four_mode_demos
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,7 +39,7 @@ def test_the_components_finding_holds_and_fails_with_the_numbers():
 def test_the_highway_likelihood_finding_needs_every_seed(monkeypatch):
     (f3,) = [f for f in FINDINGS if f.id == "F3"]
     # the archive sizes alone: each run's likelihood bins are read from its folder
-    monkeypatch.setattr(reproduce, "_informative", lambda run: (True, {}))
+    monkeypatch.setattr(paper, "_informative", lambda run: (True, {}))
     monkeypatch.setattr(RunSet, "run", lambda self, label, seed=0: None)
     totals = {
         **{f"highway-{s}": [100, 100, 100] for s in ("multimodal", "upper", "lower")},
@@ -59,7 +60,7 @@ def test_the_highway_likelihood_finding_needs_every_seed(monkeypatch):
 def test_every_finding_names_its_source_and_cells():
     ids = [f.id for f in FINDINGS]
     assert ids == [f"F{i}" for i in range(1, 10)]
-    known = {c.label for c in reproduce.CELLS}
+    known = {c.label for c in paper.CELLS}
     for finding in FINDINGS:
         assert finding.source and finding.claim.endswith(".")
         assert set(finding.cells_for(quick=False)) <= known

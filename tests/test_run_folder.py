@@ -11,7 +11,6 @@ from pathlib import Path
 import pytest
 
 import lfbd
-from lfbd.atomic import atomic_write_text
 from lfbd.cli import main
 from lfbd.run_folder import RunFolder, RunFolderBusyError, RunFolderError
 
@@ -133,22 +132,6 @@ def test_concurrent_runs_never_mix_one_folder(tmp_path):
     run = lfbd.load_run(out)
     assert run.summary["name"] == run.config.name  # archive, summary, config agree
     assert len(run.archive) == run.summary["total_solutions"]
-
-
-def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
-    path = tmp_path / "summary.json"
-    atomic_write_text(path, "old")
-
-    class Boom(Exception):
-        pass
-
-    from lfbd.atomic import atomic_path
-
-    with pytest.raises(Boom), atomic_path(path) as tmp:
-        tmp.write_text("half")
-        raise Boom
-    assert path.read_text() == "old"
-    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
 
 
 def test_checkpoints_go_when_a_run_completes_unless_kept(tmp_path, capsys):

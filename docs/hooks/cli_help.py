@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import re
 
-from lfbd.cli import _build_parser
+from lfbd.cli_parser import build_parser
 
 _MARKER = re.compile(r"<!-- lfbd-help: ([a-z-]+) -->")
 
 
 def _help(command: str) -> str:
-    parser = _build_parser()
+    parser = build_parser()
     subparsers = next(
         action
         for action in parser._actions

@@ -138,6 +138,22 @@ class MaskedSyncVectorEnv:
             env.close()
 
 
+def _policy_config(policy: PolicyConfig | None) -> dict[str, Any]:
+    """The policy section with its defaults filled in (a linear policy has no
+    hidden layer)."""
+    config: dict[str, Any] = dict(_DEFAULT_POLICY)
+    config.update(_validated(_POLICY, policy or {}, "policy"))
+    if config["name"] == "linear":
+        config["hidden"] = []
+    low, high = config["bounds"]
+    if not low < high:
+        raise ValueError(
+            f"environment gymnasium: policy.bounds = [{low}, {high}] must have "
+            "low < high."
+        )
+    return config
+
+
 class GymnasiumEnvironment(Environment):
     """A gymnasium environment as an lfbd environment: ``n`` policies, ``n`` episodes.
 
@@ -204,16 +220,8 @@ class GymnasiumEnvironment(Environment):
         self.env_kwargs = dict(env_kwargs or {})
         self.success = _validated(_SUCCESS, success, "success")
         self.qd_score_offset = float(qd_score_offset)
-        policy_config: dict[str, Any] = dict(_DEFAULT_POLICY)
-        policy_config.update(_validated(_POLICY, policy or {}, "policy"))
-        if policy_config["name"] == "linear":
-            policy_config["hidden"] = []
+        policy_config = _policy_config(policy)
         low, high = policy_config["bounds"]
-        if not low < high:
-            raise ValueError(
-                f"environment gymnasium: policy.bounds = [{low}, {high}] must have "
-                "low < high."
-            )
 
         probe = self._make_one()
         observation_space, action_space = probe.observation_space, probe.action_space
@@ -236,25 +244,43 @@ class GymnasiumEnvironment(Environment):
             )
         self.state_dim = len(self.state_indices)
 
+        self._scale_observations(observation_space, normalize_observations)
+        n_outputs, squash = self._map_actions(action_space)
+        self.policy = BatchedMLP(
+            (obs_dim, *policy_config["hidden"], n_outputs), squash_output=squash
+        )
+        self.policy_config = policy_config
+        self.param_dim = self.policy.param_dim
+        self.param_bounds = np.tile([float(low), float(high)], (self.param_dim, 1))
+        self._vector_envs: OrderedDict[int, MaskedSyncVectorEnv] = OrderedDict()
+
+    def _scale_observations(self, observation_space: Any, normalize: bool) -> None:
+        """The centre and scale that take each bounded observation coordinate to
+        ``[-1, 1]`` (none when not ``normalize``)."""
+        obs_dim = observation_space.shape[0]
         obs_low = np.asarray(observation_space.low, dtype=np.float64)
         obs_high = np.asarray(observation_space.high, dtype=np.float64)
         bounded = np.isfinite(obs_low) & np.isfinite(obs_high) & (obs_high > obs_low)
-        if not normalize_observations:
+        if not normalize:
             bounded[:] = False
         self._obs_center = np.zeros(obs_dim)
         self._obs_scale = np.ones(obs_dim)
         self._obs_center[bounded] = (obs_low[bounded] + obs_high[bounded]) / 2
         self._obs_scale[bounded] = 2 / (obs_high[bounded] - obs_low[bounded])
 
+    def _map_actions(self, action_space: Any) -> tuple[int, bool]:
+        """``(policy outputs, tanh-squashed)`` for ``action_space``, and how outputs
+        become actions (a Box's centre and half-width, or a Discrete's start)."""
+        import gymnasium
+
+        spaces = gymnasium.spaces
         self._discrete_start: int | None
         if isinstance(action_space, spaces.Discrete):
             self._discrete_start = int(action_space.start)
-            n_outputs = int(action_space.n)
-            squash = False
+            return int(action_space.n), False
         elif isinstance(action_space, spaces.Box) and len(action_space.shape) == 1:
             self._discrete_start = None
             n_outputs = action_space.shape[0]
-            squash = True
             act_low = np.asarray(action_space.low, dtype=np.float64)
             act_high = np.asarray(action_space.high, dtype=np.float64)
             finite = np.isfinite(act_low) & np.isfinite(act_high)
@@ -263,18 +289,11 @@ class GymnasiumEnvironment(Environment):
             self._act_center[finite] = (act_low[finite] + act_high[finite]) / 2
             self._act_half[finite] = (act_high[finite] - act_low[finite]) / 2
             self._act_dtype = action_space.dtype
-        else:
-            raise ValueError(
-                f"environment gymnasium: {id!r} acts in {action_space}; only 1-D Box "
-                "and Discrete action spaces are supported."
-            )
-        self.policy = BatchedMLP(
-            (obs_dim, *policy_config["hidden"], n_outputs), squash_output=squash
+            return n_outputs, True
+        raise ValueError(
+            f"environment gymnasium: {self.id!r} acts in {action_space}; only 1-D Box "
+            "and Discrete action spaces are supported."
         )
-        self.policy_config = policy_config
-        self.param_dim = self.policy.param_dim
-        self.param_bounds = np.tile([float(low), float(high)], (self.param_dim, 1))
-        self._vector_envs: OrderedDict[int, MaskedSyncVectorEnv] = OrderedDict()
 
     # -- gymnasium -------------------------------------------------------------
 

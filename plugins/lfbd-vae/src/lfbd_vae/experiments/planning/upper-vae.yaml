@@ -1,9 +1,9 @@
-# 2-D path planning, multimodal demonstrations, with the VAE encoder (Sec. 5, Fig. 7; the
-# third encoding of Tables 2-3). Needs the plugin: pip install -e plugins/lfbd-vae.
+# 2-D path planning, upper demonstrations, with the VAE encoder (Sec. 5, Fig. 7; the
+# third encoding of Tables 2-3). Ships with the lfbd-vae plugin.
 # VAE codes are continuous: a CVT archive of 10^4 cells over the code box. Without
 # free_bits and code_space the archive holds 17-50 elites (docs: The VAE and the baselines).
-base: multimodal.yaml
-name: planning-multimodal-vae
+base: planning-upper
+name: planning-upper-vae
 encoder:
   name: vae
   latent_dim: 6          # the paper: the same encoding size as top-m
