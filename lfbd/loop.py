@@ -15,7 +15,7 @@
 Example:
 
 ```python
-components = Components.build(config, environment, demos, encoder)
+components = Components.build(config, environment, demos)  # fits the encoder
 state = RunState.fresh(components)
 for record in iterate(components, state):
     print(record["evaluations"], record["archive_size"])
@@ -87,9 +87,20 @@ class Components:
         config: ExperimentConfig,
         environment: Environment,
         demos: TrajectoryBatch,
-        encoder: Encoder,
+        encoder: Encoder | None = None,
     ) -> Components:
-        """Builds the evaluator from the config (the other parts are given)."""
+        """Builds the encoder and the evaluator from the config.
+
+        Args:
+            config: The resolved config.
+            environment: Built from its spec.
+            demos: The demonstrations.
+            encoder: A fitted encoder (a resumed run's); None fits the config's
+                encoder on ``demos``.
+        """
+        if encoder is None:
+            encoder_cls = plugins.load("encoders", config.encoder.name)
+            encoder = encoder_cls(**config.encoder.kwargs).fit(demos)
         spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
         factory = plugins.load("evaluators", config.evaluator.name)
         evaluator = factory(spec, **config.evaluator.kwargs)

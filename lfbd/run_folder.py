@@ -52,8 +52,7 @@ __all__ = [
     "is_finished",
     "load_run",
     "read_summary",
-    "write_config",
-    "write_demos",
+    "write_inputs",
     "write_search_outputs",
     "write_search_results",
     "write_summary",
@@ -325,17 +324,15 @@ def is_complete(path: str | Path) -> bool:
         return False
 
 
-def write_demos(demos: TrajectoryBatch, path: Path) -> None:
-    """Writes the demonstrations the encoder was fitted on as ``demos.npz``."""
-    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
+def write_inputs(
+    demos: TrajectoryBatch, config: ExperimentConfig, layout: RunLayout
+) -> None:
+    """Writes what a run starts from: the demonstrations the encoder is fitted on
+    (``demos.npz``) and the resolved config (``config.yaml``), each atomically."""
+    with atomic_path(layout.demos) as tmp, open(tmp, "wb") as handle:
         arrays: dict[str, Any] = {f"demo_{i:04d}": d for i, d in enumerate(demos)}
         np.savez_compressed(handle, **arrays)
-
-
-def write_config(config: ExperimentConfig, path: Path) -> None:
-    atomic_write_text(
-        RunLayout(path).config, yaml.safe_dump(config.to_dict(), sort_keys=False)
-    )
+    atomic_write_text(layout.config, yaml.safe_dump(config.to_dict(), sort_keys=False))
 
 
 def write_summary(summary: dict[str, Any], path: Path) -> None:

@@ -53,8 +53,7 @@ from lfbd.run_folder import (
     RunFolderError,
     is_complete,
     load_run,
-    write_config,
-    write_demos,
+    write_inputs,
     write_search_outputs,
     write_summary,
 )
@@ -137,9 +136,7 @@ def run(
     folder = RunFolder.create(path, overwrite=overwrite) if save else None
     try:
         try:
-            encoder_cls = plugins.load("encoders", config.encoder.name)
-            encoder = encoder_cls(**config.encoder.kwargs).fit(demos)
-            components = Components.build(config, environment, demos, encoder)
+            components = Components.build(config, environment, demos)
             state = RunState.fresh(components, clock)
         except BaseException as error:
             if folder is not None:  # nothing was computed: leave no trace
@@ -151,8 +148,7 @@ def run(
                 ) from None
             raise
         if folder is not None:
-            write_config(config, folder.path)
-            write_demos(demos, folder.layout.demos)
+            write_inputs(demos, config, folder.layout)
         chosen = [*_callbacks(config, progress=progress, save=save), *callbacks]
         return _drive(components, state, folder, chosen, started)
     finally:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import functools
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -12,6 +14,7 @@ from lfbd.envs import Rollouts
 __all__ = [
     "Check",
     "ConformanceError",
+    "bind",
     "parametrize_with_checks",
     "require",
     "run_all",
@@ -48,6 +51,17 @@ class Check:
     @property
     def id(self) -> str:
         return f"{self.plugin}-{self.name}"
+
+
+def bind(
+    label: str, functions: Iterable[Callable[[Any], None]], subject: Any
+) -> list[Check]:
+    """One `Check` per ``check_<promise>`` function, each called with ``subject``
+    and named for its promise."""
+    return [
+        Check(label, f.__name__.removeprefix("check_"), functools.partial(f, subject))
+        for f in functions
+    ]
 
 
 def run_all(checks: Sequence[Check]) -> None:

@@ -9,14 +9,13 @@ Each takes the factory, called as lfbd calls it (`make_archive()`: 2-D discrete 
 from __future__ import annotations
 
 import contextlib
-import functools
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from lfbd.measure_space import MeasureSpace
-from lfbd.testing._base import Check, ConformanceError, require, run_all
+from lfbd.testing._base import Check, ConformanceError, bind, require, run_all
 
 __all__ = [
     "CHECK_FIELDS",
@@ -142,14 +141,7 @@ def archive_factory_checks(
     """The checks of an archive factory, called as lfbd calls it (2-D discrete codes
     in ``[0, 9]``, 3 parameters, the ``valid`` and ``log_likelihood`` fields)."""
     label = factory_label(factory, label)
-    return [
-        Check(
-            label,
-            check.__name__.removeprefix("check_"),
-            functools.partial(check, factory),
-        )
-        for check in _CHECKS
-    ]
+    return bind(label, _CHECKS, factory)
 
 
 def check_archive_factory(factory: ArchiveFactory, **kwargs) -> None:

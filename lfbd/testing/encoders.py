@@ -19,7 +19,7 @@ from lfbd import plugins
 from lfbd.encoders import Encoder, load_encoder, save_encoder
 from lfbd.envs import EnvironmentSpec
 from lfbd.measure_space import MeasureSpace
-from lfbd.testing._base import Check, ConformanceError, require, run_all
+from lfbd.testing._base import Check, ConformanceError, bind, require, run_all
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 
 __all__ = [
@@ -229,14 +229,7 @@ def encoder_checks(
     if demos is None:
         demos = EnvironmentSpec("planning").make().demos()
     case = EncoderCase(encoder, as_trajectory_batch(demos), name)
-    return [
-        Check(
-            case.label,
-            check.__name__.removeprefix("check_"),
-            functools.partial(check, case),
-        )
-        for check in _CHECKS
-    ]
+    return bind(case.label, _CHECKS, case)
 
 
 def check_encoder(encoder: Encoder, demos: Any = None, **kwargs) -> None:

@@ -17,7 +17,14 @@ import yaml
 
 from lfbd.envs import Environment, EnvironmentSpec, NoDemonstrationsError, Rollouts
 from lfbd.seeding import rollout_seeds
-from lfbd.testing._base import Check, ConformanceError, require, run_all, same_rollouts
+from lfbd.testing._base import (
+    Check,
+    ConformanceError,
+    bind,
+    require,
+    run_all,
+    same_rollouts,
+)
 from lfbd.trajectories import as_trajectory_batch
 
 __all__ = [
@@ -226,14 +233,7 @@ def environment_checks(
     """
     case = EnvironmentCase.of(environment, n=n, seed=seed)
     checks = _CHECKS + ((check_rebuild_from_spec,) if case.spec is not None else ())
-    return [
-        Check(
-            case.label,
-            check.__name__.removeprefix("check_"),
-            functools.partial(check, case),
-        )
-        for check in checks
-    ]
+    return bind(case.label, checks, case)
 
 
 def check_environment(environment, **kwargs) -> None:

@@ -42,7 +42,7 @@ def check_same_as_environment(
 
 
 def evaluator_checks(
-    factory: Callable[..., Any], *, spec: EnvironmentSpec | None = None, **kwargs
+    factory: Callable[..., Any], *, spec: EnvironmentSpec | None = None, **kwargs: Any
 ) -> list[Check]:
     """The checks of an evaluator class: its rollouts equal the environment's own,
     in order, and ``close`` may be called twice.
