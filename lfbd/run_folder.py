@@ -60,6 +60,32 @@ __all__ = [
 
 _BOOKKEEPING = RunLayout.BOOKKEEPING
 
+#: Names this module exported before they moved, and where they live now (``Run``,
+#: ``EXTRA_FIELDS``, ``atomic_path`` and ``atomic_write_text``, which it uses, are
+#: still found here).
+_MOVED = {
+    "resimulate": "lfbd.results",
+    "atomic_write_bytes": "lfbd.atomic",
+    "convert_pickled_run": "lfbd.legacy",
+    "pack_run_folder": "lfbd.cluster_snapshots",
+    "unpack_run_folder": "lfbd.cluster_snapshots",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """The names that moved out of this module, with a `DeprecationWarning`."""
+    if name not in _MOVED:
+        raise AttributeError(f"module 'lfbd.run_folder' has no attribute {name!r}")
+    import importlib
+    import warnings
+
+    warnings.warn(
+        f"lfbd.run_folder.{name} moved to {_MOVED[name]}.{name}; import it from there.",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return getattr(importlib.import_module(_MOVED[name]), name)
+
 
 class RunFolderError(ValueError):
     """A run folder cannot be used; the message names it and says what to do."""

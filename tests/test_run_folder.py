@@ -260,3 +260,16 @@ def test_the_trajectory_plot_says_how_many_elites_it_draws(tmp_path, monkeypatch
     monkeypatch.setattr(plots, "MAX_TRAJECTORIES", 5)
     plots.plot_trajectories(run, tmp_path / "some.png")
     assert f"B. 5 of {valid} valid elites (random subset)" in titles
+
+
+def test_names_that_moved_out_still_import_with_a_warning():
+    import lfbd.run_folder
+    from lfbd.cluster_snapshots import pack_run_folder
+    from lfbd.results import resimulate
+
+    with pytest.warns(DeprecationWarning, match="moved to lfbd.results.resimulate"):
+        assert lfbd.run_folder.resimulate is resimulate
+    with pytest.warns(DeprecationWarning, match="lfbd.cluster_snapshots"):
+        assert lfbd.run_folder.pack_run_folder is pack_run_folder
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        lfbd.run_folder.nothing  # noqa: B018
