@@ -49,6 +49,7 @@ from pydantic import (
 from lfbd import plugins
 from lfbd.config_tree import (
     ConfigError,
+    anchor_override,
     anchor_paths,
     config_path,
     experiment_names,
@@ -457,24 +458,23 @@ def load_config(
     Raises:
         ConfigError: One sentence naming the file, override, key or value at fault.
     """
+    # Relative file paths resolve where they were written: a file's from its folder
+    # (as it is read), a dict's and the overrides' from the working directory. The
+    # resolved config names files, not places relative to wherever it is read next.
     if isinstance(source, Mapping):
         label = "config"
-        tree = copy.deepcopy(dict(source))
+        tree = anchor_paths(copy.deepcopy(dict(source)), Path.cwd())
     else:
         path = config_path(source)
         label = str(path)
         tree = load_config_tree(path)
     try:
-        applied = as_overrides(overrides)
+        applied = [anchor_override(o, Path.cwd()) for o in as_overrides(overrides)]
         if seed is not None:
             applied.append(Override("seed", int(seed), source=f"seed {seed}"))
         apply_overrides(tree, applied)
     except OverrideError as error:
         raise ConfigError(str(error)) from error
-    # A file's own paths are already absolute (from its folder); what overrides or a
-    # dict set, from the working directory: the resolved config names files, not
-    # places relative to wherever it is read next.
-    anchor_paths(tree, Path.cwd())
     source_of = attribution(label, applied)
     try:
         experiment = ExperimentConfig.model_validate(tree)

@@ -13,16 +13,19 @@ variables or other files into a config).
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import difflib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from lfbd import catalog, plugins, safe_yaml
-from lfbd.overrides import merge
+from lfbd.overrides import Override, merge
 
 __all__ = [
     "ConfigError",
+    "anchor_override",
     "anchor_paths",
     "config_path",
     "experiment_names",
@@ -112,8 +115,8 @@ def anchor_paths(tree: dict[str, Any], folder: Path) -> dict[str, Any]:
     """Makes the relative file paths a config file names absolute, from ``folder``
     (the file's own): ``demos.path`` and each callback's ``log_dir``, so a config
     means the same files wherever it is run from, as its ``base:`` does. Paths given
-    with ``--set`` (or in Python) resolve from the working directory. Returns
-    ``tree``, changed in place."""
+    with ``--set`` (or in Python) resolve from the working directory
+    (`anchor_override()`). Returns ``tree``, changed in place."""
 
     def anchored(value: Any) -> Any:
         if isinstance(value, str) and value and not Path(value).is_absolute():
@@ -128,6 +131,38 @@ def anchor_paths(tree: dict[str, Any], folder: Path) -> dict[str, Any]:
         if isinstance(callback, dict) and "log_dir" in callback:
             callback["log_dir"] = anchored(callback["log_dir"])
     return tree
+
+
+def anchor_override(override: Override, folder: Path) -> Override:
+    """``override`` with the relative file paths it sets made absolute from
+    ``folder``, as `anchor_paths()` does for a file: ``demos.path``, ``demos``,
+    ``callbacks``, ``callbacks.N`` and ``callbacks.N.log_dir``. Other overrides are
+    returned as they are."""
+    head, *rest = override.path
+    if override.delete or head not in ("demos", "callbacks"):
+        return override
+    value = copy.deepcopy(override.value)
+    if head == "demos":
+        if rest not in ([], ["path"]):
+            return override
+        demos = anchor_paths({"demos": {"path": value} if rest else value}, folder)
+        anchored = demos["demos"]["path"] if rest else demos["demos"]
+    else:
+        if rest and not (
+            rest[0].lstrip("-").isdigit() and rest[1:] in ([], ["log_dir"])
+        ):
+            return override
+        entry = {"log_dir": value} if len(rest) == 2 else value
+        listed = anchor_paths({"callbacks": [entry] if rest else value}, folder)
+        callbacks = listed["callbacks"]
+        anchored = (
+            callbacks
+            if not rest
+            else callbacks[0]["log_dir"]
+            if len(rest) == 2
+            else callbacks[0]
+        )
+    return dataclasses.replace(override, value=anchored)
 
 
 def load_config_tree(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
@@ -155,7 +190,8 @@ def load_config_tree(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
             f"{str(path)!r}: base {base!r} is neither a file next to it nor a known "
             "experiment."
         )
-    return merge(load_config_tree(parent_path, (*seen, path)), raw)
+    parent = load_config_tree(parent_path, (*seen, path))
+    return merge(parent, raw)
 
 
 def _named_environment(spec: Any) -> str | None:

@@ -9,7 +9,6 @@ overrides, resolved into a config and executed into its own run folder.
 
 from __future__ import annotations
 
-import copy
 import itertools
 import os
 import re
@@ -25,13 +24,11 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lfbd import catalog, plugins
 from lfbd.checkpoints import list_checkpoints, signed_by_you
-from lfbd.config import (
+from lfbd.config import ExperimentConfig, check_folder_name, load_config
+from lfbd.config_tree import (
     ConfigError,
-    ExperimentConfig,
-    anchor_paths,
-    check_folder_name,
+    anchor_override,
     config_path,
-    load_config,
     load_config_tree,
     missing_plugins,
     read_yaml_mapping,
@@ -199,20 +196,6 @@ def _base_of(sweep: Sweep, cell: dict[str, Any]) -> str:
     return str(candidate) if candidate.suffix in {".yaml", ".yml"} else base
 
 
-def _anchored(keys: dict[str, Any], folder: Path) -> dict[str, Any]:
-    """A sweep file's overrides with the relative file paths they set made
-    absolute from the file's folder, as in a config file (see
-    [`lfbd.config_tree.anchor_paths()`][lfbd.config_tree.anchor_paths])."""
-    result = dict(keys)
-    for key in ("demos", "callbacks"):
-        if key in result:
-            result[key] = anchor_paths({key: copy.deepcopy(result[key])}, folder)[key]
-    if "demos.path" in result:
-        demos = anchor_paths({"demos": {"path": result["demos.path"]}}, folder)
-        result["demos.path"] = demos["demos"]["path"]
-    return result
-
-
 def resolve(
     sweep: Sweep,
     planned: PlannedRun,
@@ -225,9 +208,13 @@ def resolve(
     cell = {k: v for k, v in planned.cell.items() if k not in ("experiment", "label")}
     where = f"{sweep.source} cell {planned.label!r}:"
     try:
+        # A sweep file's relative paths resolve from its folder, as a config's do.
+        from_file = [
+            *as_overrides(cell, where),
+            *as_overrides(sweep.set, f"{sweep.source} set:"),
+        ]
         all_overrides = [
-            *as_overrides(_anchored(cell, sweep.folder), where),
-            *as_overrides(_anchored(sweep.set, sweep.folder), f"{sweep.source} set:"),
+            *(anchor_override(o, sweep.folder) for o in from_file),
             *as_overrides(list(overrides), "--set"),
         ]
         return load_config(
