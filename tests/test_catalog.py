@@ -3,6 +3,7 @@ points and ./experiments, without importing any plugin."""
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from importlib.metadata import EntryPoint
 
@@ -29,11 +30,16 @@ def test_the_core_ships_the_planning_experiments_and_plugins_theirs():
     assert not any(name.startswith("ablations-") for name in experiments)
 
 
+@pytest.mark.slow
 def test_listing_imports_no_plugin():
-    for module in [m for m in sys.modules if m.startswith("lfbd_highway")]:
-        del sys.modules[module]
-    catalog.experiments()
-    assert "lfbd_highway" not in sys.modules
+    # In a fresh process: this one's modules are shared with the other tests.
+    script = (
+        "import sys\n"
+        "from lfbd import catalog\n"
+        "assert 'highway-multimodal' in catalog.experiments()\n"
+        "assert not [m for m in sys.modules if m.startswith('lfbd_highway')]\n"
+    )
+    subprocess.run([sys.executable, "-c", script], check=True, timeout=120)
 
 
 def test_your_own_experiments_come_first(tmp_path, monkeypatch):
