@@ -42,6 +42,7 @@ from lfbd.checkpoints import (
     list_checkpoints,
 )
 from lfbd.config import ConfigError, ExperimentConfig, load_config
+from lfbd.encoders import check_round_trip
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.layout import RunLayout
 from lfbd.legacy import convert_pickled_run
@@ -137,6 +138,8 @@ def run(
     try:
         try:
             components = Components.build(config, environment, demos)
+            # Before the search: a state that cannot be saved would lose the run.
+            check_round_trip(components.encoder, config.encoder.name, demos)
             state = RunState.fresh(components, clock)
         except BaseException as error:
             if folder is not None:  # nothing was computed: leave no trace

@@ -24,6 +24,8 @@ from lfbd.encoders._gmm import SENTINEL, GMMEncoderBase, bhattacharyya_matrix
 from lfbd.encoders._persistence import (
     ENCODER_FILES,
     EncoderFileError,
+    EncoderStateError,
+    check_round_trip,
     load_encoder,
     save_encoder,
 )
@@ -35,12 +37,14 @@ __all__ = [
     "SENTINEL",
     "Encoder",
     "EncoderFileError",
+    "EncoderStateError",
     "GMMEncoderBase",
     "GMMFrequencyEncoder",
     "GMMTopMEncoder",
     "GMMTopMLikelihoodEncoder",
     "MeasureSpace",
     "bhattacharyya_matrix",
+    "check_round_trip",
     "load_encoder",
     "save_encoder",
     "top_m_code",

@@ -12,6 +12,7 @@ make Python run code.
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,14 @@ from lfbd.atomic import atomic_path, atomic_write_text
 from lfbd.encoders._base import Encoder
 from lfbd.layout import RunLayout
 
-__all__ = ["ENCODER_FILES", "EncoderFileError", "load_encoder", "save_encoder"]
+__all__ = [
+    "ENCODER_FILES",
+    "EncoderFileError",
+    "EncoderStateError",
+    "check_round_trip",
+    "load_encoder",
+    "save_encoder",
+]
 
 #: The files [`save_encoder()`][lfbd.encoders.save_encoder] writes into a folder.
 ENCODER_FILES = (RunLayout.ENCODER_JSON, RunLayout.ENCODER_NPZ)
@@ -32,6 +40,11 @@ _FORMAT = 1
 
 class EncoderFileError(ValueError):
     """A saved encoder cannot be read; the message names the file and why."""
+
+
+class EncoderStateError(ValueError):
+    """A fitted encoder's state would not survive a save and a load; the message
+    names what and the fix."""
 
 
 def _plain(value: Any) -> Any:
@@ -43,6 +56,77 @@ def _plain(value: Any) -> Any:
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}
     return value
+
+
+def _serialised(encoder: Encoder, name: str) -> tuple[str, dict[str, Any]]:
+    """``(encoder.json's text, encoder.npz's arrays)`` of a fitted encoder.
+
+    Raises:
+        TypeError: Its state holds something that is not plain data or a numeric
+            array; the message names it and the fix.
+    """
+    meta, state_arrays = encoder.get_state()
+    arrays: dict[str, Any] = dict(state_arrays)  # savez takes them as **kwargs
+    header = {
+        "format": _FORMAT,
+        "encoder": name,
+        "params": _plain(encoder.get_params(deep=False)),
+        "state": _plain(meta),
+    }
+    text = json.dumps(header, indent=1, allow_nan=True) + "\n"
+    for key, array in arrays.items():
+        if np.asarray(array).dtype.kind not in "biuf":
+            raise TypeError(
+                f"{type(encoder).__name__}.get_state() returned array {key!r} of dtype "
+                f"{np.asarray(array).dtype}; only numeric and bool arrays are saved."
+            )
+    return text, arrays
+
+
+def check_round_trip(encoder: Encoder, name: str, trajectories: Any) -> None:
+    """Refuses a fitted encoder whose state would not survive its run folder, so that
+    a run learns it before its search, not after.
+
+    The state is written as ``encoder.json`` / ``encoder.npz`` would hold it (in
+    memory), read back into a fresh instance with ``set_state``, and both encode
+    ``trajectories``.
+
+    Args:
+        encoder: The fitted encoder.
+        name: Its name in the config (for messages).
+        trajectories: What to encode, e.g. the demonstrations.
+
+    Raises:
+        EncoderStateError: The state cannot be saved (the message names the
+            attribute, its type and the fix), or the encoder read back gives other
+            codes or likelihoods.
+    """
+    label = type(encoder).__name__
+    try:
+        text, arrays = _serialised(encoder, name)
+        header = json.loads(text)
+        buffer = io.BytesIO()
+        np.savez(buffer, **arrays)
+        buffer.seek(0)
+        with np.load(buffer, allow_pickle=False) as npz:
+            back = {key: npz[key] for key in npz.files}
+        fresh = type(encoder)(**header["params"]).set_state(header["state"], back)
+    except (TypeError, ValueError, KeyError) as error:
+        raise EncoderStateError(
+            f"encoder {name!r} ({label}) cannot be saved into a run folder, so its "
+            f"run would be lost after the search: {error}"
+        ) from error
+    codes, likelihood = encoder.encode_and_score(trajectories)
+    codes_back, likelihood_back = fresh.encode_and_score(trajectories)
+    same = np.array_equal(codes, codes_back) and np.allclose(
+        likelihood, likelihood_back, rtol=1e-9, atol=1e-12, equal_nan=True
+    )
+    if not same:
+        raise EncoderStateError(
+            f"encoder {name!r} ({label}) gives other codes or likelihoods once its "
+            "state is saved and read back: its get_state() / set_state() must keep "
+            "everything fit learned."
+        )
 
 
 def save_encoder(
@@ -63,21 +147,7 @@ def save_encoder(
         The paths written.
     """
     folder = Path(folder)
-    meta, state_arrays = encoder.get_state()
-    arrays: dict[str, Any] = dict(state_arrays)  # savez takes them as **kwargs
-    header = {
-        "format": _FORMAT,
-        "encoder": name,
-        "params": _plain(encoder.get_params(deep=False)),
-        "state": _plain(meta),
-    }
-    text = json.dumps(header, indent=1, allow_nan=True) + "\n"
-    for key, array in arrays.items():
-        if np.asarray(array).dtype.kind not in "biuf":
-            raise TypeError(
-                f"{type(encoder).__name__}.get_state() returned array {key!r} of dtype "
-                f"{np.asarray(array).dtype}; only numeric and bool arrays are saved."
-            )
+    text, arrays = _serialised(encoder, name)
     json_path, npz_path = (folder / f for f in ENCODER_FILES)
     with atomic_path(npz_path) as tmp, open(tmp, "wb") as handle:
         np.savez(handle, **arrays)
