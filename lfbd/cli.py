@@ -20,6 +20,7 @@ lfbd experiments
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -100,6 +101,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             at = argv.index(args.command)
             return int(plugins.load("commands", args.command)(argv[at + 1 :]) or 0)
         return HANDLERS[args.command](args)
+    except BrokenPipeError:  # `lfbd plugins | head`: the reader has gone
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error at exit
+        return 141
     except Exception as error:
         if args.debug or not _is_bad_input(error):
             raise

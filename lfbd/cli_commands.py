@@ -332,7 +332,13 @@ def _cmd_convert_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_plugins(_: argparse.Namespace) -> int:
+def _cmd_plugins(args: argparse.Namespace) -> int:
+    if args.action == "check":
+        return _check_plugin(args.name, args.group, args.params)
+    if args.name is not None or args.group is not None or args.params:
+        raise ValueError(
+            "lfbd plugins takes a name, --group or --set only after 'check'."
+        )
     rows = [info for kind in plugins.GROUPS for info in plugins.describe(kind)]
     width = max((len(info.name) for info in rows), default=4)
     for kind in plugins.GROUPS:
@@ -345,6 +351,57 @@ def _cmd_plugins(_: argparse.Namespace) -> int:
                 f"  {info.name:<{width}}  {info.distribution:<20}  {info.target}{mark}"
             )
     return 0
+
+
+def _check_plugin(name: str | None, group: str | None, settings: list[str]) -> int:
+    """``lfbd plugins check NAME``: one line per conformance check; exit 1 when one
+    fails (or the plugin cannot be built with the given parameters)."""
+    from lfbd.overrides import parse_override
+    from lfbd.testing import CHECKED_GROUPS, ConformanceError, plugin_checks
+
+    params = {}
+    for text in settings:
+        override = parse_override(text, f"--set {text}")
+        if override.delete or "." in override.key:
+            raise ValueError(f"--set {text}: give one parameter as KEY=VALUE.")
+        params[override.key] = override.value
+
+    if not name:
+        raise ValueError("lfbd plugins check needs a plugin name, e.g. gmm-topm.")
+    groups = (
+        [group]
+        if group
+        else [g for g in CHECKED_GROUPS if name in plugins.available(g)]
+    )
+    if not groups:
+        raise ValueError(
+            f"no plugin named {name!r} is installed in a group that has checks "
+            f"({', '.join(CHECKED_GROUPS)}); lfbd plugins lists them."
+        )
+    failed = 0
+    for kind in groups:
+        try:
+            checks = plugin_checks(kind, name, params)
+        except (TypeError, ValueError) as error:
+            failed += 1
+            given = params or "no parameters"
+            why = f"{type(error).__name__}: {error}"
+            print(f"FAIL  {kind[:-1]} {name}  cannot be built with {given}: {why}")
+            continue
+        for check in checks:
+            try:
+                check()
+            except ConformanceError as error:
+                failed += 1
+                reason = str(error).removeprefix(f"{check.plugin} [{check.name}]: ")
+                print(f"FAIL  {kind[:-1]} {name}  {check.name}: {reason}")
+            else:
+                print(f"ok    {kind[:-1]} {name}  {check.name}")
+    checked = " and ".join(groups)
+    print(
+        f"{failed} of the checks failed ({checked})." if failed else "All checks pass."
+    )
+    return EXIT_RUNS_FAILED if failed else 0
 
 
 def _cmd_experiments(_: argparse.Namespace) -> int:

@@ -47,7 +47,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_ablate(commands, trusting)
     _add_reproduce(commands)
     _add_convert(commands)
-    commands.add_parser("plugins", help="list every plugin name and its distribution")
+    listing = commands.add_parser(
+        "plugins",
+        help="list every plugin name and its distribution; 'check NAME' runs its "
+        "conformance checks",
+    )
+    listing.add_argument(
+        "action", nargs="?", choices=["check"], help="check: run a plugin's checks"
+    )
+    listing.add_argument("name", nargs="?", help="the plugin to check")
+    listing.add_argument(
+        "--group",
+        default=None,
+        help="its entry-point group (default: every group that has the name)",
+    )
+    listing.add_argument(
+        "--set",
+        dest="params",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a parameter of the plugin, as in its config section (YAML value; "
+        "repeatable), e.g. --set id=CartPole-v1",
+    )
     commands.add_parser("experiments", help="list the shipped experiment configs")
     for name, distribution in plugins.available("commands").items():
         if name in commands.choices:  # a plugin cannot replace a core command

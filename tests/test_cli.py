@@ -306,3 +306,47 @@ def test_export_to_minari_loads_with_minari(small_run, tmp_path, monkeypatch):
         np.testing.assert_allclose(episodes[k].infos["code"][0], fields["code"][k])
     # A second export into the same folder is refused, not merged.
     assert main(argv) == 2
+
+
+def test_plugins_check_prints_one_line_per_check(capsys):
+    assert main(["plugins", "check", "gmm-topm"]) == 0
+    out = capsys.readouterr().out
+    assert "ok    encoder gmm-topm  fit_returns_self" in out
+    assert "ok    encoder gmm-topm  save_load_round_trip" in out
+    assert out.strip().endswith("All checks pass.")
+
+
+def test_plugins_check_fails_on_a_broken_plugin(capsys):
+    from lfbd import plugins
+    from lfbd.encoders import GMMTopMEncoder
+
+    class ReturnsNothing(GMMTopMEncoder):
+        def fit(self, demos):
+            super().fit(demos)
+
+    plugins.register("encoders", "returns-nothing", ReturnsNothing)
+    try:
+        assert main(["plugins", "check", "returns-nothing"]) == 1
+    finally:
+        plugins.unregister("encoders", "returns-nothing")
+    out = capsys.readouterr().out
+    assert (
+        "FAIL  encoder returns-nothing  fit_returns_self: fit must return self." in out
+    )
+    assert "of the checks failed (encoders)." in out
+
+
+def test_plugins_check_takes_the_plugins_parameters(capsys):
+    assert main(["plugins", "check", "gymnasium"]) == 1
+    assert "cannot be built with no parameters" in capsys.readouterr().out
+    args = ["plugins", "check", "gymnasium", "--set", "id=CartPole-v1"]
+    assert main([*args, "--set", "policy={name: linear}"]) == 0
+    assert "ok    environment gymnasium  rebuild_from_spec" in capsys.readouterr().out
+
+
+def test_plugins_check_refuses_an_unknown_name(capsys):
+    assert main(["plugins", "check", "no-such-plugin"]) == 2
+    assert "no plugin named 'no-such-plugin'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:  # a name only after 'check'
+        main(["plugins", "gmm-topm"])
+    assert exit_.value.code == 2

@@ -35,6 +35,9 @@ promise (``lfbd.testing.encoders.check_deterministic(case)``, as scikit-learn's
 - [`lfbd.testing.evaluators`][lfbd.testing.evaluators]: the environment's own
   rollouts, in order;
 - [`lfbd.testing.callbacks`][lfbd.testing.callbacks]: hooks called in a real run.
+
+[`plugin_checks()`][lfbd.testing.plugins.plugin_checks] gives the checks of an installed
+plugin by group and name, as ``lfbd plugins check NAME`` runs them.
 """
 
 from lfbd.testing._base import Check, ConformanceError, parametrize_with_checks
@@ -44,8 +47,10 @@ from lfbd.testing.emitters import check_emitter_factory, emitter_factory_checks
 from lfbd.testing.encoders import check_encoder, encoder_checks
 from lfbd.testing.environments import check_environment, environment_checks
 from lfbd.testing.evaluators import check_evaluator, evaluator_checks
+from lfbd.testing.plugins import CHECKED_GROUPS, plugin_checks
 
 __all__ = [
+    "CHECKED_GROUPS",
     "Check",
     "ConformanceError",
     "archive_factory_checks",
@@ -61,4 +66,5 @@ __all__ = [
     "environment_checks",
     "evaluator_checks",
     "parametrize_with_checks",
+    "plugin_checks",
 ]

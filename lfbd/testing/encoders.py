@@ -72,8 +72,11 @@ class EncoderCase:
         return clone(self.encoder)
 
     def fit(self) -> Encoder:
-        """A fresh fit (for the checks that compare fits)."""
-        return self.fresh().fit(self.demos)
+        """A fresh fit (for the checks that compare fits); the fitted clone even when
+        ``fit`` forgets to return it (`check_fit_returns_self` says so)."""
+        encoder = self.fresh()
+        encoder.fit(self.demos)
+        return encoder
 
     @functools.cached_property
     def fitted(self) -> Encoder:
