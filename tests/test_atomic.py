@@ -47,16 +47,16 @@ def test_the_file_and_then_its_folder_are_flushed(tmp_path, monkeypatch):
 
 
 def test_the_file_gets_the_mode_open_would_give_it(tmp_path):
-    umask = os.umask(0o022)
+    umask = os.umask(0)  # read the process's umask (and put it back)
     os.umask(umask)
     atomic_write_text(tmp_path / "x.txt", "x")
     mode = stat.S_IMODE((tmp_path / "x.txt").stat().st_mode)
-    assert mode == 0o666 & ~atomic._UMASK
+    assert mode == 0o666 & ~umask  # not mkstemp's 0o600
 
 
 def test_every_file_writer_of_lfbd_goes_through_it(tmp_path, monkeypatch):
-    """The archive, checkpoint and encoder writers leave no temporary behind when
-    they fail half-way: they use atomic_path, which removes it."""
+    """The checkpoint, encoder and archive writers write through atomic_path (and so
+    leave no temporary behind when they fail half-way)."""
     from lfbd.checkpoints import write_checkpoint
     from lfbd.encoders import GMMTopMEncoder, save_encoder
     from lfbd.envs import PlanningEnvironment
