@@ -32,6 +32,7 @@ __version__ = "0.1.0"
 __all__ = [
     "ConfigError",
     "ExperimentConfig",
+    "LfbdError",
     "Run",
     "__version__",
     "ablate",
@@ -48,6 +49,7 @@ _LAZY = {
     "ConfigError": "lfbd.config",
     "ExperimentConfig": "lfbd.config",
     "load_config": "lfbd.config",
+    "LfbdError": "lfbd.errors",
     "Run": "lfbd.results",
     "load_run": "lfbd.run_folder",
     "run": "lfbd.runner",
@@ -60,6 +62,7 @@ _LAZY = {
 if TYPE_CHECKING:  # pragma: no cover
     from lfbd.ablation import ablate
     from lfbd.config import ConfigError, ExperimentConfig, load_config
+    from lfbd.errors import LfbdError
     from lfbd.results import Run
     from lfbd.run_folder import load_run
     from lfbd.runner import resume, run

@@ -32,6 +32,8 @@ import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
+from lfbd.errors import LfbdError
+
 __all__ = [
     "ENTRY_POINT_GROUP",
     "SWEEPS_FOLDER",
@@ -49,7 +51,7 @@ ENTRY_POINT_GROUP = "lfbd.experiments"
 SWEEPS_FOLDER = "ablations"
 
 
-class ExperimentNotFoundError(LookupError):
+class ExperimentNotFoundError(LfbdError, LookupError):
     """No source ships an experiment of this name (its plugin may not be
     installed)."""
 

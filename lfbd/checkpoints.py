@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from lfbd.atomic import TEMPORARY_SUFFIX, atomic_path
+from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
 
 __all__ = [
@@ -54,7 +55,7 @@ _FORMAT = b"3"
 _NAME = re.compile(RunLayout.CHECKPOINT_REGEX)
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(LfbdError, RuntimeError):
     """No usable checkpoint; the message says where and why."""
 
 

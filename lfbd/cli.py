@@ -28,6 +28,7 @@ from typing import Any
 from lfbd import plugins
 from lfbd.cli_commands import EXIT_RUNS_FAILED, HANDLERS
 from lfbd.cli_parser import build_parser
+from lfbd.errors import LfbdError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_RUNS_FAILED", "main"]
 
@@ -36,17 +37,10 @@ EXIT_BAD_INPUT = 2
 
 
 def _is_bad_input(error: Exception) -> bool:
-    """Whether ``error`` is one of lfbd's one-sentence refusals (exit code 2).
-
-    The error classes are imported here, on the error path, so that the commands
-    that need none of lfbd's heavy modules (``--help``, ``plugins``) stay fast.
-    """
-    if isinstance(error, ValueError | FileNotFoundError | plugins.PluginError):
-        return True  # ConfigError, RunFolderError, OverrideError, ... included
-    from lfbd.checkpoints import CheckpointError
-    from lfbd.evaluators import EvaluationError
-
-    return isinstance(error, CheckpointError | EvaluationError)
+    """Whether ``error`` is one of lfbd's one-sentence refusals (exit code 2): an
+    [`LfbdError`][lfbd.errors.LfbdError], or a ``ValueError`` / missing file a plugin
+    raised about its input."""
+    return isinstance(error, LfbdError | ValueError | FileNotFoundError)
 
 
 def _hide_plugin_arguments(

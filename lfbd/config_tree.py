@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from lfbd import catalog, plugins, safe_yaml
+from lfbd.errors import LfbdError
 from lfbd.overrides import Override, merge
 
 __all__ = [
@@ -36,7 +37,7 @@ __all__ = [
 ]
 
 
-class ConfigError(ValueError):
+class ConfigError(LfbdError, ValueError):
     """A config is malformed; the message is one sentence naming the key or file.
 
     Attributes:

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from lfbd import safe_yaml
+from lfbd.errors import LfbdError
 
 __all__ = [
     "LIST_SECTIONS",
@@ -63,7 +64,7 @@ LIST_SECTIONS: frozenset[str] = frozenset({"emitters", "callbacks"})
 _MISSING = object()
 
 
-class OverrideError(ValueError):
+class OverrideError(LfbdError, ValueError):
     """An override cannot be parsed or applied; the message names it."""
 
 

@@ -30,6 +30,8 @@ import typing
 from dataclasses import dataclass
 from typing import Any
 
+from lfbd.errors import LfbdError
+
 __all__ = [
     "GROUPS",
     "SUPPLIED_BY_LFBD",
@@ -78,7 +80,7 @@ SUPPLIED_BY_LFBD: dict[str, frozenset[str]] = {
 _REGISTERED: dict[str, dict[str, Any]] = {kind: {} for kind in GROUPS}
 
 
-class PluginError(LookupError):
+class PluginError(LfbdError, LookupError):
     """A plugin could not be found or loaded; the message says which and why."""
 
 
@@ -296,7 +298,7 @@ def unregister(kind: str, name: str) -> None:
 # -- the parameters of a plugin --------------------------------------------------------
 
 
-class PluginParameterError(ValueError):
+class PluginParameterError(LfbdError, ValueError):
     """A plugin's keyword arguments do not fit its signature; ``key`` names the
     argument at fault (empty for a missing one)."""
 

@@ -37,6 +37,7 @@ from lfbd.atomic import atomic_path, atomic_write_text
 from lfbd.config import ExperimentConfig, load_config
 from lfbd.encoders import EncoderFileError, load_encoder, save_encoder
 from lfbd.envs import EnvironmentSpec
+from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
 from lfbd.results import EXTRA_FIELDS, Run
 from lfbd.storage import load_archive, save_archive
@@ -87,7 +88,7 @@ def __getattr__(name: str) -> Any:
     return getattr(importlib.import_module(_MOVED[name]), name)
 
 
-class RunFolderError(ValueError):
+class RunFolderError(LfbdError, ValueError):
     """A run folder cannot be used; the message names it and says what to do."""
 
 

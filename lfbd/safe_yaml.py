@@ -24,6 +24,8 @@ from typing import Any
 
 import yaml
 
+from lfbd.errors import LfbdError
+
 __all__ = ["MAX_DEPTH", "MAX_NODES", "UnsafeYAMLError", "load"]
 
 #: Deepest nesting of mappings and lists accepted.
@@ -32,7 +34,7 @@ MAX_DEPTH = 64
 MAX_NODES = 200_000
 
 
-class UnsafeYAMLError(ValueError):
+class UnsafeYAMLError(LfbdError, ValueError):
     """A YAML text is invalid, nested too deeply or expands too far."""
 
 

@@ -15,7 +15,7 @@ from typing import Literal
 
 import numpy as np
 
-__all__ = ["TrajectoryBatch", "as_trajectory_batch", "resample"]
+__all__ = ["TrajectoryBatch", "as_trajectory_batch", "check_trajectories", "resample"]
 
 
 @dataclass(frozen=True)
@@ -125,6 +125,50 @@ def as_trajectory_batch(
     if isinstance(trajectories, np.ndarray) and trajectories.dtype != object:
         return TrajectoryBatch.from_array(trajectories)
     return TrajectoryBatch.from_list(list(trajectories))
+
+
+def check_trajectories(
+    trajectories: TrajectoryBatch | np.ndarray | Sequence[np.ndarray],
+    state_dim: int | None = None,
+    *,
+    what: str = "trajectories",
+) -> TrajectoryBatch:
+    """Validates trajectories handed to a plugin and returns them as one batch: what
+    an encoder's ``fit`` and ``encode_and_score`` (or any plugin taking states) call
+    first, as scikit-learn estimators call ``check_array``.
+
+    Args:
+        trajectories: A [`TrajectoryBatch`][lfbd.trajectories.TrajectoryBatch], an
+            ``(n, T, state_dim)`` array or a list of ``(T_i, state_dim)`` arrays.
+        state_dim: The state dimension they must have (e.g. the one the encoder was
+            fitted on); None accepts any.
+        what: What they are, for messages (``"demonstrations"``).
+
+    Returns:
+        The trajectories as a `TrajectoryBatch` (the same object when given one).
+
+    Raises:
+        ValueError: Wrong shape or state dimension, a trajectory without states, or
+            a NaN or infinite state; one sentence naming ``what`` and the value.
+    """
+    try:
+        batch = as_trajectory_batch(trajectories)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{what}: {error}") from None
+    if state_dim is not None and len(batch) and batch.state_dim != state_dim:
+        raise ValueError(
+            f"{what} have state dimension {batch.state_dim}, but states of "
+            f"dimension {state_dim} are expected (the dimension the encoder was "
+            "fitted on)."
+        )
+    if np.any(batch.lengths < 1):
+        empty = int(np.flatnonzero(batch.lengths < 1)[0])
+        raise ValueError(f"{what}: trajectory {empty} has no states.")
+    if not np.all(np.isfinite(batch.states)):
+        row = int(np.flatnonzero(~np.isfinite(batch.states).all(axis=1))[0])
+        owner = int(np.searchsorted(batch.offsets, row, side="right") - 1)
+        raise ValueError(f"{what}: trajectory {owner} holds a NaN or infinite state.")
+    return batch
 
 
 def resample(

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lfbd.errors import LfbdError
+
 __all__ = [
     "TrajectoryFileError",
     "load_demos",
@@ -30,7 +32,7 @@ __all__ = [
 ]
 
 
-class TrajectoryFileError(ValueError):
+class TrajectoryFileError(LfbdError, ValueError):
     """A trajectory file is unreadable or malformed; the message names the file."""
 
 

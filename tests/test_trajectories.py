@@ -94,3 +94,21 @@ def test_resample_refuses_bad_arguments():
         resample([np.zeros((3, 2))], 1)
     with pytest.raises(ValueError, match="'time' or 'arc_length'"):
         resample([np.zeros((3, 2))], 5, by="speed")
+
+
+def test_check_trajectories_names_what_and_the_fault():
+    from lfbd.trajectories import check_trajectories
+
+    good = [np.zeros((3, 2)), np.ones((4, 2))]
+    batch = check_trajectories(good, 2, what="demonstrations")
+    assert len(batch) == 2 and batch.state_dim == 2
+    assert check_trajectories(batch) is batch
+    with pytest.raises(ValueError, match="demonstrations have state dimension 2"):
+        check_trajectories(good, 3, what="demonstrations")
+    with pytest.raises(ValueError, match="rollouts: trajectory 1 has no states"):
+        check_trajectories([np.zeros((3, 2)), np.zeros((0, 2))], what="rollouts")
+    bad = [np.zeros((3, 2)), np.array([[0.0, 1.0], [np.nan, 0.0]])]
+    with pytest.raises(ValueError, match="trajectory 1 holds a NaN or infinite"):
+        check_trajectories(bad)
+    with pytest.raises(ValueError, match=r"^states: Trajectory 0 has shape"):
+        check_trajectories([np.zeros(3)], what="states")

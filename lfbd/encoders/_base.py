@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import abc
+import warnings
 from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from lfbd.encoders._estimator_state import (
+    MARKERS,
+    from_plain,
+    holds_markers,
+    to_plain,
+)
 from lfbd.measure_space import MeasureSpace
-from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+from lfbd.trajectories import TrajectoryBatch, check_trajectories
 
 __all__ = ["Encoder"]
 
@@ -98,57 +105,85 @@ class Encoder(BaseEstimator, abc.ABC):
         [`lfbd.encoders.save_encoder()`][lfbd.encoders.save_encoder] writes it as JSON
         plus ``.npz`` (never a pickle). The default covers every fitted attribute
         (public, trailing underscore) that is a numpy array, a number, a string, a bool,
-        None, or a list / dict of those. An encoder whose fitted state holds other
-        objects (a scikit-learn estimator, a torch module) overrides both methods.
+        None, a fitted scikit-learn estimator of a public scikit-learn module
+        (``KMeans``, ``GaussianMixture``, ``PCA``, ``StandardScaler``, a ``Pipeline``
+        of them, ...: saved as its attributes, see
+        `lfbd.encoders._estimator_state`), or a list / tuple / dict of those. An
+        encoder whose fitted state holds other objects (a torch module, a third
+        party's estimator) overrides both methods.
 
         Returns:
             ``(meta, arrays)``: ``{attribute: JSON value}`` and
-            ``{attribute: ndarray}`` (numeric or bool dtypes only).
+            ``{name: ndarray}`` (numeric or bool dtypes only; an estimator's arrays
+            are named ``attribute.field``).
 
         Raises:
-            TypeError: A fitted attribute of another type (override the hook).
+            TypeError: A fitted attribute of another type; the message names it,
+                its type and the fix.
         """
         meta: dict[str, Any] = {}
         arrays: dict[str, np.ndarray] = {}
         for name, value in vars(self).items():
             if not name.endswith("_") or name.startswith("_"):
                 continue
-            if isinstance(value, np.ndarray):
+            if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
                 arrays[name] = value
             elif _is_plain(value):
                 meta[name] = value.item() if isinstance(value, np.generic) else value
             else:
-                raise TypeError(
-                    f"{type(self).__name__}.{name} is a {type(value).__name__}, "
-                    "which the default get_state cannot save as plain data; "
-                    "override get_state() and set_state()."
-                )
+                try:
+                    meta[name] = to_plain(value, name, arrays)
+                except TypeError as error:
+                    raise TypeError(
+                        f"{type(self).__name__}.{name} is a {type(value).__name__}, "
+                        f"which the default get_state cannot save as plain data "
+                        f"({error}); keep numbers, numeric arrays or scikit-learn "
+                        "estimators, or override get_state() and set_state()."
+                    ) from None
         return meta, arrays
 
     def set_state(self, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> Encoder:
         """Restores what [`get_state()`][lfbd.encoders.Encoder.get_state] returned on an
         encoder built with the same
-        hyper-parameters; returns ``self``."""
-        for name, value in {**meta, **arrays}.items():
-            if not name.endswith("_") or name.startswith("_"):
-                raise ValueError(f"{name!r} is not a fitted attribute name.")
+        hyper-parameters; returns ``self``.
+
+        Raises:
+            ValueError: A name that is not a fitted attribute's, or a saved
+                estimator that is malformed or not a public scikit-learn class.
+        """
+        restored: dict[str, Any] = {}
+        for name, value in meta.items():
+            _check_fitted_name(name)
+            restored[name] = (
+                from_plain(value, arrays) if holds_markers(value) else value
+            )
+        for name, array in arrays.items():
+            if "." in name:  # an estimator's array, placed by from_plain
+                if name.partition(".")[0] not in meta:
+                    raise ValueError(f"array {name!r} belongs to no saved attribute.")
+                continue
+            _check_fitted_name(name)
+            restored[name] = array
+        for name, value in restored.items():
             setattr(self, name, value)
         return self
 
     @staticmethod
     def _as_batch(trajectories, state_dim: int, what: str) -> TrajectoryBatch:
-        batch = as_trajectory_batch(trajectories)
-        if len(batch) and batch.state_dim != state_dim:
-            raise ValueError(
-                f"{what} have state dimension {batch.state_dim}, but the encoder was "
-                f"fitted on states of dimension {state_dim}."
-            )
-        if np.any(batch.lengths < 1):
-            empty = int(np.flatnonzero(batch.lengths < 1)[0])
-            raise ValueError(f"{what}: trajectory {empty} has no states.")
-        if not np.all(np.isfinite(batch.states)):
-            raise ValueError(f"{what} contain NaN or inf states.")
-        return batch
+        """Deprecated: use
+        [`lfbd.trajectories.check_trajectories()`][lfbd.trajectories.check_trajectories]."""
+        warnings.warn(
+            "Encoder._as_batch is deprecated; use "
+            "lfbd.trajectories.check_trajectories(trajectories, state_dim, what=...).",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return check_trajectories(trajectories, state_dim, what=what)
+
+
+def _check_fitted_name(name: Any) -> None:
+    if not isinstance(name, str) or not name.endswith("_") or name.startswith("_"):
+        raise ValueError(f"{name!r} is not a fitted attribute name.")
 
 
 def _is_plain(value: Any) -> bool:
@@ -158,5 +193,8 @@ def _is_plain(value: Any) -> bool:
     if isinstance(value, list | tuple):
         return all(_is_plain(v) for v in value)
     if isinstance(value, dict):
-        return all(isinstance(k, str) and _is_plain(v) for k, v in value.items())
+        return all(
+            isinstance(k, str) and k not in MARKERS and _is_plain(v)
+            for k, v in value.items()
+        )
     return False

@@ -22,7 +22,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders._base import Encoder
 from lfbd.encoders._kernels import assign_trajectories
-from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
+from lfbd.trajectories import TrajectoryBatch, check_trajectories
 
 __all__ = ["SENTINEL", "GMMEncoderBase", "bhattacharyya_matrix"]
 
@@ -182,8 +182,7 @@ class GMMEncoderBase(Encoder):
 
     def _fit_mixture(self, demos) -> TrajectoryBatch:
         self._check_backend()
-        batch = as_trajectory_batch(demos)
-        batch = self._as_batch(batch, batch.state_dim, "Demonstrations")
+        batch = check_trajectories(demos, what="demonstrations")
         if len(batch) == 0:
             raise ValueError("No demonstrations to fit the encoder on.")
         if not isinstance(self.standardize, bool):
@@ -432,7 +431,8 @@ class GMMEncoderBase(Encoder):
 
     def _check_batch(self, trajectories) -> TrajectoryBatch:
         check_is_fitted(self, "gmm_")
-        return self._as_batch(trajectories, self.n_features_in_, "Trajectories")
+        states_dim = self.n_features_in_
+        return check_trajectories(trajectories, states_dim, what="trajectories")
 
     def relative_likelihood(self, log_likelihood: np.ndarray) -> np.ndarray:
         """``exp(L - L_ref)``: average likelihood relative to the most typical demo.

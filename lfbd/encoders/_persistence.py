@@ -22,6 +22,7 @@ import numpy as np
 from lfbd import plugins
 from lfbd.atomic import atomic_path, atomic_write_text
 from lfbd.encoders._base import Encoder
+from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
 
 __all__ = [
@@ -38,11 +39,11 @@ ENCODER_FILES = (RunLayout.ENCODER_JSON, RunLayout.ENCODER_NPZ)
 _FORMAT = 1
 
 
-class EncoderFileError(ValueError):
+class EncoderFileError(LfbdError, ValueError):
     """A saved encoder cannot be read; the message names the file and why."""
 
 
-class EncoderStateError(ValueError):
+class EncoderStateError(LfbdError, ValueError):
     """A fitted encoder's state would not survive a save and a load; the message
     names what and the fix."""
 

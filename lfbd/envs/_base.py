@@ -9,12 +9,13 @@ from typing import Any
 
 import numpy as np
 
+from lfbd.errors import LfbdError
 from lfbd.trajectories import TrajectoryBatch
 
 __all__ = ["Environment", "NoDemonstrationsError", "Rollouts"]
 
 
-class NoDemonstrationsError(ValueError):
+class NoDemonstrationsError(LfbdError, ValueError):
     """The environment ships no demonstrations; the config must give its own with
     ``demos: {path: ...}``."""
 

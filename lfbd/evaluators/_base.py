@@ -7,12 +7,13 @@ import abc
 import numpy as np
 
 from lfbd.envs import Rollouts
+from lfbd.errors import LfbdError
 from lfbd.seeding import rollout_seeds  # re-exported: evaluators receive these
 
 __all__ = ["EvaluationError", "Evaluator", "rollout_seeds"]
 
 
-class EvaluationError(RuntimeError):
+class EvaluationError(LfbdError, RuntimeError):
     """A batch of rollouts could not be evaluated; the message names the part of the
     batch and why."""
 

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from lfbd.envs import Rollouts
+from lfbd.errors import LfbdError
 
 __all__ = [
     "Check",
@@ -22,7 +23,7 @@ __all__ = [
 ]
 
 
-class ConformanceError(AssertionError):
+class ConformanceError(LfbdError, AssertionError):
     """A plugin breaks a promise of its interface; the message says which and how
     to fix it."""
 

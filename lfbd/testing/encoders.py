@@ -199,7 +199,7 @@ def check_rejects_wrong_dimension(case: EncoderCase) -> None:
         return
     raise ConformanceError(
         "encode accepted states of another dimension; raise ValueError "
-        "(Encoder._as_batch does it)."
+        "(lfbd.trajectories.check_trajectories does it)."
     )
 
 

@@ -13,15 +13,12 @@ from lfbd.envs import PlanningEnvironment
 from lfbd_kmeans import KMeansTopMEncoder
 
 
-class KeepsAKMeans(KMeansTopMEncoder):
-    """An encoder written before the no-pickle change: its fitted scikit-learn
-    estimator kept as an attribute, which the default get_state cannot save."""
+class KeepsAScorer(KMeansTopMEncoder):
+    """An encoder that keeps something no plain format holds: a function."""
 
     def fit(self, demos):
         super().fit(demos)
-        self.kmeans_ = KMeans(n_clusters=self.n_clusters, n_init=1).fit(
-            self.cluster_centers_
-        )
+        self.scorer_ = lambda states: states.sum()
         return self
 
 
@@ -30,7 +27,7 @@ class ForgetsItsCentres(KMeansTopMEncoder):
 
     def set_state(self, meta, arrays):
         super().set_state(meta, arrays)
-        self.cluster_centers_ = self.cluster_centers_[::-1].copy()
+        self.kmeans_.cluster_centers_ = self.kmeans_.cluster_centers_[::-1].copy()
         return self
 
 
@@ -43,13 +40,19 @@ def test_a_built_in_survives_the_round_trip(demos):
     check_round_trip(GMMTopMEncoder(n_components=6, m=3).fit(demos), "gmm-topm", demos)
 
 
+def test_a_fitted_scikit_learn_estimator_needs_no_persistence_code(demos):
+    encoder = KMeansTopMEncoder(n_clusters=8, m=3).fit(demos)
+    assert isinstance(encoder.kmeans_, KMeans)
+    check_round_trip(encoder, "kmeans-topm", demos)
+
+
 def test_an_unsaveable_attribute_is_named_with_its_fix(demos):
-    encoder = KeepsAKMeans(n_clusters=8, m=3).fit(demos)
+    encoder = KeepsAScorer(n_clusters=8, m=3).fit(demos)
     with pytest.raises(EncoderStateError) as error:
-        check_round_trip(encoder, "keeps-kmeans", demos)
+        check_round_trip(encoder, "keeps-a-scorer", demos)
     message = str(error.value)
-    assert "'keeps-kmeans'" in message and "lost after the search" in message
-    assert "kmeans_" in message and "KMeans" in message
+    assert "'keeps-a-scorer'" in message and "lost after the search" in message
+    assert "scorer_" in message and "function" in message
     assert "get_state" in message
 
 
@@ -60,10 +63,10 @@ def test_a_state_that_comes_back_different_is_refused(demos):
 
 
 def test_the_run_is_refused_before_its_search_and_leaves_no_folder(tmp_path, capsys):
-    plugins.register("encoders", "keeps-kmeans", KeepsAKMeans)
+    plugins.register("encoders", "keeps-a-scorer", KeepsAScorer)
     try:
         out = tmp_path / "run"
-        sets = ["encoder.name=keeps-kmeans", "encoder.m=3", "encoder.n_clusters=8"]
+        sets = ["encoder.name=keeps-a-scorer", "encoder.m=3", "encoder.n_clusters=8"]
         code = main(
             [
                 "run",
@@ -75,9 +78,9 @@ def test_the_run_is_refused_before_its_search_and_leaves_no_folder(tmp_path, cap
             ]
         )
     finally:
-        plugins.unregister("encoders", "keeps-kmeans")
+        plugins.unregister("encoders", "keeps-a-scorer")
     err = capsys.readouterr().err
     assert code == 2
-    assert "lost after the search" in err and "kmeans_" in err
+    assert "lost after the search" in err and "scorer_" in err
     assert "Traceback" not in err
     assert not out.exists()

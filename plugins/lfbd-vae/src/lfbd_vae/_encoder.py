@@ -12,7 +12,7 @@ from pydantic import Field
 from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders import Encoder, MeasureSpace
-from lfbd.trajectories import TrajectoryBatch, resample
+from lfbd.trajectories import check_trajectories, resample
 from lfbd_vae._model import VAE
 
 __all__ = ["VAEEncoder"]
@@ -134,7 +134,7 @@ class VAEEncoder(Encoder):
 
     def fit(self, demos) -> VAEEncoder:
         """Trains the VAE on the ``n`` demonstrations; returns ``self``."""
-        batch = self._as_batch(demos, _state_dim_of(demos), "demonstrations")
+        batch = check_trajectories(demos, what="demonstrations")
         if len(batch) == 0:
             raise ValueError("demonstrations: at least one trajectory is needed.")
         points = resample(batch, self.n_points, by=self.resample)  # (n, P, d)
@@ -246,7 +246,7 @@ class VAEEncoder(Encoder):
         principal coordinates, see ``code_space``) and the per-state ELBO at the
         mean."""
         check_is_fitted(self, "module_")
-        batch = self._as_batch(trajectories, self.state_dim_, "trajectories")
+        batch = check_trajectories(trajectories, self.state_dim_, what="trajectories")
         if len(batch) == 0:
             return np.empty((0, self.code_dim_)), np.empty(0)
         points = resample(batch, self.n_points, by=self.resample)
@@ -335,10 +335,3 @@ class VAEEncoder(Encoder):
         module.eval()
         self.module_ = module
         return self
-
-
-def _state_dim_of(demos) -> int:
-    from lfbd.trajectories import as_trajectory_batch
-
-    batch = demos if isinstance(demos, TrajectoryBatch) else as_trajectory_batch(demos)
-    return int(batch.state_dim)

@@ -10,7 +10,7 @@ from sklearn.cluster import KMeans
 from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders import SENTINEL, Encoder, MeasureSpace, top_m_code
-from lfbd.trajectories import as_trajectory_batch
+from lfbd.trajectories import check_trajectories
 
 __all__ = ["KMeansTopMEncoder"]
 
@@ -47,36 +47,35 @@ class KMeansTopMEncoder(Encoder):
             raise ValueError(
                 f"m must lie in [1, n_clusters={self.n_clusters}], got {self.m}."
             )
-        batch = as_trajectory_batch(demos)
-        kmeans = KMeans(
+        batch = check_trajectories(demos, what="demonstrations")
+        # A fitted scikit-learn estimator as an attribute: Encoder's default
+        # get_state / set_state save it without pickle (no persistence code here).
+        self.kmeans_ = KMeans(
             n_clusters=self.n_clusters,
             n_init=self.n_init,
             random_state=self.random_state,
         ).fit(batch.states)
-        # Fitted state as plain arrays and numbers, so that the default
-        # Encoder.get_state / set_state save it without pickle.
-        self.cluster_centers_ = kmeans.cluster_centers_
         self.state_dim_ = batch.state_dim
         return self
 
     def encode_and_score(self, trajectories) -> tuple[np.ndarray, np.ndarray]:
         """``(n, m)`` codes and ``(n,)`` minus mean squared distances to the centres."""
-        check_is_fitted(self, "cluster_centers_")
-        batch = self._as_batch(trajectories, self.state_dim_, "Trajectories")
-        centres = self.cluster_centers_
-        squared = ((batch.states[:, None, :] - centres[None]) ** 2).sum(axis=2)
-        nearest = squared.argmin(axis=1)
-        owner = np.repeat(np.arange(len(batch)), batch.lengths)
+        check_is_fitted(self, "kmeans_")
+        batch = check_trajectories(trajectories, self.state_dim_, what="trajectories")
+        distances = self.kmeans_.transform(batch.states)  # (total_states, K)
+        nearest = distances.argmin(axis=1)
+        owner = batch.trajectory_index
         counts = np.zeros((len(batch), self.n_clusters), dtype=np.int64)
         np.add.at(counts, (owner, nearest), 1)
-        closeness = -np.bincount(owner, squared.min(axis=1), minlength=len(batch))
+        squared = distances.min(axis=1) ** 2
+        closeness = -np.bincount(owner, squared, minlength=len(batch))
         score = closeness / np.maximum(batch.lengths, 1)
         return top_m_code(counts, self.m).astype(np.float64), score
 
     @property
     def measure_space(self) -> MeasureSpace:
         """``m`` integer dimensions in ``[-1, K-1]``; K!/(K-m)! full codes."""
-        check_is_fitted(self, "cluster_centers_")
+        check_is_fitted(self, "kmeans_")
         return MeasureSpace(
             low=np.full(self.m, float(SENTINEL)),
             high=np.full(self.m, float(self.n_clusters - 1)),
