@@ -28,7 +28,7 @@ from typing import Any
 from lfbd import plugins
 from lfbd.cli_commands import EXIT_RUNS_FAILED, HANDLERS
 from lfbd.cli_parser import build_parser
-from lfbd.errors import LfbdError
+from lfbd.errors import LfbdError, RunNotFinishedError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_RUNS_FAILED", "main"]
 
@@ -99,6 +99,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # no second error at exit
         return 141
+    except RunNotFinishedError as error:  # a step after the search: nothing lost
+        if args.debug:
+            raise
+        print(f"lfbd: error: {error} (--debug shows the traceback)", file=sys.stderr)
+        return 1
     except Exception as error:
         if args.debug or not _is_bad_input(error):
             raise

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import shutil
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -42,23 +41,30 @@ from lfbd.checkpoints import (
     list_checkpoints,
 )
 from lfbd.config import ConfigError, ExperimentConfig, load_config
-from lfbd.encoders import check_round_trip
 from lfbd.envs import Environment, EnvironmentSpec
-from lfbd.layout import RunLayout
+from lfbd.errors import RunInterrupted, RunNotFinishedError
 from lfbd.legacy import convert_pickled_run
 from lfbd.loop import Clock, Components, RunState, iterate
 from lfbd.overrides import Override
+from lfbd.preflight import check_saveable
 from lfbd.results import EXTRA_FIELDS, Run
 from lfbd.run_folder import (
     RunFolder,
     RunFolderError,
     is_complete,
     load_run,
+    read_summary,
     write_inputs,
     write_search_outputs,
     write_summary,
 )
-from lfbd.steps import POST_RUN_STEPS
+from lfbd.steps import (
+    POST_RUN_STEPS,
+    apply_steps,
+    drop_checkpoints,
+    finish,
+    unfinished_message,
+)
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 from lfbd.trajectory_files import load_demos
 
@@ -66,6 +72,7 @@ __all__ = [
     "EXTRA_FIELDS",
     "Run",
     "RunInterrupted",
+    "RunNotFinishedError",
     "check_batch_memory",
     "convert_pickled_run",
     "load_run",
@@ -138,9 +145,9 @@ def run(
     try:
         try:
             components = Components.build(config, environment, demos)
-            # Before the search: a state that cannot be saved would lose the run.
-            check_round_trip(components.encoder, config.encoder.name, demos)
             state = RunState.fresh(components, clock)
+            # Before the search: a state that cannot be saved would lose the run.
+            check_saveable(components, state, checkpoints=save)
         except BaseException as error:
             if folder is not None:  # nothing was computed: leave no trace
                 folder.discard()
@@ -190,6 +197,10 @@ def resume(
         config = load_config(
             folder.layout.config, allow_import_targets=allow_import_targets
         )
+        summary = read_summary(folder.path)
+        searched = summary is not None and summary.get("completed") is True
+        if searched and summary.get("pending"):  # the search is saved; steps remain
+            return finish(folder, allow_import_targets=allow_import_targets)
         if not list_checkpoints(folder.layout.checkpoints) and is_complete(folder.path):
             raise CheckpointError(
                 f"The run in {folder.path} is complete; there is nothing to resume."
@@ -227,24 +238,6 @@ def resume(
 
 def _warn(message: str) -> None:
     print(message, file=sys.stderr)
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """A run stopped by Ctrl-C; the message says what was saved and how to go on.
-
-    Attributes:
-        path: The run folder, or None when nothing was written.
-    """
-
-    def __init__(self, path: Path | None, message: str | None = None) -> None:
-        if message is None:
-            message = (
-                f"Interrupted; resume with: lfbd run --resume {path}"
-                if path is not None
-                else "Interrupted."
-            )
-        super().__init__(message)
-        self.path = path
 
 
 def check_batch_memory(
@@ -339,57 +332,64 @@ def _drive(
         context.interrupted = not state.done(config)
     finally:
         try:
-            for callback in callbacks:
-                callback.on_run_end(context)
+            failed_callbacks = _end_callbacks(callbacks, context)
         finally:
             components.evaluator.close()
     interrupted = context.interrupted
     timing["search_s"] = time.perf_counter() - search_start
     result = context.as_run()
+    if failed_callbacks:
+        result.summary["callback_errors"] = failed_callbacks
     # An unfinished search has no post-run steps pending: it is resumed first.
     steps = [] if interrupted else [s for s in POST_RUN_STEPS if s.wanted(result)]
-    pending = [step.name for step in steps]
-    result.summary["pending"] = pending  # shrinks as the post-run steps finish
+    result.summary["pending"] = [step.name for step in steps]  # shrinks as they end
     # Wall time of this session's phases (the one place timing is kept; a resumed
     # run's earlier sessions are in wall_time_s only).
     result.summary["timing"] = timing
+    interrupted_writing = False
     if path is not None:
         start = time.perf_counter()
-        with InterruptHandler() as guard:  # a Ctrl-C now waits for the files
-            write_search_outputs(result, path)
+        try:
+            with InterruptHandler() as guard:  # a Ctrl-C now waits for the files
+                write_search_outputs(result, path)
+        except Exception as error:
+            _keep_in_checkpoint(context)
+            doing = "writing of the search's outputs"
+            raise RunNotFinishedError(path, doing, error) from error
         interrupted_writing = guard.requested
         timing["writing_s"] = time.perf_counter() - start
-    else:
-        interrupted_writing = False
     if interrupted:
         raise RunInterrupted(path)
-    doing = "writing"
-    try:
-        if interrupted_writing:
-            raise KeyboardInterrupt
-        for step in steps:
-            doing = step.name
-            start = time.perf_counter()
-            step.apply(result)
-            pending.remove(step.name)
-            timing[f"{step.name}_s"] = time.perf_counter() - start
-            if path is not None:
-                write_summary(result.summary, path)
-    except KeyboardInterrupt:
-        if path is None:
-            raise RunInterrupted(None, f"Interrupted during the {doing}.") from None
-        finish = " && ".join(s.command(result) for s in steps if s.name in pending)
-        raise RunInterrupted(
-            path,
-            f"Interrupted during the {doing}; the search is complete and saved in "
-            f"{path} (archive, encoder, metrics, summary)."
-            + (f" Finish with: {finish}" if finish else ""),
-        ) from None
+    if interrupted_writing:
+        raise RunInterrupted(path, unfinished_message(path, "writing"))
+    apply_steps(result, steps, on_failure=lambda: _keep_in_checkpoint(context))
     if path is not None and state.done(config):
-        keep = config.checkpoint is not None and config.checkpoint.keep_after_completion
-        if not keep:
-            shutil.rmtree(RunLayout(path).checkpoints, ignore_errors=True)
+        drop_checkpoints(result)
     return result
+
+
+def _end_callbacks(callbacks: list[Callback], context: RunContext) -> list[str]:
+    """Calls every callback's ``on_run_end``; one that raises is named on stderr and
+    in the returned list, and never stops the others or loses the search."""
+    failures = []
+    for callback in callbacks:
+        try:
+            callback.on_run_end(context)
+        except Exception as error:
+            failure = f"{type(callback).__name__}: {type(error).__name__}: {error}"
+            _warn(f"lfbd: a callback failed at the end of the search ({failure}).")
+            failures.append(failure)
+    return failures
+
+
+def _keep_in_checkpoint(context: RunContext) -> None:
+    """Writes a signed checkpoint of the finished search, so that whatever failed
+    after it, ``lfbd run --resume`` can finish the run (best effort: a checkpoint
+    that cannot be written either is said, not raised over the first error)."""
+    try:
+        Checkpointer().write(context)
+    except Exception as error:  # e.g. the same full disk
+        _warn(f"lfbd: could not write a checkpoint either ({error}).")
 
 
 def _demos_of(config: ExperimentConfig, environment: Environment) -> TrajectoryBatch:

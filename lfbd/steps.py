@@ -14,11 +14,16 @@ from __future__ import annotations
 
 import abc
 import json
+import shutil
+import sys
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from lfbd.atomic import atomic_write_text
+from lfbd.errors import RunInterrupted, RunNotFinishedError
 from lfbd.layout import RunLayout
 from lfbd.results import Run
 from lfbd.run_folder import RunFolder, load_run, read_summary, write_summary
@@ -33,8 +38,12 @@ __all__ = [
     "PlotsStep",
     "Step",
     "analyse",
+    "apply_steps",
     "apply_to_folder",
+    "drop_checkpoints",
+    "finish",
     "plot",
+    "unfinished_message",
 ]
 
 
@@ -229,3 +238,80 @@ def plot(
     if folder is not None:
         return plot_run(run, folder)
     return apply_to_folder(PlotsStep(), run)
+
+
+# -- applying them: nothing lost whatever fails ----------------------------------
+
+
+def apply_steps(result: Run, steps: list[Step], on_failure: Callable[[], None]) -> None:
+    """Applies the post-run ``steps`` to ``result`` in order, each one taken off the
+    summary's ``pending`` list (and ``summary.json`` rewritten) when it is done.
+
+    A Ctrl-C or a failure of a step (a plugin raising, a full disk) loses nothing:
+    the search's files are already written, the summary names what is pending (and,
+    on a failure, what failed), ``on_failure`` keeps the search in a checkpoint, and
+    the error says the one command that finishes the run.
+
+    Raises:
+        RunInterrupted: Ctrl-C.
+        RunNotFinishedError: A step failed (a run with a folder; without one, the
+            step's own error).
+    """
+    path, summary = result.path, result.summary
+    pending: list[str] = summary.setdefault("pending", [])
+    timing: dict[str, float] = summary.setdefault("timing", {})
+    doing = "post-run steps"
+    try:
+        for step in steps:
+            doing = step.name
+            start = time.perf_counter()
+            step.apply(result)
+            pending.remove(step.name)
+            timing[f"{step.name}_s"] = time.perf_counter() - start
+            if path is not None:
+                write_summary(summary, path)
+    except KeyboardInterrupt:
+        if path is None:
+            raise RunInterrupted(None, f"Interrupted during the {doing}.") from None
+        raise RunInterrupted(path, unfinished_message(path, doing)) from None
+    except Exception as error:
+        if path is None:
+            raise
+        summary["failed"] = {"step": doing, "error": f"{type(error).__name__}: {error}"}
+        write_summary(summary, path)
+        on_failure()
+        raise RunNotFinishedError(path, doing, error) from error
+    if summary.pop("failed", None) is not None and path is not None:
+        write_summary(summary, path)
+
+
+def unfinished_message(path: Path, doing: str) -> str:
+    """What a run interrupted during ``doing`` after its search says."""
+    return (
+        f"Interrupted during the {doing}; the search is complete and saved in {path} "
+        f"(archive, encoder, metrics, summary). Finish with: lfbd run --resume {path}"
+    )
+
+
+def drop_checkpoints(result: Run) -> None:
+    """Removes a finished run's checkpoints unless its config keeps them."""
+    every = result.config.checkpoint
+    if result.path is not None and not (every and every.keep_after_completion):
+        shutil.rmtree(RunLayout(result.path).checkpoints, ignore_errors=True)
+
+
+def finish(folder: RunFolder, *, allow_import_targets: bool = False) -> Run:
+    """Applies the post-run steps ``summary.json`` lists as pending to the saved run
+    in ``folder`` (what ``lfbd run --resume`` does once the search is saved)."""
+    result = load_run(folder.path, allow_import_targets=allow_import_targets)
+    pending = result.summary.get("pending") or []
+    steps = [step for step in POST_RUN_STEPS if step.name in pending]
+    result.summary["pending"] = [step.name for step in steps]
+    print(
+        f"lfbd: finishing {result.config.name}: "
+        f"{', '.join(result.summary['pending'])} (its search is saved).",
+        file=sys.stderr,
+    )
+    apply_steps(result, steps, on_failure=lambda: None)
+    drop_checkpoints(result)
+    return result

@@ -1,0 +1,147 @@
+"""Before the search: everything a run will save can be saved and read back.
+
+A plugin whose state cannot be saved must cost its author a second, not a search.
+Right after the encoder is fitted and the archive and emitters are built,
+[`check_saveable()`][lfbd.preflight.check_saveable] tries each thing the run writes:
+
+- the encoder's state, through ``encoder.json`` / ``encoder.npz`` and back
+  ([`lfbd.encoders.check_round_trip()`][lfbd.encoders.check_round_trip]);
+- the archive, through ``archive.npz`` and back (in a private temporary folder,
+  removed at once): its fields (the run's
+  extra fields ``valid`` and ``log_likelihood`` included) must be numeric, as
+  ``allow_pickle=False`` reads them, and the registered archive must rebuild from the
+  header;
+- the checkpoint: the archive, each emitter and the encoder must pickle (a
+  checkpoint is the one pickle lfbd writes, signed, for ``lfbd run --resume``).
+
+Each refusal is one sentence naming the plugin, what cannot be saved and why.
+"""
+
+from __future__ import annotations
+
+import io
+import pickle
+from typing import Any
+
+import numpy as np
+
+from lfbd.encoders import check_round_trip
+from lfbd.errors import LfbdError
+from lfbd.loop import Components, RunState
+from lfbd.results import EXTRA_FIELDS
+from lfbd.storage import load_archive, save_archive
+
+__all__ = ["StateNotSaveableError", "check_saveable"]
+
+
+class StateNotSaveableError(LfbdError, ValueError):
+    """A plugin's state would not survive the run folder or a checkpoint; the message
+    names the plugin, what and why."""
+
+
+def check_saveable(
+    components: Components, state: RunState, *, checkpoints: bool = True
+) -> None:
+    """Refuses a run whose encoder, archive or checkpoint could not be saved.
+
+    Args:
+        components: The built run (fitted encoder).
+        state: Its fresh state (empty archive, emitters).
+        checkpoints: Also check what a checkpoint pickles (runs with a folder).
+
+    Raises:
+        lfbd.encoders.EncoderStateError: The encoder's state.
+        StateNotSaveableError: The archive or a checkpoint.
+    """
+    config = components.config
+    check_round_trip(components.encoder, config.encoder.name, components.demos)
+    _check_archive_file(components, state)
+    if checkpoints:
+        parts: list[tuple[str, Any]] = [
+            (f"archive {config.archive.name!r}", state.archive)
+        ]
+        for section, emitter in zip(
+            config.emitters, state.scheduler.emitters, strict=False
+        ):
+            parts.append((f"emitter {section.name!r}", emitter))
+        parts.append((f"encoder {config.encoder.name!r}", components.encoder))
+        for label, part in parts:
+            _check_pickles(label, part)
+
+
+def _check_archive_file(components: Components, state: RunState) -> None:
+    """Writes the (empty) archive as ``archive.npz`` would hold it and reads it
+    back."""
+    config = components.config
+    name = config.archive.name
+    fields = state.archive.data()
+    for field, values in fields.items():
+        if np.asarray(values).dtype.kind not in "biufc":
+            raise StateNotSaveableError(
+                f"archive {name!r} has the field {field!r} of dtype "
+                f"{np.asarray(values).dtype}, which archive.npz cannot hold without "
+                "pickle; keep archive fields numeric."
+            )
+    buffer = _Buffer()
+    try:
+        save_archive(
+            buffer.path,
+            state.archive,
+            archive_type=name,
+            archive_kwargs=config.archive.kwargs,
+            encoder=config.encoder.name,
+            measure_space=components.encoder.measure_space,
+            extra_fields=EXTRA_FIELDS,
+            qd_score_offset=components.environment.qd_score_offset,
+        )
+        back = load_archive(buffer.path)
+    except Exception as error:
+        raise StateNotSaveableError(
+            f"archive {name!r} cannot be saved into a run folder and read back, so "
+            f"its run would be lost after the search ({type(error).__name__}: "
+            f"{error})."
+        ) from error
+    finally:
+        buffer.close()
+    missing = set(fields) - set(back.data())
+    if missing:
+        raise StateNotSaveableError(
+            f"archive {name!r} loses its field(s) {', '.join(sorted(missing))} once "
+            "saved and read back."
+        )
+
+
+def _check_pickles(label: str, part: Any) -> None:
+    try:
+        pickle.dump(part, _Discard(), protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception as error:
+        raise StateNotSaveableError(
+            f"{label} ({type(part).__name__}) cannot be saved in a checkpoint, so a "
+            f"stopped run could not be resumed ({type(error).__name__}: {error}); "
+            "keep its attributes plain data, arrays or picklable objects."
+        ) from error
+
+
+class _Discard(io.RawIOBase):
+    """A file that counts nothing and keeps nothing (pickling to measure)."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, data: Any) -> int:
+        return len(data)
+
+
+class _Buffer:
+    """A private temporary folder for one archive file (``save_archive`` writes
+    atomically into a folder), removed on ``close``."""
+
+    def __init__(self) -> None:
+        import tempfile
+        from pathlib import Path
+
+        self._folder = tempfile.TemporaryDirectory(prefix="lfbd-preflight-")
+        self.path = Path(self._folder.name) / "archive.npz"
+
+    def close(self) -> None:
+        self._folder.cleanup()
