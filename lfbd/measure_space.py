@@ -46,4 +46,5 @@ class MeasureSpace:
         """``(d_z,)`` number of integer values of each dimension (discrete spaces)."""
         if not self.discrete:
             raise ValueError("A continuous measure space has no finite value count.")
-        return (np.round(self.high - self.low) + 1).astype(np.int64)
+        counts: np.ndarray = (np.round(self.high - self.low) + 1).astype(np.int64)
+        return counts

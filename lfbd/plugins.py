@@ -41,6 +41,7 @@ __all__ = [
     "PluginParameterError",
     "available",
     "check_kwargs",
+    "check_parameters",
     "describe",
     "load",
     "missing_requirements",
@@ -417,9 +418,47 @@ def validated(adapter: Any, value: Any, where: str, key: str | None = None) -> A
     try:
         return adapter.validate_python(value)
     except ValidationError as error:
-        first = error.errors()[0]
+        errors = error.errors(include_url=False)
+        first = errors[0]
         inner = ".".join(str(part) for part in first["loc"])
+        message = first["msg"]
+        if len(errors) > 1 and all(_union_member(e["loc"]) for e in errors):
+            inner, message = "", "; or ".join(e["msg"] for e in errors)
         within = f"{inner}: " if inner else ""
         raise PluginParameterError(
-            f"{where} = {value!r}: {within}{first['msg']}.", key
+            f"{where} = {value!r}: {within}{message}.", key
         ) from error
+
+
+def _union_member(loc: tuple[Any, ...]) -> bool:
+    """Whether a pydantic error location names only a member of a union (``int``,
+    ``literal['auto']``): each member's error is then one alternative."""
+    return len(loc) == 1 and isinstance(loc[0], str)
+
+
+def check_parameters(obj: Any, *, where: str | None = None) -> None:
+    """Checks a plugin object's parameters against the types and ranges its
+    ``__init__`` declares (``m: Annotated[int, Field(ge=1)]``, ``Literal[...]``),
+    those of every class up its hierarchy included: the same check, with the same
+    sentence, as a config's section gets in
+    [`check_kwargs()`][lfbd.plugins.check_kwargs]. lfbd's `Encoder` calls it when an
+    encoder is built or its parameters are set, so an encoder made in Python with a
+    bad value fails at once, as a config would.
+
+    Args:
+        obj: A plugin instance whose parameters are attributes of the same name
+            (scikit-learn's convention).
+        where: How to name it; default its class name (``GMMTopMEncoder.m = 0: ...``).
+
+    Raises:
+        PluginParameterError: One sentence naming ``where.parameter``.
+    """
+    label = where or type(obj).__name__
+    hints: dict[str, Any] = {}
+    for cls in type(obj).__mro__:
+        if "__init__" in vars(cls) and cls is not object:
+            for name, annotation in _type_hints(cls).items():
+                hints.setdefault(name, annotation)
+    for name, annotation in hints.items():
+        if name != "return" and hasattr(obj, name):
+            _check_type(annotation, getattr(obj, name), f"{label}.{name}", name)

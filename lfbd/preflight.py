@@ -129,7 +129,7 @@ class _Discard(io.RawIOBase):
         return True
 
     def write(self, data: Any) -> int:
-        return len(data)
+        return memoryview(data).nbytes
 
 
 class _Buffer:

@@ -199,7 +199,7 @@ def resume(
         )
         summary = read_summary(folder.path)
         searched = summary is not None and summary.get("completed") is True
-        if searched and summary.get("pending"):  # the search is saved; steps remain
+        if searched and summary and summary.get("pending"):  # steps remain
             return finish(folder, allow_import_targets=allow_import_targets)
         if not list_checkpoints(folder.layout.checkpoints) and is_complete(folder.path):
             raise CheckpointError(
@@ -360,7 +360,7 @@ def _drive(
         timing["writing_s"] = time.perf_counter() - start
     if interrupted:
         raise RunInterrupted(path)
-    if interrupted_writing:
+    if interrupted_writing and path is not None:
         raise RunInterrupted(path, unfinished_message(path, "writing"))
     apply_steps(result, steps, on_failure=lambda: _keep_in_checkpoint(context))
     if path is not None and state.done(config):

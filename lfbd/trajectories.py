@@ -15,7 +15,13 @@ from typing import Literal
 
 import numpy as np
 
-__all__ = ["TrajectoryBatch", "as_trajectory_batch", "check_trajectories", "resample"]
+__all__ = [
+    "Trajectories",
+    "TrajectoryBatch",
+    "as_trajectory_batch",
+    "check_trajectories",
+    "resample",
+]
 
 
 @dataclass(frozen=True)
@@ -92,7 +98,7 @@ class TrajectoryBatch:
     @property
     def state_dim(self) -> int:
         """Dimension ``d_s`` of one state."""
-        return self.states.shape[1]
+        return int(self.states.shape[1])
 
     @property
     def lengths(self) -> np.ndarray:
@@ -115,9 +121,12 @@ class TrajectoryBatch:
         return out
 
 
-def as_trajectory_batch(
-    trajectories: TrajectoryBatch | np.ndarray | Sequence[np.ndarray],
-) -> TrajectoryBatch:
+#: What every method taking trajectories accepts: a batch, an ``(n, T, state_dim)``
+#: array or a list of ``(T_i, state_dim)`` arrays.
+Trajectories = TrajectoryBatch | np.ndarray | Sequence[np.ndarray]
+
+
+def as_trajectory_batch(trajectories: Trajectories) -> TrajectoryBatch:
     """A [`TrajectoryBatch`][lfbd.trajectories.TrajectoryBatch] from itself, ``(n, T,
     d)`` or a ``(T_i, d)`` list."""
     if isinstance(trajectories, TrajectoryBatch):
@@ -128,7 +137,7 @@ def as_trajectory_batch(
 
 
 def check_trajectories(
-    trajectories: TrajectoryBatch | np.ndarray | Sequence[np.ndarray],
+    trajectories: Trajectories,
     state_dim: int | None = None,
     *,
     what: str = "trajectories",
@@ -172,7 +181,7 @@ def check_trajectories(
 
 
 def resample(
-    trajectories: TrajectoryBatch | np.ndarray | Sequence[np.ndarray],
+    trajectories: Trajectories,
     length: int = 50,
     *,
     by: Literal["time", "arc_length"] = "time",
@@ -231,6 +240,6 @@ def resample(
     low = np.minimum(low, lengths[:, None] - 1)
     high = np.minimum(low + 1, lengths[:, None] - 1)
     weight = (u - low)[..., None]
-    return (1 - weight) * batch.states[start + low] + weight * batch.states[
-        start + high
-    ]
+    resampled: np.ndarray = (1 - weight) * batch.states[start + low]
+    resampled += weight * batch.states[start + high]
+    return resampled

@@ -20,10 +20,9 @@ from pydantic import Field
 from ribs.archives import ArchiveBase
 from ribs.emitters import EvolutionStrategyEmitter, GaussianEmitter, IsoLineEmitter
 
-__all__ = ["PositiveFinite", "cma_me", "gaussian", "iso_line"]
+from lfbd.constraints import PositiveFinite
 
-#: A step size: finite and greater than 0 (checked when a config is validated).
-PositiveFinite = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+__all__ = ["PositiveFinite", "cma_me", "gaussian", "iso_line"]
 
 
 def _centre(bounds: np.ndarray) -> np.ndarray:

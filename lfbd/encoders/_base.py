@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import abc
+import functools
 import warnings
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from lfbd import plugins
 from lfbd.encoders._estimator_state import (
     MARKERS,
     from_plain,
@@ -16,7 +19,7 @@ from lfbd.encoders._estimator_state import (
     to_plain,
 )
 from lfbd.measure_space import MeasureSpace
-from lfbd.trajectories import TrajectoryBatch, check_trajectories
+from lfbd.trajectories import Trajectories, TrajectoryBatch, check_trajectories
 
 __all__ = ["Encoder"]
 
@@ -41,23 +44,39 @@ class Encoder(BaseEstimator, abc.ABC):
 
     score_label: ClassVar[str] = "average log-likelihood"
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Makes a subclass's ``__init__`` check the parameters it declares
+        ([`lfbd.plugins.check_parameters()`][lfbd.plugins.check_parameters]) once
+        the outermost ``__init__`` has set them."""
+        super().__init_subclass__(**kwargs)
+        if "__init__" in vars(cls):
+            cls.__init__ = _checked_init(vars(cls)["__init__"])  # type: ignore[method-assign]
+
+    def set_params(self, **params: Any) -> Encoder:
+        """scikit-learn's ``set_params``, then the declared parameter checks."""
+        super().set_params(**params)
+        plugins.check_parameters(self)
+        return self
+
     @abc.abstractmethod
-    def fit(self, demos) -> Encoder:
+    def fit(self, demos: Trajectories) -> Encoder:
         """Fits the encoder to demonstrations; returns ``self``."""
 
     @abc.abstractmethod
-    def encode_and_score(self, trajectories) -> tuple[np.ndarray, np.ndarray]:
+    def encode_and_score(
+        self, trajectories: Trajectories
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Codes and average log-likelihoods in one pass.
 
         Returns:
             ``(codes, log_likelihood)`` of shapes ``(n, d_z)`` and ``(n,)``.
         """
 
-    def encode(self, trajectories) -> np.ndarray:
+    def encode(self, trajectories: Trajectories) -> np.ndarray:
         """``(n, d_z)`` codes of ``n`` trajectories."""
         return self.encode_and_score(trajectories)[0]
 
-    def log_likelihood(self, trajectories) -> np.ndarray:
+    def log_likelihood(self, trajectories: Trajectories) -> np.ndarray:
         """``(n,)`` average per-state log-likelihood of each trajectory."""
         return self.encode_and_score(trajectories)[1]
 
@@ -169,7 +188,9 @@ class Encoder(BaseEstimator, abc.ABC):
         return self
 
     @staticmethod
-    def _as_batch(trajectories, state_dim: int, what: str) -> TrajectoryBatch:
+    def _as_batch(
+        trajectories: Trajectories, state_dim: int, what: str
+    ) -> TrajectoryBatch:
         """Deprecated: use
         [`lfbd.trajectories.check_trajectories()`][lfbd.trajectories.check_trajectories]."""
         warnings.warn(
@@ -179,6 +200,20 @@ class Encoder(BaseEstimator, abc.ABC):
             stacklevel=2,
         )
         return check_trajectories(trajectories, state_dim, what=what)
+
+
+def _checked_init(init: Callable[..., None]) -> Callable[..., None]:
+    """``init``, followed by the declared parameter checks when it is the
+    ``__init__`` of the object's own class (not a parent's, called through
+    ``super()`` before the subclass has set its parameters)."""
+
+    @functools.wraps(init)
+    def checked(self: Encoder, *args: Any, **kwargs: Any) -> None:
+        init(self, *args, **kwargs)
+        if type(self).__init__ is checked:
+            plugins.check_parameters(self)
+
+    return checked
 
 
 def _check_fitted_name(name: Any) -> None:

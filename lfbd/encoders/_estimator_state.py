@@ -183,7 +183,7 @@ def _from_plain(value: Any, arrays: dict[str, np.ndarray], depth: int) -> Any:
                 UserWarning,
                 stacklevel=2,
             )
-        estimator = object.__new__(cls)  # as unpickling does: no __init__ call
+        estimator: BaseEstimator = object.__new__(cls)  # as unpickling: no __init__
         for attribute, item in state.items():
             if (
                 not isinstance(attribute, str)

@@ -12,14 +12,16 @@ over all states of the batch at once, in chunks that bound memory.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import Field
 from scipy.special import logsumexp
 from sklearn.mixture import GaussianMixture
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from lfbd.constraints import NonNegativeFinite, PositiveInt, StrictBool
 from lfbd.encoders._base import Encoder
 from lfbd.encoders._kernels import assign_trajectories
 from lfbd.trajectories import TrajectoryBatch, check_trajectories
@@ -33,7 +35,13 @@ SENTINEL = -1
 # States per chunk of the numpy backend (bounds its (chunk, K, d) temporary).
 _CHUNK_STATES = 1 << 15
 
-_BACKENDS = ("numba", "numpy", "sklearn")
+#: How states are assigned and scored: lfbd's numba kernels, numpy, or sklearn's own
+#: ``predict`` / ``score`` per trajectory (same results).
+Backend = Literal["numba", "numpy", "sklearn"]
+#: scikit-learn's covariance types of a mixture.
+CovarianceType = Literal["full", "tied", "diag", "spherical"]
+#: The numbers of components ``n_components="auto"`` tries (at least one).
+Candidates = Annotated[Sequence[PositiveInt], Field(min_length=1)]
 
 
 def _as_full(matrices: np.ndarray, covariance_type: str, k: int, d: int) -> np.ndarray:
@@ -121,15 +129,15 @@ class GMMEncoderBase(Encoder):
     def __init__(
         self,
         *,
-        n_components: int | str = 20,
-        n_components_candidates: Sequence[int] = tuple(range(2, 31)),
-        covariance_type: str = "full",
+        n_components: PositiveInt | Literal["auto"] = 20,
+        n_components_candidates: Candidates = tuple(range(2, 31)),
+        covariance_type: CovarianceType = "full",
         random_state: int = 0,
-        n_init: int = 1,
-        max_iter: int = 200,
-        reg_covar: float = 1e-6,
-        backend: str = "numba",
-        standardize: bool = False,
+        n_init: PositiveInt = 1,
+        max_iter: PositiveInt = 200,
+        reg_covar: NonNegativeFinite = 1e-6,
+        backend: Backend = "numba",
+        standardize: StrictBool = False,
     ) -> None:
         self.n_components = n_components
         self.n_components_candidates = n_components_candidates
@@ -143,30 +151,10 @@ class GMMEncoderBase(Encoder):
 
     # -- fitting --------------------------------------------------------------
 
-    def _check_backend(self) -> None:
-        if self.backend not in _BACKENDS:
-            raise ValueError(
-                f"backend must be one of {', '.join(_BACKENDS)}, got {self.backend!r}."
-            )
-
     def _candidates(self) -> list[int]:
-        if isinstance(self.n_components, str):
-            if self.n_components != "auto":
-                raise ValueError(
-                    f"n_components must be a positive integer or 'auto', got "
-                    f"{self.n_components!r}."
-                )
-            candidates = sorted({int(k) for k in self.n_components_candidates})
-            if not candidates or candidates[0] < 1:
-                raise ValueError(
-                    "n_components_candidates must be positive integers, got "
-                    f"{list(self.n_components_candidates)}."
-                )
-            return candidates
-        if int(self.n_components) < 1:
-            raise ValueError(
-                f"n_components must be at least 1, got {self.n_components}."
-            )
+        """The numbers of components to try (declared positive: see __init__)."""
+        if self.n_components == "auto":
+            return sorted({int(k) for k in self.n_components_candidates})
         return [int(self.n_components)]
 
     def _mixture(self, k: int) -> GaussianMixture:
@@ -181,14 +169,9 @@ class GMMEncoderBase(Encoder):
         )
 
     def _fit_mixture(self, demos) -> TrajectoryBatch:
-        self._check_backend()
         batch = check_trajectories(demos, what="demonstrations")
         if len(batch) == 0:
             raise ValueError("No demonstrations to fit the encoder on.")
-        if not isinstance(self.standardize, bool):
-            raise ValueError(
-                f"standardize must be true or false, got {self.standardize!r}."
-            )
         self.scaler_ = StandardScaler().fit(batch.states) if self.standardize else None
         states = self._scaled(batch).states
         distinct = len(np.unique(states, axis=0))
@@ -389,7 +372,6 @@ class GMMEncoderBase(Encoder):
             trajectory assigned to each component (sklearn ``predict``), and ``(n,)``
             mean per-state log-density (sklearn ``score`` of each trajectory).
         """
-        self._check_backend()
         batch = self._scaled(batch)
         if self.backend == "numba":
             return assign_trajectories(

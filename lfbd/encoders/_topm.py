@@ -3,12 +3,19 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
-from lfbd.encoders._gmm import SENTINEL, GMMEncoderBase
+from lfbd.constraints import NonNegativeFinite, PositiveInt, StrictBool
+from lfbd.encoders._gmm import (
+    SENTINEL,
+    Backend,
+    Candidates,
+    CovarianceType,
+    GMMEncoderBase,
+)
 from lfbd.measure_space import MeasureSpace
 
 __all__ = ["GMMTopMEncoder", "GMMTopMLikelihoodEncoder", "top_m_code"]
@@ -56,16 +63,16 @@ class GMMTopMEncoder(GMMEncoderBase):
     def __init__(
         self,
         *,
-        m: int = 6,
-        n_components: int | str = 20,
-        n_components_candidates: Sequence[int] = tuple(range(2, 31)),
-        covariance_type: str = "full",
+        m: PositiveInt = 6,
+        n_components: PositiveInt | Literal["auto"] = 20,
+        n_components_candidates: Candidates = tuple(range(2, 31)),
+        covariance_type: CovarianceType = "full",
         random_state: int = 0,
-        n_init: int = 1,
-        max_iter: int = 200,
-        reg_covar: float = 1e-6,
-        backend: str = "numba",
-        standardize: bool = False,
+        n_init: PositiveInt = 1,
+        max_iter: PositiveInt = 200,
+        reg_covar: NonNegativeFinite = 1e-6,
+        backend: Backend = "numba",
+        standardize: StrictBool = False,
     ) -> None:
         super().__init__(
             n_components=n_components,
@@ -82,8 +89,6 @@ class GMMTopMEncoder(GMMEncoderBase):
 
     def fit(self, demos) -> GMMTopMEncoder:
         """Fits the mixture on all demonstration states; returns ``self``."""
-        if int(self.m) < 1:
-            raise ValueError(f"m must be at least 1, got {self.m}.")
         if not isinstance(self.n_components, str) and self.m > int(self.n_components):
             # Checked before the (costly) mixture fit when K is fixed.
             raise ValueError(
@@ -145,17 +150,17 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
     def __init__(
         self,
         *,
-        m: int = 6,
-        likelihood_bins: int = 10,
-        n_components: int | str = 20,
-        n_components_candidates: Sequence[int] = tuple(range(2, 31)),
-        covariance_type: str = "full",
+        m: PositiveInt = 6,
+        likelihood_bins: PositiveInt = 10,
+        n_components: PositiveInt | Literal["auto"] = 20,
+        n_components_candidates: Candidates = tuple(range(2, 31)),
+        covariance_type: CovarianceType = "full",
         random_state: int = 0,
-        n_init: int = 1,
-        max_iter: int = 200,
-        reg_covar: float = 1e-6,
-        backend: str = "numba",
-        standardize: bool = False,
+        n_init: PositiveInt = 1,
+        max_iter: PositiveInt = 200,
+        reg_covar: NonNegativeFinite = 1e-6,
+        backend: Backend = "numba",
+        standardize: StrictBool = False,
     ) -> None:
         super().__init__(
             m=m,
@@ -170,14 +175,6 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
             standardize=standardize,
         )
         self.likelihood_bins = likelihood_bins
-
-    def fit(self, demos) -> GMMTopMLikelihoodEncoder:
-        """Fits the mixture on all demonstration states; returns ``self``."""
-        if int(self.likelihood_bins) < 1:
-            raise ValueError(
-                f"likelihood_bins must be at least 1, got {self.likelihood_bins}."
-            )
-        return super().fit(demos)
 
     def likelihood_bin(self, log_likelihood: np.ndarray) -> np.ndarray:
         """``(n,)`` bin index in ``[0, likelihood_bins)`` of average log-likelihoods."""

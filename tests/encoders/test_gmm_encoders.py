@@ -119,11 +119,11 @@ def test_backends_agree_on_a_large_variable_length_batch(encoder_cls):
         )
 
 
-def test_unknown_backend_is_named(demos):
+def test_unknown_backend_is_named():
     with pytest.raises(
-        ValueError, match="backend must be one of numba, numpy, sklearn"
+        ValueError, match="backend = 'cuda': Input should be 'numba', 'numpy' or"
     ):
-        GMMTopMEncoder(n_components=4, m=2, backend="cuda").fit(demos)
+        GMMTopMEncoder(n_components=4, m=2, backend="cuda")
 
 
 def test_input_forms_agree(encoder):
@@ -287,6 +287,8 @@ def test_standardize_survives_saving_and_refuses_a_mismatch(stretched, tmp_path)
         GMMTopMEncoder(n_components=4, m=3).set_state(meta, arrays)
 
 
-def test_standardize_must_be_a_bool(demos):
-    with pytest.raises(ValueError, match="standardize must be true or false"):
-        GMMTopMEncoder(n_components=4, m=3, standardize="yes").fit(demos)
+def test_standardize_must_be_a_bool():
+    with pytest.raises(
+        ValueError, match="standardize = 'yes': Input should be a valid"
+    ):
+        GMMTopMEncoder(n_components=4, m=3, standardize="yes")

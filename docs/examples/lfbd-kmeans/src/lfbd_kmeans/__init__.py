@@ -9,6 +9,7 @@ import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.utils.validation import check_is_fitted
 
+from lfbd.constraints import PositiveInt
 from lfbd.encoders import SENTINEL, Encoder, MeasureSpace, top_m_code
 from lfbd.trajectories import check_trajectories
 
@@ -31,9 +32,9 @@ class KMeansTopMEncoder(Encoder):
     def __init__(
         self,
         *,
-        n_clusters: int = 20,
-        m: int = 6,
-        n_init: int = 4,
+        n_clusters: PositiveInt = 20,
+        m: PositiveInt = 6,
+        n_init: PositiveInt = 4,
         random_state: int = 0,
     ) -> None:
         self.n_clusters = n_clusters
@@ -43,9 +44,12 @@ class KMeansTopMEncoder(Encoder):
 
     def fit(self, demos) -> KMeansTopMEncoder:
         """Clusters every demonstration state; returns ``self``."""
-        if not 1 <= self.m <= self.n_clusters:
+        # Each parameter's own range is declared above (checked by lfbd in a
+        # config and when the encoder is built); fit checks how they relate.
+        if self.m > self.n_clusters:
             raise ValueError(
-                f"m must lie in [1, n_clusters={self.n_clusters}], got {self.m}."
+                f"m={self.m} exceeds n_clusters={self.n_clusters}; choose "
+                "m <= n_clusters."
             )
         batch = check_trajectories(demos, what="demonstrations")
         # A fitted scikit-learn estimator as an attribute: Encoder's default
