@@ -62,7 +62,8 @@ nav:
       - lfbd.ablation and the sweep: reference/ablation.md
       - lfbd.reproduce and the findings: reference/reproduce.md
       - lfbd.testing: reference/testing.md
-      - lfbd.plugins: reference/plugins.md
+      - lfbd.plugins, constraints and preflight: reference/plugins.md
+      - lfbd.errors: reference/errors.md
       - lfbd_vae and lfbd.export: reference/vae.md
       - Data types: reference/data.md
 

@@ -27,6 +27,7 @@ import numpy as np
 
 from lfbd.encoders import check_round_trip
 from lfbd.errors import LfbdError
+from lfbd.layout import RunLayout
 from lfbd.loop import Components, RunState
 from lfbd.results import EXTRA_FIELDS
 from lfbd.storage import load_archive, save_archive
@@ -141,7 +142,7 @@ class _Buffer:
         from pathlib import Path
 
         self._folder = tempfile.TemporaryDirectory(prefix="lfbd-preflight-")
-        self.path = Path(self._folder.name) / "archive.npz"
+        self.path = Path(self._folder.name) / RunLayout.ARCHIVE
 
     def close(self) -> None:
         self._folder.cleanup()

@@ -25,6 +25,7 @@ import json
 import os
 import shutil
 import socket
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -205,10 +206,12 @@ class RunFolder:
                 self.layout.lock_owner.unlink(missing_ok=True)
             self._lock.release()
 
-    def discard(self) -> None:
-        """Releases a folder that `create()` made
-        and nothing was written to: its marker goes, and the folder too if
-        `create()` made it."""
+    def discard(self, ours: Sequence[Path] = ()) -> None:
+        """Releases a folder `create()` made, removing ``ours`` (what the run wrote
+        before computing anything) and, when nothing else is left, its marker and
+        the folder if `create()` made it."""
+        for path in ours:
+            path.unlink(missing_ok=True)
         if self.contents():
             self.release()
             return
@@ -333,22 +336,15 @@ def read_summary(path: str | Path) -> dict[str, Any] | None:
 def is_finished(path: str | Path) -> bool:
     """Whether the run in ``path`` is done: search complete and no post-run step
     (analysis, plots) pending. What ``lfbd ablate`` asks before running a cell."""
-    figures = read_summary(path)
-    return (
-        figures is not None
-        and figures.get("completed", True) is not False
-        and not figures.get("pending")
-    )
+    figures = read_summary(path) or {"completed": False}
+    return figures.get("completed", True) is not False and not figures.get("pending")
 
 
 def is_complete(path: str | Path) -> bool:
     """Whether the run in ``path`` finished its search (its ``summary.json`` says
     ``completed``)."""
-    path = Path(path)
-    try:
-        return json.loads(RunLayout(path).summary.read_text()).get("completed") is True
-    except (OSError, ValueError, AttributeError):
-        return False
+    figures = read_summary(path)
+    return figures is not None and figures.get("completed") is True
 
 
 def write_inputs(

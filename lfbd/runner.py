@@ -42,7 +42,7 @@ from lfbd.checkpoints import (
 )
 from lfbd.config import ConfigError, ExperimentConfig, load_config
 from lfbd.envs import Environment, EnvironmentSpec
-from lfbd.errors import RunInterrupted, RunNotFinishedError
+from lfbd.errors import LfbdError, RunInterrupted, RunNotFinishedError
 from lfbd.legacy import convert_pickled_run
 from lfbd.loop import Clock, Components, RunState, iterate
 from lfbd.overrides import Override
@@ -70,6 +70,7 @@ from lfbd.trajectory_files import load_demos
 
 __all__ = [
     "EXTRA_FIELDS",
+    "CallbackStartError",
     "Run",
     "RunInterrupted",
     "RunNotFinishedError",
@@ -160,7 +161,13 @@ def run(
         if folder is not None:
             write_inputs(demos, config, folder.layout)
         chosen = [*_callbacks(config, progress=progress, save=save), *callbacks]
-        return _drive(components, state, folder, chosen, started)
+        try:
+            return _drive(components, state, folder, chosen, started)
+        except CallbackStartError:
+            if folder is not None:  # nothing was computed: leave no trace
+                layout = folder.layout
+                folder.discard(ours=[layout.config, layout.demos, layout.metrics])
+            raise
     finally:
         if folder is not None:
             folder.release()
@@ -238,6 +245,17 @@ def resume(
 
 def _warn(message: str) -> None:
     print(message, file=sys.stderr)
+
+
+class CallbackStartError(LfbdError, RuntimeError):
+    """A callback failed in ``on_run_start``, before the search: nothing was computed
+    (a new run leaves no folder)."""
+
+    def __init__(self, callback: Callback, error: BaseException) -> None:
+        super().__init__(
+            f"callback {type(callback).__name__} could not start "
+            f"({type(error).__name__}: {error}); nothing was computed."
+        )
 
 
 def check_batch_memory(
@@ -323,7 +341,10 @@ def _drive(
     timing = {"setup_s": search_start - started}
     try:
         for callback in callbacks:
-            callback.on_run_start(context)
+            try:
+                callback.on_run_start(context)
+            except Exception as error:
+                raise CallbackStartError(callback, error) from error
         for record in iterate(components, state):
             for callback in callbacks:
                 callback.on_iteration(context, record)

@@ -214,11 +214,8 @@ def test_ctrl_c_after_the_search_keeps_the_search(tmp_path, monkeypatch, capsys,
     run = lfbd.load_run(out)
     assert len(run.archive) == summary["total_solutions"]
     monkeypatch.undo()
-    if step == "analysis":
-        assert "lfbd analyse" in err
-        assert main(["analyse", str(out)]) == 0
-    assert "lfbd plot" in err
-    assert main(["plot", str(out)]) == 0
+    assert f"Finish with: lfbd run --resume {out}" in err
+    assert main(["run", "--resume", str(out), "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["pending"] == [] and "analysis" in summary
     assert (out / "trajectories.png").is_file()

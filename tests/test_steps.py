@@ -137,3 +137,15 @@ def test_a_callback_failing_at_the_end_does_not_lose_the_search(tmp_path, capsys
     summary = json.loads(RunLayout(out).summary.read_text())
     assert summary["callback_errors"] == result.summary["callback_errors"]
     assert summary["pending"] == [] and RunLayout(out).archive.is_file()
+
+
+def test_a_callback_that_cannot_start_leaves_no_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    nowhere = tmp_path / "a-file"
+    nowhere.write_text("not a folder")
+    code = _run_cli(out, f"callbacks=[{{name: tensorboard, log_dir: {nowhere}/tb}}]")
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "callback TensorBoardLogger could not start" in err
+    assert "nothing was computed" in err and "Traceback" not in err
+    assert not out.exists()
