@@ -153,10 +153,14 @@ class Encoder(BaseEstimator, abc.ABC):
                 try:
                     meta[name] = to_plain(value, name, arrays)
                 except TypeError as error:
+                    within = str(error).rstrip(".")  # names the part at fault
+                    inside = (
+                        "" if within.startswith(f"{name} is a ") else f" ({within})"
+                    )
                     raise TypeError(
                         f"{type(self).__name__}.{name} is a {type(value).__name__}, "
-                        f"which the default get_state cannot save as plain data "
-                        f"({error}); keep numbers, numeric arrays or scikit-learn "
+                        f"which the default get_state cannot save as plain "
+                        f"data{inside}; keep numbers, numeric arrays or scikit-learn "
                         "estimators, or override get_state() and set_state()."
                     ) from None
         return meta, arrays
