@@ -154,9 +154,9 @@ class Encoder(BaseEstimator, abc.ABC):
                     meta[name] = to_plain(value, name, arrays)
                 except TypeError as error:
                     within = str(error).rstrip(".")  # names the part at fault
-                    inside = (
-                        "" if within.startswith(f"{name} is a ") else f" ({within})"
-                    )
+                    plain = within.endswith("cannot be saved as plain data")
+                    top = plain and within.startswith(f"{name} is a ")
+                    inside = "" if top else f" ({within})"
                     raise TypeError(
                         f"{type(self).__name__}.{name} is a {type(value).__name__}, "
                         f"which the default get_state cannot save as plain "
