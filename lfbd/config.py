@@ -65,6 +65,7 @@ from lfbd.overrides import (
     as_overrides,
     attribution,
 )
+from lfbd.plugin_sections import check_plugin_section
 
 __all__ = [
     "CheckpointSection",
@@ -316,65 +317,6 @@ class ExperimentConfig(BaseModel):
         checkpoint to the run it belongs to."""
         text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
-
-
-# -- plugin parameters ---------------------------------------------------------
-
-
-def check_plugin_section(
-    kind: str,
-    section: PluginSection,
-    where: str,
-    *,
-    allow_import_targets: bool = False,
-) -> Any:
-    """Loads the plugin of ``section`` and checks its keyword arguments.
-
-    Args:
-        kind: The plugin kind (``"encoders"``, ...).
-        section: The config section.
-        where: Its place in the config, for messages (``"encoder"``).
-        allow_import_targets: Accept a ``"package.module:Attr"`` name that is not a
-            registered plugin (it is imported). Off for anything read from a file:
-            a shared config must not import arbitrary code.
-
-    Returns:
-        The loaded plugin object (class or factory).
-
-    Raises:
-        ConfigError: Unknown plugin name, an import target without the opt-in,
-            unknown or missing keyword argument.
-    """
-    if (
-        ":" in section.name
-        and not allow_import_targets
-        and section.name not in plugins.available(kind)
-    ):
-        raise ConfigError(
-            f"{where}.name = {section.name!r} is an import target, not a registered "
-            f"{kind[:-1]} name: a config may name only registered plugins (see `lfbd "
-            "plugins`). For a config you wrote yourself, pass --allow-import-targets "
-            "(allow_import_targets=True in Python).",
-            key=("name",),
-        )
-    try:
-        obj = plugins.load(kind, section.name)
-    except plugins.PluginError as error:
-        raise ConfigError(f"{where}.name: {error}", key=("name",)) from error
-    missing = plugins.missing_requirements(kind, section.name)
-    if missing:
-        message = (
-            f"{where}.name: {kind[:-1]} {section.name!r} needs "
-            f"{', '.join(missing)}, which is not installed."
-        )
-        raise ConfigError(message, key=("name",)) from plugins.PluginNotFoundError(
-            message
-        )
-    try:
-        plugins.check_kwargs(kind, section.name, obj, section.kwargs, where=where)
-    except plugins.PluginParameterError as error:
-        raise ConfigError(str(error), key=error.key) from error
-    return obj
 
 
 def _describe_validation_error(

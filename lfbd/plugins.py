@@ -349,12 +349,21 @@ def plugin_parameters(obj: Any) -> tuple[set[str], set[str], bool]:
 
 
 def check_kwargs(
-    kind: str, name: str, obj: Any, kwargs: dict[str, Any], *, where: str
+    kind: str,
+    name: str,
+    obj: Any,
+    kwargs: dict[str, Any],
+    *,
+    where: str,
+    allow_import_targets: bool = False,
 ) -> None:
     """Checks the keyword arguments a config gives plugin ``obj`` (``name`` of
     ``kind``): by name against its signature (following ``**kwargs`` up the class
-    hierarchy), by type against its annotations (pydantic), and that none is one
-    lfbd passes itself (`SUPPLIED_BY_LFBD`) and none required is missing.
+    hierarchy), by type against its annotations (pydantic), that none is one
+    lfbd passes itself (`SUPPLIED_BY_LFBD`) and none required is missing, and that
+    no value the plugin forwards to a third party
+    ([`lfbd.constraints.Forwarded`][lfbd.constraints.Forwarded]) names an import
+    path, unless ``allow_import_targets``.
 
     Raises:
         PluginParameterError: One sentence naming ``where.key``.
@@ -379,11 +388,31 @@ def check_kwargs(
     for key, value in kwargs.items():
         if key in hints:
             _check_type(hints[key], value, f"{where}.{key}", key)
+            if not allow_import_targets:
+                _refuse_import_paths(hints[key], value, f"{where}.{key}", key)
     missing = sorted(required - supplied - set(kwargs))
     if missing:
         raise PluginParameterError(
             f"{where} is missing required parameter(s) {', '.join(missing)} of "
             f"{kind[:-1]} {name!r}."
+        )
+
+
+def _refuse_import_paths(annotation: Any, value: Any, where: str, key: str) -> None:
+    """Refuses a forwarded value holding a string that a third party could import."""
+    from lfbd.constraints import import_paths, is_forwarded
+
+    if not is_forwarded(annotation):
+        return
+    paths = import_paths(value, where)
+    if paths:
+        location, path = paths[0]
+        raise PluginParameterError(
+            f"{location} = {path!r} names a module, class or function, and this value "
+            "is handed to third-party code that may import it: a config never makes "
+            "lfbd import code. For a config you wrote yourself, pass "
+            "--allow-import-targets (allow_import_targets=True in Python).",
+            key,
         )
 
 

@@ -18,9 +18,10 @@ import numpy as np
 import pandas as pd
 from pydantic import ValidationError
 
-from lfbd.config import check_plugin_section, environment_section
+from lfbd.config import environment_section
 from lfbd.envs import Environment, EnvironmentSpec, Rollouts
 from lfbd.evaluators import Evaluator
+from lfbd.plugin_sections import check_plugin_section
 from lfbd.results import Run, resimulate
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_trajectory, validate_trajectory

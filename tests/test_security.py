@@ -342,3 +342,56 @@ def test_an_encoder_file_gets_the_checks_of_a_config_section(
     header["params"] = {"n_clusters": 3}
     (folder / "encoder.json").write_text(_json.dumps(header))
     refused(["analyse", str(folder)], capsys, "params.n_clusters is not a parameter")
+
+
+def _config_forwarding(tmp_path: Path, value: str) -> Path:
+    """A config whose gymnasium env_kwargs hand ``value`` to highway-env, which
+    imports whatever its ``other_vehicles_type`` names, with a module beside it that
+    leaves a marker when imported."""
+    (tmp_path / "evilmod.py").write_text(
+        "import pathlib\n"
+        f"pathlib.Path({str(tmp_path / 'ran')!r}).write_text('ran')\n"
+        "class Vehicle: ...\n"
+    )
+    config = {
+        "base": "planning-multimodal",
+        "name": "forwarded",
+        "environment": {
+            "name": "gymnasium",
+            "id": "highway-v0",
+            "env_kwargs": {"config": {"other_vehicles_type": value, "lanes_count": 2}},
+        },
+        "demos": {"path": str(tmp_path / "demos.npy")},
+        "evaluations": 200,
+        "initial_samples": 100,
+    }
+    path = tmp_path / "shared.yaml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+@pytest.mark.parametrize("value", ["evilmod.Vehicle", "evilmod:Vehicle"])
+def test_a_value_forwarded_to_third_party_code_never_names_an_import(
+    tmp_path, capsys, monkeypatch, value
+):
+    config = _config_forwarding(tmp_path, value)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))  # as `python -m lfbd.cli` would see it
+    assert main(["run", str(config), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "environment.env_kwargs.config.other_vehicles_type" in err
+    assert repr(value) in err and "--allow-import-targets" in err
+    assert "Traceback" not in err
+    with pytest.raises(lfbd.ConfigError, match="other_vehicles_type"):
+        lfbd.load_config(config)
+    assert not (tmp_path / "ran").exists()
+    assert not (tmp_path / "run").exists()
+
+
+def test_forwarded_import_paths_pass_behind_the_opt_in(tmp_path):
+    config = _config_forwarding(tmp_path, "highway_env.vehicle.behavior.IDMVehicle")
+    with pytest.raises(lfbd.ConfigError, match=r"highway_env\.vehicle\.behavior"):
+        lfbd.load_config(config)
+    loaded = lfbd.load_config(config, allow_import_targets=True)
+    forwarded = loaded.environment.kwargs["env_kwargs"]["config"]
+    assert forwarded["other_vehicles_type"] == "highway_env.vehicle.behavior.IDMVehicle"

@@ -25,6 +25,7 @@ from pydantic import ConfigDict, Field, TypeAdapter, with_config
 from typing_extensions import TypedDict
 
 from lfbd import plugins
+from lfbd.constraints import Forwarded
 from lfbd.envs._base import Environment, Rollouts
 from lfbd.envs._policies import BatchedMLP
 from lfbd.trajectories import TrajectoryBatch
@@ -184,7 +185,11 @@ class GymnasiumEnvironment(Environment):
         success: When a rollout is valid: ``terminated`` (the episode terminated
             within ``max_steps``, the default), ``{reward_at_least: X}`` or
             ``{info_key: name}``.
-        env_kwargs: Keyword arguments of ``gymnasium.make``.
+        env_kwargs: Keyword arguments of ``gymnasium.make``. A string in them that
+            names a module, class or function (``"pkg.module.Attr"``: highway-env
+            imports its ``other_vehicles_type``) is refused in a config unless
+            ``--allow-import-targets``
+            ([`Forwarded`][lfbd.constraints.Forwarded]).
         normalize_observations: Rescale bounded observation coordinates to
             ``[-1, 1]`` before the policy sees them.
         qd_score_offset: A lower bound on the episode reward, for the QD score.
@@ -201,7 +206,7 @@ class GymnasiumEnvironment(Environment):
         max_steps: Annotated[int, Field(gt=0)] = 200,
         state: list[Annotated[int, Field(ge=0)]] | None = None,
         success: SuccessCriterion = "terminated",
-        env_kwargs: dict[str, Any] | None = None,
+        env_kwargs: Forwarded[dict[str, Any]] | None = None,
         normalize_observations: bool = True,
         qd_score_offset: float = 0.0,
     ) -> None:

@@ -1,0 +1,77 @@
+"""A config's plugin sections checked against the installed plugins: the name is a
+registered plugin (or an import target the user allowed), its requirements are
+installed, and its keyword arguments fit the plugin's declared parameters
+([`lfbd.plugins.check_kwargs()`][lfbd.plugins.check_kwargs])."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from lfbd import plugins
+from lfbd.config_tree import ConfigError
+
+if TYPE_CHECKING:
+    from lfbd.config import PluginSection
+
+__all__ = ["check_plugin_section"]
+
+
+def check_plugin_section(
+    kind: str,
+    section: PluginSection,
+    where: str,
+    *,
+    allow_import_targets: bool = False,
+) -> Any:
+    """Loads the plugin of ``section`` and checks its keyword arguments.
+
+    Args:
+        kind: The plugin kind (``"encoders"``, ...).
+        section: The config section.
+        where: Its place in the config, for messages (``"encoder"``).
+        allow_import_targets: Accept a ``"package.module:Attr"`` name that is not a
+            registered plugin, and import paths in forwarded values (files you wrote).
+
+    Returns:
+        The loaded plugin object (class or factory).
+
+    Raises:
+        ConfigError: Unknown plugin name, an import target or path without the
+            opt-in, unknown, mistyped or missing keyword argument.
+    """
+    if (
+        ":" in section.name
+        and not allow_import_targets
+        and section.name not in plugins.available(kind)
+    ):
+        raise ConfigError(
+            f"{where}.name = {section.name!r} is an import target, not a registered "
+            f"{kind[:-1]} name: a config may name only registered plugins (see `lfbd "
+            "plugins`). For a config you wrote yourself, pass --allow-import-targets "
+            "(allow_import_targets=True in Python).",
+            key=("name",),
+        )
+    try:
+        obj = plugins.load(kind, section.name)
+    except plugins.PluginError as error:
+        raise ConfigError(f"{where}.name: {error}", key=("name",)) from error
+    missing = ", ".join(plugins.missing_requirements(kind, section.name))
+    if missing:
+        message = (
+            f"{where}.name: {kind[:-1]} {section.name!r} needs {missing}, which is "
+            "not installed."
+        )
+        cause = plugins.PluginNotFoundError(message)
+        raise ConfigError(message, key=("name",)) from cause
+    try:
+        plugins.check_kwargs(
+            kind,
+            section.name,
+            obj,
+            section.kwargs,
+            where=where,
+            allow_import_targets=allow_import_targets,
+        )
+    except plugins.PluginParameterError as error:
+        raise ConfigError(str(error), key=error.key) from error
+    return obj
