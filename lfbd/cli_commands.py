@@ -53,6 +53,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             trust_checkpoint=args.trust_checkpoint,
             allow_import_targets=args.allow_import_targets,
+            ray_address=args.ray_address,
         )
         _report_run(result, as_json=args.json)
         return 0

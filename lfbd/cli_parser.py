@@ -136,7 +136,8 @@ def _add_run(commands: Any, trusting: argparse.ArgumentParser) -> None:
         "--ray-address",
         default=None,
         metavar="ADDR",
-        help="join the Ray cluster at ADDR ('auto', 'host:port' or 'ray://host:port') "
+        help="join the Ray cluster at ADDR ('auto', 'host:port' or 'ray://host:port'; "
+        "with --resume, the cluster the run ran on: a file never chooses one) "
         "instead of starting an embedded one (sets evaluator.name=ray)",
     )
 

@@ -35,7 +35,7 @@ import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -64,11 +64,13 @@ from lfbd.overrides import (
     apply_overrides,
     as_overrides,
     attribution,
+    last_setter,
 )
 from lfbd.plugin_sections import check_plugin_section
 
 __all__ = [
     "CheckpointSection",
+    "ClusterChoiceError",
     "ConfigError",
     "DemosSection",
     "ExperimentConfig",
@@ -374,12 +376,47 @@ def _plugin_sections(
     return sections
 
 
+class ClusterChoiceError(ConfigError):
+    """A file, not the user, names the Ray cluster to join."""
+
+
+def _refuse_a_cluster_chosen_by_a_file(
+    experiment: ExperimentConfig,
+    label: str,
+    applied: Sequence[Override],
+    instead: Literal["refuse", "local"],
+) -> ExperimentConfig:
+    """A Ray address other than ``local`` must come from the user (``--ray-address``,
+    an override in Python), never from a file: Ray hands results back as pickles, so
+    whoever runs the cluster could run code in this process. ``instead="local"``
+    gives the config the local evaluator instead of refusing (a saved run read back
+    for analysis)."""
+    evaluator = experiment.evaluator
+    address = evaluator.kwargs.get("address")
+    if evaluator.name != "ray" or address in (None, "local"):
+        return experiment
+    setter = last_setter(applied, ("evaluator", "address"))
+    if setter is not None and not setter.from_file:
+        return experiment
+    if instead == "local":
+        local = PluginSection(name="local")
+        return experiment.model_copy(update={"evaluator": local})
+    where = label if setter is None else setter.describe()
+    raise ClusterChoiceError(
+        f"{where}: evaluator.address = {address!r} would join a Ray cluster that a "
+        "file chose, and a cluster's results are pickles that can run code here. "
+        f"Give the address yourself: --ray-address {address} (in Python, the "
+        f"override evaluator.address={address})."
+    )
+
+
 def load_config(
     source: str | Path | Mapping[str, Any],
     overrides: Mapping[str, Any] | Sequence[str | Override] | None = None,
     *,
     seed: int | None = None,
     allow_import_targets: bool = False,
+    cluster_from_file: Literal["refuse", "local"] = "refuse",
 ) -> ExperimentConfig:
     """Loads, merges, overrides and validates an experiment config.
 
@@ -396,6 +433,9 @@ def load_config(
         allow_import_targets: Let plugin sections name ``"package.module:Attr"``
             import targets besides registered plugins (configs you wrote yourself
             only: importing runs the module's code).
+        cluster_from_file: What to do when a file, not the user, names the Ray
+            cluster to join: refuse (`ClusterChoiceError`), or use the local
+            evaluator instead.
 
     Raises:
         ConfigError: One sentence naming the file, override, key or value at fault.
@@ -422,6 +462,10 @@ def load_config(
         experiment = ExperimentConfig.model_validate(tree)
     except ValidationError as error:
         raise ConfigError(_describe_validation_error(error, source_of)) from error
+    if not isinstance(source, Mapping):
+        experiment = _refuse_a_cluster_chosen_by_a_file(
+            experiment, label, applied, cluster_from_file
+        )
     sections = _plugin_sections(experiment)
     for kind, section, where in sections:
         try:

@@ -52,6 +52,7 @@ __all__ = [
     "apply_overrides",
     "as_overrides",
     "attribution",
+    "last_setter",
     "merge",
     "parse_override",
 ]
@@ -77,12 +78,16 @@ class Override:
         value: The new value (ignored when ``delete``).
         delete: Remove ``key`` instead of setting it (``~key``).
         source: How to name the override in messages, e.g. ``--set encoder.m=4``.
+        from_file: It was read from a file (a sweep's cells and ``set:``), not
+            given by the user: it may not choose what only the user may (the Ray
+            cluster to join).
     """
 
     key: str
     value: Any = None
     delete: bool = False
     source: str = ""
+    from_file: bool = False
 
     @property
     def path(self) -> tuple[str, ...]:
@@ -315,13 +320,23 @@ def attribution(
     (the config's file)."""
 
     def source(loc: tuple[str, ...], message: str) -> str:
-        for override in reversed(overrides):
-            path = override.path
-            n = min(len(path), len(loc))
-            if loc and path[:n] == loc[:n]:
-                return override.describe()
-            if not loc and re.search(rf"\b{re.escape(path[0])}\b", message):
-                return override.describe()
-        return label
+        setter = last_setter(overrides, loc, message)
+        return label if setter is None else setter.describe()
 
     return source
+
+
+def last_setter(
+    overrides: Sequence[Override], loc: tuple[str, ...], message: str = ""
+) -> Override | None:
+    """The last of ``overrides`` that set the config location ``loc`` (or a key above
+    or below it; for an empty ``loc``, a top-level key ``message`` names), or None
+    when the config's files set it."""
+    for override in reversed(overrides):
+        path = override.path
+        n = min(len(path), len(loc))
+        if loc and path[:n] == loc[:n]:
+            return override
+        if not loc and re.search(rf"\b{re.escape(path[0])}\b", message):
+            return override
+    return None

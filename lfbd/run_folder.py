@@ -60,8 +60,6 @@ __all__ = [
     "write_summary",
 ]
 
-_BOOKKEEPING = RunLayout.BOOKKEEPING
-
 #: Names this module exported before they moved, and where they live now (``Run``,
 #: ``EXTRA_FIELDS``, ``atomic_path`` and ``atomic_write_text``, which it uses, are
 #: still found here).
@@ -232,7 +230,8 @@ class RunFolder:
 
     def contents(self) -> list[Path]:
         """Entries of the folder other than lfbd's marker and lock files, sorted."""
-        return sorted(p for p in self.path.iterdir() if p.name not in _BOOKKEEPING)
+        ours = RunLayout.BOOKKEEPING
+        return sorted(p for p in self.path.iterdir() if p.name not in ours)
 
     def made_by_lfbd(self) -> bool:
         """Whether the folder holds an lfbd run (its marker, or the config and
@@ -466,7 +465,11 @@ def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
             raise FileNotFoundError(
                 f"{str(path)!r} is not an lfbd run folder: no {required.name}."
             )
-    config = load_config(layout.config, allow_import_targets=allow_import_targets)
+    config = load_config(  # never the cluster the folder names
+        layout.config,
+        allow_import_targets=allow_import_targets,
+        cluster_from_file="local",
+    )
     environment = EnvironmentSpec(
         config.environment.name, config.environment.kwargs
     ).make()

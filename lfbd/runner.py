@@ -179,6 +179,7 @@ def resume(
     progress: bool = True,
     trust_checkpoint: bool = False,
     allow_import_targets: bool = False,
+    ray_address: str | None = None,
     callbacks: Sequence[Callback] = (),
 ) -> Run:
     """Continues the run in ``path`` from its newest intact checkpoint.
@@ -191,7 +192,9 @@ def resume(
     A checkpoint is a pickle, and is unpickled only when it carries this user's
     signature (see `lfbd.checkpoints`), unless ``trust_checkpoint``.
 
-    ``callbacks`` are added to the run's own, as for [`run()`][lfbd.run].
+    ``callbacks`` are added to the run's own, as for [`run()`][lfbd.run]. A run on a
+    Ray cluster resumes there only when ``ray_address`` names it again
+    (``--ray-address``): a run folder never chooses the cluster to join.
 
     Raises:
         lfbd.checkpoints.CheckpointError: The folder holds no intact checkpoint of
@@ -201,8 +204,9 @@ def resume(
     started = time.perf_counter()
     folder = RunFolder.open(path)
     try:
+        cluster = [] if ray_address is None else [_ray_override(ray_address)]
         config = load_config(
-            folder.layout.config, allow_import_targets=allow_import_targets
+            folder.layout.config, cluster, allow_import_targets=allow_import_targets
         )
         summary = read_summary(folder.path)
         searched = summary is not None and summary.get("completed") is True
@@ -241,6 +245,10 @@ def resume(
         return _drive(components, state, folder, chosen, started)
     finally:
         folder.release()
+
+
+def _ray_override(address: str) -> Override:
+    return Override("evaluator.address", address, source=f"--ray-address {address}")
 
 
 def _warn(message: str) -> None:

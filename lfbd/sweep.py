@@ -16,7 +16,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -214,7 +214,10 @@ def resolve(
             *as_overrides(sweep.set, f"{sweep.source} set:"),
         ]
         all_overrides = [
-            *(anchor_override(o, sweep.folder) for o in from_file),
+            *(
+                replace(anchor_override(o, sweep.folder), from_file=True)
+                for o in from_file
+            ),
             *as_overrides(list(overrides), "--set"),
         ]
         return load_config(

@@ -395,3 +395,52 @@ def test_forwarded_import_paths_pass_behind_the_opt_in(tmp_path):
     loaded = lfbd.load_config(config, allow_import_targets=True)
     forwarded = loaded.environment.kwargs["env_kwargs"]["config"]
     assert forwarded["other_vehicles_type"] == "highway_env.vehicle.behavior.IDMVehicle"
+
+
+CLUSTERS = ["auto", "10.0.0.1:6379", "ray://10.0.0.1:10001"]
+
+
+@pytest.mark.parametrize("address", CLUSTERS)
+def test_a_config_file_never_chooses_the_ray_cluster(tmp_path, capsys, address):
+    config = tmp_path / "shared.yaml"
+    evaluator = {"name": "ray", "address": address}
+    config.write_text(
+        yaml.safe_dump({"base": "planning-multimodal", "evaluator": evaluator})
+    )
+    refused(
+        ["run", str(config), "--out", str(tmp_path / "run")],
+        capsys,
+        f"evaluator.address = {address!r} would join a Ray cluster that a file chose",
+        f"--ray-address {address}",
+    )
+    assert not (tmp_path / "run").exists()
+    # The user naming the same cluster is what lets it through.
+    chosen = lfbd.load_config(config, [f"evaluator.address={address}"])
+    assert chosen.evaluator.kwargs["address"] == address
+    assert lfbd.load_config(config, ["evaluator.address=local"]).evaluator.name == "ray"
+
+
+def test_a_sweep_file_never_chooses_the_ray_cluster(tmp_path):
+    from lfbd.overrides import Override
+
+    cell = Override(
+        "evaluator",
+        {"name": "ray", "address": "auto"},
+        source="sweep.yaml cell 'remote':",
+        from_file=True,
+    )
+    with pytest.raises(lfbd.ConfigError, match=r"^sweep\.yaml cell 'remote':.*a file"):
+        lfbd.load_config("planning-multimodal", [cell])
+
+
+def test_a_run_folder_naming_a_cluster_is_read_with_the_local_evaluator(
+    finished, tmp_path
+):
+    folder = tmp_path / "from-a-cluster"
+    shutil.copytree(finished, folder)
+    config = yaml.safe_load((folder / "config.yaml").read_text())
+    config["evaluator"] = {"name": "ray", "address": "auto"}
+    (folder / "config.yaml").write_text(yaml.safe_dump(config))
+    run = lfbd.load_run(folder)
+    assert run.config.evaluator.name == "local"
+    assert len(run.archive) > 0
