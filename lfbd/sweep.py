@@ -56,6 +56,8 @@ __all__ = [
 ]
 
 
+_METRIC_PART = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*")
+
 DEFAULT_METRICS = ["total_solutions", "valid_solutions", "wall_time_s", "cpu_time_s"]
 
 
@@ -81,6 +83,20 @@ class Sweep(BaseModel):
     def _name_is_a_folder_name(cls, name: str) -> str:
         check_folder_name(name, "sweep name")
         return name
+
+    @field_validator("metrics")
+    @classmethod
+    def _metrics_are_summary_keys(cls, metrics: list[str]) -> list[str]:
+        """A metric is a dotted ``summary.json`` key (``constraints.franka.valid``),
+        and also the name of its figure in the sweep folder: never a path."""
+        for metric in metrics:
+            parts = metric.split(".")
+            if len(metric) > 200 or not all(_METRIC_PART.fullmatch(p) for p in parts):
+                raise ValueError(
+                    f"metrics entry {metric!r} is not a summary key: dotted names of "
+                    "letters, digits, '_' and '-' only (it also names a figure file)"
+                )
+        return metrics
 
     def cell_overrides(self) -> list[dict[str, Any]]:
         """Every cell as a dict of dotted-key overrides (grid product, then cells)."""

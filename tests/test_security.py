@@ -444,3 +444,26 @@ def test_a_run_folder_naming_a_cluster_is_read_with_the_local_evaluator(
     run = lfbd.load_run(folder)
     assert run.config.evaluator.name == "local"
     assert len(run.archive) > 0
+
+
+@pytest.mark.parametrize("metric", ["/abs/photo", "../../escaped", "a/b", "..", ""])
+def test_a_sweep_metric_never_names_a_path(tmp_path, capsys, metric):
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(
+        yaml.safe_dump(
+            {
+                "name": "metrics",
+                "base": "planning-multimodal",
+                "seeds": [0],
+                "set": {"evaluations": 200, "initial_samples": 100},
+                "metrics": ["total_solutions", metric],
+            }
+        )
+    )
+    before = sorted(p.name for p in tmp_path.iterdir())
+    refused(
+        ["ablate", str(sweep), "--out", str(tmp_path / "out")],
+        capsys,
+        f"metrics entry {metric!r} is not a summary key",
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
