@@ -42,6 +42,7 @@ from lfbd.layout import RunLayout
 __all__ = [
     "CheckpointError",
     "CheckpointSignatureError",
+    "checkpoint_identity",
     "countersign",
     "key_path",
     "latest_checkpoint",
@@ -185,6 +186,15 @@ def _read(path: Path, identity: str | None, trust: bool) -> dict[str, Any]:
             "--trust-checkpoint."
         )
     return pickle.loads(zlib.decompress(payload))
+
+
+def checkpoint_identity(raw: bytes, label: str) -> str:
+    """The config identity a checkpoint's header names (nothing is unpickled).
+
+    Raises:
+        CheckpointError: ``raw`` has no lfbd checkpoint header (``label`` names it).
+    """
+    return _header(raw, Path(label))[1]
 
 
 def countersign(raw: bytes, label: str) -> bytes:

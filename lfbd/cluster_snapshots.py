@@ -9,13 +9,20 @@ callback), so that a re-executed task resumes where the lost one stopped. See
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from lfbd.atomic import TEMPORARY_SUFFIX, atomic_write_bytes
 from lfbd.callbacks import Callback, RunContext
-from lfbd.checkpoints import countersign, list_checkpoints, signed_by_you
+from lfbd.checkpoints import (
+    CheckpointError,
+    checkpoint_identity,
+    countersign,
+    list_checkpoints,
+    signed_by_you,
+)
 from lfbd.layout import RunLayout
 from lfbd.run_folder import RunFolder, RunFolderError
 
@@ -83,6 +90,8 @@ def unpack_run_folder(files: Mapping[str, bytes], path: str | Path) -> None:
         atomic_write_bytes(target, data)
 
 
+_CHECKPOINT = re.compile(RunLayout.CHECKPOINT_REGEX)
+
 #: The files a resumable snapshot of a run folder holds besides its checkpoint.
 SNAPSHOT_FILES = (RunLayout.CONFIG, RunLayout.DEMOS)
 
@@ -97,18 +106,38 @@ def snapshot_of(path: Path, checkpoint: Path) -> dict[str, bytes]:
 
 class SnapshotStore:
     """Body of the actor on the driver's node that keeps each unfinished run's
-    newest checkpoint in the run's folder of the sweep (``folder``, a path on the
-    driver's machine, named by each call), and the news for the driver's log."""
+    newest checkpoint in the run's folder of the sweep, and the news for the
+    driver's log.
 
-    def __init__(self) -> None:
+    It trusts only what the driver planned (``plan``: each run's key, its folder on
+    the driver's machine and its config's identity), never what a task says: a call
+    naming another folder, or a checkpoint of another config, is refused and told
+    in the news. What a compromised task can still do is written in the security
+    page: send a checkpoint of its own run's config that resumes to wrong results.
+    """
+
+    def __init__(self, plan: dict[str, tuple[str, str]] | None = None) -> None:
         self.news: list[tuple[str, str]] = []
         self._fresh: set[str] = set()
+        self._plan = dict(plan or {})
+
+    def _planned(self, key: str, folder: str) -> tuple[Path, str] | None:
+        """The run's planned folder and identity, or None (told in the news) when
+        ``key`` and ``folder`` are not a run the driver planned."""
+        planned = self._plan.get(key)
+        if planned is None or planned[0] != folder:
+            self.news.append((key, f"refused a request for {folder!r}: not planned"))
+            return None
+        return Path(planned[0]), planned[1]
 
     def snapshot(self, key: str, folder: str, identity: str) -> dict[str, bytes] | None:
         """The run folder's config, demonstrations and newest checkpoint, when it
-        holds a checkpoint of the run's config ``identity`` signed with this user's
+        holds a checkpoint of the run's planned config signed with this user's
         key."""
-        path = Path(folder)
+        planned = self._planned(key, folder)
+        if planned is None:
+            return None
+        path, identity = planned
         newest = list_checkpoints(RunLayout(path).checkpoints)
         if not newest:
             return None
@@ -122,9 +151,24 @@ class SnapshotStore:
         return snapshot_of(path, newest[0])
 
     def put(self, key: str, folder: str, files: dict[str, bytes]) -> None:
-        """Writes a task's snapshot into ``folder``: its checkpoint countersigned,
-        the older ones removed (the newest two are kept)."""
-        path = Path(folder)
+        """Writes a task's snapshot into the run's planned folder: its checkpoint
+        countersigned when it is of the run's config, the older ones removed (the
+        newest two are kept)."""
+        planned = self._planned(key, folder)
+        if planned is None:
+            return
+        path, identity = planned
+        checkpoints = [n for n in files if n.startswith("checkpoints/")]
+        if len(checkpoints) != 1 or not _CHECKPOINT.fullmatch(checkpoints[0][12:]):
+            self.news.append((key, "refused a snapshot without one checkpoint"))
+            return
+        try:
+            theirs = checkpoint_identity(files[checkpoints[0]], checkpoints[0])
+        except CheckpointError:
+            theirs = None
+        if theirs != identity:
+            self.news.append((key, "refused a checkpoint of another config"))
+            return
         if key not in self._fresh:  # the first snapshot of this session
             RunFolder.create(path, overwrite=True).release()
             self._fresh.add(key)

@@ -178,8 +178,9 @@ def run_on_cluster(
     Args:
         runs: ``(position in the sweep, planned run)`` pairs.
         resolve: A run's resolved config, or its results row when it cannot run
-            ([`lfbd.sweep.resolve()`][lfbd.sweep.resolve]); called just before the
-            run is submitted, so that the first runs start while the rest are resolved.
+            ([`lfbd.sweep.resolve()`][lfbd.sweep.resolve]); called for every run
+            before the first starts, so that the snapshot store knows each run's
+            folder and config identity from the driver, not from the tasks.
         total: The sweep's number of runs (for the log).
         address: ``"local"`` (an embedded cluster of ``parallel`` CPUs, shut down at
             the end) or a cluster's address (``"auto"``, ``"host:port"``,
@@ -202,6 +203,13 @@ def run_on_cluster(
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     try:
+        # The store trusts only what is planned here: each run's folder and identity.
+        resolved = {_key(p): resolve(p) for _, p in runs}
+        plan = {
+            _key(p): (str(p.path.resolve()), config.identity)
+            for _, p in runs
+            if isinstance(config := resolved[_key(p)], ExperimentConfig)
+        }
         here = ray.get_runtime_context().get_node_id()
         store: Any = (
             ray.remote(SnapshotStore)
@@ -209,11 +217,18 @@ def run_on_cluster(
                 num_cpus=0,
                 scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False),
             )
-            .remote()
+            .remote(plan)
         )
         task = ray.remote(_run_task).options(**task_options(resources, max_retries))
         dispatch = _Dispatch(
-            ray, task, store, resolve, resources, total, log, allow_import_targets
+            ray,
+            task,
+            store,
+            lambda planned: resolved[_key(planned)],
+            resources,
+            total,
+            log,
+            allow_import_targets,
         )
         rows = dispatch.run(runs)
         ray.kill(store)

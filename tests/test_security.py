@@ -467,3 +467,46 @@ def test_a_sweep_metric_never_names_a_path(tmp_path, capsys, metric):
         f"metrics entry {metric!r} is not a summary key",
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def _checkpoint_bytes(tmp_path: Path, identity: str) -> bytes:
+    from lfbd.checkpoints import write_checkpoint
+
+    written = write_checkpoint(
+        tmp_path / f"made-{identity}", 3, {"state": 1}, identity=identity, keep=1
+    )
+    return written.read_bytes()
+
+
+def test_the_sweep_store_trusts_only_what_the_driver_planned(tmp_path):
+    from lfbd.checkpoints import signed_by_you
+    from lfbd.cluster_snapshots import SnapshotStore
+
+    planned = tmp_path / "sweep" / "cell" / "seed0"
+    victim = tmp_path / "thesis"
+    victim.mkdir()
+    (victim / "thesis.tex").write_text("years of work")
+    store = SnapshotStore({"cell/seed0": (str(planned), "the-identity")})
+    good = {
+        "checkpoints/checkpoint-000003.pkl": _checkpoint_bytes(tmp_path, "the-identity")
+    }
+    foreign = {
+        "checkpoints/checkpoint-000003.pkl": _checkpoint_bytes(tmp_path, "other")
+    }
+
+    store.put("cell/seed0", str(victim), good)  # another folder than planned
+    store.put("not/planned", str(victim), good)
+    store.put("cell/seed0", str(planned), foreign)  # another config's checkpoint
+    store.put("cell/seed0", str(planned), {"checkpoints/../../x.pkl": b"x"})
+    assert (victim / "thesis.tex").read_text() == "years of work"
+    assert sorted(p.name for p in victim.iterdir()) == ["thesis.tex"]
+    assert not planned.exists()
+    news = [message for _, message in store.drain()]
+    assert sum("not planned" in m for m in news) == 2
+    assert "refused a checkpoint of another config" in news
+    assert "refused a snapshot without one checkpoint" in news
+    assert store.snapshot("not/planned", str(victim), "the-identity") is None
+
+    store.put("cell/seed0", str(planned), good)
+    kept = planned / "checkpoints" / "checkpoint-000003.pkl"
+    assert signed_by_you(kept, identity="the-identity")
