@@ -26,12 +26,16 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from lfbd.errors import LfbdError
+
 __all__ = [
     "TEMPORARY_SUFFIX",
+    "SymlinkedFolderError",
     "atomic_path",
     "atomic_write_bytes",
     "atomic_write_text",
     "fsync_folder",
+    "make_folder",
     "save_figure",
 ]
 
@@ -40,6 +44,30 @@ TEMPORARY_SUFFIX = ".tmp"
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
+
+
+class SymlinkedFolderError(LfbdError, ValueError):
+    """A folder lfbd makes inside a folder the user named is a symbolic link, which
+    lfbd never writes through."""
+
+
+def make_folder(path: str | Path) -> Path:
+    """Creates ``path`` (parents included) as a real folder, for the folders lfbd
+    names itself inside the user's (``RUN/checkpoints``, ``RUN/search``,
+    ``RUN/export``, ...): a symbolic link there would make lfbd write, or delete,
+    wherever the link points.
+
+    Raises:
+        SymlinkedFolderError: ``path`` is a symbolic link.
+    """
+    path = Path(path)
+    if path.is_symlink():
+        raise SymlinkedFolderError(
+            f"{str(path)!r} is a symbolic link (to {os.readlink(path)!r}); lfbd writes "
+            "only into real folders inside the one you named. Remove the link."
+        )
+    path.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def fsync_folder(folder: str | Path) -> None:

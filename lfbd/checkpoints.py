@@ -35,7 +35,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from lfbd.atomic import TEMPORARY_SUFFIX, atomic_path
+from lfbd.atomic import TEMPORARY_SUFFIX, atomic_path, make_folder
 from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
 
@@ -146,7 +146,7 @@ def write_checkpoint(
         keep: How many checkpoints to keep, newest first.
     """
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    make_folder(folder)
     payload = zlib.compress(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL), 1)
     header = _signed_header(hashlib.sha256(payload).hexdigest(), identity)
     path = folder / RunLayout.CHECKPOINT_PATTERN.format(iteration=iteration)

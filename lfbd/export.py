@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from lfbd.atomic import atomic_path
+from lfbd.atomic import atomic_path, make_folder
 from lfbd.results import Run, resimulate
 from lfbd.trajectories import TrajectoryBatch
 
@@ -87,7 +87,7 @@ def write_dataset(run: Run, path: str | Path, *, valid_only: bool = False) -> Pa
         "valid_only": valid_only,
         "trajectories": int(len(arrays["offsets"]) - 1),
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     with atomic_path(path) as temporary, open(temporary, "wb") as handle:
         arrays["header"] = np.array(json.dumps(header))
         np.savez_compressed(handle, **arrays)

@@ -30,18 +30,26 @@ from pathlib import Path
 from typing import Any
 
 import filelock
-import numpy as np
 import pandas as pd
-import yaml
 
-from lfbd.atomic import atomic_path, atomic_write_text
-from lfbd.config import ExperimentConfig, load_config
-from lfbd.encoders import EncoderFileError, load_encoder, save_encoder
+from lfbd.atomic import atomic_write_text
+from lfbd.config import load_config
+from lfbd.encoders import EncoderFileError, load_encoder
 from lfbd.envs import EnvironmentSpec
 from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
-from lfbd.results import EXTRA_FIELDS, Run
-from lfbd.storage import load_archive, save_archive
+from lfbd.results import Run
+from lfbd.run_files import (
+    free_stem,
+    is_complete,
+    is_finished,
+    read_summary,
+    write_inputs,
+    write_search_outputs,
+    write_search_results,
+    write_summary,
+)
+from lfbd.storage import load_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
 
@@ -131,6 +139,11 @@ class RunFolder:
                 or another run holds it.
         """
         path = Path(path)
+        if overwrite and path.is_symlink():
+            raise RunFolderError(
+                f"Run folder {str(path)!r} is a symbolic link; --overwrite (overwrite="
+                "True) empties only a real folder, never where a link points."
+            )
         created = _make_folder(path)
         folder = cls._acquire(path)
         folder._created = created
@@ -164,11 +177,17 @@ class RunFolder:
                 another run holds it.
         """
         path = Path(path)
-        if not RunLayout(path).config.is_file():
+        layout = RunLayout(path)
+        if not layout.config.is_file():
             raise RunFolderError(
                 f"{str(path)!r} is not an lfbd run folder: no config.yaml."
             )
-        return cls._acquire(path)
+        folder = cls._acquire(path)
+        older = layout.archive.is_file() or layout.checkpoints.is_dir()
+        if older and not layout.marker.exists():  # a run from before the marker
+            with contextlib.suppress(OSError):
+                atomic_write_text(layout.marker, json.dumps({"lfbd_version": "old"}))
+        return folder
 
     @classmethod
     def _acquire(cls, path: Path) -> RunFolder:
@@ -234,14 +253,12 @@ class RunFolder:
         return sorted(p for p in self.path.iterdir() if p.name not in ours)
 
     def made_by_lfbd(self) -> bool:
-        """Whether the folder holds an lfbd run (its marker, or the config and
-        archive or checkpoints of a run from before the marker existed)."""
-        if self.layout.marker.is_file():
-            return True
-        config = self.layout.config.is_file()
-        return config and any(
-            path.exists() for path in (self.layout.archive, self.layout.checkpoints)
-        )
+        """Whether the folder holds lfbd's own marker (a folder of a run from before
+        the marker existed gets one when it is next opened): what ``overwrite``
+        needs before it empties anything. A ``config.yaml`` beside ``checkpoints/``
+        is many tools' layout, not a sign of an lfbd run."""
+        marker = self.layout.marker
+        return marker.is_file() and not marker.is_symlink()
 
     def _occupied_message(self, leftovers: list[Path]) -> str:
         where = str(self.path)
@@ -315,93 +332,6 @@ def _version() -> str:
         return version("lfbd")
     except PackageNotFoundError:  # pragma: no cover - a source checkout
         return "unknown"
-
-
-# -- the run's files -----------------------------------------------------------
-
-
-def read_summary(path: str | Path) -> dict[str, Any] | None:
-    """The run's ``summary.json``, or None when it has none or it is not JSON."""
-    summary = RunLayout(Path(path)).summary
-    if not summary.is_file():
-        return None
-    try:
-        figures = json.loads(summary.read_text())
-    except (OSError, ValueError):
-        return None
-    return figures if isinstance(figures, dict) else None
-
-
-def is_finished(path: str | Path) -> bool:
-    """Whether the run in ``path`` is done: search complete and no post-run step
-    (analysis, plots) pending. What ``lfbd ablate`` asks before running a cell."""
-    figures = read_summary(path) or {"completed": False}
-    return figures.get("completed", True) is not False and not figures.get("pending")
-
-
-def is_complete(path: str | Path) -> bool:
-    """Whether the run in ``path`` finished its search (its ``summary.json`` says
-    ``completed``)."""
-    figures = read_summary(path)
-    return figures is not None and figures.get("completed") is True
-
-
-def write_inputs(
-    demos: TrajectoryBatch, config: ExperimentConfig, layout: RunLayout
-) -> None:
-    """Writes what a run starts from: the demonstrations the encoder is fitted on
-    (``demos.npz``) and the resolved config (``config.yaml``), each atomically."""
-    with atomic_path(layout.demos) as tmp, open(tmp, "wb") as handle:
-        arrays: dict[str, Any] = {f"demo_{i:04d}": d for i, d in enumerate(demos)}
-        np.savez_compressed(handle, **arrays)
-    atomic_write_text(layout.config, yaml.safe_dump(config.to_dict(), sort_keys=False))
-
-
-def write_summary(summary: dict[str, Any], path: Path) -> None:
-    """Writes ``summary.json`` into the run folder ``path`` atomically."""
-    atomic_write_text(RunLayout(path).summary, json.dumps(summary, indent=2) + "\n")
-
-
-def write_search_outputs(result: Run, path: Path) -> None:
-    """Writes what the search produced: archive and encoder, then the summary
-    (``metrics.csv`` is the ``metrics-csv`` callback's)."""
-    config = result.config
-    save_archive(
-        RunLayout(path).archive,
-        result.archive,
-        archive_type=config.archive.name,
-        archive_kwargs=config.archive.kwargs,
-        encoder=config.encoder.name,
-        measure_space=result.encoder.measure_space,
-        extra_fields=EXTRA_FIELDS,
-        qd_score_offset=result.environment.qd_score_offset,
-    )
-    save_encoder(result.encoder, config.encoder.name, path)
-    # Written last: a run folder with a summary holds a whole search.
-    write_summary(result.summary, path)
-
-
-def free_stem(folder: Path, stem: str) -> str:
-    """``stem``, or ``stem-2``, ``stem-3``, ... if files of that stem exist in
-    ``folder`` (so that no search overwrites another)."""
-    candidate, k = stem, 1
-    while any(folder.glob(f"{candidate}.*")):
-        k += 1
-        candidate = f"{stem}-{k}"
-    return candidate
-
-
-def write_search_results(folder: str | Path, stem: str, frame) -> str:
-    """Writes a search's results as ``<stem>.csv`` and ``<stem>.json`` in ``folder``
-    (``RUN/search`` by default) under a stem no earlier search used; returns it."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    stem = free_stem(folder, stem)
-    with atomic_path(folder / f"{stem}.csv") as tmp:
-        frame.to_csv(tmp, index=False)
-    records = frame.to_json(orient="records", indent=1)
-    atomic_write_text(folder / f"{stem}.json", records)
-    return stem
 
 
 def _read_metrics_and_summary(layout: RunLayout) -> tuple[pd.DataFrame, dict]:

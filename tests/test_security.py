@@ -510,3 +510,105 @@ def test_the_sweep_store_trusts_only_what_the_driver_planned(tmp_path):
     store.put("cell/seed0", str(planned), good)
     kept = planned / "checkpoints" / "checkpoint-000003.pkl"
     assert signed_by_you(kept, identity="the-identity")
+
+
+def _victim(tmp_path: Path) -> Path:
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "thesis.tex").write_text("years of work")
+    return victim
+
+
+def _intact(victim: Path) -> None:
+    assert sorted(p.name for p in victim.iterdir()) == ["thesis.tex"]
+    assert (victim / "thesis.tex").read_text() == "years of work"
+
+
+def test_overwrite_needs_lfbds_own_marker(tmp_path, capsys):
+    folder = _victim(tmp_path)
+    (folder / "config.yaml").write_text("learning_rate: 0.1\n")  # another tool's
+    (folder / "checkpoints").mkdir()
+    refused(
+        ["run", "planning-lower", *CLI_SMALL, "--out", str(folder), "--overwrite"],
+        capsys,
+        "holds files that lfbd did not write",
+    )
+    assert (folder / "thesis.tex").read_text() == "years of work"
+
+
+def test_an_older_run_folder_gets_its_marker_when_next_opened(finished, tmp_path):
+    folder = tmp_path / "older"
+    shutil.copytree(finished, folder)
+    (folder / ".lfbd-run").unlink()
+    assert main(["analyse", str(folder)]) == 0
+    assert (folder / ".lfbd-run").is_file()
+    again = ["run", "planning-lower", *CLI_SMALL, "--out", str(folder), "--overwrite"]
+    assert main(again) == 0
+
+
+def test_overwrite_never_empties_where_a_link_points(finished, tmp_path, capsys):
+    target = tmp_path / "target"
+    shutil.copytree(finished, target)
+    before = sorted(p.name for p in target.iterdir())
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    refused(
+        ["run", "planning-lower", *CLI_SMALL, "--out", str(link), "--overwrite"],
+        capsys,
+        "is a symbolic link",
+    )
+    assert sorted(p.name for p in target.iterdir()) == before
+
+
+@pytest.mark.parametrize(
+    ("subfolder", "command"),
+    [
+        ("search", ["search", "--likelihood", "most", "--n", "2"]),
+        ("export", ["export"]),
+    ],
+)
+def test_a_symlinked_subfolder_is_never_written_through(
+    finished, tmp_path, capsys, subfolder, command
+):
+    folder = tmp_path / "run"
+    shutil.copytree(finished, folder)
+    victim = _victim(tmp_path)
+    shutil.rmtree(folder / subfolder, ignore_errors=True)
+    (folder / subfolder).symlink_to(victim)
+    refused([command[0], str(folder), *command[1:]], capsys, "is a symbolic link")
+    _intact(victim)
+
+
+def test_a_symlinked_checkpoints_folder_is_never_written_through(tmp_path):
+    from lfbd.atomic import SymlinkedFolderError
+    from lfbd.checkpoints import write_checkpoint
+
+    victim = _victim(tmp_path)
+    link = tmp_path / "run" / "checkpoints"
+    link.parent.mkdir()
+    link.symlink_to(victim)
+    with pytest.raises(SymlinkedFolderError, match="is a symbolic link"):
+        write_checkpoint(link, 1, {"state": 1}, identity="x", keep=1)
+    _intact(victim)
+
+
+def test_a_sweep_never_empties_a_run_folder_through_a_link(tmp_path, capsys):
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(
+        yaml.safe_dump(
+            {
+                "name": "linked",
+                "base": "planning-lower",
+                "seeds": [0],
+                "set": dict(item.split("=") for item in SMALL),
+            }
+        )
+    )
+    out = tmp_path / "out"
+    (out / "runs" / "base").mkdir(parents=True)
+    victim = _victim(tmp_path)
+    (victim / ".lfbd-run").write_text("{}")  # even a folder lfbd made
+    (out / "runs" / "base" / "seed0").symlink_to(victim)
+    main(["ablate", str(sweep), "--out", str(out)])
+    assert (victim / "thesis.tex").read_text() == "years of work"
+    assert "is a symbolic link" in (out / "results.csv").read_text()

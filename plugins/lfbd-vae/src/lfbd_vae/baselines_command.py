@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from lfbd.atomic import atomic_path, atomic_write_text
+from lfbd.atomic import atomic_path, atomic_write_text, make_folder
 from lfbd.export import load_dataset, write_dataset
 from lfbd.layout import RunLayout
 from lfbd.results import Run
@@ -64,7 +64,7 @@ def _run_baselines(
     gan_every: int,
     seed: int,
 ) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
+    make_folder(folder)
     dataset = RunLayout(run_dir).export / "archive-dataset-valid.npz"
     if not dataset.is_file():
         write_dataset(run, dataset, valid_only=True)
