@@ -4,6 +4,7 @@ forged checkpoints, object-array demos, import targets in configs, path escapes.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import pickle
 import shutil
@@ -612,3 +613,43 @@ def test_a_sweep_never_empties_a_run_folder_through_a_link(tmp_path, capsys):
     main(["ablate", str(sweep), "--out", str(out)])
     assert (victim / "thesis.tex").read_text() == "years of work"
     assert "is a symbolic link" in (out / "results.csv").read_text()
+
+
+def _tampered_encoder(finished: Path, tmp_path: Path, name: str, change) -> Path:
+    folder = tmp_path / name
+    shutil.copytree(finished, folder)
+    with np.load(folder / "encoder.npz") as npz:
+        arrays = {key: npz[key] for key in npz.files}
+    header = json.loads((folder / "encoder.json").read_text())
+    change(arrays, header)
+    np.savez(folder / "encoder.npz", **arrays)
+    (folder / "encoder.json").write_text(json.dumps(header))
+    return folder
+
+
+def _grow(key: str):
+    def change(arrays, header):
+        arrays[key] = np.ones((4000, *arrays[key].shape[1:]))
+
+    return change
+
+
+@pytest.mark.parametrize(
+    "key",
+    ["gmm.precisions_cholesky_", "gmm.means_", "gmm.weights_", "bhattacharyya_"],
+)
+def test_an_encoder_array_of_the_wrong_shape_is_refused_before_any_kernel(
+    finished, tmp_path, capsys, key
+):
+    folder = _tampered_encoder(finished, tmp_path, "tampered", _grow(key))
+    refused(["analyse", str(folder)], capsys, "encoder.json", f"saved {key} has shape")
+
+
+def test_an_encoder_file_whose_m_exceeds_its_components_is_refused(
+    finished, tmp_path, capsys
+):
+    def huge_m(arrays, header):
+        header["params"]["m"] = 10**9
+
+    folder = _tampered_encoder(finished, tmp_path, "huge-m", huge_m)
+    refused(["analyse", str(folder)], capsys, "m=1000000000 exceeds the saved")

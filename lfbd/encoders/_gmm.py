@@ -44,6 +44,24 @@ CovarianceType = Literal["full", "tied", "diag", "spherical"]
 Candidates = Annotated[Sequence[PositiveInt], Field(min_length=1)]
 
 
+def _state_shapes(k: int, d: int, covariance_type: str) -> dict[str, tuple[int, ...]]:
+    """The shape of each array a saved mixture of ``k`` components over ``d``-D states
+    holds (sklearn's storage per covariance type)."""
+    covariance = {
+        "full": (k, d, d),
+        "tied": (d, d),
+        "diag": (k, d),
+        "spherical": (k,),
+    }[covariance_type]
+    return {
+        "gmm.weights_": (k,),
+        "gmm.means_": (k, d),
+        "gmm.covariances_": covariance,
+        "gmm.precisions_cholesky_": covariance,
+        "bhattacharyya_": (k, k),
+    }
+
+
 def _as_full(matrices: np.ndarray, covariance_type: str, k: int, d: int) -> np.ndarray:
     """``(K, d, d)`` matrices from sklearn's per-covariance-type storage.
 
@@ -300,7 +318,19 @@ class GMMEncoderBase(Encoder):
     ) -> GMMEncoderBase:
         """Rebuilds the fitted mixture from
         [`get_state()`][lfbd.encoders.GMMEncoderBase.get_state]'s data."""
-        k = int(meta["n_components_"])
+        k, d = int(meta["n_components_"]), int(meta["n_features_in_"])
+        if k < 1 or d < 1:
+            raise ValueError(f"The saved mixture has {k} components of dimension {d}.")
+        # Every array's shape is checked before any kernel sees it: the numba
+        # kernels index them without bounds checks.
+        expected = _state_shapes(k, d, self.covariance_type)
+        for name, shape in expected.items():
+            value = np.asarray(arrays[name], dtype=np.float64)
+            if value.shape != shape or not np.all(np.isfinite(value)):
+                raise ValueError(
+                    f"The saved {name} has shape {value.shape}, expected {shape} of "
+                    "finite values."
+                )
         gmm = self._mixture(k)
         for name in self._MIXTURE_ARRAYS:
             setattr(gmm, name, np.asarray(arrays[f"gmm.{name}"], dtype=np.float64))
@@ -308,12 +338,7 @@ class GMMEncoderBase(Encoder):
         gmm.converged_ = bool(meta["gmm"]["converged_"])
         gmm.n_iter_ = int(meta["gmm"]["n_iter_"])
         gmm.lower_bound_ = float(meta["gmm"]["lower_bound_"])
-        gmm.n_features_in_ = int(meta["n_features_in_"])
-        if gmm.means_.shape != (k, gmm.n_features_in_):
-            raise ValueError(
-                f"The saved mixture's means have shape {gmm.means_.shape}, expected "
-                f"({k}, {gmm.n_features_in_})."
-            )
+        gmm.n_features_in_ = d
         self.gmm_ = gmm
         self.n_components_ = k
         self.bic_ = {int(key): float(value) for key, value in meta["bic_"]}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
@@ -100,6 +100,19 @@ class GMMTopMEncoder(GMMEncoderBase):
             raise ValueError(
                 f"m={self.m} exceeds the number of mixture components "
                 f"K={self.n_components_}; choose m <= K."
+            )
+        return self
+
+    def set_state(
+        self, meta: dict[str, Any], arrays: dict[str, np.ndarray]
+    ) -> GMMTopMEncoder:
+        """The mixture's state, refused when the code length ``m`` exceeds its
+        number of components (a file's ``m`` is checked as ``fit`` checks it)."""
+        super().set_state(meta, arrays)
+        if self.m > self.n_components_:
+            raise ValueError(
+                f"m={self.m} exceeds the saved mixture's K={self.n_components_} "
+                "components."
             )
         return self
 
