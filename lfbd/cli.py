@@ -110,7 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"lfbd: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as interrupt:
-        print(f"lfbd: {interrupt or 'interrupted'}", file=sys.stderr)
+        print(f"lfbd: {str(interrupt) or 'interrupted'}", file=sys.stderr)
         return 130
 
 

@@ -119,7 +119,12 @@ def load(text: str, source: str) -> Any:
             `MAX_NODES` nodes once aliases are expanded; the
             message names ``source``.
     """
-    loader = _LimitedLoader(text)
+    try:
+        loader = _LimitedLoader(text)  # reads the text: may refuse a character
+    except yaml.YAMLError as error:
+        raise UnsafeYAMLError(
+            f"{source} is not valid YAML: {_one_line(error)}."
+        ) from error
     try:
         value = loader.get_single_data()
     except _TooDeep as error:

@@ -350,3 +350,14 @@ def test_plugins_check_refuses_an_unknown_name(capsys):
     with pytest.raises(SystemExit) as exit_:  # a name only after 'check'
         main(["plugins", "gmm-topm"])
     assert exit_.value.code == 2
+
+
+def test_a_bare_ctrl_c_says_interrupted(monkeypatch, capsys):
+    import lfbd.cli_commands
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(lfbd.cli_commands.HANDLERS, "experiments", interrupted)
+    assert main(["experiments"]) == 130
+    assert capsys.readouterr().err == "lfbd: interrupted\n"

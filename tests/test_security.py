@@ -653,3 +653,12 @@ def test_an_encoder_file_whose_m_exceeds_its_components_is_refused(
 
     folder = _tampered_encoder(finished, tmp_path, "huge-m", huge_m)
     refused(["analyse", str(folder)], capsys, "m=1000000000 exceeds the saved")
+
+
+@pytest.mark.parametrize("character", ["\x07", "\x00", "\x1b"])
+def test_a_yaml_file_with_a_control_character_is_one_sentence(
+    tmp_path, capsys, character
+):
+    config = tmp_path / "shared.yaml"
+    config.write_text(f"base: planning-multimodal\nname: a{character}b\n")
+    refused(["run", str(config)], capsys, "is not valid YAML", "unacceptable character")
