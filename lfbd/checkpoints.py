@@ -166,9 +166,13 @@ def _header(raw: bytes, path: Path) -> tuple[str, str, str, bytes]:
         raise CheckpointError(f"{path} has no lfbd checkpoint header (truncated?)")
     if parts[1] != _FORMAT or len(parts) != 5:
         raise CheckpointError(
-            f"{path} was written by another lfbd version (format {parts[1].decode()})"
+            f"{path} was written by another lfbd version "
+            f"(format {parts[1].decode('ascii', 'replace')})"
         )
-    digest, identity, signature = (part.decode() for part in parts[2:])
+    try:
+        digest, identity, signature = (part.decode("ascii") for part in parts[2:])
+    except UnicodeDecodeError:
+        raise CheckpointError(f"{path} has a damaged header (not ASCII)") from None
     return digest, identity, signature, payload
 
 

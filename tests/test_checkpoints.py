@@ -208,3 +208,17 @@ def test_checkpoint_schedule():
     assert not by_time.due(7, 29.9) and by_time.due(7, 30.0)
     both = Checkpointer(every_iterations=100, every_seconds=30)
     assert both.due(7, 31.0) and both.due(100, 0.0)
+
+
+def test_a_header_that_is_not_ascii_is_named_and_skipped(tmp_path):
+    folder = tmp_path / "ck"
+    for i in range(2):
+        write_checkpoint(folder, i, {"i": i}, identity="abc", keep=2)
+    newest = list_checkpoints(folder)[0]
+    raw = newest.read_bytes()
+    line, _, payload = raw.partition(b"\n")
+    newest.write_bytes(line[:-4] + b"\xff\xfe\xfd\xfc" + b"\n" + payload)
+    warnings: list[str] = []
+    state, _ = latest_checkpoint(folder, identity="abc", warn=warnings.append)
+    assert state == {"i": 0}
+    assert any(str(newest) in w and "not ASCII" in w for w in warnings)
