@@ -111,7 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as interrupt:
         print(f"lfbd: {str(interrupt) or 'interrupted'}", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(interrupt, "signum", 2))  # 130 Ctrl-C, 143 SIGTERM
 
 
 if __name__ == "__main__":

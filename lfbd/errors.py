@@ -14,6 +14,7 @@ not an error). Both say the command that continues the run.
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 __all__ = ["LfbdError", "RunInterrupted", "RunNotFinishedError"]
@@ -47,13 +48,21 @@ class RunNotFinishedError(LfbdError, RuntimeError):
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """A run stopped by Ctrl-C; the message says what was saved and how to go on.
+    """A run stopped by Ctrl-C or SIGTERM; the message says what was saved and how to
+    go on.
 
     Attributes:
         path: The run folder, or None when nothing was written.
+        signum: The signal that stopped it (the command line exits ``128 + signum``:
+            130 for Ctrl-C, 143 for SIGTERM).
     """
 
-    def __init__(self, path: Path | None, message: str | None = None) -> None:
+    def __init__(
+        self,
+        path: Path | None,
+        message: str | None = None,
+        signum: int = signal.SIGINT,
+    ) -> None:
         if message is None:
             message = (
                 f"Interrupted; resume with: lfbd run --resume {path}"
@@ -62,3 +71,4 @@ class RunInterrupted(KeyboardInterrupt):
             )
         super().__init__(message)
         self.path = path
+        self.signum = int(signum)

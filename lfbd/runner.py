@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -388,7 +389,9 @@ def _drive(
         interrupted_writing = guard.requested
         timing["writing_s"] = time.perf_counter() - start
     if interrupted:
-        raise RunInterrupted(path)
+        stopper = next((c for c in callbacks if isinstance(c, InterruptHandler)), None)
+        signum = stopper.signum if stopper and stopper.signum else signal.SIGINT
+        raise RunInterrupted(path, signum=signum)
     if interrupted_writing and path is not None:
         raise RunInterrupted(path, unfinished_message(path, "writing"))
     apply_steps(result, steps, on_failure=lambda: _keep_in_checkpoint(context))

@@ -81,7 +81,12 @@ def test_sigkill_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupte
 
 
 @pytest.mark.slow
-def test_sigint_checkpoints_exits_130_and_resumes(tmp_path, uninterrupted):
+@pytest.mark.parametrize(
+    ("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)]
+)
+def test_a_signal_checkpoints_exits_and_resumes(tmp_path, uninterrupted, signum, code):
+    """Ctrl-C and SIGTERM (a scheduler's or kill's) alike: the batch in flight ends,
+    a checkpoint is written, exit 128 + signal."""
     out = tmp_path / "run"
     process = start(out, every=1000)  # no periodic checkpoint: only the one of Ctrl-C
     deadline = time.monotonic() + 120
@@ -89,9 +94,9 @@ def test_sigint_checkpoints_exits_130_and_resumes(tmp_path, uninterrupted):
         assert time.monotonic() < deadline
         time.sleep(0.01)
     time.sleep(0.5)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(signum)
     _, stderr = process.communicate(timeout=120)
-    assert process.returncode == 130, stderr[-2000:]
+    assert process.returncode == code, stderr[-2000:]
     assert "resume with: lfbd run --resume" in stderr
     assert "Traceback" not in stderr
     summary = lfbd.load_run(out).summary

@@ -142,18 +142,23 @@ def _snapshot(state, components):
 
 
 class InterruptHandler(Callback):
-    """Ctrl-C: the first SIGINT sets `requested` (as a callback: asks the loop
-    to stop after the batch in flight; the run is then checkpointed and its outputs
-    written); a second one raises ``KeyboardInterrupt`` at once. Only in the main
+    """Ctrl-C, and SIGTERM alike (what a cluster's scheduler or ``kill`` sends): the
+    first signal sets `requested` (as a callback: asks the loop to stop after the
+    batch in flight; the run is then checkpointed and its outputs written) and
+    `signum`; a second one raises ``KeyboardInterrupt`` at once. Only in the main
     thread. Also a context manager, for work that must not be cut (writing files).
     """
 
+    #: The signals handled.
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
     def __init__(self) -> None:
-        self._previous: Any = None
+        self._previous: dict[int, Any] = {}
         self.requested = False
+        self.signum: int | None = None
 
     def install(self) -> None:
-        """Takes over SIGINT (until
+        """Takes over SIGINT and SIGTERM (until
         [`restore()`][lfbd.callbacks.InterruptHandler.restore])."""
         if threading.current_thread() is not threading.main_thread():
             return
@@ -162,14 +167,16 @@ class InterruptHandler(Callback):
             if self.requested:
                 raise KeyboardInterrupt
             self.requested = True
+            self.signum = signum
 
-        self._previous = signal.signal(signal.SIGINT, handler)
+        for number in self.SIGNALS:
+            self._previous[number] = signal.signal(number, handler)
 
     def restore(self) -> None:
-        """Gives SIGINT back to its previous handler."""
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
+        """Gives the signals back to their previous handlers."""
+        for number, previous in self._previous.items():
+            signal.signal(number, previous)
+        self._previous = {}
 
     def __enter__(self) -> InterruptHandler:
         self.install()
