@@ -18,8 +18,6 @@ never loses the search.
 
 from __future__ import annotations
 
-import contextlib
-import os
 import signal
 import sys
 import time
@@ -46,6 +44,7 @@ from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.errors import LfbdError, RunInterrupted, RunNotFinishedError
 from lfbd.legacy import convert_pickled_run
 from lfbd.loop import Clock, Components, RunState, iterate
+from lfbd.memory import available_memory
 from lfbd.overrides import Override
 from lfbd.preflight import check_saveable
 from lfbd.results import EXTRA_FIELDS, Run
@@ -282,7 +281,7 @@ def check_batch_memory(
     longest = int(demos.lengths.max()) if len(demos) else 1
     per_rollout = 8 * (4 * longest * environment.state_dim + 4 * environment.param_dim)
     need = config.batch_size * (per_rollout + 256)
-    available = _available_memory()
+    available = available_memory()
     if available is not None and need > available / 2:
         raise ConfigError(
             f"batch_size = {config.batch_size} needs about {need / 2**30:.1f} GiB for "
@@ -290,17 +289,6 @@ def check_batch_memory(
             f"{environment.state_dim} per rollout), more than half the "
             f"{available / 2**30:.1f} GiB of memory available; lower batch_size."
         )
-
-
-def _available_memory() -> int | None:
-    """Bytes of memory available to a new allocation (Linux), else total memory."""
-    with contextlib.suppress(OSError, ValueError):
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    with contextlib.suppress(AttributeError, ValueError, OSError):
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    return None
 
 
 def _callbacks(config: ExperimentConfig, *, progress: bool, save: bool) -> list:

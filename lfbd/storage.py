@@ -123,7 +123,15 @@ def load_archive(path: str | Path) -> ArchiveBase:
             "registered archive."
         )
     factory = plugins.load("archives", archive_type)
-    kwargs = dict(header["archive_kwargs"])
+    kwargs = header.get("archive_kwargs")
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"{str(path)!r}: its header's archive_kwargs are no mapping.")
+    # The checks of a config section (the factories' memory guards hold whatever
+    # the kwargs say).
+    where = f"{path} archive_kwargs"
+    plugins.check_kwargs("archives", archive_type, factory, kwargs, where=where)
+    kwargs = dict(kwargs)
+    accepted, _, _ = plugins.plugin_parameters(factory)
     with np.load(path, allow_pickle=False) as npz:
         fields = {
             key.removeprefix("field/"): npz[key]
@@ -132,6 +140,10 @@ def load_archive(path: str | Path) -> ArchiveBase:
         }
         if "centroids" in npz.files:
             kwargs["centroids"] = npz["centroids"]
+        elif "centroids" in accepted:  # never the k-means of a header's samples
+            raise ValueError(
+                f"{str(path)!r} holds a {archive_type!r} archive without its centroids."
+            )
     archive = factory(
         solution_dim=header["solution_dim"],
         measure_space=_measure_space_from_json(header["measure_space"]),

@@ -662,3 +662,56 @@ def test_a_yaml_file_with_a_control_character_is_one_sentence(
     config = tmp_path / "shared.yaml"
     config.write_text(f"base: planning-multimodal\nname: a{character}b\n")
     refused(["run", str(config)], capsys, "is not valid YAML", "unacceptable character")
+
+
+def _small_run(tmp_path: Path, name: str, *archive: str) -> Path:
+    out = tmp_path / name
+    sets = [*SMALL, "encoder.m=2", "encoder.n_components=6", *archive]
+    lfbd.run("planning-lower", overrides=sets, out=out, progress=False)
+    return out
+
+
+def _tampered_archive(folder: Path, change) -> None:
+    with np.load(folder / "archive.npz", allow_pickle=False) as npz:
+        arrays = {key: npz[key] for key in npz.files}
+    header = json.loads(str(arrays["header"]))
+    change(arrays, header)
+    arrays["header"] = np.array(json.dumps(header))
+    np.savez(folder / "archive.npz", **arrays)
+
+
+def test_an_archive_header_cannot_raise_the_memory_limit(tmp_path, capsys):
+    folder = _small_run(tmp_path, "grid", "archive.name=grid")
+
+    def huge(arrays, header):
+        header["archive_kwargs"] = {"resolution": 100_000, "max_cells": 10**15}
+
+    _tampered_archive(folder, huge)
+    refused(["analyse", str(folder)], capsys, "archive.npz", "of memory available")
+
+
+def test_an_archive_header_gets_the_checks_of_a_config_section(tmp_path, capsys):
+    folder = _small_run(tmp_path, "grid-types", "archive.name=grid")
+
+    def wrong(arrays, header):
+        header["archive_kwargs"] = {"resolution": "huge"}
+
+    _tampered_archive(folder, wrong)
+    refused(["analyse", str(folder)], capsys, "archive_kwargs.resolution = 'huge'")
+
+
+def test_a_cvt_archive_file_must_hold_its_centroids(tmp_path, capsys):
+    folder = _small_run(
+        tmp_path,
+        "cvt",
+        "archive.name=cvt",
+        "archive.centroids=40",
+        "archive.samples=400",
+    )
+
+    def no_centroids(arrays, header):
+        del arrays["centroids"]
+        header["archive_kwargs"] = {"centroids": 40, "samples": 2_000_000}
+
+    _tampered_archive(folder, no_centroids)
+    refused(["analyse", str(folder)], capsys, "archive without its centroids")

@@ -17,6 +17,7 @@ from ribs.typing import FieldDesc
 
 from lfbd.archives._hashed_archive import HashedArchive
 from lfbd.measure_space import MeasureSpace
+from lfbd.memory import available_memory
 
 __all__ = ["cvt", "grid", "hashed"]
 
@@ -106,12 +107,19 @@ def grid(
             f"{resolution!r}."
         )
     cells = int(np.prod(dims, dtype=object))
+    need = cells * _bytes_per_cell(solution_dim, dim, extra_fields)
     if cells > max_cells:
-        need = cells * _bytes_per_cell(solution_dim, dim, extra_fields)
         raise ValueError(
             f"A grid archive over this {dim}-D code would pre-allocate {cells:.3g} "
             f"cells (about {need / 2**30:.1f} GiB); use archive 'hashed' (sparse) or "
             f"'cvt', or raise archive.max_cells above {max_cells}."
+        )
+    available = available_memory()
+    if available is not None and need > available / 2:  # whatever max_cells says
+        raise ValueError(
+            f"A grid archive of {cells:.3g} cells needs about {need / 2**30:.1f} GiB, "
+            f"more than half the {available / 2**30:.1f} GiB of memory available; "
+            "use archive 'hashed' (sparse) or 'cvt', or a coarser resolution."
         )
     low, high = measure_space.low, measure_space.high
     if measure_space.discrete and resolution is None:
