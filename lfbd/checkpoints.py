@@ -38,6 +38,7 @@ from typing import Any
 from lfbd.atomic import TEMPORARY_SUFFIX, atomic_path, make_folder
 from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
+from lfbd.safe_read import UnsafeFileError, check_regular_file
 
 __all__ = [
     "CheckpointError",
@@ -177,6 +178,10 @@ def _header(raw: bytes, path: Path) -> tuple[str, str, str, bytes]:
 
 
 def _read(path: Path, identity: str | None, trust: bool) -> dict[str, Any]:
+    try:
+        check_regular_file(path)
+    except UnsafeFileError as error:
+        raise CheckpointError(str(error)) from None
     digest, owner, signature, payload = _header(path.read_bytes(), path)
     if identity is not None and owner != identity:
         raise CheckpointError(f"{path} belongs to another run's config")
@@ -222,8 +227,9 @@ def signed_by_you(path: str | Path, identity: str | None = None) -> bool:
     (when given) belongs to the config ``identity``; read without unpickling."""
     path = Path(path)
     try:
+        check_regular_file(path)
         digest, owner, signature, payload = _header(path.read_bytes(), path)
-    except (CheckpointError, OSError):
+    except (CheckpointError, UnsafeFileError, OSError):
         return False
     return (
         (identity is None or owner == identity)

@@ -23,6 +23,7 @@ from typing import Any
 from lfbd import catalog, plugins, safe_yaml
 from lfbd.errors import LfbdError
 from lfbd.overrides import Override, merge
+from lfbd.safe_read import UnsafeFileError, read_text
 
 __all__ = [
     "ConfigError",
@@ -95,9 +96,9 @@ def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
     if path.is_dir():
         raise ConfigError(f"{label} is a folder, not a YAML file.")
     try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as error:
-        raise ConfigError(f"{label} is not a UTF-8 text file.") from error
+        text = read_text(path)
+    except UnsafeFileError as error:
+        raise ConfigError(f"{label} {error.reason}.") from error
     except OSError as error:
         reason = error.strerror or type(error).__name__
         raise ConfigError(f"{label} cannot be read: {reason}.") from error

@@ -49,6 +49,7 @@ from lfbd.run_files import (
     write_search_results,
     write_summary,
 )
+from lfbd.safe_read import MAX_TEXT_BYTES, check_regular_file, read_text
 from lfbd.storage import load_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
@@ -338,18 +339,18 @@ def _read_metrics_and_summary(layout: RunLayout) -> tuple[pd.DataFrame, dict]:
     """``metrics.csv`` and ``summary.json`` (empty when missing)."""
     metrics_path, summary_path = layout.metrics, layout.summary
     try:
-        metrics = (
-            pd.read_csv(metrics_path) if metrics_path.is_file() else pd.DataFrame()
-        )
+        if metrics_path.is_file():
+            check_regular_file(metrics_path, MAX_TEXT_BYTES)
+        metrics = pd.read_csv(metrics_path) if metrics_path.is_file() else None
     except (ValueError, OSError) as error:
         raise RunFolderError(f"{str(metrics_path)!r} is damaged: {error}") from error
     try:
-        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+        summary = json.loads(read_text(summary_path)) if summary_path.is_file() else {}
     except (ValueError, OSError) as error:
         raise RunFolderError(
             f"{str(summary_path)!r} is not valid JSON: {error}"
         ) from error
-    return metrics, summary
+    return pd.DataFrame() if metrics is None else metrics, summary
 
 
 def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:

@@ -25,6 +25,7 @@ from ribs.archives import ArchiveBase
 from lfbd import plugins
 from lfbd.atomic import atomic_path
 from lfbd.measure_space import MeasureSpace
+from lfbd.safe_read import check_npz
 
 __all__ = ["FORMAT_VERSION", "load_archive", "read_header", "save_archive"]
 
@@ -94,6 +95,7 @@ def read_header(path: str | Path) -> dict[str, Any]:
     Raises:
         ValueError: The file is not an lfbd archive or has an unknown format version.
     """
+    check_npz(path)
     with np.load(path, allow_pickle=False) as npz:
         if "header" not in npz:
             raise ValueError(f"{str(path)!r} is not an lfbd archive (no header).")

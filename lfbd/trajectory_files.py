@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbd.errors import LfbdError
+from lfbd.safe_read import UnsafeFileError, check_npz, check_regular_file
 
 __all__ = [
     "TrajectoryFileError",
@@ -82,6 +83,10 @@ def _check_file(path: Path) -> None:
         raise TrajectoryFileError(f"{path}: no such file{looked}.")
     if path.stat().st_size == 0:
         raise TrajectoryFileError(f"{path}: the file is empty.")
+    try:  # bounded: a regular file that fits in memory, uncompressed too
+        check_npz(path) if path.suffix.lower() == ".npz" else check_regular_file(path)
+    except UnsafeFileError as error:
+        raise TrajectoryFileError(str(error)) from None
 
 
 @contextlib.contextmanager

@@ -378,14 +378,16 @@ def test_base_naming_a_folder_and_unreadable_files(tmp_path, capsys, monkeypatch
     one_line_exit_2(["run", str(binary)], capsys, "is not a UTF-8 text file")
     locked = tmp_path / "locked.yaml"
     locked.write_text("name: x\n")
-    original = type(locked).read_text
+    import builtins
 
-    def refuse(self, *args, **kwargs):
-        if self.name == "locked.yaml":
+    import lfbd.safe_read
+
+    def refuse(file, *args, **kwargs):  # as for a file root cannot read either
+        if str(file).endswith("locked.yaml"):
             raise PermissionError(13, "Permission denied")
-        return original(self, *args, **kwargs)
+        return builtins.open(file, *args, **kwargs)
 
-    monkeypatch.setattr(type(locked), "read_text", refuse)
+    monkeypatch.setattr(lfbd.safe_read, "open", refuse, raising=False)
     one_line_exit_2(["run", str(locked)], capsys, "cannot be read: Permission denied")
 
 

@@ -715,3 +715,52 @@ def test_a_cvt_archive_file_must_hold_its_centroids(tmp_path, capsys):
 
     _tampered_archive(folder, no_centroids)
     refused(["analyse", str(folder)], capsys, "archive without its centroids")
+
+
+def test_a_fifo_in_a_run_folder_never_hangs_a_reader(finished, tmp_path):
+    import subprocess
+    import sys
+
+    folder = tmp_path / "fifo"
+    shutil.copytree(finished, folder)
+    (folder / "encoder.npz").unlink()
+    os.mkfifo(folder / "encoder.npz")
+    done = subprocess.run(
+        [sys.executable, "-m", "lfbd.cli", "analyse", str(folder)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert "is not a regular file" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_sparse_giant_summary_is_refused_by_its_size(finished, tmp_path, capsys):
+    folder = tmp_path / "giant"
+    shutil.copytree(finished, folder)
+    with open(folder / "summary.json", "r+b") as handle:
+        handle.truncate(200 * 2**20)  # 200 MiB of holes: no disk, no memory
+    refused(
+        ["search", str(folder), "--likelihood", "most"],
+        capsys,
+        "summary.json",
+        "MiB lfbd reads",
+    )
+
+
+def test_a_deflate_bomb_demo_file_is_refused_before_decompressing(
+    tmp_path, capsys, monkeypatch
+):
+    import lfbd.safe_read
+
+    bomb = tmp_path / "demos.npz"
+    np.savez_compressed(bomb, demo_0000=np.zeros((2**23, 2)))  # 128 MiB of zeros
+    assert bomb.stat().st_size < 2**20
+    # As on a machine with 200 MiB free: the members' sizes, read from the zip's
+    # directory, are compared with it before anything is decompressed.
+    monkeypatch.setattr(lfbd.safe_read, "available_memory", lambda: 200 * 2**20)
+    refused(
+        ["run", "planning-multimodal", "--set", f"demos.path={bomb}"],
+        capsys,
+        "once uncompressed",
+    )

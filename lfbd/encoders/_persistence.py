@@ -24,6 +24,7 @@ from lfbd.atomic import atomic_path, atomic_write_text
 from lfbd.encoders._base import Encoder
 from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
+from lfbd.safe_read import UnsafeFileError, check_npz, read_text
 
 __all__ = [
     "ENCODER_FILES",
@@ -169,7 +170,9 @@ def load_encoder(folder: str | Path) -> Encoder:
     if not json_path.is_file():
         raise FileNotFoundError(f"{str(folder)!r} holds no encoder.json.")
     try:
-        header = json.loads(json_path.read_text(encoding="utf-8"))
+        header = json.loads(read_text(json_path))
+    except UnsafeFileError as error:
+        raise EncoderFileError(str(error)) from None
     except (OSError, UnicodeDecodeError, ValueError) as error:
         raise EncoderFileError(f"{str(json_path)!r} is not valid JSON.") from error
     if not isinstance(header, dict) or header.get("format") != _FORMAT:
@@ -193,6 +196,15 @@ def load_encoder(folder: str | Path) -> Encoder:
         plugins.check_kwargs("encoders", name, cls, params, where=f"{json_path} params")
     except plugins.PluginParameterError as error:
         raise EncoderFileError(str(error)) from error
+    try:
+        check_npz(npz_path)
+    except FileNotFoundError:
+        raise EncoderFileError(f"{str(npz_path)!r} is missing.") from None
+    except UnsafeFileError as error:
+        raise EncoderFileError(
+            f"{str(npz_path)!r} is missing, damaged or not a plain .npz file: "
+            f"it {error.reason}."
+        ) from None
     try:
         with np.load(npz_path, allow_pickle=False) as npz:
             arrays = {key: npz[key] for key in npz.files}

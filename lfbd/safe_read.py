@@ -1,0 +1,119 @@
+"""Bounded reading of the files people share: a reader opens only a regular file (a
+FIFO or a device would hang it or never end), no larger than a limit, and an
+``.npz`` only when its members, uncompressed, fit in memory (a few megabytes of
+deflate can expand to gigabytes).
+
+Every lfbd reader of a config, a run folder's files, a checkpoint or a demonstration
+file goes through here; a refusal is one sentence naming the file.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import zipfile
+from pathlib import Path
+
+from lfbd.errors import LfbdError
+from lfbd.memory import available_memory
+
+__all__ = [
+    "MAX_TEXT_BYTES",
+    "UnsafeFileError",
+    "check_npz",
+    "check_regular_file",
+    "read_text",
+]
+
+#: The largest JSON or YAML file lfbd reads (configs, summaries, encoder headers).
+MAX_TEXT_BYTES = 64 * 2**20
+
+
+class UnsafeFileError(LfbdError, ValueError):
+    """A file is not a regular file, or is larger than lfbd reads.
+
+    Attributes:
+        reason: What is wrong, without the file's name (``"is not UTF-8 text"``).
+    """
+
+    def __init__(self, path: str | Path, reason: str) -> None:
+        super().__init__(f"{str(path)!r} {reason}.")
+        self.reason = reason
+
+
+def check_regular_file(path: str | Path, limit: int | None = None) -> int:
+    """Refuses ``path`` unless it is a regular file (symbolic links followed) of at
+    most ``limit`` bytes (default: half the memory available); returns its size.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        UnsafeFileError: A FIFO, a device, a folder, or too large.
+    """
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise UnsafeFileError(path, f"cannot be read: {reason}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise UnsafeFileError(
+            path,
+            "is not a regular file (a FIFO, a device or a folder), which lfbd "
+            "does not read",
+        )
+    if limit is None:
+        available = available_memory()
+        limit = available // 2 if available is not None else 2**34
+    if info.st_size > limit:
+        raise UnsafeFileError(
+            path,
+            f"is {info.st_size / 2**20:.0f} MiB, more than the "
+            f"{limit / 2**20:.0f} MiB lfbd reads of such a file",
+        )
+    return int(info.st_size)
+
+
+def read_text(path: str | Path, limit: int = MAX_TEXT_BYTES) -> str:
+    """The UTF-8 text of a regular file of at most ``limit`` bytes.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        UnsafeFileError: Not a regular file, too large, or not UTF-8.
+    """
+    check_regular_file(path, limit)
+    with open(path, "rb") as handle:
+        data = handle.read(limit + 1)  # the file may have grown since
+    if len(data) > limit:
+        raise UnsafeFileError(path, f"is larger than {limit} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise UnsafeFileError(path, "is not a UTF-8 text file") from None
+
+
+def check_npz(path: str | Path) -> None:
+    """Refuses an ``.npz`` file that is not a regular file, or whose members would
+    take more than half the available memory once uncompressed (their sizes are
+    read from the zip directory, before anything is decompressed).
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        UnsafeFileError: Not a regular file, not a zip, or too large uncompressed.
+    """
+    check_regular_file(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            total = sum(member.file_size for member in archive.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError) as error:
+        raise UnsafeFileError(
+            path, f"is damaged or not an .npz file ({type(error).__name__})"
+        ) from None
+    available = available_memory()
+    limit = available // 2 if available is not None else 2**34
+    if total > limit:
+        raise UnsafeFileError(
+            path,
+            f"would take {total / 2**30:.1f} GiB once uncompressed, more than half "
+            f"the {2 * limit / 2**30:.1f} GiB of memory available",
+        )
