@@ -5,13 +5,22 @@ installed, and its keyword arguments fit the plugin's declared parameters
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from lfbd import plugins
 from lfbd.config_tree import ConfigError
 
-if TYPE_CHECKING:
-    from lfbd.config import PluginSection
+
+class PluginSection(Protocol):
+    """What is checked of a config's plugin section
+    ([`lfbd.config.PluginSection`][lfbd.config.PluginSection])."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def kwargs(self) -> dict[str, Any]: ...
+
 
 __all__ = ["check_plugin_section"]
 
