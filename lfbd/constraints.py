@@ -50,7 +50,7 @@ StrictBool = Annotated[bool, Strict()]
 
 
 class _ForwardedMarker:
-    """The metadata of [`Forwarded`][lfbd.constraints.Forwarded]."""
+    """The metadata of `Forwarded`."""
 
     def __repr__(self) -> str:
         return "FORWARDED"
@@ -109,7 +109,7 @@ def import_paths(value: Any, where: str = "") -> list[tuple[str, str]]:
 
 def is_forwarded(annotation: Any) -> bool:
     """Whether an annotation (or a member of its union) is marked
-    [`Forwarded`][lfbd.constraints.Forwarded]."""
+    `Forwarded`."""
     import typing
 
     if FORWARDED in getattr(annotation, "__metadata__", ()):

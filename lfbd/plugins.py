@@ -362,7 +362,7 @@ def check_kwargs(
     hierarchy), by type against its annotations (pydantic), that none is one
     lfbd passes itself (`SUPPLIED_BY_LFBD`) and none required is missing, and that
     no value the plugin forwards to a third party
-    ([`lfbd.constraints.Forwarded`][lfbd.constraints.Forwarded]) names an import
+    (`lfbd.constraints.Forwarded`) names an import
     path, unless ``allow_import_targets``.
 
     Raises:

@@ -2,7 +2,7 @@
 (``demos.npz``, ``config.yaml``), the search's outputs (archive, encoder, then
 ``summary.json``, written last), the summary's state (complete, finished), and the
 search results under ``RUN/search``. Every file goes through
-[`lfbd.atomic`][lfbd.atomic]; [`lfbd.run_folder`][lfbd.run_folder] owns the folder
+[`lfbd.atomic`][lfbd.atomic]; `lfbd.run_folder` owns the folder
 itself (created, locked, read back)."""
 
 from __future__ import annotations

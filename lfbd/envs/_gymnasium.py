@@ -189,7 +189,7 @@ class GymnasiumEnvironment(Environment):
             names a module, class or function (``"pkg.module.Attr"``: highway-env
             imports its ``other_vehicles_type``) is refused in a config unless
             ``--allow-import-targets``
-            ([`Forwarded`][lfbd.constraints.Forwarded]).
+            (`Forwarded`).
         normalize_observations: Rescale bounded observation coordinates to
             ``[-1, 1]`` before the policy sees them.
         qd_score_offset: A lower bound on the episode reward, for the QD score.
