@@ -21,6 +21,7 @@ class MyEncoder(Encoder):
 from __future__ import annotations
 
 import re
+import typing
 from typing import Annotated, Any, TypeVar
 
 from pydantic import Field, Strict
@@ -110,8 +111,6 @@ def import_paths(value: Any, where: str = "") -> list[tuple[str, str]]:
 def is_forwarded(annotation: Any) -> bool:
     """Whether an annotation (or a member of its union) is marked
     `Forwarded`."""
-    import typing
-
     if FORWARDED in getattr(annotation, "__metadata__", ()):
         return True
     return any(is_forwarded(arg) for arg in typing.get_args(annotation))

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import io
 import pickle
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -83,27 +85,26 @@ def _check_archive_file(components: Components, state: RunState) -> None:
                 f"{np.asarray(values).dtype}, which archive.npz cannot hold without "
                 "pickle; keep archive fields numeric."
             )
-    buffer = _Buffer()
     try:
-        save_archive(
-            buffer.path,
-            state.archive,
-            archive_type=name,
-            archive_kwargs=config.archive.kwargs,
-            encoder=config.encoder.name,
-            measure_space=components.encoder.measure_space,
-            extra_fields=EXTRA_FIELDS,
-            qd_score_offset=components.environment.qd_score_offset,
-        )
-        back = load_archive(buffer.path)
-    except Exception as error:
+        with tempfile.TemporaryDirectory(prefix="lfbd-preflight-") as scratch:
+            path = Path(scratch) / RunLayout.ARCHIVE
+            save_archive(
+                path,
+                state.archive,
+                archive_type=name,
+                archive_kwargs=config.archive.kwargs,
+                encoder=config.encoder.name,
+                measure_space=components.encoder.measure_space,
+                extra_fields=EXTRA_FIELDS,
+                qd_score_offset=components.environment.qd_score_offset,
+            )
+            back = load_archive(path)
+    except Exception as error:  # any failure is named in one sentence
         raise StateNotSaveableError(
             f"archive {name!r} cannot be saved into a run folder and read back, so "
             f"its run would be lost after the search ({type(error).__name__}: "
             f"{error})."
         ) from error
-    finally:
-        buffer.close()
     missing = set(fields) - set(back.data())
     if missing:
         raise StateNotSaveableError(
@@ -131,18 +132,3 @@ class _Discard(io.RawIOBase):
 
     def write(self, data: Any) -> int:
         return memoryview(data).nbytes
-
-
-class _Buffer:
-    """A private temporary folder for one archive file (``save_archive`` writes
-    atomically into a folder), removed on ``close``."""
-
-    def __init__(self) -> None:
-        import tempfile
-        from pathlib import Path
-
-        self._folder = tempfile.TemporaryDirectory(prefix="lfbd-preflight-")
-        self.path = Path(self._folder.name) / RunLayout.ARCHIVE
-
-    def close(self) -> None:
-        self._folder.cleanup()
