@@ -114,56 +114,30 @@ def read_yaml_mapping(path: Path, what: str = "Config file") -> dict[str, Any]:
 
 
 def anchor_paths(tree: dict[str, Any], folder: Path) -> dict[str, Any]:
-    """Makes the relative file paths a config file names absolute, from ``folder``
-    (the file's own): ``demos.path`` and each callback's ``log_dir``, so a config
-    means the same files wherever it is run from, as its ``base:`` does. Paths given
-    with ``--set`` (or in Python) resolve from the working directory
-    (`anchor_override()`). Returns ``tree``, changed in place."""
-
-    def anchored(value: Any) -> Any:
-        if isinstance(value, str) and value and not Path(value).is_absolute():
-            return str(folder / value)
-        return value
-
+    """Makes the relative ``demos.path`` a config file names absolute, from
+    ``folder`` (the file's own), so a config means the same demonstrations wherever
+    it is run from, as its ``base:`` does; a path given with ``--set`` (or in Python)
+    resolves from the working directory (`anchor_override()`). A callback's
+    ``log_dir`` is not a path of the config's: it is relative to the run folder.
+    Returns ``tree``, changed in place."""
     demos = tree.get("demos")
-    if isinstance(demos, dict) and "path" in demos:
-        demos["path"] = anchored(demos["path"])
-    callbacks = tree.get("callbacks")
-    for callback in callbacks if isinstance(callbacks, list) else []:
-        if isinstance(callback, dict) and "log_dir" in callback:
-            callback["log_dir"] = anchored(callback["log_dir"])
+    if isinstance(demos, dict) and isinstance(demos.get("path"), str):
+        path = demos["path"]
+        if path and not Path(path).is_absolute():
+            demos["path"] = str(folder / path)
     return tree
 
 
 def anchor_override(override: Override, folder: Path) -> Override:
-    """``override`` with the relative file paths it sets made absolute from
-    ``folder``, as `anchor_paths()` does for a file: ``demos.path``, ``demos``,
-    ``callbacks``, ``callbacks.N`` and ``callbacks.N.log_dir``. Other overrides are
-    returned as they are."""
+    """``override`` with the relative demonstrations path it sets (``demos.path``
+    or ``demos``) made absolute from ``folder``, as `anchor_paths()` does for a
+    file. Other overrides are returned as they are."""
     head, *rest = override.path
-    if override.delete or head not in ("demos", "callbacks"):
+    if override.delete or head != "demos" or rest not in ([], ["path"]):
         return override
     value = copy.deepcopy(override.value)
-    if head == "demos":
-        if rest not in ([], ["path"]):
-            return override
-        demos = anchor_paths({"demos": {"path": value} if rest else value}, folder)
-        anchored = demos["demos"]["path"] if rest else demos["demos"]
-    else:
-        if rest and not (
-            rest[0].lstrip("-").isdigit() and rest[1:] in ([], ["log_dir"])
-        ):
-            return override
-        entry = {"log_dir": value} if len(rest) == 2 else value
-        listed = anchor_paths({"callbacks": [entry] if rest else value}, folder)
-        callbacks = listed["callbacks"]
-        anchored = (
-            callbacks
-            if not rest
-            else callbacks[0]["log_dir"]
-            if len(rest) == 2
-            else callbacks[0]
-        )
+    demos = anchor_paths({"demos": {"path": value} if rest else value}, folder)
+    anchored = demos["demos"]["path"] if rest else demos["demos"]
     return dataclasses.replace(override, value=anchored)
 
 

@@ -17,12 +17,23 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
-__all__ = ["LfbdError", "RunInterrupted", "RunNotFinishedError"]
+__all__ = ["LfbdError", "MissingExtraError", "RunInterrupted", "RunNotFinishedError"]
 
 
 class LfbdError(Exception):
     """An error of lfbd's; its message is one sentence naming the file, field, value
     or plugin at fault and, where there is one, the fix."""
+
+
+class MissingExtraError(LfbdError, ImportError):
+    """What was asked for needs an optional dependency that is not installed; the
+    message names it and the ``pip install`` that adds it."""
+
+    def __init__(self, what: str, package: str, extra: str) -> None:
+        super().__init__(
+            f"{what} needs {package}, which is not installed: "
+            f"pip install 'lfbd[{extra}]'."
+        )
 
 
 class RunNotFinishedError(LfbdError, RuntimeError):

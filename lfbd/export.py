@@ -35,11 +35,16 @@ from typing import Any
 import numpy as np
 
 from lfbd.atomic import atomic_path, make_folder
+from lfbd.errors import LfbdError, MissingExtraError
 from lfbd.results import Run, resimulate
+from lfbd.safe_read import UnsafeFileError, check_npz, parse_json
 from lfbd.trajectories import TrajectoryBatch
 
 __all__ = [
+    "DatasetFileError",
     "archive_dataset",
+    "archive_digest",
+    "dataset_is_current",
     "load_dataset",
     "minari_id",
     "write_dataset",
@@ -47,6 +52,28 @@ __all__ = [
 ]
 
 FORMAT = "lfbd-archive-dataset 1"
+
+#: The arrays of a dataset with one row per trajectory.
+_PER_TRAJECTORY = ("solution", "code", "reward", "valid", "log_likelihood", "cell")
+
+
+class DatasetFileError(LfbdError, ValueError):
+    """A file is not a readable lfbd archive dataset; the message names it and what
+    is wrong."""
+
+
+def archive_digest(run: Run) -> str:
+    """A SHA-256 of the run's archive contents (cells, solutions, objectives,
+    measures): a dataset whose header holds another digest was exported from
+    another archive."""
+    import hashlib
+
+    data = run.archive.data()
+    order = np.argsort(data["index"], kind="stable")
+    digest = hashlib.sha256()
+    for name in ("index", "solution", "objective", "measures"):
+        digest.update(np.ascontiguousarray(data[name][order]).tobytes())
+    return digest.hexdigest()
 
 
 def archive_dataset(run: Run, *, valid_only: bool = False) -> dict[str, np.ndarray]:
@@ -86,6 +113,7 @@ def write_dataset(run: Run, path: str | Path, *, valid_only: bool = False) -> Pa
         "encoder": run.config.encoder.name,
         "valid_only": valid_only,
         "trajectories": int(len(arrays["offsets"]) - 1),
+        "archive_digest": archive_digest(run),
     }
     make_folder(path.parent)
     with atomic_path(path) as temporary, open(temporary, "wb") as handle:
@@ -96,31 +124,91 @@ def write_dataset(run: Run, path: str | Path, *, valid_only: bool = False) -> Pa
 
 def load_dataset(path: str | Path) -> tuple[TrajectoryBatch, dict[str, Any]]:
     """Reads a dataset written by [`write_dataset()`][lfbd.export.write_dataset]
-    (``allow_pickle=False``).
+    (``allow_pickle=False``), checking its layout before anything uses it.
 
     Returns:
         ``(trajectories, fields)``: the trajectories as a batch, and every other
         array plus ``header`` (a dict).
 
     Raises:
-        ValueError: ``path`` is not an lfbd archive dataset; the message names it.
+        FileNotFoundError: ``path`` does not exist.
+        DatasetFileError: ``path`` is not a readable lfbd archive dataset; the
+            message names it and what is wrong.
     """
+    import zipfile
+
     try:
+        check_npz(path)
         with np.load(path, allow_pickle=False) as npz:
             arrays = {key: npz[key] for key in npz.files}
-    except (OSError, ValueError) as error:
-        raise ValueError(
-            f"{str(path)!r} is not a readable .npz file ({error})."
+    except UnsafeFileError as error:
+        raise DatasetFileError(str(error)) from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        raise DatasetFileError(
+            f"{str(path)!r} is not a readable .npz file ({type(error).__name__})."
         ) from None
-    try:
-        header = json.loads(str(arrays.pop("header")))
-        ok = header.get("format") == FORMAT
-    except (KeyError, ValueError, AttributeError):
-        ok = False
-    if not ok:
-        raise ValueError(f"{str(path)!r} is not an lfbd archive dataset.")
-    trajectories = TrajectoryBatch(arrays.pop("states"), arrays.pop("offsets"))
+    header = _dataset_header(path, arrays.pop("header", None))
+    trajectories = _dataset_trajectories(path, arrays)
+    for name in _PER_TRAJECTORY:
+        if name in arrays and len(np.atleast_1d(arrays[name])) != len(trajectories):
+            raise DatasetFileError(
+                f"{str(path)!r}: {name!r} has {len(np.atleast_1d(arrays[name]))} "
+                f"rows for {len(trajectories)} trajectories."
+            )
     return trajectories, {"header": header, **arrays}
+
+
+def dataset_is_current(path: str | Path, run: Run, *, valid_only: bool) -> bool:
+    """Whether ``path`` is a readable dataset exported from ``run``'s archive as it
+    is now (same digest, same ``valid_only``): a stale or damaged file is not."""
+    try:
+        _, fields = load_dataset(path)
+    except (FileNotFoundError, DatasetFileError):
+        return False
+    header = fields["header"]
+    return (
+        header.get("archive_digest") == archive_digest(run)
+        and header.get("valid_only") is valid_only
+    )
+
+
+def _dataset_header(path: str | Path, raw: np.ndarray | None) -> dict[str, Any]:
+    if raw is None or raw.dtype.kind != "U" or raw.ndim != 0:
+        raise DatasetFileError(f"{str(path)!r} is not an lfbd archive dataset.")
+    try:
+        header = parse_json(str(raw), path)
+    except UnsafeFileError as error:
+        raise DatasetFileError(str(error)) from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise DatasetFileError(f"{str(path)!r} is not an lfbd archive dataset.")
+    return header
+
+
+def _dataset_trajectories(
+    path: str | Path, arrays: dict[str, np.ndarray]
+) -> TrajectoryBatch:
+    """``states`` and ``offsets`` popped from ``arrays``, checked as a batch."""
+    where = str(path)
+    missing = [key for key in ("states", "offsets") if key not in arrays]
+    if missing:
+        raise DatasetFileError(f"{where!r} has no {missing[0]!r} array.")
+    states, offsets = arrays.pop("states"), arrays.pop("offsets")
+    if states.ndim != 2 or states.dtype.kind != "f":
+        raise DatasetFileError(
+            f"{where!r}: 'states' must be a 2-D float array, not {states.dtype} of "
+            f"shape {states.shape}."
+        )
+    if offsets.ndim != 1 or offsets.dtype.kind not in "iu" or len(offsets) < 1:
+        raise DatasetFileError(
+            f"{where!r}: 'offsets' must be a 1-D integer array, not {offsets.dtype} "
+            f"of shape {offsets.shape}."
+        )
+    if offsets[0] != 0 or offsets[-1] != len(states) or np.any(np.diff(offsets) < 0):
+        raise DatasetFileError(
+            f"{where!r}: 'offsets' must rise from 0 to the {len(states)} states "
+            "without decreasing."
+        )
+    return TrajectoryBatch(states, offsets.astype(np.int64))
 
 
 def minari_id(run: Run) -> str:
@@ -133,7 +221,7 @@ def write_minari(run: Run, folder: str | Path, *, valid_only: bool = False) -> s
     module docstring says what it holds); returns its id.
 
     Raises:
-        ImportError: minari is not installed (``pip install 'lfbd[minari]'``).
+        MissingExtraError: minari is not installed (``pip install 'lfbd[minari]'``).
         ValueError: ``folder`` already holds a dataset of that id.
     """
     import os
@@ -143,10 +231,8 @@ def write_minari(run: Run, folder: str | Path, *, valid_only: bool = False) -> s
         import gymnasium
         import minari
         from minari.data_collector.episode_buffer import EpisodeBuffer
-    except ImportError as error:
-        raise ImportError(
-            f"Exporting to Minari needs minari ({error}): pip install 'lfbd[minari]'"
-        ) from None
+    except ImportError:
+        raise MissingExtraError("Exporting to Minari", "minari", "minari") from None
     arrays = archive_dataset(run, valid_only=valid_only)
     trajectories = TrajectoryBatch(arrays["states"], arrays["offsets"])
     folder = Path(folder)

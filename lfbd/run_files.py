@@ -19,7 +19,7 @@ from lfbd.config import ExperimentConfig
 from lfbd.encoders import save_encoder
 from lfbd.layout import RunLayout
 from lfbd.results import EXTRA_FIELDS, Run
-from lfbd.safe_read import read_text
+from lfbd.safe_read import read_json
 from lfbd.storage import save_archive
 from lfbd.trajectories import TrajectoryBatch
 
@@ -41,7 +41,7 @@ def read_summary(path: str | Path) -> dict[str, Any] | None:
     if not summary.is_file():
         return None
     try:
-        figures = json.loads(read_text(summary))
+        figures = read_json(summary)
     except (OSError, ValueError):
         return None
     return figures if isinstance(figures, dict) else None

@@ -49,7 +49,12 @@ from lfbd.run_files import (
     write_search_results,
     write_summary,
 )
-from lfbd.safe_read import MAX_TEXT_BYTES, check_regular_file, read_text
+from lfbd.safe_read import (
+    MAX_TEXT_BYTES,
+    UnsafeFileError,
+    check_regular_file,
+    read_json,
+)
 from lfbd.storage import load_archive
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.trajectory_files import load_demos
@@ -267,7 +272,10 @@ class RunFolder:
         finished = False
         if summary.is_file():
             with contextlib.suppress(ValueError, OSError):
-                finished = json.loads(summary.read_text()).get("completed") is True
+                figures = read_json(summary)
+                finished = (
+                    isinstance(figures, dict) and figures.get("completed") is True
+                )
         checkpoints = self.layout.checkpoints
         resumable = checkpoints.is_dir() and any(
             checkpoints.glob(RunLayout.CHECKPOINT_GLOB)
@@ -345,11 +353,13 @@ def _read_metrics_and_summary(layout: RunLayout) -> tuple[pd.DataFrame, dict]:
     except (ValueError, OSError) as error:
         raise RunFolderError(f"{str(metrics_path)!r} is damaged: {error}") from error
     try:
-        summary = json.loads(read_text(summary_path)) if summary_path.is_file() else {}
-    except (ValueError, OSError) as error:
-        raise RunFolderError(
-            f"{str(summary_path)!r} is not valid JSON: {error}"
-        ) from error
+        summary = read_json(summary_path) if summary_path.is_file() else {}
+    except UnsafeFileError as error:
+        raise RunFolderError(str(error)) from None
+    except OSError as error:
+        raise RunFolderError(f"{str(summary_path)!r} cannot be read: {error}") from None
+    if not isinstance(summary, dict):
+        raise RunFolderError(f"{str(summary_path)!r} is not a JSON object.")
     return pd.DataFrame() if metrics is None else metrics, summary
 
 

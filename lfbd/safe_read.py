@@ -9,24 +9,31 @@ file goes through here; a refusal is one sentence naming the file.
 
 from __future__ import annotations
 
+import json
 import os
 import stat
 import zipfile
 from pathlib import Path
+from typing import Any
 
 from lfbd.errors import LfbdError
 from lfbd.memory import available_memory
 
 __all__ = [
+    "MAX_JSON_DEPTH",
     "MAX_TEXT_BYTES",
     "UnsafeFileError",
     "check_npz",
     "check_regular_file",
+    "parse_json",
+    "read_json",
     "read_text",
 ]
 
 #: The largest JSON or YAML file lfbd reads (configs, summaries, encoder headers).
 MAX_TEXT_BYTES = 64 * 2**20
+#: Deepest nesting of objects and arrays accepted in a JSON text (as for YAML).
+MAX_JSON_DEPTH = 64
 
 
 class UnsafeFileError(LfbdError, ValueError):
@@ -117,3 +124,56 @@ def check_npz(path: str | Path) -> None:
             f"would take {total / 2**30:.1f} GiB once uncompressed, more than half "
             f"the {2 * limit / 2**30:.1f} GiB of memory available",
         )
+
+
+def _depth(value: Any) -> int:
+    """Nesting depth of parsed JSON (a scalar is 0), walked without recursion."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        node, level = stack.pop()
+        if isinstance(node, dict):
+            node = list(node.values())
+        if isinstance(node, list):
+            deepest = max(deepest, level + 1)
+            if level + 1 <= MAX_JSON_DEPTH:
+                stack.extend((child, level + 1) for child in node)
+    return deepest
+
+
+def parse_json(text: str, source: str | Path) -> Any:
+    """Parses the JSON ``text`` of ``source`` (a file name, for messages).
+
+    Raises:
+        UnsafeFileError: Not valid JSON, or nested deeper than `MAX_JSON_DEPTH`
+            (Python's parser would raise ``RecursionError`` on deep enough text).
+    """
+    try:
+        value = json.loads(text)
+    except RecursionError:
+        value = None
+        too_deep = True
+    except json.JSONDecodeError as error:
+        raise UnsafeFileError(
+            source,
+            f"is not valid JSON: {error.msg} (line {error.lineno}, column "
+            f"{error.colno})",
+        ) from None
+    else:
+        too_deep = _depth(value) > MAX_JSON_DEPTH
+    if too_deep:
+        raise UnsafeFileError(
+            source,
+            f"is nested deeper than {MAX_JSON_DEPTH} levels, which lfbd does not read",
+        )
+    return value
+
+
+def read_json(path: str | Path, limit: int = MAX_TEXT_BYTES) -> Any:
+    """The parsed JSON of a regular UTF-8 file of at most ``limit`` bytes.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        UnsafeFileError: Not a regular file, too large, not UTF-8, not valid JSON
+            or nested too deeply; the message names ``path``.
+    """
+    return parse_json(read_text(path, limit), path)

@@ -25,7 +25,7 @@ from ribs.archives import ArchiveBase
 from lfbd import plugins
 from lfbd.atomic import atomic_path
 from lfbd.measure_space import MeasureSpace
-from lfbd.safe_read import check_npz
+from lfbd.safe_read import check_npz, parse_json
 
 __all__ = ["FORMAT_VERSION", "load_archive", "read_header", "save_archive"]
 
@@ -99,7 +99,11 @@ def read_header(path: str | Path) -> dict[str, Any]:
     with np.load(path, allow_pickle=False) as npz:
         if "header" not in npz:
             raise ValueError(f"{str(path)!r} is not an lfbd archive (no header).")
-        header = json.loads(str(npz["header"]))
+        header = parse_json(str(npz["header"]), path)
+    if not isinstance(header, dict):
+        raise ValueError(
+            f"{str(path)!r} is not an lfbd archive (its header is no mapping)."
+        )
     if header.get("format_version") != FORMAT_VERSION:
         raise ValueError(
             f"{str(path)!r} has archive format version "

@@ -262,7 +262,7 @@ def test_a_sweep_files_demo_path_resolves_from_its_folder(tmp_path, monkeypatch)
     own, env = (resolve(sweep, p) for p in plan(sweep, seeds=[0]))
     assert own.demos.path == str(tmp_path / "demos.npz")
     assert env.demos is None
-    assert own.callbacks[0].kwargs["log_dir"] == str(tmp_path / "tb")
+    assert own.callbacks[0].kwargs["log_dir"] == "tb"  # inside the run folder
 
 
 def test_ablate_from_python_takes_a_sweeps_name(tmp_path):

@@ -184,7 +184,7 @@ def test_relative_paths_in_a_config_file_resolve_from_its_folder(tmp_path, monke
     config = load_config(folder / "sub" / "run.yaml")
     # Each file's paths from that file's folder, as its base: is.
     assert config.demos.path == str(folder / "demos.npz")
-    assert config.callbacks[0].kwargs["log_dir"] == str(folder / "sub" / "tb")
+    assert config.callbacks[0].kwargs["log_dir"] == "tb"  # inside the run folder
     # What the command line sets resolves from the working directory.
     again = load_config(folder / "sub" / "run.yaml", ["demos.path=mine.npz"])
     assert again.demos.path == str(tmp_path / "mine.npz")

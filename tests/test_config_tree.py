@@ -18,14 +18,11 @@ FOLDER = Path("/somewhere")
     [
         ("demos.path=d.npz", "/somewhere/d.npz"),
         ("demos={path: d.npz}", {"path": "/somewhere/d.npz"}),
-        ("callbacks.0.log_dir=tb", "/somewhere/tb"),
-        (
-            "callbacks.1={name: tensorboard, log_dir: tb}",
-            {"name": "tensorboard", "log_dir": "/somewhere/tb"},
-        ),
+        # A callback's log_dir is relative to the run folder, not anchored.
+        ("callbacks.0.log_dir=tb", "tb"),
         (
             "callbacks=[{name: tensorboard, log_dir: tb}]",
-            [{"name": "tensorboard", "log_dir": "/somewhere/tb"}],
+            [{"name": "tensorboard", "log_dir": "tb"}],
         ),
         ("demos.path=/abs/d.npz", "/abs/d.npz"),
         ("encoder.m=4", 4),
@@ -49,6 +46,6 @@ def test_set_paths_resolve_from_the_working_directory(tmp_path, monkeypatch):
         ["demos.path=mine.npz", "callbacks=[{name: tensorboard, log_dir: tb}]"],
     )
     assert config.demos.path == str(tmp_path / "mine.npz")
-    assert config.callbacks[0].kwargs["log_dir"] == str(tmp_path / "tb")
+    assert config.callbacks[0].kwargs["log_dir"] == "tb"  # the run folder's
     as_dict = load_config({**config.to_dict(), "demos": {"path": "other.npz"}})
     assert as_dict.demos.path == str(tmp_path / "other.npz")

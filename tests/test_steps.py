@@ -141,9 +141,8 @@ def test_a_callback_failing_at_the_end_does_not_lose_the_search(tmp_path, capsys
 
 def test_a_callback_that_cannot_start_leaves_no_folder(tmp_path, capsys):
     out = tmp_path / "run"
-    nowhere = tmp_path / "a-file"
-    nowhere.write_text("not a folder")
-    code = _run_cli(out, f"callbacks=[{{name: tensorboard, log_dir: {nowhere}/tb}}]")
+    # config.yaml is a file of the run folder: no folder can be made under it.
+    code = _run_cli(out, "callbacks=[{name: tensorboard, log_dir: config.yaml/tb}]")
     err = capsys.readouterr().err
     assert code == 2
     assert "callback TensorBoardLogger could not start" in err

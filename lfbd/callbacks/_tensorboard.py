@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from lfbd.atomic import make_folder
 from lfbd.callbacks._base import Callback, RunContext
 from lfbd.layout import RunLayout
 
@@ -16,12 +17,25 @@ class TensorBoardLogger(Callback):
     reward (x axis: evaluations), and at the end the trajectory figure as an image.
 
     Args:
-        log_dir: Where the event files go; default ``RUN/tensorboard`` (or
-            ``runs/tensorboard/<name>`` for a run kept in memory).
+        log_dir: Where the event files go, a relative path inside the run folder
+            (inside the current folder for a run kept in memory); default
+            ``RUN/tensorboard`` (or ``runs/tensorboard/<name>`` in memory). A config
+            is shared: an absolute path or ``..`` is refused, so that it cannot make
+            lfbd write elsewhere.
         figure: Log the final trajectory figure (re-simulates the valid elites).
+
+    Raises:
+        ValueError: ``log_dir`` is absolute or leaves the folder.
     """
 
     def __init__(self, *, log_dir: str | None = None, figure: bool = True) -> None:
+        if log_dir is not None:
+            parts = Path(log_dir).parts
+            if Path(log_dir).is_absolute() or ".." in parts or not parts:
+                raise ValueError(
+                    f"TensorBoardLogger.log_dir = {log_dir!r}: give a relative path "
+                    "inside the run folder (no leading '/', no '..')."
+                )
         self.log_dir = log_dir
         self.figure = figure
         self._writer: Any = None
@@ -30,12 +44,12 @@ class TensorBoardLogger(Callback):
         from tensorboardX import SummaryWriter
 
         if self.log_dir is not None:
-            folder = Path(self.log_dir)
+            folder = (run.path or Path()) / self.log_dir
         elif run.path is not None:
             folder = RunLayout(run.path).tensorboard
         else:
             folder = RunLayout(Path("runs")).tensorboard / run.components.config.name
-        self._writer = SummaryWriter(logdir=str(folder))
+        self._writer = SummaryWriter(logdir=str(make_folder(folder)))
 
     def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
         step = record["evaluations"]

@@ -24,7 +24,7 @@ from lfbd.atomic import atomic_path, atomic_write_text
 from lfbd.encoders._base import Encoder
 from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
-from lfbd.safe_read import UnsafeFileError, check_npz, read_text
+from lfbd.safe_read import UnsafeFileError, check_npz, read_json
 
 __all__ = [
     "ENCODER_FILES",
@@ -170,7 +170,7 @@ def load_encoder(folder: str | Path) -> Encoder:
     if not json_path.is_file():
         raise FileNotFoundError(f"{str(folder)!r} holds no encoder.json.")
     try:
-        header = json.loads(read_text(json_path))
+        header = read_json(json_path)
     except UnsafeFileError as error:
         raise EncoderFileError(str(error)) from None
     except (OSError, UnicodeDecodeError, ValueError) as error:

@@ -309,10 +309,16 @@ class GymnasiumEnvironment(Environment):
             return gymnasium.make(
                 self.id, max_episode_steps=self.max_steps, **self.env_kwargs, **extra
             )
-        except gymnasium.error.Error as error:
+        except gymnasium.error.Error as error:  # unknown id, a missing extra
             raise ValueError(
                 f"environment gymnasium: id = {self.id!r}: gymnasium cannot make it "
                 f"({error})."
+            ) from None
+        except TypeError as error:  # a keyword the environment does not take
+            keys = sorted(self.env_kwargs)
+            raise ValueError(
+                f"environment gymnasium: env_kwargs = {keys}: {self.id!r} does not "
+                f"take them ({str(error).split(' was raised from')[0]})."
             ) from None
 
     def _vector_env(self, n: int) -> MaskedSyncVectorEnv:

@@ -106,12 +106,12 @@ def test_tensorboard_logs_scalars_and_the_trajectory_figure(tmp_path):
         "planning-lower",
         overrides=[
             *SMALL,
-            f"callbacks=[{{name: tensorboard, log_dir: {tmp_path / 'tb'}}}]",
+            "callbacks=[{name: tensorboard, log_dir: tb}]",
         ],
         out=tmp_path / "r",
         progress=False,
     )
-    (events,) = (tmp_path / "tb").glob("events.out.tfevents.*")
+    (events,) = (tmp_path / "r" / "tb").glob("events.out.tfevents.*")
     raw = events.read_bytes()
     for tag in (
         b"archive/archive_size",
@@ -136,3 +136,11 @@ def test_a_stopped_run_without_a_checkpoint_schedule_can_still_resume(
     assert len(list((tmp_path / "r" / "checkpoints").glob("checkpoint-*.pkl"))) == 1
     resumed = lfbd.runner.resume(tmp_path / "r", progress=False)
     assert resumed.summary["completed"] is True
+
+
+@pytest.mark.parametrize("log_dir", ["/tmp/elsewhere", "../outside", "a/../../b", ""])
+def test_a_tensorboard_log_dir_stays_inside_the_run_folder(log_dir):
+    from lfbd.callbacks import TensorBoardLogger
+
+    with pytest.raises(ValueError, match="relative path inside the run folder"):
+        TensorBoardLogger(log_dir=log_dir)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from lfbd.atomic import atomic_path, atomic_write_text, make_folder
-from lfbd.export import load_dataset, write_dataset
+from lfbd.export import dataset_is_current, load_dataset, write_dataset
 from lfbd.layout import RunLayout
 from lfbd.results import Run
 from lfbd.run_folder import RunFolder, load_run
@@ -66,7 +66,7 @@ def _run_baselines(
 ) -> Path:
     make_folder(folder)
     dataset = RunLayout(run_dir).export / "archive-dataset-valid.npz"
-    if not dataset.is_file():
+    if not dataset_is_current(dataset, run, valid_only=True):  # stale: rewritten
         write_dataset(run, dataset, valid_only=True)
     archive_trajectories, _ = load_dataset(dataset)
     if len(archive_trajectories) < 2:
