@@ -1,0 +1,184 @@
+"""Files and settings from strangers, round 2: deep JSON, damaged or stale datasets,
+missing extras, keywords an environment does not take. Each gets one sentence
+naming what is wrong and exit code 2, never a traceback."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+
+import numpy as np
+import pytest
+
+import lfbd
+from lfbd.cli import main
+
+SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
+DEEP = "[" * 5000 + "]" * 5000  # deeper than Python's parser recurses
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("hostile") / "run"
+    lfbd.run("planning-lower", overrides=SMALL, out=out, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def dataset(finished, tmp_path_factory):
+    path = tmp_path_factory.mktemp("dataset") / "archive-dataset.npz"
+    assert main(["export", str(finished), "--out", str(path)]) == 0
+    return path
+
+
+def refused(args, capsys, *needles) -> str:
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("lfbd: error: ") and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+@pytest.mark.parametrize("victim", ["encoder.json", "summary.json"])
+def test_deeply_nested_json_in_a_run_folder_is_one_sentence(
+    finished, tmp_path, capsys, victim
+):
+    folder = tmp_path / "deep"
+    shutil.copytree(finished, folder)
+    (folder / victim).write_text(DEEP)
+    refused(["analyse", str(folder)], capsys, victim, "nested deeper than 64")
+
+
+def test_deeply_nested_json_in_an_archive_header_is_one_sentence(
+    finished, tmp_path, capsys
+):
+    folder = tmp_path / "deep-header"
+    shutil.copytree(finished, folder)
+    with np.load(folder / "archive.npz", allow_pickle=False) as npz:
+        arrays = {key: npz[key] for key in npz.files}
+    arrays["header"] = np.array(DEEP)
+    np.savez(folder / "archive.npz", **arrays)
+    refused(["analyse", str(folder)], capsys, "archive.npz", "nested deeper")
+
+
+def _rewritten(dataset, tmp_path, change):
+    with np.load(dataset, allow_pickle=False) as npz:
+        arrays = {key: npz[key] for key in npz.files}
+    change(arrays)
+    path = tmp_path / "changed.npz"
+    np.savez(path, **arrays)
+    return path
+
+
+def _drop(key):
+    return lambda arrays: arrays.pop(key)
+
+
+def _set(key, value):
+    return lambda arrays: arrays.__setitem__(key, value(arrays))
+
+
+DAMAGES = {
+    "no states": (_drop("states"), "no 'states' array"),
+    "no offsets": (_drop("offsets"), "no 'offsets' array"),
+    "no header": (_drop("header"), "not an lfbd archive dataset"),
+    "deep header": (_set("header", lambda a: np.array(DEEP)), "nested deeper"),
+    "header not json": (_set("header", lambda a: np.array("{x")), "not valid JSON"),
+    "float offsets": (
+        _set("offsets", lambda a: a["offsets"].astype(float)),
+        "1-D integer array",
+    ),
+    "decreasing offsets": (
+        _set("offsets", lambda a: a["offsets"][::-1].copy()),
+        "without decreasing",
+    ),
+    "offsets past the states": (
+        _set("offsets", lambda a: a["offsets"] * 2),
+        "without decreasing",
+    ),
+    "states of one dimension": (
+        _set("states", lambda a: a["states"].ravel()),
+        "2-D float array",
+    ),
+    "rows for other trajectories": (
+        _set("reward", lambda a: a["reward"][:-1]),
+        "'reward' has",
+    ),
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGES))
+def test_a_damaged_dataset_is_refused_naming_what_is_wrong(dataset, tmp_path, damage):
+    from lfbd.export import DatasetFileError, load_dataset
+
+    change, needle = DAMAGES[damage]
+    path = _rewritten(dataset, tmp_path, change)
+    with pytest.raises(DatasetFileError, match=r"changed\.npz") as caught:
+        load_dataset(path)
+    assert needle in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    "content", [b"", b"PK\x03\x04 truncated zip", b"\x93NUMPY not an npz", b"text"]
+)
+def test_a_file_that_is_no_zip_is_not_a_dataset(tmp_path, content):
+    from lfbd.export import DatasetFileError, load_dataset
+
+    path = tmp_path / "bad.npz"
+    path.write_bytes(content)
+    with pytest.raises(DatasetFileError, match=r"bad\.npz"):
+        load_dataset(path)
+
+
+def test_a_dataset_of_another_archive_is_stale(finished, dataset, tmp_path):
+    from lfbd.export import dataset_is_current, write_dataset
+    from lfbd.run_folder import load_run
+
+    run = load_run(finished)
+    assert dataset_is_current(dataset, run, valid_only=False)
+    assert not dataset_is_current(dataset, run, valid_only=True)
+    other = tmp_path / "other"
+    lfbd.run("planning-lower", overrides=[*SMALL, "seed=7"], out=other, progress=False)
+    assert not dataset_is_current(dataset, load_run(other), valid_only=False)
+    # A dataset from before the digest was written is stale too: rewritten.
+    old = _rewritten(
+        dataset, tmp_path, lambda a: a.__setitem__("header", _no_digest(a))
+    )
+    assert not dataset_is_current(old, run, valid_only=False)
+    write_dataset(run, old)
+    assert dataset_is_current(old, run, valid_only=False)
+
+
+def _no_digest(arrays):
+    header = json.loads(str(arrays["header"]))
+    del header["archive_digest"]
+    return np.array(json.dumps(header))
+
+
+def test_minari_export_without_minari_is_one_sentence(
+    finished, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setitem(sys.modules, "minari", None)  # as if not installed
+    out = tmp_path / "minari"
+    argv = ["export", str(finished), "--format", "minari", "--out", str(out)]
+    refused(argv, capsys, "needs minari", "pip install 'lfbd[minari]'")
+
+
+def test_an_env_kwarg_the_environment_does_not_take_is_one_sentence(capsys):
+    refused(
+        [
+            "run",
+            "planning-multimodal",
+            "--set",
+            "environment={name: gymnasium, id: CartPole-v1, "
+            "env_kwargs: {no_such_key: 1}}",
+            "--no-progress",
+        ],
+        capsys,
+        "env_kwargs = ['no_such_key']",
+        "'CartPole-v1' does not take them",
+    )
