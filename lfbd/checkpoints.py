@@ -30,6 +30,7 @@ import os
 import pickle
 import re
 import secrets
+import stat
 import zlib
 from collections.abc import Callable
 from pathlib import Path
@@ -43,6 +44,7 @@ from lfbd.safe_read import UnsafeFileError, check_regular_file
 __all__ = [
     "CheckpointError",
     "CheckpointSignatureError",
+    "check_key",
     "checkpoint_identity",
     "countersign",
     "key_path",
@@ -78,21 +80,70 @@ def key_path() -> Path:
 
 
 def _key() -> bytes:
-    """This user's signing key, created (mode 0600) on first use."""
+    """This user's signing key, created (mode 0600) on first use.
+
+    The key is refused, naming it, when it is a symbolic link (it could point at any
+    file), not a regular file, readable or writable by others than its owner (they
+    could forge checkpoints), or damaged; and when its folder cannot be made.
+
+    Raises:
+        CheckpointError: The key cannot be made or is unsafe; the message says why.
+    """
     path = key_path()
-    if not path.is_file():
+    what = f"The checkpoint-signing key {str(path)!r}"
+    try:
         path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        except FileExistsError:  # another process made it meanwhile
-            pass
-        else:
-            with os.fdopen(fd, "w") as handle:
-                handle.write(secrets.token_hex(32) + "\n")
-    key = path.read_text().strip()
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+    except FileExistsError:  # made before (or by another process meanwhile)
+        fd = None
+    except OSError as error:
+        raise CheckpointError(
+            f"{what} cannot be created ({error.strerror or error}); set "
+            "LFBD_CONFIG_DIR to a folder you can write."
+        ) from None
+    if fd is not None:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(secrets.token_hex(32) + "\n")
+    elif not path.parent.is_dir():  # mkdir(exist_ok=True) met a file
+        raise CheckpointError(
+            f"{what} cannot be created ({str(path.parent)!r} is not a folder); set "
+            "LFBD_CONFIG_DIR to a folder you can write."
+        )
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError as error:
+        reason = (
+            "is a symbolic link, which lfbd never signs with"
+            if path.is_symlink()
+            else f"cannot be read ({error.strerror or error})"
+        )
+        raise CheckpointError(f"{what} {reason}; delete it.") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise CheckpointError(f"{what} is not a regular file; delete it.")
+        if info.st_mode & 0o077 or info.st_uid != os.getuid():
+            raise CheckpointError(
+                f"{what} can be read or changed by other users (mode "
+                f"{stat.S_IMODE(info.st_mode):o}), who could then forge checkpoints; "
+                f"run: chmod 600 {path}"
+            )
+        key = os.read(fd, 4096).decode("ascii", "replace").strip()
+    finally:
+        os.close(fd)
     if len(key) < 32:
-        raise CheckpointError(f"The checkpoint key {path} is damaged; delete it.")
+        raise CheckpointError(f"{what} is damaged; delete it.")
     return key.encode()
+
+
+def check_key() -> None:
+    """Makes (on first use) and checks the signing key, for a run to call before its
+    search: a key that cannot be used would stop the run at its first checkpoint.
+
+    Raises:
+        CheckpointError: As `_key()`.
+    """
+    _key()
 
 
 def _signature(digest: str, identity: str) -> str:

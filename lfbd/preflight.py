@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from lfbd.checkpoints import check_key
 from lfbd.encoders import check_round_trip
 from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
@@ -50,9 +51,11 @@ def check_saveable(
     Args:
         components: The built run (fitted encoder).
         state: Its fresh state (empty archive, emitters).
-        checkpoints: Also check what a checkpoint pickles (runs with a folder).
+        checkpoints: Also check what a checkpoint pickles, and the key that signs
+            it (runs with a folder).
 
     Raises:
+        lfbd.checkpoints.CheckpointError: The signing key cannot be made or used.
         lfbd.encoders.EncoderStateError: The encoder's state.
         StateNotSaveableError: The archive or a checkpoint.
     """
@@ -60,6 +63,7 @@ def check_saveable(
     check_round_trip(components.encoder, config.encoder.name, components.demos)
     _check_archive_file(components, state)
     if checkpoints:
+        check_key()  # else the run would stop at its first checkpoint
         parts: list[tuple[str, Any]] = [
             (f"archive {config.archive.name!r}", state.archive)
         ]

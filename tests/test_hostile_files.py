@@ -182,3 +182,42 @@ def test_an_env_kwarg_the_environment_does_not_take_is_one_sentence(capsys):
         "env_kwargs = ['no_such_key']",
         "'CartPole-v1' does not take them",
     )
+
+
+def _key_case(case, folder):
+    key = folder / "checkpoint.key"
+    if case == "a folder":
+        key.mkdir(parents=True)
+        return "not a regular file"
+    if case == "a symbolic link":
+        folder.mkdir(parents=True)
+        secret = folder.parent / "someone-elses-file"
+        secret.write_text("x" * 64)
+        key.symlink_to(secret)
+        return "symbolic link"
+    if case == "readable by others":
+        folder.mkdir(parents=True)
+        key.write_text("x" * 64)
+        key.chmod(0o644)
+        return "chmod 600"
+    if case == "its folder cannot be made":
+        folder.parent.mkdir(exist_ok=True)
+        folder.write_text("a file where the key folder goes")
+        return "cannot be created"
+    raise AssertionError(case)
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["a folder", "a symbolic link", "readable by others", "its folder cannot be made"],
+)
+def test_an_unusable_signing_key_stops_the_run_before_its_search(
+    tmp_path, capsys, monkeypatch, case
+):
+    folder = tmp_path / "config" / "lfbd"
+    needle = _key_case(case, folder)
+    monkeypatch.setenv("LFBD_CONFIG_DIR", str(folder))
+    out = tmp_path / "run"
+    args = ["run", "planning-lower", "--out", str(out), "--no-progress"]
+    refused(args, capsys, "checkpoint-signing key", needle)
+    assert not out.exists()  # refused before anything was computed
