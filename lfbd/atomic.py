@@ -101,6 +101,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
         fsync_folder(path.parent)
+    except OSError as error:
+        if error.errno is None or error.filename == str(path):
+            raise
+        # Disk full, quota: named by the file the user asked for, not the
+        # temporary one (a writer to an open handle names no file at all).
+        raise OSError(error.errno, error.strerror, str(path)) from error
     finally:
         tmp.unlink(missing_ok=True)
 

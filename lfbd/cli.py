@@ -20,6 +20,7 @@ lfbd experiments
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 from collections.abc import Sequence
@@ -34,6 +35,27 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_RUNS_FAILED", "main"]
 
 #: Bad input: one sentence on stderr names the file, field or value at fault.
 EXIT_BAD_INPUT = 2
+
+
+#: What the machine, not lfbd, refuses: one sentence naming the file, exit code 2.
+_MACHINE_ERRNOS = {
+    errno.ENOSPC: "free some space, then run the command again",
+    errno.EDQUOT: "free some space, then run the command again",
+    errno.EROFS: "write elsewhere (--out) or make the folder writable",
+    errno.EACCES: "check its permissions (or write elsewhere with --out)",
+    errno.EPERM: "check its permissions (or write elsewhere with --out)",
+    errno.ENAMETOOLONG: "use a shorter name",
+}
+
+
+def _machine_sentence(error: Exception) -> str | None:
+    """One sentence for a full disk, a read-only folder, a name too long; None for
+    any other error."""
+    if not isinstance(error, OSError) or error.errno not in _MACHINE_ERRNOS:
+        return None
+    where = f"{str(error.filename)!r}: " if error.filename else ""
+    reason = error.strerror or os.strerror(error.errno)
+    return f"{where}{reason}; {_MACHINE_ERRNOS[error.errno]}."
 
 
 def _is_bad_input(error: Exception) -> bool:
@@ -105,9 +127,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"lfbd: error: {error} (--debug shows the traceback)", file=sys.stderr)
         return 1
     except Exception as error:
-        if args.debug or not _is_bad_input(error):
+        machine = _machine_sentence(error)
+        if args.debug or (machine is None and not _is_bad_input(error)):
             raise
-        print(f"lfbd: error: {error}", file=sys.stderr)
+        print(f"lfbd: error: {machine or error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as interrupt:
         print(f"lfbd: {str(interrupt) or 'interrupted'}", file=sys.stderr)

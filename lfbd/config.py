@@ -69,6 +69,7 @@ from lfbd.overrides import (
 from lfbd.plugin_sections import check_plugin_section
 
 __all__ = [
+    "MAX_NAME_BYTES",
     "CheckpointSection",
     "ClusterChoiceError",
     "ConfigError",
@@ -88,13 +89,25 @@ __all__ = [
 ]
 
 
+#: Longest run or sweep name, in UTF-8 bytes: a folder name holds 255 on common file
+#: systems, and lfbd adds suffixes (``-2``, ``-seed3``, temporary names).
+MAX_NAME_BYTES = 200
+
+
 def check_folder_name(name: str, what: str) -> None:
     """Refuses a name that is not one plain folder name (it becomes a folder under
     ``runs/`` or ``ablations/``, and must not point anywhere else).
 
     Raises:
-        ValueError: A separator, ``..``, a leading dot or a control character.
+        ValueError: A separator, ``..``, a leading dot, a control character, or
+            more than `MAX_NAME_BYTES` bytes.
     """
+    size = len(name.encode("utf-8", "surrogatepass"))
+    if size > MAX_NAME_BYTES:
+        raise ValueError(
+            f"{what} {name[:40]!r}... is {size} bytes long; a name is at most "
+            f"{MAX_NAME_BYTES} bytes (it names a folder, and file systems hold 255)"
+        )
     if (
         "/" in name
         or "\\" in name

@@ -9,6 +9,7 @@ overrides, resolved into a config and executed into its own run folder.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import os
 import re
@@ -24,7 +25,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lfbd import catalog, plugins
 from lfbd.checkpoints import list_checkpoints, signed_by_you
-from lfbd.config import ExperimentConfig, check_folder_name, load_config
+from lfbd.config import (
+    MAX_NAME_BYTES,
+    ExperimentConfig,
+    check_folder_name,
+    load_config,
+)
 from lfbd.config_tree import (
     ConfigError,
     anchor_override,
@@ -186,6 +192,9 @@ def _slug(cell: dict[str, Any]) -> str:
         )
     # One folder name: no separators, and no leading dot (so never "." or "..").
     slug = re.sub(r"[^A-Za-z0-9_.=+-]+", "_", text).strip("_,").lstrip(".")
+    if len(slug) > MAX_NAME_BYTES:  # ASCII: a folder name holds 255 bytes
+        digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+        slug = f"{slug[: MAX_NAME_BYTES - 13]}-{digest}"
     return slug or "base"
 
 

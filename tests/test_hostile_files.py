@@ -221,3 +221,70 @@ def test_an_unusable_signing_key_stops_the_run_before_its_search(
     args = ["run", "planning-lower", "--out", str(out), "--no-progress"]
     refused(args, capsys, "checkpoint-signing key", needle)
     assert not out.exists()  # refused before anything was computed
+
+
+def test_a_full_disk_while_plotting_is_one_sentence_naming_the_figure(
+    finished, tmp_path, capsys, monkeypatch
+):
+    import errno
+
+    from matplotlib.figure import Figure
+
+    folder = tmp_path / "full"
+    shutil.copytree(finished, folder)
+    before = sorted(p.name for p in folder.iterdir())
+
+    def no_space(self, fname, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")  # names no file
+
+    monkeypatch.setattr(Figure, "savefig", no_space)
+    refused(["plot", str(folder)], capsys, ".png'", "No space left", "free some space")
+    assert sorted(p.name for p in folder.iterdir()) == before  # no temporary file
+
+
+def test_a_read_only_run_folder_makes_search_one_sentence(
+    finished, tmp_path, capsys, monkeypatch
+):
+    import errno
+    from pathlib import Path
+
+    folder = tmp_path / "read-only"
+    shutil.copytree(finished, folder)
+    mkdir = Path.mkdir
+
+    def read_only(self, *args, **kwargs):  # as on a read-only mount (we are root)
+        if self.is_relative_to(folder):
+            raise OSError(errno.EROFS, "Read-only file system", str(self))
+        return mkdir(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "mkdir", read_only)
+    refused(
+        ["search", str(folder), "--likelihood", "most"],
+        capsys,
+        "Read-only file system",
+        "write elsewhere",
+    )
+
+
+def test_a_name_longer_than_a_folder_name_holds_is_refused(tmp_path, capsys):
+    out = tmp_path / "runs"
+    refused(
+        ["run", "planning-lower", "--set", "name=" + "n" * 300, "--no-progress"],
+        capsys,
+        "300 bytes long",
+        "at most 200 bytes",
+    )
+    assert not out.exists()
+
+
+def test_a_long_sweep_label_still_makes_a_folder(tmp_path):
+    from lfbd.sweep import load_sweep, plan
+
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(
+        "name: long\nbase: planning-lower\nseeds: [0]\n"
+        f"cells: [{{label: {'x' * 400}}}, {{label: {'x' * 399}}}]\n"
+    )
+    first, second = plan(load_sweep(sweep), out=tmp_path / "out")
+    assert first.path.parent.name != second.path.parent.name
+    assert all(len(run.path.parent.name) <= 200 for run in (first, second))
