@@ -300,26 +300,31 @@ def latest_checkpoint(
     given) and its path.
 
     A corrupt, truncated or foreign checkpoint is reported through ``warn`` and
-    skipped. An intact one that this user did not sign stops the search: nothing is
-    unpickled unless ``trust``.
+    skipped, and so is one that this user did not sign (nothing of it is unpickled
+    unless ``trust``): an older checkpoint of this user's is taken instead.
 
     Raises:
-        CheckpointSignatureError: The newest intact checkpoint is not signed with
-            this user's key (and ``trust`` is False).
+        CheckpointSignatureError: No intact checkpoint is signed with this user's
+            key, and one is signed with another (and ``trust`` is False).
         CheckpointError: No such checkpoint exists.
     """
     files = list_checkpoints(folder, warn=warn)
     if not files:
         raise CheckpointError(f"{folder} holds no checkpoint to resume from.")
+    unsigned: CheckpointSignatureError | None = None
     for path in files:
         try:
             state = _read(path, identity, trust)
-        except CheckpointSignatureError:
-            raise
+        except CheckpointSignatureError as error:
+            unsigned = unsigned or error
+            warn(f"lfbd: warning: {error}; trying the previous checkpoint.")
+            continue
         except (CheckpointError, pickle.UnpicklingError, EOFError, zlib.error) as error:
             warn(f"lfbd: warning: {error}; trying the previous checkpoint.")
             continue
         return state, path
+    if unsigned is not None:
+        raise unsigned
     raise CheckpointError(
         f"No checkpoint in {folder} is intact and belongs to this run's config.yaml."
     )

@@ -14,7 +14,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from lfbd.atomic import TEMPORARY_SUFFIX, atomic_write_bytes
+from lfbd.atomic import (
+    TEMPORARY_SUFFIX,
+    SymlinkedFolderError,
+    atomic_write_bytes,
+    make_folder,
+)
 from lfbd.callbacks import Callback, RunContext
 from lfbd.checkpoints import (
     CheckpointError,
@@ -70,24 +75,38 @@ def unpack_run_folder(files: Mapping[str, bytes], path: str | Path) -> None:
             (absolute, ``..``, a backslash, too deep, or a lock file's name).
     """
     path = Path(path)
+    folders = {
+        "/".join(n.split("/")[:i]) for n in files for i in range(1, n.count("/") + 1)
+    }
     for name in files:
         parts = name.split("/")
         if (
             not name
             or name.startswith("/")
             or "\\" in name
+            or any(ord(c) < 32 for c in name)
             or any(part in ("", ".", "..") for part in parts)
+            or any(len(part.encode("utf-8", "surrogatepass")) > 255 for part in parts)
             or len(parts) > _PACK_DEPTH
             or parts[-1] in _LOCKS
+            or name in folders  # both a file and the folder of another
         ):
             raise RunFolderError(
-                f"Refusing to unpack {name!r} into {str(path)!r}: not a plain file "
-                "name inside the run folder."
+                f"Refusing to unpack {name[:80]!r} into {str(path)!r}: not a plain "
+                "file name inside the run folder."
             )
     for name, data in files.items():
-        target = path.joinpath(*name.split("/"))
-        target.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(target, data)
+        *folder_parts, _ = name.split("/")
+        try:
+            for depth in range(1, len(folder_parts) + 1):  # never through a link
+                make_folder(path.joinpath(*folder_parts[:depth]))
+            atomic_write_bytes(path.joinpath(*name.split("/")), data)
+        except SymlinkedFolderError as error:
+            raise RunFolderError(str(error)) from None
+        except OSError as error:
+            raise RunFolderError(
+                f"Cannot unpack {name!r} into {str(path)!r}: {error.strerror or error}."
+            ) from None
 
 
 _CHECKPOINT = re.compile(RunLayout.CHECKPOINT_REGEX)

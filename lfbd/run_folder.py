@@ -151,6 +151,7 @@ class RunFolder:
                 "True) empties only a real folder, never where a link points."
             )
         created = _make_folder(path)
+        lock_was_there = RunLayout(path).lock.exists()
         folder = cls._acquire(path)
         folder._created = created
         try:
@@ -170,7 +171,12 @@ class RunFolder:
                 RunLayout(path).marker, json.dumps({"lfbd_version": _version()}) + "\n"
             )
         except BaseException:
+            if not lock_was_there:  # a refused folder is left as it was found
+                folder.layout.lock.unlink(missing_ok=True)
             folder.release()
+            if created:
+                with contextlib.suppress(OSError):
+                    path.rmdir()
             raise
         return folder
 

@@ -349,14 +349,19 @@ def resolve_and_execute(
     planned: PlannedRun,
     overrides: list[str],
     allow_import_targets: bool = False,
+    callbacks: Sequence[Any] = (),
 ) -> dict[str, Any]:
     """Resolves and runs one (cell, seed) in this process; returns its row (what the
-    serial and process-pool executors run)."""
+    serial and process-pool executors run). ``callbacks`` are added to the run."""
     config = resolve(sweep, planned, overrides, allow_import_targets)
     if isinstance(config, dict):
         return config
     return execute(
-        config, planned, planned.path, allow_import_targets=allow_import_targets
+        config,
+        planned,
+        planned.path,
+        allow_import_targets=allow_import_targets,
+        callbacks=callbacks,
     )
 
 

@@ -288,3 +288,57 @@ def test_a_long_sweep_label_still_makes_a_folder(tmp_path):
     first, second = plan(load_sweep(sweep), out=tmp_path / "out")
     assert first.path.parent.name != second.path.parent.name
     assert all(len(run.path.parent.name) <= 200 for run in (first, second))
+
+
+def test_a_foreign_newest_checkpoint_falls_back_to_your_own(tmp_path, capsys):
+    from lfbd.checkpoints import list_checkpoints
+
+    out = tmp_path / "run"
+    keep = ["checkpoint.every_iterations=1", "checkpoint.keep_after_completion=true"]
+    lfbd.run("planning-lower", overrides=[*SMALL, *keep], out=out, progress=False)
+    (out / "summary.json").unlink()  # as if stopped after its last checkpoint
+    newest, _older, *_ = list_checkpoints(out / "checkpoints")
+    line, _, payload = newest.read_bytes().partition(b"\n")
+    *head, signature = line.split(b" ")
+    forged = (b"0" if signature[:1] != b"0" else b"1") + signature[1:]
+    newest.write_bytes(b" ".join([*head, forged]) + b"\n" + payload)
+    assert main(["run", "--resume", str(out), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert f"{newest} is not signed with your key" in err
+    assert "trying the previous checkpoint" in err
+    assert lfbd.load_run(out).summary["completed"] is True
+
+
+def test_a_refused_overwrite_leaves_the_folder_as_it_was(tmp_path, capsys):
+    folder = tmp_path / "theirs"
+    (folder / "checkpoints").mkdir(parents=True)
+    (folder / "config.yaml").write_text("not lfbd's\n")
+    (folder / "thesis.tex").write_text("precious\n")
+    before = sorted(p.name for p in folder.iterdir())
+    args = ["run", "planning-lower", "--out", str(folder), "--overwrite"]
+    refused([*args, "--no-progress"], capsys, "did not write")
+    assert sorted(p.name for p in folder.iterdir()) == before  # no .lfbd.lock
+
+
+@pytest.mark.parametrize(
+    ("files", "needle"),
+    [
+        ({"a\x00b": b""}, "not a plain file name"),
+        ({"n" * 300: b""}, "not a plain file name"),
+        ({"a": b"", "a/b": b""}, "not a plain file name"),
+        ({"search": b""}, "Cannot unpack 'search'"),  # a folder there already
+        ({"linked/x": b""}, "symbolic link"),
+    ],
+    ids=["NUL", "long name", "file and folder", "onto a folder", "through a link"],
+)
+def test_unpacking_a_run_folder_refuses_in_one_sentence(tmp_path, files, needle):
+    from lfbd.cluster_snapshots import unpack_run_folder
+    from lfbd.run_folder import RunFolderError
+
+    folder = tmp_path / "run"
+    (folder / "search").mkdir(parents=True)
+    (tmp_path / "elsewhere").mkdir()
+    (folder / "linked").symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(RunFolderError, match=needle):
+        unpack_run_folder(files, folder)
+    assert not any((tmp_path / "elsewhere").iterdir())
