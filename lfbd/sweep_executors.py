@@ -132,15 +132,17 @@ class ProcessPool:
         return rows
 
 
-#: The stop event of this worker process (set by its driver on Ctrl-C or SIGTERM).
+#: The stop event of this worker process (set by its driver on Ctrl-C or SIGTERM),
+#: and its driver's process id.
 _STOP: Any = None
+_DRIVER: int | None = None
 
 
 def _start_worker(threads: int, stop: Any, driver: int) -> None:
     """Initialises a pool worker: its stop event, death with its driver, its share
     of the threads."""
-    global _STOP
-    _STOP = stop
+    global _STOP, _DRIVER
+    _STOP, _DRIVER = stop, driver
     # Ctrl-C reaches the whole process group: a run in flight handles it (its own
     # handler, as in `lfbd run`); an idle worker waits for its driver's word.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -173,9 +175,15 @@ def _run_in_worker(
     if _STOP is not None and _STOP.is_set():
         return None
     callbacks = [StopWhenSet(_STOP)] if _STOP is not None else []
-    return resolve_and_execute(
-        sweep, planned, overrides, allow_import_targets, callbacks=callbacks
-    )
+    try:
+        return resolve_and_execute(
+            sweep, planned, overrides, allow_import_targets, callbacks=callbacks
+        )
+    finally:
+        if _DRIVER is not None and os.getppid() != _DRIVER:
+            # The driver died (its SIGTERM stopped this run at a checkpoint): no
+            # one will read the result or send more work.
+            os._exit(1)
 
 
 def _finished(future: Future) -> bool:
