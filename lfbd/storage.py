@@ -16,6 +16,8 @@ Plain numpy reads it: ``np.load(path)["field/objective"]``,
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +26,17 @@ from ribs.archives import ArchiveBase
 
 from lfbd import plugins
 from lfbd.atomic import atomic_path
+from lfbd.errors import LfbdError
 from lfbd.measure_space import MeasureSpace
-from lfbd.safe_read import check_npz, parse_json
+from lfbd.safe_read import UnsafeFileError, check_npz, parse_json
 
-__all__ = ["FORMAT_VERSION", "load_archive", "read_header", "save_archive"]
+__all__ = [
+    "FORMAT_VERSION",
+    "ArchiveFileError",
+    "load_archive",
+    "read_header",
+    "save_archive",
+]
 
 FORMAT_VERSION = 1
 
@@ -89,79 +98,155 @@ def save_archive(
         np.savez_compressed(handle, **arrays)
 
 
+class ArchiveFileError(LfbdError, ValueError):
+    """A file is not a readable lfbd archive; the message names it and what is
+    wrong."""
+
+
+def _arrays(path: str | Path) -> dict[str, np.ndarray]:
+    """Every member of the archive file ``path`` (``allow_pickle=False``)."""
+    try:
+        check_npz(path)
+        with np.load(path, allow_pickle=False) as npz:
+            return {key: npz[key] for key in npz.files}
+    except UnsafeFileError as error:
+        raise ArchiveFileError(str(error)) from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as error:
+        raise ArchiveFileError(
+            f"{str(path)!r} is damaged ({type(error).__name__}: {error})."
+        ) from None
+
+
 def read_header(path: str | Path) -> dict[str, Any]:
     """The JSON header of an archive file.
 
     Raises:
-        ValueError: The file is not an lfbd archive or has an unknown format version.
+        ArchiveFileError: The file is not an lfbd archive or has an unknown format
+            version.
     """
-    check_npz(path)
-    with np.load(path, allow_pickle=False) as npz:
-        if "header" not in npz:
-            raise ValueError(f"{str(path)!r} is not an lfbd archive (no header).")
-        header = parse_json(str(npz["header"]), path)
+    return _header(path, _arrays(path))
+
+
+def _header(path: str | Path, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    raw = arrays.get("header")
+    if raw is None or raw.dtype.kind != "U" or raw.ndim != 0:
+        raise ArchiveFileError(f"{str(path)!r} is not an lfbd archive (no header).")
+    try:
+        header = parse_json(str(raw), path)
+    except UnsafeFileError as error:
+        raise ArchiveFileError(str(error)) from None
     if not isinstance(header, dict):
-        raise ValueError(
+        raise ArchiveFileError(
             f"{str(path)!r} is not an lfbd archive (its header is no mapping)."
         )
     if header.get("format_version") != FORMAT_VERSION:
-        raise ValueError(
+        raise ArchiveFileError(
             f"{str(path)!r} has archive format version "
             f"{header.get('format_version')!r}; this lfbd reads {FORMAT_VERSION}."
         )
     return header
 
 
+#: The fields every archive file holds, one row per elite.
+_FIELDS = ("solution", "objective", "measures", "index")
+
+
 def load_archive(path: str | Path) -> ArchiveBase:
     """Rebuilds the archive saved at ``path`` with the same cells and elites.
 
     The header's ``archive_type`` must be a registered archive name: a file never
-    makes lfbd import or call anything else.
+    makes lfbd import or call anything else. The header's other entries and the
+    fields' shapes are checked before anything is built.
+
+    Raises:
+        ArchiveFileError: The file is damaged, names an unregistered archive, or
+            its header or fields do not describe one archive; the message names the
+            file.
     """
-    header = read_header(path)
+    arrays = _arrays(path)
+    header = _header(path, arrays)
     archive_type = header.get("archive_type")
     if not isinstance(archive_type, str) or archive_type not in plugins.available(
         "archives"
     ):
         # Never an import target from a file: a header could name any callable.
-        raise ValueError(
+        raise ArchiveFileError(
             f"{str(path)!r} names archive type {archive_type!r}, which is not a "
             "registered archive."
         )
     factory = plugins.load("archives", archive_type)
     kwargs = header.get("archive_kwargs")
     if not isinstance(kwargs, dict):
-        raise ValueError(f"{str(path)!r}: its header's archive_kwargs are no mapping.")
+        raise ArchiveFileError(
+            f"{str(path)!r}: its header's archive_kwargs are no mapping."
+        )
     # The checks of a config section (the factories' memory guards hold whatever
     # the kwargs say).
     where = f"{path} archive_kwargs"
     plugins.check_kwargs("archives", archive_type, factory, kwargs, where=where)
     kwargs = dict(kwargs)
     accepted, _, _ = plugins.plugin_parameters(factory)
-    with np.load(path, allow_pickle=False) as npz:
-        fields = {
-            key.removeprefix("field/"): npz[key]
-            for key in npz.files
-            if key.startswith("field/")
+    fields = {
+        key.removeprefix("field/"): value
+        for key, value in arrays.items()
+        if key.startswith("field/")
+    }
+    if "centroids" in arrays:
+        kwargs["centroids"] = arrays["centroids"]
+    elif "centroids" in accepted:  # never the k-means of a header's samples
+        raise ArchiveFileError(
+            f"{str(path)!r} holds a {archive_type!r} archive without its centroids."
+        )
+    try:
+        extra_fields = {
+            str(name): (tuple(int(n) for n in shape), np.dtype(str(dtype)))
+            for name, (shape, dtype) in dict(header["extra_fields"]).items()
         }
-        if "centroids" in npz.files:
-            kwargs["centroids"] = npz["centroids"]
-        elif "centroids" in accepted:  # never the k-means of a header's samples
-            raise ValueError(
-                f"{str(path)!r} holds a {archive_type!r} archive without its centroids."
-            )
-    archive = factory(
-        solution_dim=header["solution_dim"],
-        measure_space=_measure_space_from_json(header["measure_space"]),
-        extra_fields={
-            name: (tuple(shape), np.dtype(dtype))
-            for name, (shape, dtype) in header["extra_fields"].items()
-        },
-        qd_score_offset=header["qd_score_offset"],
-        seed=None,
-        **kwargs,
-    )
-    order = np.argsort(fields.pop("index"), kind="stable")
-    if len(order):
-        archive.add(**{name: arr[order] for name, arr in fields.items()})
+        measure_space = _measure_space_from_json(header["measure_space"])
+        solution_dim = int(header["solution_dim"])
+        offset = float(header["qd_score_offset"])
+    except (KeyError, TypeError, ValueError) as error:
+        raise ArchiveFileError(
+            f"{str(path)!r}: its header is damaged ({type(error).__name__}: {error})."
+        ) from None
+    _check_fields(path, fields, [*_FIELDS, *extra_fields])
+    try:
+        archive = factory(
+            solution_dim=solution_dim,
+            measure_space=measure_space,
+            extra_fields=extra_fields,
+            qd_score_offset=offset,
+            seed=None,
+            **kwargs,
+        )
+        order = np.argsort(fields.pop("index"), kind="stable")
+        if len(order):
+            archive.add(**{name: arr[order] for name, arr in fields.items()})
+    except (TypeError, ValueError, IndexError) as error:
+        raise ArchiveFileError(
+            f"{str(path)!r} does not hold one archive's elites "
+            f"({type(error).__name__}: {error})."
+        ) from None
     return archive
+
+
+def _check_fields(
+    path: str | Path, fields: dict[str, np.ndarray], names: list[str]
+) -> None:
+    """Every field ``names`` lists is there, numeric, with one row per elite."""
+    missing = [name for name in names if name not in fields]
+    if missing:
+        raise ArchiveFileError(f"{str(path)!r} has no field {missing[0]!r}.")
+    rows = {name: len(fields[name]) if fields[name].ndim else -1 for name in fields}
+    if len(set(rows.values())) != 1 or -1 in rows.values():
+        raise ArchiveFileError(
+            f"{str(path)!r}: its fields have different numbers of rows ({rows})."
+        )
+    for name, value in fields.items():
+        if value.dtype.kind not in "biuf":
+            raise ArchiveFileError(
+                f"{str(path)!r}: field {name!r} is {value.dtype}, not numeric."
+            )
+    index = fields["index"]
+    if index.ndim != 1 or index.dtype.kind not in "iu":
+        raise ArchiveFileError(f"{str(path)!r}: field 'index' is no list of cells.")
