@@ -37,7 +37,7 @@ import numpy as np
 from lfbd.atomic import atomic_path, make_folder
 from lfbd.errors import LfbdError, MissingExtraError
 from lfbd.results import Run, resimulate
-from lfbd.safe_read import UnsafeFileError, check_npz, parse_json
+from lfbd.safe_read import UnsafeFileError, parse_json, read_npz
 from lfbd.trajectories import TrajectoryBatch
 
 __all__ = [
@@ -135,18 +135,10 @@ def load_dataset(path: str | Path) -> tuple[TrajectoryBatch, dict[str, Any]]:
         DatasetFileError: ``path`` is not a readable lfbd archive dataset; the
             message names it and what is wrong.
     """
-    import zipfile
-
     try:
-        check_npz(path)
-        with np.load(path, allow_pickle=False) as npz:
-            arrays = {key: npz[key] for key in npz.files}
+        arrays = read_npz(path)
     except UnsafeFileError as error:
         raise DatasetFileError(str(error)) from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
-        raise DatasetFileError(
-            f"{str(path)!r} is not a readable .npz file ({type(error).__name__})."
-        ) from None
     header = _dataset_header(path, arrays.pop("header", None))
     trajectories = _dataset_trajectories(path, arrays)
     for name in _PER_TRAJECTORY:

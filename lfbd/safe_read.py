@@ -27,6 +27,7 @@ __all__ = [
     "check_regular_file",
     "parse_json",
     "read_json",
+    "read_npz",
     "read_text",
 ]
 
@@ -177,3 +178,25 @@ def read_json(path: str | Path, limit: int = MAX_TEXT_BYTES) -> Any:
             or nested too deeply; the message names ``path``.
     """
     return parse_json(read_text(path, limit), path)
+
+
+def read_npz(path: str | Path) -> dict[str, Any]:
+    """Every array of the ``.npz`` file ``path`` (`check_npz()` first, then
+    ``allow_pickle=False``).
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        UnsafeFileError: `check_npz()` refuses it, or numpy cannot read it: a
+            stranger's bytes can make numpy's zip, deflate and header parsers raise
+            almost anything, and each is the same answer, a damaged file.
+    """
+    import numpy as np
+
+    check_npz(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return {key: npz[key] for key in npz.files}
+    except Exception as error:
+        raise UnsafeFileError(
+            path, f"is damaged or not a plain .npz file ({type(error).__name__})"
+        ) from None

@@ -16,8 +16,6 @@ Plain numpy reads it: ``np.load(path)["field/objective"]``,
 from __future__ import annotations
 
 import json
-import zipfile
-import zlib
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +26,7 @@ from lfbd import plugins
 from lfbd.atomic import atomic_path
 from lfbd.errors import LfbdError
 from lfbd.measure_space import MeasureSpace
-from lfbd.safe_read import UnsafeFileError, check_npz, parse_json
+from lfbd.safe_read import UnsafeFileError, parse_json, read_npz
 
 __all__ = [
     "FORMAT_VERSION",
@@ -106,15 +104,9 @@ class ArchiveFileError(LfbdError, ValueError):
 def _arrays(path: str | Path) -> dict[str, np.ndarray]:
     """Every member of the archive file ``path`` (``allow_pickle=False``)."""
     try:
-        check_npz(path)
-        with np.load(path, allow_pickle=False) as npz:
-            return {key: npz[key] for key in npz.files}
+        return read_npz(path)
     except UnsafeFileError as error:
         raise ArchiveFileError(str(error)) from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as error:
-        raise ArchiveFileError(
-            f"{str(path)!r} is damaged ({type(error).__name__}: {error})."
-        ) from None
 
 
 def read_header(path: str | Path) -> dict[str, Any]:

@@ -120,7 +120,7 @@ def _array_mutation(array: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     if kind == 4:
         return array.astype(np.float32 if array.dtype.kind != "f" else np.int64)
     if kind == 5 and array.dtype.kind in "iu" and array.size:
-        out = array.copy()
+        out = array.astype(np.int64)
         out.flat[int(rng.integers(array.size))] = [-1, 2**40, 0][int(rng.integers(3))]
         return out
     return np.array("not an array of numbers")

@@ -342,3 +342,21 @@ def test_unpacking_a_run_folder_refuses_in_one_sentence(tmp_path, files, needle)
     with pytest.raises(RunFolderError, match=needle):
         unpack_run_folder(files, folder)
     assert not any((tmp_path / "elsewhere").iterdir())
+
+
+def test_an_id_needing_a_missing_extra_is_one_sentence(capsys):
+    pytest.importorskip("gymnasium")
+    if __import__("importlib").util.find_spec("mujoco") is not None:
+        pytest.skip("mujoco is installed here")
+    refused(
+        [
+            "run",
+            "planning-multimodal",
+            "--set",
+            "environment={name: gymnasium, id: Reacher-v5}",
+            "--no-progress",
+        ],
+        capsys,
+        "'Reacher-v5': gymnasium cannot make it",
+        "MuJoCo is not installed",
+    )

@@ -331,6 +331,22 @@ class GMMEncoderBase(Encoder):
                     f"The saved {name} has shape {value.shape}, expected {shape} of "
                     "finite values."
                 )
+        weights = np.asarray(arrays["gmm.weights_"], dtype=np.float64)
+        if np.any(weights <= 0) or not np.isclose(weights.sum(), 1.0):
+            raise ValueError(
+                "The saved gmm.weights_ are not positive weights that sum to 1."
+            )
+        cholesky = _as_full(
+            np.asarray(arrays["gmm.precisions_cholesky_"], dtype=np.float64),
+            self.covariance_type,
+            k,
+            d,
+        )
+        if np.any(np.diagonal(cholesky, axis1=1, axis2=2) <= 0):
+            raise ValueError(
+                "The saved gmm.precisions_cholesky_ has a diagonal entry that is not "
+                "positive (no Cholesky factor of a precision)."
+            )
         gmm = self._mixture(k)
         for name in self._MIXTURE_ARRAYS:
             setattr(gmm, name, np.asarray(arrays[f"gmm.{name}"], dtype=np.float64))
