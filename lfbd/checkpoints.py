@@ -90,7 +90,7 @@ def _key() -> bytes:
         CheckpointError: The key cannot be made or is unsafe; the message says why.
     """
     path = key_path()
-    what = f"The checkpoint-signing key {str(path)!r}"
+    what = f"The key that signs checkpoints ({str(path)!r})"
     try:
         path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)

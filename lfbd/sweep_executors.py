@@ -95,6 +95,7 @@ class ProcessPool:
         stop = context.Event()
         threads = max(1, (os.cpu_count() or 1) // self.parallel)
         rows: dict[int, dict[str, Any]] = {}
+        workers: list[Any] = []
         pool = ProcessPoolExecutor(
             self.parallel,
             mp_context=context,
@@ -113,6 +114,8 @@ class ProcessPool:
                     )
                     for i, planned in job.runs
                 }
+                # The workers, spawned by the submits (shutdown() forgets them).
+                workers = list((getattr(pool, "_processes", None) or {}).values())
                 while pending and not signals.requested:
                     wait(pending.values(), timeout=0.2, return_when=FIRST_COMPLETED)
                     for i in [i for i, f in pending.items() if f.done()]:
@@ -128,7 +131,7 @@ class ProcessPool:
                     raise interrupted_sweep(job, finished, signals.signum or 2)
             pool.shutdown(wait=True)
         finally:
-            _end_workers(pool)
+            _end_workers(pool, workers)
         return rows
 
 
@@ -188,12 +191,18 @@ def _run_in_worker(
 
 def _finished(future: Future) -> bool:
     """Whether a run that was in flight when the sweep stopped finished anyway."""
-    return future.exception() is None and future.result() is not None
+    return (
+        not future.cancelled()
+        and future.exception() is None
+        and future.result() is not None
+    )
 
 
-def _end_workers(pool: ProcessPoolExecutor, timeout: float = 10.0) -> None:
-    """Shuts ``pool`` down; workers still alive are terminated, then killed."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
+def _end_workers(
+    pool: ProcessPoolExecutor, processes: list[Any], timeout: float = 10.0
+) -> None:
+    """Shuts ``pool`` down; its worker ``processes`` still alive are terminated,
+    then killed."""
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         if process.is_alive():

@@ -219,7 +219,7 @@ def test_an_unusable_signing_key_stops_the_run_before_its_search(
     monkeypatch.setenv("LFBD_CONFIG_DIR", str(folder))
     out = tmp_path / "run"
     args = ["run", "planning-lower", "--out", str(out), "--no-progress"]
-    refused(args, capsys, "checkpoint-signing key", needle)
+    refused(args, capsys, "key that signs checkpoints", needle)
     assert not out.exists()  # refused before anything was computed
 
 
