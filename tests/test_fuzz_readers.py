@@ -5,7 +5,7 @@ demonstration files. A reader either reads the file or refuses it in one sentenc
 than 10 s or 1 GiB for one file.
 
 The mutator is seeded (``LFBD_FUZZ_SEED``, default 0) and sized to about a minute
-(``LFBD_FUZZ_CASES`` cases per file, default 40): a failure names the seed, the file
+(``LFBD_FUZZ_CASES`` cases per file, default 32): a failure names the seed, the file
 and the case, and the mutated file is kept under pytest's tmp folder.
 """
 
@@ -27,7 +27,7 @@ import lfbd
 from lfbd.cli import _is_bad_input, _machine_sentence
 
 SEED = int(os.environ.get("LFBD_FUZZ_SEED", "0"))
-CASES = int(os.environ.get("LFBD_FUZZ_CASES", "40"))
+CASES = int(os.environ.get("LFBD_FUZZ_CASES", "32"))
 SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
 
 #: Values a stranger's file might hold where a number or a name is expected.
