@@ -24,6 +24,20 @@ def checkpoint_key_folder(tmp_path_factory):
         os.environ["LFBD_CONFIG_DIR"] = previous
 
 
+@pytest.fixture(scope="session", autouse=True)
+def centroid_cache_folder(tmp_path_factory):
+    """Cached CVT centroids of the tests live in a temporary folder, never in the
+    user's ``~/.cache``."""
+    folder = tmp_path_factory.mktemp("lfbd-cache")
+    previous = os.environ.get("LFBD_CACHE_DIR")
+    os.environ["LFBD_CACHE_DIR"] = str(folder)
+    yield folder
+    if previous is None:
+        os.environ.pop("LFBD_CACHE_DIR", None)
+    else:
+        os.environ["LFBD_CACHE_DIR"] = previous
+
+
 @pytest.fixture(scope="session")
 def ray_session():
     """A local Ray with 2 CPUs, shut down when the session ends.

@@ -15,6 +15,7 @@ import numpy as np
 from ribs.archives import CVTArchive, GridArchive
 from ribs.typing import FieldDesc
 
+from lfbd.archives._centroid_cache import cached_centroids
 from lfbd.archives._hashed_archive import HashedArchive
 from lfbd.measure_space import MeasureSpace
 from lfbd.memory import available_memory
@@ -149,14 +150,18 @@ def cvt(
 
     Args:
         centroids: Number of centroids (drawn by k-means on ``samples`` uniform
-            points), or a ``(n, measure_dim)`` array of centroids.
+            points), or a ``(n, measure_dim)`` array of centroids. With a seed, the
+            k-means runs once per machine: its centroids are cached
+            (`lfbd.archives._centroid_cache`), bit-identical to a fresh run's.
         samples: Uniform samples for the k-means.
     """
-    chosen: int | np.ndarray = (
-        centroids
-        if isinstance(centroids, int)
-        else np.asarray(centroids, dtype=np.float64)
-    )
+    chosen: int | np.ndarray
+    if not isinstance(centroids, int):
+        chosen = np.asarray(centroids, dtype=np.float64)
+    elif seed is None:  # fresh random centroids each time: nothing to share
+        chosen = centroids
+    else:
+        chosen = cached_centroids(centroids, measure_space.ranges, samples, seed)
     return CVTArchive(
         solution_dim=solution_dim,
         centroids=chosen,
