@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
-import os
 import re
-import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -42,6 +40,7 @@ from lfbd.config_tree import (
 from lfbd.layout import RunLayout
 from lfbd.overrides import OverrideError, apply_overrides, as_overrides
 from lfbd.run_folder import is_finished, read_summary
+from lfbd.threads import limit_threads
 
 __all__ = [
     "DEFAULT_METRICS",
@@ -384,22 +383,6 @@ def finished_row(planned: PlannedRun) -> dict[str, Any]:
         "status": "done",
         "error": "",
     }
-
-
-def limit_threads(threads: int) -> None:
-    """Caps a sweep worker's numba and BLAS/OpenMP threads, so that ``parallel``
-    processes share the cores instead of each using all of them."""
-    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-        os.environ[name] = str(threads)
-    if "numba" not in sys.modules:
-        # Once numba is imported, its pool size is fixed: changing the variable
-        # then makes its next compilation fail; set_num_threads below suffices.
-        os.environ["NUMBA_NUM_THREADS"] = str(threads)
-    import numba
-    from threadpoolctl import threadpool_limits
-
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
-    threadpool_limits(threads)
 
 
 def log_row(

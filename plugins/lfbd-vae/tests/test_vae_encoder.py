@@ -204,3 +204,28 @@ def test_highway_episodes_of_different_lengths_are_encoded():
     codes, likelihood = encoder.encode_and_score(rollouts.states)
     assert codes.shape == (12, 6) and np.all(np.isfinite(likelihood))
     assert np.median(encoder.log_likelihood(demos)) > np.median(likelihood)
+
+
+SHARED = """
+import numpy as np, torch
+from lfbd_vae import VAEEncoder
+rng = np.random.default_rng(0)
+demos = [np.cumsum(rng.normal(size=(30, 2)), axis=0) for _ in range(4)]
+encoder = VAEEncoder(latent_dim=2, n_points=10, iterations=5).fit(demos)
+print(torch.get_num_threads())
+"""
+
+
+def test_the_vae_keeps_torch_to_the_process_share_of_the_cores():
+    """A sweep worker or Ray actor says its share in LFBD_CPU_SHARE; torch, which
+    would start one thread per core, keeps to it."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "LFBD_CPU_SHARE": "1"}
+    done = subprocess.run(
+        [sys.executable, "-c", SHARED], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split()[-1] == "1"

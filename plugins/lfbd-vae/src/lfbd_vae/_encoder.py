@@ -13,7 +13,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders import Encoder, MeasureSpace
 from lfbd.trajectories import check_trajectories, resample
-from lfbd_vae._model import VAE
+from lfbd_vae._model import VAE, share_threads
 
 __all__ = ["VAEEncoder"]
 
@@ -134,6 +134,7 @@ class VAEEncoder(Encoder):
 
     def fit(self, demos) -> VAEEncoder:
         """Trains the VAE on the ``n`` demonstrations; returns ``self``."""
+        share_threads()
         batch = check_trajectories(demos, what="demonstrations")
         if len(batch) == 0:
             raise ValueError("demonstrations: at least one trajectory is needed.")
@@ -228,6 +229,7 @@ class VAEEncoder(Encoder):
         """Yields ``(rows, mu, elbo)`` per fixed-size forward pass."""
         x = self._flatten(points)
         padded = np.zeros((CHUNK, x.shape[1]), dtype=np.float32)
+        share_threads()
         with torch.inference_mode():
             for begin in range(0, len(x), CHUNK):
                 rows = x[begin : begin + CHUNK]

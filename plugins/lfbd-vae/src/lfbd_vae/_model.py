@@ -10,7 +10,19 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["VAE", "mlp"]
+from lfbd.threads import cpu_share
+
+__all__ = ["VAE", "mlp", "share_threads"]
+
+
+def share_threads() -> None:
+    """Keeps torch's intra-op threads to this process's share of the cores
+    ([`lfbd.threads.cpu_share`][lfbd.threads.cpu_share]): a sweep worker or a Ray
+    actor has fewer than the machine, and threads beyond the share spin against the
+    processes beside it."""
+    share = cpu_share()
+    if torch.get_num_threads() != share:
+        torch.set_num_threads(share)
 
 
 def mlp(

@@ -40,7 +40,7 @@ from lfbd.envs import Environment
 from lfbd.results import Run
 from lfbd.trajectories import TrajectoryBatch, resample
 from lfbd_vae._encoder import VAEEncoder
-from lfbd_vae._model import mlp
+from lfbd_vae._model import mlp, share_threads
 
 __all__ = ["N_POINTS", "gan_baseline", "gmr_baseline", "vae_generator"]
 
@@ -206,6 +206,7 @@ def gan_baseline(
         the archive's own; one row per ``every`` steps (step, valid share, share
         per mode, losses); the last ``(samples, 50, d)`` samples.
     """
+    share_threads()
     env = run.environment
     points = resample(trajectories, N_POINTS)
     n, length, dim = points.shape
