@@ -49,14 +49,13 @@ def cpu_share() -> int:
 def limit_threads(threads: int) -> None:
     """Caps this process's thread pools at ``threads``: numba's, BLAS/OpenMP's
     (through threadpoolctl), torch's when it is loaded, and any a plugin starts from
-    [`cpu_share()`][lfbd.threads.cpu_share]; OpenMP threads wait passively instead of
-    spinning. What a sweep worker or a Ray actor calls first, so that processes side
-    by side share the cores instead of each using all of them."""
+    [`cpu_share()`][lfbd.threads.cpu_share]. What a sweep worker or a Ray actor calls
+    first, so that processes side by side share the cores instead of each using all
+    of them."""
     threads = max(1, int(threads))
     os.environ[SHARE_VARIABLE] = str(threads)
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[name] = str(threads)
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # read when OpenMP starts
     if "numba" not in sys.modules:
         # Once numba is imported, its pool size is fixed: changing the variable
         # then makes its next compilation fail; set_num_threads below suffices.
