@@ -28,6 +28,7 @@ at every step). Load it with ``MINARI_DATASETS_PATH=RUN/export/minari`` and
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,7 @@ import numpy as np
 from lfbd.atomic import atomic_path, make_folder
 from lfbd.errors import LfbdError, MissingExtraError
 from lfbd.results import Run, resimulate
-from lfbd.safe_read import UnsafeFileError, parse_json, read_npz
+from lfbd.safe_read import UnsafeFileError, json_member, read_npz
 from lfbd.trajectories import TrajectoryBatch
 
 __all__ = [
@@ -66,8 +67,6 @@ def archive_digest(run: Run) -> str:
     """A SHA-256 of the run's archive contents (cells, solutions, objectives,
     measures): a dataset whose header holds another digest was exported from
     another archive."""
-    import hashlib
-
     data = run.archive.data()
     order = np.argsort(data["index"], kind="stable")
     digest = hashlib.sha256()
@@ -139,7 +138,8 @@ def load_dataset(path: str | Path) -> tuple[TrajectoryBatch, dict[str, Any]]:
         arrays = read_npz(path)
     except UnsafeFileError as error:
         raise DatasetFileError(str(error)) from None
-    header = _dataset_header(path, arrays.pop("header", None))
+    header = _dataset_header(path, arrays)
+    arrays.pop("header")
     trajectories = _dataset_trajectories(path, arrays)
     for name in _PER_TRAJECTORY:
         if name in arrays and len(np.atleast_1d(arrays[name])) != len(trajectories):
@@ -164,11 +164,9 @@ def dataset_is_current(path: str | Path, run: Run, *, valid_only: bool) -> bool:
     )
 
 
-def _dataset_header(path: str | Path, raw: np.ndarray | None) -> dict[str, Any]:
-    if raw is None or raw.dtype.kind != "U" or raw.ndim != 0:
-        raise DatasetFileError(f"{str(path)!r} is not an lfbd archive dataset.")
+def _dataset_header(path: str | Path, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
     try:
-        header = parse_json(str(raw), path)
+        header = json_member(arrays, "header", path)
     except UnsafeFileError as error:
         raise DatasetFileError(str(error)) from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:

@@ -22,9 +22,12 @@ from lfbd.memory import available_memory
 __all__ = [
     "MAX_JSON_DEPTH",
     "MAX_TEXT_BYTES",
+    "TreeCycleError",
     "UnsafeFileError",
     "check_npz",
     "check_regular_file",
+    "json_member",
+    "measure_tree",
     "parse_json",
     "read_json",
     "read_npz",
@@ -127,18 +130,53 @@ def check_npz(path: str | Path) -> None:
         )
 
 
-def _depth(value: Any) -> int:
-    """Nesting depth of parsed JSON (a scalar is 0), walked without recursion."""
-    deepest, stack = 0, [(value, 0)]
+class TreeCycleError(ValueError):
+    """A parsed tree holds itself (a YAML alias inside its own anchor)."""
+
+
+def measure_tree(value: Any) -> tuple[int, int]:
+    """Nodes and nesting depth of parsed JSON or YAML (dicts, lists, scalars; a
+    scalar is one node of depth 0), a shared sub-tree counted once per use.
+
+    Each distinct container is measured once (memoised by identity) and without
+    recursion, so a YAML document of 10^9 expanded nodes, or a chain of aliases
+    nested thousands deep, is measured in time linear in its text.
+
+    Raises:
+        TreeCycleError: A container holds itself.
+    """
+    if not isinstance(value, dict | list):
+        return 1, 0
+    sizes: dict[int, tuple[int, int]] = {}
+    on_path: set[int] = set()  # the containers whose children are being measured
+
+    def children(node: Any) -> list[Any]:
+        items = [*node.keys(), *node.values()] if isinstance(node, dict) else node
+        return [child for child in items if isinstance(child, dict | list)]
+
+    stack: list[tuple[Any, bool]] = [(value, False)]
     while stack:
-        node, level = stack.pop()
-        if isinstance(node, dict):
-            node = list(node.values())
-        if isinstance(node, list):
-            deepest = max(deepest, level + 1)
-            if level + 1 <= MAX_JSON_DEPTH:
-                stack.extend((child, level + 1) for child in node)
-    return deepest
+        node, measured_children = stack.pop()
+        key = id(node)
+        if measured_children:
+            on_path.discard(key)
+            inner = [sizes[id(child)] for child in children(node)]
+            scalars = len(node) * (2 if isinstance(node, dict) else 1) - len(inner)
+            sizes[key] = (
+                1 + scalars + sum(size for size, _ in inner),
+                1 + max((depth for _, depth in inner), default=0),
+            )
+            continue
+        if key in sizes:
+            continue
+        on_path.add(key)
+        stack.append((node, True))
+        for child in children(node):
+            if id(child) in on_path:
+                raise TreeCycleError
+            if id(child) not in sizes:
+                stack.append((child, False))
+    return sizes[id(value)]
 
 
 def parse_json(text: str, source: str | Path) -> Any:
@@ -160,7 +198,7 @@ def parse_json(text: str, source: str | Path) -> Any:
             f"{error.colno})",
         ) from None
     else:
-        too_deep = _depth(value) > MAX_JSON_DEPTH
+        too_deep = measure_tree(value)[1] > MAX_JSON_DEPTH
     if too_deep:
         raise UnsafeFileError(
             source,
@@ -200,3 +238,16 @@ def read_npz(path: str | Path) -> dict[str, Any]:
         raise UnsafeFileError(
             path, f"is damaged or not a plain .npz file ({type(error).__name__})"
         ) from None
+
+
+def json_member(arrays: dict[str, Any], key: str, path: str | Path) -> Any:
+    """The parsed JSON held as the 0-d string array ``arrays[key]`` of the ``.npz``
+    file ``path`` (an lfbd header), or None when there is no such string.
+
+    Raises:
+        UnsafeFileError: The string is not valid JSON or nests too deeply.
+    """
+    raw = arrays.get(key)
+    if raw is None or raw.dtype.kind != "U" or raw.ndim != 0:
+        return None
+    return parse_json(str(raw), path)

@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 
 from lfbd.errors import LfbdError
+from lfbd.safe_read import TreeCycleError, measure_tree
 
 __all__ = ["MAX_DEPTH", "MAX_NODES", "UnsafeYAMLError", "load"]
 
@@ -70,57 +71,6 @@ _LimitedLoader.add_implicit_resolver(
     ),
     list("-+0123456789."),
 )
-
-
-class _Cycle(Exception):
-    pass
-
-
-def _expanded_size(value: Any) -> tuple[int, int]:
-    """Nodes and nesting depth of ``value`` with shared sub-trees counted once per
-    use (what a copy or a walk of it meets).
-
-    Each distinct container is measured once (memoised by identity), without
-    recursion, so a document of 10^9 expanded nodes, or a chain of aliases nested
-    thousands deep, is measured in time linear in its text.
-
-    Raises:
-        _Cycle: A container holds itself (``&a [*a]``).
-    """
-    sizes: dict[int, tuple[int, int]] = {}
-    on_path: set[int] = set()  # the containers whose children are being measured
-
-    def children(node: Any) -> list[Any]:
-        items = [*node.keys(), *node.values()] if isinstance(node, dict) else node
-        return [child for child in items if isinstance(child, dict | list)]
-
-    if not isinstance(value, dict | list):
-        return 1, 0
-    stack: list[tuple[Any, bool]] = [(value, False)]
-    while stack:
-        node, measured_children = stack.pop()
-        key = id(node)
-        if measured_children:
-            on_path.discard(key)
-            inner = [sizes[id(child)] for child in children(node)]
-            scalars = (len(node) * (2 if isinstance(node, dict) else 1)) - len(inner)
-            sizes[key] = (
-                1 + scalars + sum(size for size, _ in inner),
-                1 + max((depth for _, depth in inner), default=0),
-            )
-            continue
-        if key in sizes:
-            continue
-        if key in on_path:
-            raise _Cycle
-        on_path.add(key)
-        stack.append((node, True))
-        for child in children(node):
-            if id(child) in on_path:
-                raise _Cycle
-            if id(child) not in sizes:
-                stack.append((child, False))
-    return sizes[id(value)]
 
 
 def _one_line(error: yaml.YAMLError) -> str:
@@ -169,8 +119,8 @@ def load(text: str, source: str) -> Any:
     finally:
         loader.dispose()
     try:
-        nodes, depth = _expanded_size(value)
-    except _Cycle:
+        nodes, depth = measure_tree(value)
+    except TreeCycleError:
         raise UnsafeYAMLError(
             f"{source} holds an alias inside its own anchor (it would be infinite); "
             "refusing to load it."

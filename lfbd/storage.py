@@ -26,7 +26,7 @@ from lfbd import plugins
 from lfbd.atomic import atomic_path
 from lfbd.errors import LfbdError
 from lfbd.measure_space import MeasureSpace
-from lfbd.safe_read import UnsafeFileError, parse_json, read_npz
+from lfbd.safe_read import UnsafeFileError, json_member, read_npz
 
 __all__ = [
     "FORMAT_VERSION",
@@ -120,13 +120,12 @@ def read_header(path: str | Path) -> dict[str, Any]:
 
 
 def _header(path: str | Path, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
-    raw = arrays.get("header")
-    if raw is None or raw.dtype.kind != "U" or raw.ndim != 0:
-        raise ArchiveFileError(f"{str(path)!r} is not an lfbd archive (no header).")
     try:
-        header = parse_json(str(raw), path)
+        header = json_member(arrays, "header", path)
     except UnsafeFileError as error:
         raise ArchiveFileError(str(error)) from None
+    if header is None:
+        raise ArchiveFileError(f"{str(path)!r} is not an lfbd archive (no header).")
     if not isinstance(header, dict):
         raise ArchiveFileError(
             f"{str(path)!r} is not an lfbd archive (its header is no mapping)."

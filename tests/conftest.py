@@ -10,32 +10,34 @@ import pytest
 REPOSITORY = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="session", autouse=True)
-def checkpoint_key_folder(tmp_path_factory):
-    """Checkpoint-signing keys of the tests live in a temporary config folder (also
-    for the ``lfbd`` subprocesses the tests start), never in the user's own."""
-    folder = tmp_path_factory.mktemp("lfbd-config")
-    previous = os.environ.get("LFBD_CONFIG_DIR")
-    os.environ["LFBD_CONFIG_DIR"] = str(folder)
+def _temporary_folder_in(variable: str, folder: Path):
+    """Sets the environment ``variable`` to ``folder`` (also for the ``lfbd``
+    subprocesses the tests start) until the session ends."""
+    previous = os.environ.get(variable)
+    os.environ[variable] = str(folder)
     yield folder
     if previous is None:
-        os.environ.pop("LFBD_CONFIG_DIR", None)
+        os.environ.pop(variable, None)
     else:
-        os.environ["LFBD_CONFIG_DIR"] = previous
+        os.environ[variable] = previous
+
+
+@pytest.fixture(scope="session", autouse=True)
+def checkpoint_key_folder(tmp_path_factory):
+    """Checkpoint-signing keys of the tests live in a temporary config folder, never
+    in the user's own."""
+    yield from _temporary_folder_in(
+        "LFBD_CONFIG_DIR", tmp_path_factory.mktemp("lfbd-config")
+    )
 
 
 @pytest.fixture(scope="session", autouse=True)
 def centroid_cache_folder(tmp_path_factory):
     """Cached CVT centroids of the tests live in a temporary folder, never in the
     user's ``~/.cache``."""
-    folder = tmp_path_factory.mktemp("lfbd-cache")
-    previous = os.environ.get("LFBD_CACHE_DIR")
-    os.environ["LFBD_CACHE_DIR"] = str(folder)
-    yield folder
-    if previous is None:
-        os.environ.pop("LFBD_CACHE_DIR", None)
-    else:
-        os.environ["LFBD_CACHE_DIR"] = previous
+    yield from _temporary_folder_in(
+        "LFBD_CACHE_DIR", tmp_path_factory.mktemp("lfbd-cache")
+    )
 
 
 @pytest.fixture(scope="session")

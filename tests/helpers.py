@@ -102,3 +102,18 @@ class SlowPlanningEnvironment(PlanningEnvironment):
 
         time.sleep(self.delay_s)
         return super().evaluate(params, seeds)
+
+
+def one_line_exit_2(args, capsys, *needles) -> str:
+    """Runs the CLI with ``args``; asserts exit code 2 and one ``lfbd: error:`` line
+    on stderr holding every needle; returns stderr."""
+    from lfbd.cli import main
+
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("lfbd: error: ") and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
+    for needle in needles:
+        assert needle in err, err
+    return err

@@ -15,6 +15,7 @@ from hypothesis.extra import numpy as hnp
 import lfbd
 from lfbd.cli import main
 from lfbd.trajectory_files import TrajectoryFileError, load_demos
+from tests.helpers import one_line_exit_2
 
 TINY = [
     "--set",
@@ -216,17 +217,6 @@ SMALL_RUN = [
     "batch_size=500",
     "--no-progress",
 ]
-
-
-def one_line_exit_2(args, capsys, *needles):
-    code = main(args)
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert err.startswith("lfbd: error: ") and "Traceback" not in err, err
-    assert len(err.strip().splitlines()) == 1, err
-    for needle in needles:
-        assert needle in err, err
-    return err
 
 
 def test_ray_missing(tmp_path, capsys, monkeypatch):

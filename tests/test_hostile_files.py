@@ -13,6 +13,7 @@ import pytest
 
 import lfbd
 from lfbd.cli import main
+from tests.helpers import one_line_exit_2 as refused
 
 SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
 DEEP = "[" * 5000 + "]" * 5000  # deeper than Python's parser recurses
@@ -30,17 +31,6 @@ def dataset(finished, tmp_path_factory):
     path = tmp_path_factory.mktemp("dataset") / "archive-dataset.npz"
     assert main(["export", str(finished), "--out", str(path)]) == 0
     return path
-
-
-def refused(args, capsys, *needles) -> str:
-    code = main(args)
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert err.startswith("lfbd: error: ") and "Traceback" not in err, err
-    assert len(err.strip().splitlines()) == 1, err
-    for needle in needles:
-        assert needle in err, err
-    return err
 
 
 @pytest.mark.parametrize("victim", ["encoder.json", "summary.json"])
