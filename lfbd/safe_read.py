@@ -130,7 +130,7 @@ def check_npz(path: str | Path) -> None:
         )
 
 
-class TreeCycleError(ValueError):
+class TreeCycleError(LfbdError, ValueError):
     """A parsed tree holds itself (a YAML alias inside its own anchor)."""
 
 
