@@ -1,4 +1,4 @@
-"""A sweep serially against the same sweep as Ray tasks on a 2-node cluster.
+"""A sweep serially against the same sweep on Ray sweep workers on a 2-node cluster.
 
 Starts a real multi-node Ray cluster on this machine (``ray.cluster_utils.Cluster``:
 a head node without CPUs for the driver, ``--nodes`` worker nodes with one CPU each),
@@ -12,6 +12,8 @@ give the same results, and prints
   process on one CPU (threads limited to 1: one node's worth of compute; 1.0 means
   the nodes never wait and Ray costs nothing), and the cluster's speed against the
   same serial sweep on this whole 2-core machine;
+- how long the sweep workers took to start (their processes and imports, until the
+  first run starts; paid once per sweep and node) and the efficiency once they run;
 - a projection for the highway rows of Tables 2-3 (18 runs) on N nodes from a
   highway run's measured cost (``--highway-run-min``, minutes per run on 2 CPUs).
 
@@ -103,12 +105,19 @@ def main() -> None:
             cluster.add_node(num_cpus=1)
         cluster.wait_for_nodes()
         ray.init(address=cluster.address, log_to_driver=False, logging_level="ERROR")
+        first_start: list[float] = []
+
+        def log(line: str) -> None:
+            if "started on node" in line and not first_start:
+                first_start.append(time.perf_counter())
+
         try:
             start = time.perf_counter()
             distributed = run_sweep(
-                sweep, out=root / "cluster", ray_address="auto", log=lambda line: None
+                sweep, out=root / "cluster", ray_address="auto", log=log
             )
             cluster_s = time.perf_counter() - start
+            startup_s = first_start[0] - start
         finally:
             ray.shutdown()
             cluster.shutdown()
@@ -118,6 +127,7 @@ def main() -> None:
 
     same = determined(serial).equals(determined(distributed))
     efficiency = serial_s / (args.nodes * cluster_s)
+    steady = serial_s / (args.nodes * (cluster_s - startup_s))
     cells = len(sweep.cell_overrides())
     print(
         f"{runs} planning runs, {cells} cells x {len(sweep.seeds)} seeds, "
@@ -125,9 +135,14 @@ def main() -> None:
     )
     print(f"serial, this process, 2 CPUs  {machine_s:8.1f} s")
     print(f"serial, this process, 1 CPU   {serial_s:8.1f} s  (one node's worth)")
-    print(f"{args.nodes} nodes x 1 CPU, Ray tasks   {cluster_s:8.1f} s")
+    print(f"{args.nodes} nodes x 1 CPU, Ray actors  {cluster_s:8.1f} s")
+    print(f"  of which workers starting   {startup_s:8.1f} s  (until the first run)")
     print(
         f"efficiency                    {efficiency:8.2f}  serial 1 CPU / nodes x wall"
+    )
+    print(
+        f"  once the workers run        {steady:8.2f}  "
+        "serial 1 CPU / nodes x (wall - starting)"
     )
     print(f"against the whole machine     {machine_s / cluster_s:8.2f}x")
     print(f"same results                {same}")
@@ -148,7 +163,9 @@ def main() -> None:
                 "serial_2cpu_s": machine_s,
                 "serial_1cpu_s": serial_s,
                 "cluster_s": cluster_s,
+                "startup_s": startup_s,
                 "efficiency": efficiency,
+                "efficiency_once_started": steady,
                 "same_results": bool(same),
                 "highway_projection_min": projection,
             }

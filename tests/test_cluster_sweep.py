@@ -92,6 +92,8 @@ def test_an_embedded_cluster_gives_the_serial_results(tmp_path):
     )
     pd.testing.assert_frame_equal(determined(serial), determined(parallel))
     assert sum("started on node" in line for line in lines) == 4
+    # Warm workers: the 4 runs ran in the pool's 2 processes, not one each.
+    assert parallel["worker_pid"].nunique() <= 2
     tables = [(tmp_path / k / "table.md").read_text() for k in ("serial", "ray")]
     assert tables[0] == tables[1] and "| m=4 | 2 |" in tables[0]
     # Restarted, nothing runs again.
