@@ -13,8 +13,8 @@ cells:                           # and/or an explicit list of cells
 seeds: [0, 1, 2]                 # default [0, 1, 2]
 set: {evaluations: 100000}       # overrides applied to every run
 metrics: [total_solutions, valid_solutions, wall_time_s, cpu_time_s]
-resources_per_run: {CPU: 1}      # what each run's Ray task asks for (ray_address)
-max_retries: 3                   # re-executions of a task whose node died
+resources_per_run: {CPU: 1}      # what each sweep worker holds (ray_address)
+max_retries: 3                   # how often a run whose node died runs again
 ```
 
 [`run_sweep()`][lfbd.ablation.run_sweep] runs every (cell, seed) into
@@ -23,8 +23,8 @@ max_retries: 3                   # re-executions of a task whose node died
 and reporting cells whose plugins are not installed as skipped; a run folder holding
 a checkpoint of the run's config signed by you is resumed from it. Where the runs go
 is an executor (`lfbd.sweep_executors`): one after another, in a process pool
-(``parallel``) or as tasks on a Ray cluster (``ray_address``, `lfbd.cluster_sweep`).
-The sweep file and its runs are `lfbd.sweep`'s. It writes
+(``parallel``) or on the workers of a Ray cluster (``ray_address``,
+`lfbd.cluster_sweep`). The sweep file and its runs are `lfbd.sweep`'s. It writes
 ``results.csv`` (one row per run), ``table.md`` (one row per cell, mean ± std over
 seeds) and one bar plot per metric.
 """
@@ -105,10 +105,10 @@ def run_sweep(
         overrides: ``key=value`` overrides applied to every run, after the sweep's.
         parallel: Runs executed side by side: a process pool, or with
             ``ray_address="local"`` the CPUs of an embedded Ray cluster.
-        ray_address: Run every (cell, seed) as a task on this Ray cluster
+        ray_address: Run every (cell, seed) on sweep workers of this Ray cluster
             (``"local"`` for an embedded one; see `lfbd.cluster_sweep`),
-            asking for the sweep's ``resources_per_run`` and retried up to its
-            ``max_retries`` times when a node is lost.
+            each holding the sweep's ``resources_per_run``; a run is run again up
+            to the sweep's ``max_retries`` times when its node is lost.
         log: Called with one line per run.
         allow_import_targets: Let the sweep's configs name ``"module:attr"`` import
             targets (sweeps you wrote yourself only).

@@ -1,9 +1,9 @@
-"""Moving run folders between a sweep's driver and its Ray tasks.
+"""Moving run folders between a sweep's driver and its Ray sweep workers.
 
-A task sends its finished run back as packed files
+A sweep worker sends its finished run back as packed files
 (`pack_run_folder()` / `unpack_run_folder()`), and each new checkpoint of an
 unfinished run to the driver's `SnapshotStore` (through the `ShipCheckpoints`
-callback), so that a re-executed task resumes where the lost one stopped. See
+callback), so that a run started again resumes where the lost one stopped. See
 [`lfbd.cluster_sweep`][lfbd.cluster_sweep] for the whole picture.
 """
 
@@ -47,7 +47,7 @@ _LOCKS = (RunLayout.LOCK, RunLayout.LOCK_OWNER)
 
 def pack_run_folder(path: str | Path, *, checkpoints: bool = False) -> dict[str, bytes]:
     """The files of a run folder as ``{relative/posix/name: bytes}``, to move a run
-    between machines (a sweep's Ray task sends its run back this way).
+    between machines (a sweep worker sends its run back this way).
 
     Lock files are left out, and ``checkpoints/`` unless ``checkpoints``.
     """

@@ -6,7 +6,7 @@ returns their results rows by position;
 to one executor and tabulates the rows, knowing nothing of how they ran. Three ship
 with lfbd: [`Serial`][lfbd.sweep_executors.Serial] (one after another, in this
 process), [`ProcessPool`][lfbd.sweep_executors.ProcessPool] (``parallel`` spawned
-processes sharing the cores) and ``RayCluster`` (one Ray task per run,
+processes sharing the cores) and ``RayCluster`` (long-lived Ray actors running the runs,
 `lfbd.cluster_sweep`). A new executor is a class with the same ``run`` method.
 """
 
