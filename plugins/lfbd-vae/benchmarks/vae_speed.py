@@ -10,6 +10,7 @@ Prints a table, then one JSON line::
 
     python plugins/lfbd-vae/benchmarks/vae_speed.py
     python plugins/lfbd-vae/benchmarks/vae_speed.py --iterations 3000   # a quick look
+    python plugins/lfbd-vae/benchmarks/vae_speed.py --threads share   # all the cores
     python plugins/lfbd-vae/benchmarks/vae_speed.py --quick   # seconds (CI)
 """
 
@@ -32,6 +33,12 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=100_000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument(
+        "--threads",
+        default="1",
+        help="the encoder's torch threads: a number, or 'share' for the whole share "
+        "of the cores (default: 1, the encoder's default)",
+    )
+    parser.add_argument(
         "--quick",
         action="store_true",
         help="300 iterations, 2000 trajectories, one pass (seconds)",
@@ -43,7 +50,8 @@ def main() -> None:
     env = make("planning")
     demos = env.demos()
     start = time.perf_counter()
-    encoder = VAEEncoder(iterations=args.iterations).fit(demos)
+    threads = None if args.threads == "share" else int(args.threads)
+    encoder = VAEEncoder(iterations=args.iterations, threads=threads).fit(demos)
     train_s = time.perf_counter() - start
 
     params = np.random.default_rng(0).uniform(-5, 5, (args.n, env.param_dim))
@@ -56,7 +64,9 @@ def main() -> None:
         rates.append(args.n / (time.perf_counter() - start))
     rates.sort()
     median = statistics.median(rates)
-    print(f"training, {args.iterations} iterations: {train_s:.1f} s")
+    print(
+        f"training, {args.iterations} iterations, threads {args.threads}: {train_s:.1f} s"
+    )
     print(
         f"encoding {args.n} trajectories of 50 states: {median:,.0f} per s "
         f"(min {rates[0]:,.0f}, max {rates[-1]:,.0f}, {args.repeats} passes)"
@@ -65,6 +75,7 @@ def main() -> None:
         json.dumps(
             {
                 "iterations": args.iterations,
+                "threads": args.threads,
                 "train_s": train_s,
                 "encode_per_s_median": median,
                 "encode_per_s_min": rates[0],

@@ -207,25 +207,37 @@ def test_highway_episodes_of_different_lengths_are_encoded():
 
 
 SHARED = """
+import sys
 import numpy as np, torch
 from lfbd_vae import VAEEncoder
 rng = np.random.default_rng(0)
 demos = [np.cumsum(rng.normal(size=(30, 2)), axis=0) for _ in range(4)]
-encoder = VAEEncoder(latent_dim=2, n_points=10, iterations=5).fit(demos)
+threads = {"none": None, "default": 1, "two": 2}[sys.argv[1]]
+kwargs = {} if sys.argv[1] == "default" else {"threads": threads}
+encoder = VAEEncoder(latent_dim=2, n_points=10, iterations=5, **kwargs).fit(demos)
 print(torch.get_num_threads())
 """
 
 
-def test_the_vae_keeps_torch_to_the_process_share_of_the_cores():
+@pytest.mark.parametrize(
+    ("share", "threads", "expected"),
+    [("1", "two", "1"), ("2", "two", "2"), ("2", "none", "2"), ("2", "default", "1")],
+)
+def test_the_vae_keeps_torch_to_its_threads_within_the_process_share(
+    share, threads, expected
+):
     """A sweep worker or Ray actor says its share in LFBD_CPU_SHARE; torch, which
-    would start one thread per core, keeps to it."""
+    would start one thread per core, keeps to it, and to one thread unless the
+    encoder's ``threads`` asks for more."""
     import os
     import subprocess
     import sys
 
-    env = {**os.environ, "LFBD_CPU_SHARE": "1"}
+    if len(os.sched_getaffinity(0)) < int(share):
+        pytest.skip(f"needs {share} cores")
+    env = {**os.environ, "LFBD_CPU_SHARE": share}
     done = subprocess.run(
-        [sys.executable, "-c", SHARED], capture_output=True, text=True, env=env
+        [sys.executable, "-c", SHARED, threads], capture_output=True, text=True, env=env
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    assert done.stdout.split()[-1] == "1"
+    assert done.stdout.split()[-1] == expected

@@ -13,7 +13,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders import Encoder, MeasureSpace
 from lfbd.trajectories import check_trajectories, resample
-from lfbd_vae._model import VAE, share_threads
+from lfbd_vae._model import DEFAULT_THREADS, VAE, share_threads
 
 __all__ = ["VAEEncoder"]
 
@@ -90,6 +90,12 @@ class VAEEncoder(Encoder):
             (of the prior, or of the demonstrations' codes along each principal
             direction), widened to hold every demonstration's code.
         random_state: Seed of the weights' initialisation and of the training noise.
+        threads: torch intra-op threads for training and encoding, at most the
+            process's share of the cores
+            ([`lfbd.threads.cpu_share`][lfbd.threads.cpu_share]); ``None``: the
+            whole share. One by default: the networks are small, a second thread
+            gains about 10 % on a quiet machine and spins against any process
+            beside it.
     """
 
     score_label: ClassVar[str] = "ELBO per state"
@@ -110,6 +116,7 @@ class VAEEncoder(Encoder):
         code_variance: Annotated[float, Field(gt=0, lt=1)] = 0.99,
         code_bound: Annotated[float, Field(gt=0)] = 3.0,
         random_state: int = 0,
+        threads: Annotated[int, Field(gt=0)] | None = DEFAULT_THREADS,
     ) -> None:
         self.latent_dim = latent_dim
         self.n_points = n_points
@@ -124,6 +131,7 @@ class VAEEncoder(Encoder):
         self.code_variance = code_variance
         self.code_bound = code_bound
         self.random_state = random_state
+        self.threads = threads
 
     # -- fitting ------------------------------------------------------------------
 
@@ -134,7 +142,7 @@ class VAEEncoder(Encoder):
 
     def fit(self, demos) -> VAEEncoder:
         """Trains the VAE on the ``n`` demonstrations; returns ``self``."""
-        share_threads()
+        share_threads(self.threads)
         batch = check_trajectories(demos, what="demonstrations")
         if len(batch) == 0:
             raise ValueError("demonstrations: at least one trajectory is needed.")
@@ -229,7 +237,7 @@ class VAEEncoder(Encoder):
         """Yields ``(rows, mu, elbo)`` per fixed-size forward pass."""
         x = self._flatten(points)
         padded = np.zeros((CHUNK, x.shape[1]), dtype=np.float32)
-        share_threads()
+        share_threads(self.threads)
         with torch.inference_mode():
             for begin in range(0, len(x), CHUNK):
                 rows = x[begin : begin + CHUNK]

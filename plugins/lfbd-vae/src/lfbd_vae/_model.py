@@ -12,15 +12,25 @@ from torch import nn
 
 from lfbd.threads import cpu_share
 
-__all__ = ["VAE", "mlp", "share_threads"]
+__all__ = ["DEFAULT_THREADS", "VAE", "mlp", "share_threads"]
 
 
-def share_threads() -> None:
-    """Keeps torch's intra-op threads to this process's share of the cores
+#: torch intra-op threads the plugin's networks use unless told otherwise. They are
+#: small (widths of a few hundred, batches of a few dozen demonstrations), so a step
+#: costs torch's per-op overhead more than arithmetic: on the project's 2-core
+#: machine 3000 training steps took 33.3 s on one thread and 30.4 s on two, but next
+#: to another busy process 31.6 s on one thread and over 100 s on two, whose
+#: threads spin against it.
+DEFAULT_THREADS = 1
+
+
+def share_threads(threads: int | None = DEFAULT_THREADS) -> None:
+    """Sets torch's intra-op threads to ``threads`` (``None``: as many as the share),
+    never more than this process's share of the cores
     ([`lfbd.threads.cpu_share`][lfbd.threads.cpu_share]): a sweep worker or a Ray
     actor has fewer than the machine, and threads beyond the share spin against the
     processes beside it."""
-    share = cpu_share()
+    share = cpu_share() if threads is None else min(threads, cpu_share())
     if torch.get_num_threads() != share:
         torch.set_num_threads(share)
 
