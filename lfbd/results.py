@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -19,6 +19,9 @@ from lfbd.config import ExperimentConfig
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment, Rollouts
 from lfbd.trajectories import TrajectoryBatch
+
+if TYPE_CHECKING:
+    from lfbd.evaluators import Evaluator
 
 __all__ = ["EXTRA_FIELDS", "Run", "resimulate"]
 
@@ -55,6 +58,9 @@ class Run:
         summary: The figures of ``summary.json``.
         path: The run folder, or None for a run kept in memory only.
         demos: The demonstrations the encoder was fitted on.
+        evaluator: Where `valid_trajectories()` re-simulates: while a run's
+            post-run steps run, the evaluator its search ran on (its Ray workers,
+            say); otherwise None, this process.
     """
 
     config: ExperimentConfig
@@ -65,6 +71,7 @@ class Run:
     summary: dict[str, Any]
     path: Path | None = None
     demos: Any = field(default=None, repr=False)
+    evaluator: Evaluator | None = field(default=None, repr=False, compare=False)
     _valid_states: TrajectoryBatch | None = field(default=None, repr=False)
 
     def valid_trajectories(self) -> TrajectoryBatch:
@@ -77,9 +84,14 @@ class Run:
             data = self.archive.data()
             valid = data["valid"].astype(bool)
             seeds = data.get("rollout_seed")
-            self._valid_states = resimulate(
-                self.environment,
-                data["solution"][valid],
-                None if seeds is None else seeds[valid],
-            ).states
+            solutions = data["solution"][valid]
+            if self.evaluator is not None and seeds is not None and valid.any():
+                rollouts = self.evaluator.evaluate(
+                    solutions, np.asarray(seeds[valid], dtype=np.uint64)
+                )
+            else:
+                rollouts = resimulate(
+                    self.environment, solutions, None if seeds is None else seeds[valid]
+                )
+            self._valid_states = rollouts.states
         return self._valid_states

@@ -330,7 +330,23 @@ def _drive(
 ) -> Run:
     """Iterates to the end of the budget with the callbacks watching, then writes
     the outputs: first what the search produced, then the analysis and the plots,
-    so that a Ctrl-C in the later steps never loses the search."""
+    so that a Ctrl-C in the later steps never loses the search. The search's
+    evaluator stays open until the post-run steps end: they re-simulate on it (its
+    Ray workers, say), not in this process alone."""
+    try:
+        return _search_then_steps(components, state, folder, callbacks, started)
+    finally:
+        components.evaluator.close()
+
+
+def _search_then_steps(
+    components: Components,
+    state: RunState,
+    folder: RunFolder | None,
+    callbacks: list[Callback],
+    started: float,
+) -> Run:
+    """Body of `_drive()`."""
     config = components.config
     path = folder.path if folder is not None else None
     context = RunContext(components, state, path)
@@ -349,10 +365,7 @@ def _drive(
                 break
         context.interrupted = not state.done(config)
     finally:
-        try:
-            failed_callbacks = _end_callbacks(callbacks, context)
-        finally:
-            components.evaluator.close()
+        failed_callbacks = _end_callbacks(callbacks, context)
     interrupted = context.interrupted
     timing["search_s"] = time.perf_counter() - search_start
     result = context.as_run()
@@ -382,7 +395,11 @@ def _drive(
         raise RunInterrupted(path, signum=signum)
     if interrupted_writing and path is not None:
         raise RunInterrupted(path, unfinished_message(path, "writing"))
-    apply_steps(result, steps, on_failure=lambda: _keep_in_checkpoint(context))
+    result.evaluator = components.evaluator
+    try:
+        apply_steps(result, steps, on_failure=lambda: _keep_in_checkpoint(context))
+    finally:
+        result.evaluator = None  # closed next: the returned run re-simulates here
     if path is not None and state.done(config):
         drop_checkpoints(result)
     return result

@@ -223,3 +223,40 @@ def test_the_commands_have_top_level_python_counterparts(tmp_path):
     assert analysis["valid_elites"] == result.summary["valid_solutions"]
     assert lfbd.plot(result)[0] == tmp_path / "run" / "trajectories.png"
     assert (tmp_path / "run" / "trajectories.png").is_file()
+
+
+def test_the_post_run_steps_re_simulate_on_the_searchs_evaluator(
+    tmp_path, monkeypatch
+):
+    """The analysis re-simulates the valid elites on the evaluator the search ran on
+    (a run's Ray workers, say), not in the driver; the figures are those of a
+    re-simulation in this process."""
+    import lfbd.results
+    from lfbd.analysis import analyse
+    from lfbd.evaluators import LocalEvaluator
+
+    batches: list[int] = []
+    evaluate = LocalEvaluator.evaluate
+
+    def counted(self, params, seeds):
+        batches.append(len(params))
+        return evaluate(self, params, seeds)
+
+    def in_the_driver(*args, **kwargs):
+        raise AssertionError("re-simulated in the driver")
+
+    monkeypatch.setattr(LocalEvaluator, "evaluate", counted)
+    monkeypatch.setattr(lfbd.results, "resimulate", in_the_driver)
+    run = lfbd.run(
+        "planning-multimodal",
+        overrides=["evaluations=2000", "initial_samples=1000", "plots=false"],
+        out=tmp_path / "run",
+        progress=False,
+    )
+    valid = int(run.archive.data()["valid"].sum())
+    assert valid > 0 and batches[-1] == valid
+    assert run.evaluator is None  # closed with the search's evaluator
+    monkeypatch.undo()
+    loaded = lfbd.load_run(tmp_path / "run")
+    here = json.loads(json.dumps(analyse(loaded)))
+    assert here == loaded.summary["analysis"]

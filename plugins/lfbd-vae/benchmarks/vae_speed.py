@@ -65,7 +65,8 @@ def main() -> None:
     rates.sort()
     median = statistics.median(rates)
     print(
-        f"training, {args.iterations} iterations, threads {args.threads}: {train_s:.1f} s"
+        f"training, {args.iterations} iterations, threads {args.threads}: "
+        f"{train_s:.1f} s"
     )
     print(
         f"encoding {args.n} trajectories of 50 states: {median:,.0f} per s "
