@@ -225,9 +225,7 @@ def test_the_commands_have_top_level_python_counterparts(tmp_path):
     assert (tmp_path / "run" / "trajectories.png").is_file()
 
 
-def test_the_post_run_steps_re_simulate_on_the_searchs_evaluator(
-    tmp_path, monkeypatch
-):
+def test_the_post_run_steps_re_simulate_on_the_searchs_evaluator(tmp_path, monkeypatch):
     """The analysis re-simulates the valid elites on the evaluator the search ran on
     (a run's Ray workers, say), not in the driver; the figures are those of a
     re-simulation in this process."""
