@@ -62,48 +62,33 @@ class SweepWorker:
         row and the scratch folder's files (none for a failed run)."""
         import ray
 
-        return _run_in_scratch(
-            config, planned, folder, store, allow_import_targets, ray, self.node
-        )
-
-
-def _run_in_scratch(
-    config: dict[str, Any],
-    planned: PlannedRun,
-    folder: str,
-    store: Any,
-    allow_import_targets: bool,
-    ray: Any,
-    node: str,
-) -> tuple[dict[str, Any], dict[str, bytes]]:
-    """Body of `SweepWorker.run()`."""
-    scratch = Path(tempfile.mkdtemp(prefix="lfbd-sweep-"))
-    try:
-        path = scratch / "run"
-        key = run_key(planned)
-        resolved = load_config(config, allow_import_targets=allow_import_targets)
-        snapshot = ray.get(store.snapshot.remote(key, folder, resolved.identity))
-        if snapshot is not None:
-            path.mkdir()
-            unpack_run_folder(snapshot, path)
-            checkpoint = next(n for n in snapshot if n.startswith("checkpoints/"))
-            news = f"resumed from {Path(checkpoint).stem} on node {node}"
-        else:
-            news = f"started on node {node}"
-        ray.get(store.tell.remote(key, news))
-        row = execute(
-            resolved,
-            planned,
-            path,
-            allow_import_targets=allow_import_targets,
-            trust_checkpoint=snapshot is not None,  # vetted by the store
-            callbacks=[ShipCheckpoints(store, key, folder)],
-        )
-        row["node"], row["worker_pid"] = node, os.getpid()
-        files = pack_run_folder(path) if row["status"] == "done" else {}
-        return row, files
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+        scratch = Path(tempfile.mkdtemp(prefix="lfbd-sweep-"))
+        try:
+            path = scratch / "run"
+            key = run_key(planned)
+            resolved = load_config(config, allow_import_targets=allow_import_targets)
+            snapshot = ray.get(store.snapshot.remote(key, folder, resolved.identity))
+            if snapshot is not None:
+                path.mkdir()
+                unpack_run_folder(snapshot, path)
+                checkpoint = next(n for n in snapshot if n.startswith("checkpoints/"))
+                news = f"resumed from {Path(checkpoint).stem} on node {self.node}"
+            else:
+                news = f"started on node {self.node}"
+            ray.get(store.tell.remote(key, news))
+            row = execute(
+                resolved,
+                planned,
+                path,
+                allow_import_targets=allow_import_targets,
+                trust_checkpoint=snapshot is not None,  # vetted by the store
+                callbacks=[ShipCheckpoints(store, key, folder)],
+            )
+            row["node"], row["worker_pid"] = self.node, os.getpid()
+            files = pack_run_folder(path) if row["status"] == "done" else {}
+            return row, files
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
 
 
 def worker_options(resources: Mapping[str, float]) -> dict[str, Any]:
@@ -171,7 +156,17 @@ class _Busy:
 class WorkerPool:
     """The driver's side of a cluster sweep: keeps as many workers as the
     cluster has room for, hands each idle one the next run, relays the store's
-    news, collects finished runs and runs again those whose worker was lost."""
+    news, collects finished runs and runs again those whose worker was lost.
+
+    Attributes:
+        ray: The ``ray`` module, connected.
+        worker_class: ``ray.remote(SweepWorker)`` with `worker_options()`.
+        resources: What each worker holds (the sweep's ``resources_per_run``).
+        max_retries: How often a run whose worker or node died is run again.
+        total: The sweep's number of runs (for the log).
+        log: Called with one line per event (started, resumed, lost, done).
+        allow_import_targets: Passed to each run's config loading.
+    """
 
     ray: Any
     worker_class: Any
