@@ -99,6 +99,7 @@ class ConstraintsStep(Step):
     def apply(self, run: Run) -> list[Path]:
         from lfbd.search import check_constraints
 
+        _release_the_search_evaluator(run)
         folder = self.folder
         if folder is None and run.path is not None:
             folder = RunLayout(run.path).search
@@ -119,6 +120,18 @@ class ConstraintsStep(Step):
             f"lfbd search {run.path} --constraint '{json.dumps(c.model_dump())}'"
             for c in run.config.constraints
         )
+
+
+def _release_the_search_evaluator(run: Run) -> None:
+    """Closes the search's evaluator before the constraint checks start their own (a
+    Ray one would wait for the CPUs the search's actors hold), after re-simulating
+    on it the valid elites that the analysis and the plots use next."""
+    if run.evaluator is None:
+        return
+    if run.config.analysis or run.config.plots:
+        run.valid_trajectories()
+    evaluator, run.evaluator = run.evaluator, None
+    evaluator.close()
 
 
 class AnalysisStep(Step):

@@ -40,7 +40,9 @@ class Evaluator(abc.ABC):
         return 0.0
 
     def close(self) -> None:  # noqa: B027 - optional hook
-        """Releases workers; the default holds none."""
+        """Releases workers; the default holds none. A second call does nothing
+        (a run closes its evaluator before its constraint checks, and again at its
+        end)."""
 
     def __enter__(self) -> Evaluator:
         return self

@@ -222,3 +222,15 @@ def test_an_actor_dying_at_start_is_told_apart_from_a_broken_environment(
     )
     with pytest.raises(EvaluationError, match=message):
         RayEvaluator(spec, workers=1)
+
+
+def test_a_run_on_actors_checks_its_constraints_on_actors_too(ray_session, tmp_path):
+    """The search's actors hold the session's CPUs; the constraint checks' own
+    actors get them once the search's are released (after the valid elites were
+    re-simulated on them), and the figures are those of an in-process run."""
+    constraint = ["constraints=[planning-second-obstacle]"]
+    here = run(constraint)
+    there = run([*constraint, "evaluator.name=ray", "evaluator.workers=2"])
+    assert there.summary["constraints"] == here.summary["constraints"]
+    assert there.summary["analysis"] == here.summary["analysis"]
+    assert there.evaluator is None
