@@ -162,7 +162,8 @@ def run(
             write_inputs(demos, config, folder.layout)
         chosen = [*_callbacks(config, progress=progress, save=save), *callbacks]
         try:
-            return _drive(components, state, folder, chosen, started)
+            with components.evaluator:
+                return _drive(components, state, folder, chosen, started)
         except CallbackStartError:
             if folder is not None:  # nothing was computed: leave no trace
                 layout = folder.layout
@@ -242,7 +243,8 @@ def resume(
             f"({state.evaluations} evaluations done)."
         )
         chosen = [*_callbacks(config, progress=progress, save=True), *callbacks]
-        return _drive(components, state, folder, chosen, started)
+        with components.evaluator:
+            return _drive(components, state, folder, chosen, started)
     finally:
         folder.release()
 
@@ -331,22 +333,9 @@ def _drive(
     """Iterates to the end of the budget with the callbacks watching, then writes
     the outputs: first what the search produced, then the analysis and the plots,
     so that a Ctrl-C in the later steps never loses the search. The search's
-    evaluator stays open until the post-run steps end: they re-simulate on it (its
-    Ray workers, say), not in this process alone."""
-    try:
-        return _search_then_steps(components, state, folder, callbacks, started)
-    finally:
-        components.evaluator.close()
-
-
-def _search_then_steps(
-    components: Components,
-    state: RunState,
-    folder: RunFolder | None,
-    callbacks: list[Callback],
-    started: float,
-) -> Run:
-    """Body of `_drive()`."""
+    evaluator is left open for the post-run steps, which re-simulate on it (its Ray
+    workers, say), not in this process alone; the caller closes it (``with
+    components.evaluator:``)."""
     config = components.config
     path = folder.path if folder is not None else None
     context = RunContext(components, state, path)

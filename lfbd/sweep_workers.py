@@ -194,7 +194,7 @@ class WorkerPool:
         ray = self.ray
         self.resolve, self.store = resolve, store
         rows: dict[int, dict[str, Any]] = {}
-        queue = self._placeable(list(runs), rows)
+        queue = self._queue_what_can_run(list(runs), rows)
         by_key = {run_key(p): (i, p) for i, p in runs}
         while queue or self.busy:
             self.grow()
@@ -243,7 +243,7 @@ class WorkerPool:
         cpus = float(self.ray.cluster_resources().get("CPU", 0))
         return max(1, int(cpus // self.need))
 
-    def _placeable(
+    def _queue_what_can_run(
         self, runs: list[tuple[int, PlannedRun]], rows: dict[int, dict[str, Any]]
     ) -> list[tuple[int, PlannedRun]]:
         """The runs that can run here; a row for each of the others. Sizes the pool
@@ -276,7 +276,7 @@ class WorkerPool:
 
     def _hand(self, worker: Any, i: int, planned: PlannedRun) -> None:
         config = self.resolve(planned)
-        assert isinstance(config, ExperimentConfig)  # vetted by _placeable
+        assert isinstance(config, ExperimentConfig)  # vetted by _queue_what_can_run
         ref = worker.run.remote(
             config.to_dict(),
             planned,
