@@ -7,7 +7,13 @@ the import of the run loop, and the phases inside ``lfbd.run`` (from the summary
 and ``plugins`` <= 0.5 s, search loop <= 0.7 s. Prints a table and one JSON line::
 
     python benchmarks/end_to_end.py
+    python benchmarks/end_to_end.py --without-torch   # as if torch were not installed
     python benchmarks/end_to_end.py --quick   # one repeat of a 2000-evaluation run (CI)
+
+pyribs imports torch whenever it is installed (``ribs.typing``), which costs about a
+second here although a planning run never uses it; ``--without-torch`` puts a
+``torch`` module that raises ImportError first on the children's path, as on a machine
+without torch, so that the 3.0 s target is measured where it applies.
 """
 
 from __future__ import annotations
@@ -53,6 +59,11 @@ def main() -> None:
         action="store_true",
         help="one repeat of a 2000-evaluation run: the same commands, in seconds",
     )
+    parser.add_argument(
+        "--without-torch",
+        action="store_true",
+        help="run the commands as if torch were not installed",
+    )
     args = parser.parse_args()
     overrides = ["evaluations=2000", "initial_samples=1000"] if args.quick else []
     if args.quick:
@@ -64,6 +75,16 @@ def main() -> None:
         figures.setdefault(name, []).append(value)
 
     with tempfile.TemporaryDirectory() as tmp:
+        if args.without_torch:
+            hidden = Path(tmp) / "without-torch"
+            hidden.mkdir()
+            (hidden / "torch.py").write_text(
+                'raise ImportError("hidden by end_to_end.py --without-torch")\n'
+            )
+            path = os.environ.get("PYTHONPATH")
+            os.environ["PYTHONPATH"] = os.pathsep.join(
+                [str(hidden), *([path] if path else [])]
+            )
         warm = Path(tmp) / "warm"
         subprocess.run(
             [*LFBD, "run", "planning-multimodal", "--out", str(warm), *sets],
@@ -98,7 +119,7 @@ def main() -> None:
                 add(key, value)
     medians = {k: statistics.median(v) for k, v in figures.items()}
     spread = {k: (min(v), max(v)) for k, v in figures.items()}
-    torch = importlib.util.find_spec("torch") is not None
+    torch = importlib.util.find_spec("torch") is not None and not args.without_torch
     targets = {
         "whole_run_s": 4.5 if torch else 3.0,
         "help_s": 0.5,

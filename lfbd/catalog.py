@@ -32,6 +32,7 @@ import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
+from lfbd.entry_points import installed_entry_points
 from lfbd.errors import LfbdError
 
 __all__ = [
@@ -97,7 +98,7 @@ def _folder_of(value: str) -> Path | None:
 
 
 def _entry_points() -> list[importlib.metadata.EntryPoint]:
-    return list(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP))
+    return list(installed_entry_points(ENTRY_POINT_GROUP))
 
 
 def sources() -> list[Source]:

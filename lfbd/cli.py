@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import gc
 import os
 import sys
 from collections.abc import Sequence
@@ -137,5 +138,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 128 + int(getattr(interrupt, "signum", 2))  # 130 Ctrl-C, 143 SIGTERM
 
 
+def console_main() -> None:
+    """The ``lfbd`` command: `main()`, then a quick exit.
+
+    The process ends right after, so the interpreter's last garbage collection over
+    every object the imports made (numba, scikit-learn, ribs, torch) is skipped:
+    that collection alone took a quarter of a second to a second. Only the console
+    command does this; ``main(argv)`` called from Python leaves the collector alone.
+    """
+    code = main()
+    gc.freeze()  # objects alive now are not traversed again at exit
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

@@ -31,8 +31,11 @@ __all__ = [
     "trajectory_figure",
 ]
 
-#: At most this many elite trajectories are drawn (a seeded random subset).
-MAX_TRAJECTORIES = 4000
+#: At most this many elite trajectories are drawn (a seeded random subset). Beyond
+#: about 2000 thin lines the panel saturates (the modes no longer show apart) while
+#: drawing and encoding the PNG grow with the number: 4000 took the plots step
+#: about 0.7 s longer.
+MAX_TRAJECTORIES = 2000
 
 
 def _elite_subset(run: Run, valid_only: bool) -> tuple[dict[str, np.ndarray], list]:

@@ -30,6 +30,7 @@ import typing
 from dataclasses import dataclass
 from typing import Any
 
+from lfbd.entry_points import distribution_label, installed_entry_points
 from lfbd.errors import LfbdError
 
 __all__ = [
@@ -121,8 +122,8 @@ def _entry_points(kind: str) -> dict[str, list[metadata.EntryPoint]]:
     group = _check_kind(kind)
     found: dict[str, list[metadata.EntryPoint]] = {}
     seen: set[tuple[str, str, str]] = set()
-    for ep in metadata.entry_points(group=group):
-        dist = _distribution_label(ep)
+    for ep in installed_entry_points(group):
+        dist = distribution_label(ep)
         # The same distribution can be visible twice on sys.path (e.g. an editable
         # install plus a source checkout); that is one provider, not a conflict.
         key = (ep.name, ep.value, dist)
@@ -133,15 +134,8 @@ def _entry_points(kind: str) -> dict[str, list[metadata.EntryPoint]]:
     return found
 
 
-def _distribution_label(ep: metadata.EntryPoint) -> str:
-    dist = getattr(ep, "dist", None)
-    if dist is None:
-        return "<unknown distribution>"
-    return f"{dist.metadata['Name']} {dist.version}"
-
-
 def _unique_entry_point(kind: str, name: str, eps: list[metadata.EntryPoint]):
-    providers = {_distribution_label(ep) for ep in eps}
+    providers = {distribution_label(ep) for ep in eps}
     if len(providers) > 1:
         raise PluginError(
             f"The {kind[:-1]} name {name!r} is provided by more than one "
@@ -157,7 +151,7 @@ def describe(kind: str) -> list[PluginInfo]:
     Nothing is imported. A name provided by two distributions is listed twice.
     """
     infos = [
-        PluginInfo(kind, name, ep.value, _distribution_label(ep))
+        PluginInfo(kind, name, ep.value, distribution_label(ep))
         for name, eps in _entry_points(kind).items()
         for ep in eps
     ]
