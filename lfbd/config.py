@@ -47,6 +47,7 @@ from pydantic import (
 )
 
 from lfbd import plugins
+from lfbd.cluster_choice import ClusterChoiceError, refuse_a_cluster_chosen_by_a_file
 from lfbd.config_tree import (
     ConfigError,
     anchor_override,
@@ -64,7 +65,6 @@ from lfbd.overrides import (
     apply_overrides,
     as_overrides,
     attribution,
-    last_setter,
 )
 from lfbd.plugin_sections import check_plugin_section
 
@@ -251,6 +251,9 @@ class ExperimentConfig(BaseModel):
             environment starts from the run's environment section, its own keys
             replacing those: ``{name: highway, simulator: highway-env}`` is the
             run's scene, simulated by highway-env.
+        constraint_evaluator: Where the constraint checks' rollouts run, or None
+            for the search's evaluator: ``{name: ray, workers: 2}`` re-checks the
+            elites of a local run on two actors.
         checkpoint: When to write resumable checkpoints, or None for never.
         callbacks: Plugins of the group ``lfbd.callbacks`` that watch the run
             (``[{name: tensorboard, log_dir: tb}]``); the progress bar, the metrics
@@ -273,6 +276,7 @@ class ExperimentConfig(BaseModel):
     analysis: bool = True
     demos: DemosSection | None = None
     constraints: list[PluginSection] = Field(default_factory=list)
+    constraint_evaluator: PluginSection | None = None
     checkpoint: CheckpointSection | None = None
     callbacks: list[PluginSection] = Field(default_factory=list)
 
@@ -323,8 +327,13 @@ class ExperimentConfig(BaseModel):
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict (plugin kwargs inlined), as written to ``config.yaml``."""
-        return self.model_dump(mode="json")
+        """Plain nested dict (plugin kwargs inlined), as written to ``config.yaml``.
+
+        Keys added after a release are left out while they hold their default, so
+        that a config, and the checkpoints tied to its `identity`, stay the same.
+        """
+        unset = {"constraint_evaluator"} if self.constraint_evaluator is None else None
+        return self.model_dump(mode="json", exclude=unset)
 
     @property
     def identity(self) -> str:
@@ -374,6 +383,11 @@ def _plugin_sections(
         ),
         ("evaluators", experiment.evaluator, ("evaluator",)),
         *(
+            [("evaluators", experiment.constraint_evaluator, ("constraint_evaluator",))]
+            if experiment.constraint_evaluator is not None
+            else []
+        ),
+        *(
             ("callbacks", callback, ("callbacks", str(i)))
             for i, callback in enumerate(experiment.callbacks)
         ),
@@ -387,40 +401,6 @@ def _plugin_sections(
             ("environments", experiment.demos.environment, ("demos", "environment"))
         )
     return sections
-
-
-class ClusterChoiceError(ConfigError):
-    """A file, not the user, names the Ray cluster to join."""
-
-
-def _refuse_a_cluster_chosen_by_a_file(
-    experiment: ExperimentConfig,
-    label: str,
-    applied: Sequence[Override],
-    instead: Literal["refuse", "local"],
-) -> ExperimentConfig:
-    """A Ray address other than ``local`` must come from the user (``--ray-address``,
-    an override in Python), never from a file: Ray hands results back as pickles, so
-    whoever runs the cluster could run code in this process. ``instead="local"``
-    gives the config the local evaluator instead of refusing (a saved run read back
-    for analysis)."""
-    evaluator = experiment.evaluator
-    address = evaluator.kwargs.get("address")
-    if evaluator.name != "ray" or address in (None, "local"):
-        return experiment
-    setter = last_setter(applied, ("evaluator", "address"))
-    if setter is not None and not setter.from_file:
-        return experiment
-    if instead == "local":
-        local = PluginSection(name="local")
-        return experiment.model_copy(update={"evaluator": local})
-    where = label if setter is None else setter.describe()
-    raise ClusterChoiceError(
-        f"{where}: evaluator.address = {address!r} would join a Ray cluster that a "
-        "file chose, and a cluster's results are pickles that can run code here. "
-        f"Give the address yourself: --ray-address {address} (in Python, the "
-        f"override evaluator.address={address})."
-    )
 
 
 def load_config(
@@ -476,7 +456,7 @@ def load_config(
     except ValidationError as error:
         raise ConfigError(_describe_validation_error(error, source_of)) from error
     if not isinstance(source, Mapping):
-        experiment = _refuse_a_cluster_chosen_by_a_file(
+        experiment = refuse_a_cluster_chosen_by_a_file(
             experiment, label, applied, cluster_from_file
         )
     sections = _plugin_sections(experiment)

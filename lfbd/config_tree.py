@@ -207,6 +207,7 @@ def named_plugins(tree: Mapping[str, Any]) -> list[tuple[str, str]]:
     add("encoders", tree.get("encoder"))
     add("archives", tree.get("archive"))
     add("evaluators", tree.get("evaluator"))
+    add("evaluators", tree.get("constraint_evaluator"))
     for group, key in (("emitters", "emitters"), ("callbacks", "callbacks")):
         sections = tree.get(key)
         for section in sections if isinstance(sections, list) else []:

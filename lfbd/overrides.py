@@ -58,7 +58,9 @@ __all__ = [
 ]
 
 #: Top-level keys holding one plugin section.
-SECTIONS: frozenset[str] = frozenset({"environment", "encoder", "archive", "evaluator"})
+SECTIONS: frozenset[str] = frozenset(
+    {"environment", "encoder", "archive", "evaluator", "constraint_evaluator"}
+)
 #: Top-level keys holding a list of plugin sections.
 LIST_SECTIONS: frozenset[str] = frozenset({"emitters", "callbacks"})
 

@@ -356,13 +356,15 @@ def check_constraints(
         queries: The constraint environments; default the run's config's
             ([`config_queries()`][lfbd.search.config_queries]).
         evaluator: ``(registry name, keyword arguments)`` of the evaluator the
-            rollouts run on; default the run's (its Ray workers, say).
+            rollouts run on; default the config's ``constraint_evaluator``, or
+            the search's evaluator (its Ray workers, say) when it has none.
         plots: Draw what was found; default as the run's config says.
     """
     from lfbd import plugins
 
     config = run.config
-    name, kwargs = evaluator or (config.evaluator.name, config.evaluator.kwargs)
+    section = config.constraint_evaluator or config.evaluator
+    name, kwargs = evaluator or (section.name, section.kwargs)
     factory = plugins.load("evaluators", name)
     results = ConstraintResults()
     for query in config_queries(run) if queries is None else queries:

@@ -83,7 +83,7 @@ class ConstraintsStep(Step):
         queries: Other constraint environments (what ``lfbd search RUN --constraint
             ENV`` asks); their figures stay out of the summary.
         evaluator: ``(registry name, keyword arguments)`` of the evaluator; default
-            the run's.
+            the config's ``constraint_evaluator``, else the search's.
         plots: Draw what is found; default as the run's config says.
         folder: Where the files go; default ``RUN/search``.
         found: After `apply()`: per query label, the valid elites found.

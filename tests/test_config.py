@@ -47,6 +47,20 @@ def test_resolved_config_round_trips():
     assert load_config(config.to_dict()) == config
 
 
+def test_a_key_added_later_leaves_older_configs_and_their_checkpoints_alone():
+    # BASE's identity as lfbd computed it before ``constraint_evaluator`` existed:
+    # its checkpoints must still resume.
+    config = load_config(BASE)
+    assert "constraint_evaluator" not in config.to_dict()
+    assert config.identity == (
+        "f4d69fe61e328cc2590d6f4b249b0b596bb4f12ccb7954e13c1d233901e0875a"
+    )
+    on_actors = load_config(BASE, ["constraint_evaluator={name: ray, workers: 2}"])
+    assert on_actors.to_dict()["constraint_evaluator"] == {"name": "ray", "workers": 2}
+    assert load_config(on_actors.to_dict()) == on_actors
+    assert on_actors.identity != config.identity
+
+
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [

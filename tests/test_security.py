@@ -421,6 +421,25 @@ def test_a_config_file_never_chooses_the_ray_cluster(tmp_path, capsys, address):
     assert lfbd.load_config(config, ["evaluator.address=local"]).evaluator.name == "ray"
 
 
+def test_a_config_file_never_chooses_the_constraint_checks_cluster(tmp_path, capsys):
+    config = tmp_path / "shared.yaml"
+    evaluator = {"name": "ray", "address": "auto"}
+    config.write_text(
+        yaml.safe_dump(
+            {"base": "planning-multimodal", "constraint_evaluator": evaluator}
+        )
+    )
+    refused(
+        ["run", str(config), "--out", str(tmp_path / "run")],
+        capsys,
+        "constraint_evaluator.address = 'auto' would join a Ray cluster",
+        "--set constraint_evaluator.address=auto",
+    )
+    assert not (tmp_path / "run").exists()
+    chosen = lfbd.load_config(config, ["constraint_evaluator.address=auto"])
+    assert chosen.constraint_evaluator.kwargs["address"] == "auto"
+
+
 def test_a_sweep_file_never_chooses_the_ray_cluster(tmp_path):
     from lfbd.overrides import Override
 
@@ -441,9 +460,11 @@ def test_a_run_folder_naming_a_cluster_is_read_with_the_local_evaluator(
     shutil.copytree(finished, folder)
     config = yaml.safe_load((folder / "config.yaml").read_text())
     config["evaluator"] = {"name": "ray", "address": "auto"}
+    config["constraint_evaluator"] = {"name": "ray", "address": "auto"}
     (folder / "config.yaml").write_text(yaml.safe_dump(config))
     run = lfbd.load_run(folder)
     assert run.config.evaluator.name == "local"
+    assert run.config.constraint_evaluator is None  # the checks use the local one
     assert len(run.archive) > 0
 
 

@@ -234,3 +234,28 @@ def test_a_run_on_actors_checks_its_constraints_on_actors_too(ray_session, tmp_p
     assert there.summary["constraints"] == here.summary["constraints"]
     assert there.summary["analysis"] == here.summary["analysis"]
     assert there.evaluator is None
+
+
+def test_a_local_run_checks_its_constraints_on_the_constraint_evaluator(
+    ray_session, monkeypatch
+):
+    """``constraint_evaluator`` gives only the constraint checks actors: the search
+    stays in-process, and the figures are those of an all-local run."""
+    from lfbd import plugins
+
+    constraint = ["constraints=[planning-second-obstacle]"]
+    here = run(constraint)
+    loaded: list[str] = []
+    real = plugins.load
+
+    def recording(kind, name):
+        if kind == "evaluators":
+            loaded.append(name)
+        return real(kind, name)
+
+    monkeypatch.setattr(plugins, "load", recording)
+    there = run([*constraint, "constraint_evaluator={name: ray, workers: 2}"])
+    assert loaded[0] == "local" and "ray" in loaded
+    assert there.config.evaluator.name == "local"
+    assert there.summary["constraints"] == here.summary["constraints"]
+    assert there.summary["analysis"] == here.summary["analysis"]
