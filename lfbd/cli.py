@@ -25,7 +25,7 @@ import gc
 import os
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from lfbd import plugins
 from lfbd.cli_commands import EXIT_RUNS_FAILED, HANDLERS
@@ -138,7 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 128 + int(getattr(interrupt, "signum", 2))  # 130 Ctrl-C, 143 SIGTERM
 
 
-def console_main() -> None:
+def console_main() -> NoReturn:
     """The ``lfbd`` command: `main()`, then a quick exit.
 
     The process ends right after, so the interpreter's last garbage collection over

@@ -35,7 +35,7 @@ import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from pydantic import (
     BaseModel,
@@ -261,6 +261,10 @@ class ExperimentConfig(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    #: Keys added after configs were first written: `to_dict()` leaves each out
+    #: while it holds its default, so older configs keep their `identity` (and
+    #: their checkpoints resume).
+    ADDED_LATER: ClassVar[frozenset[str]] = frozenset({"constraint_evaluator"})
 
     name: str = Field(min_length=1)
     seed: int = Field(default=0, ge=0)
@@ -327,13 +331,13 @@ class ExperimentConfig(BaseModel):
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict (plugin kwargs inlined), as written to ``config.yaml``.
-
-        Keys added after a release are left out while they hold their default, so
-        that a config, and the checkpoints tied to its `identity`, stay the same.
-        """
-        unset = {"constraint_evaluator"} if self.constraint_evaluator is None else None
-        return self.model_dump(mode="json", exclude=unset)
+        """Plain nested dict (plugin kwargs inlined), as written to ``config.yaml``;
+        without the `ADDED_LATER` keys that hold their default."""
+        fields = type(self).model_fields
+        at_default = {
+            key for key in self.ADDED_LATER if getattr(self, key) == fields[key].default
+        }
+        return self.model_dump(mode="json", exclude=at_default)
 
     @property
     def identity(self) -> str:
@@ -383,11 +387,6 @@ def _plugin_sections(
         ),
         ("evaluators", experiment.evaluator, ("evaluator",)),
         *(
-            [("evaluators", experiment.constraint_evaluator, ("constraint_evaluator",))]
-            if experiment.constraint_evaluator is not None
-            else []
-        ),
-        *(
             ("callbacks", callback, ("callbacks", str(i)))
             for i, callback in enumerate(experiment.callbacks)
         ),
@@ -396,6 +395,9 @@ def _plugin_sections(
             for i, constraint in enumerate(experiment.constraints)
         ),
     ]
+    if experiment.constraint_evaluator is not None:
+        where = ("constraint_evaluator",)
+        sections.append(("evaluators", experiment.constraint_evaluator, where))
     if experiment.demos is not None and experiment.demos.environment is not None:
         sections.append(
             ("environments", experiment.demos.environment, ("demos", "environment"))

@@ -33,8 +33,8 @@ __all__ = [
 
 #: At most this many elite trajectories are drawn (a seeded random subset). Beyond
 #: about 2000 thin lines the panel saturates (the modes no longer show apart) while
-#: drawing and encoding the PNG grow with the number: 4000 took the plots step
-#: about 0.7 s longer.
+#: drawing and encoding the PNG grow with the number (the planning figure: 2.1 s
+#: with 4000, 1.3 s with 2000, on a slow day of the 2-core machine).
 MAX_TRAJECTORIES = 2000
 
 
