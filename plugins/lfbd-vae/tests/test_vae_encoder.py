@@ -241,3 +241,46 @@ def test_the_vae_keeps_torch_to_its_threads_within_the_process_share(
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.split()[-1] == expected
+
+
+def test_training_flushes_subnormals_and_leaves_the_thread_as_it_found_it(
+    demos, monkeypatch
+):
+    """Adam's first moments of dead ReLU units get stuck at the smallest subnormal,
+    which makes every step several milliseconds slower; training flushes them, and
+    the rest of the process keeps IEEE arithmetic."""
+    import torch
+
+    from lfbd_vae import _model
+
+    seen = []
+    loss = _model.VAE.free_bits_loss
+
+    def recording(self, *args, **kwargs):
+        seen.append(_model._subnormals_flushed())
+        return loss(self, *args, **kwargs)
+
+    monkeypatch.setattr(_model.VAE, "free_bits_loss", recording)
+    assert not _model._subnormals_flushed()
+    VAEEncoder(**{**SMALL, "iterations": 3}).fit(demos)
+    assert seen == [True, True, True]
+    assert not _model._subnormals_flushed()
+    assert torch.tensor(1e-40).item() != 0.0
+
+
+def test_flushing_subnormals_restores_the_mode_it_found():
+    import torch
+
+    from lfbd_vae._model import _subnormals_flushed, flushing_subnormals
+
+    with pytest.raises(RuntimeError), flushing_subnormals():
+        assert _subnormals_flushed()
+        raise RuntimeError("a failed step")
+    assert not _subnormals_flushed()
+    torch.set_flush_denormal(True)
+    try:
+        with flushing_subnormals():
+            pass
+        assert _subnormals_flushed()
+    finally:
+        torch.set_flush_denormal(False)

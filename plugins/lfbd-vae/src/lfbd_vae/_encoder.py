@@ -13,7 +13,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders import Encoder, MeasureSpace
 from lfbd.trajectories import check_trajectories, resample
-from lfbd_vae._model import DEFAULT_THREADS, VAE, share_threads
+from lfbd_vae._model import DEFAULT_THREADS, VAE, flushing_subnormals, share_threads
 
 __all__ = ["VAEEncoder"]
 
@@ -161,6 +161,30 @@ class VAEEncoder(Encoder):
         generator = torch.Generator().manual_seed(self.random_state)
         start = time.perf_counter()
         module.train()
+        with flushing_subnormals():
+            self._train(module, optimiser, x, generator)
+        module.eval()
+        self.module_ = module
+        self.fit_seconds_ = time.perf_counter() - start
+        codes = self._posterior_means(points)
+        # Latent dimensions in use: the demonstrations' posterior means vary by
+        # more than 0.01 along them (the "active units" of Burda et al., 2016).
+        self.active_dims_ = int((codes.var(axis=0) > ACTIVE_VARIANCE).sum())
+        if self.code_space == "principal":
+            self._fit_principal(codes)
+            codes = self._to_code(codes)
+        self.low_ = np.minimum(-self.code_bound, codes.min(axis=0))
+        self.high_ = np.maximum(self.code_bound, codes.max(axis=0))
+        return self
+
+    def _train(
+        self,
+        module: VAE,
+        optimiser: torch.optim.Optimizer,
+        x: torch.Tensor,
+        generator: torch.Generator,
+    ) -> None:
+        """``iterations`` Adam steps on the ``(n, n_points * state_dim)`` rows."""
         full = self.batch_size is None or self.batch_size >= len(x)
         for _ in range(self.iterations):
             optimiser.zero_grad()
@@ -177,19 +201,6 @@ class VAEEncoder(Encoder):
             )
             loss.backward()
             optimiser.step()
-        module.eval()
-        self.module_ = module
-        self.fit_seconds_ = time.perf_counter() - start
-        codes = self._posterior_means(points)
-        # Latent dimensions in use: the demonstrations' posterior means vary by
-        # more than 0.01 along them (the "active units" of Burda et al., 2016).
-        self.active_dims_ = int((codes.var(axis=0) > ACTIVE_VARIANCE).sum())
-        if self.code_space == "principal":
-            self._fit_principal(codes)
-            codes = self._to_code(codes)
-        self.low_ = np.minimum(-self.code_bound, codes.min(axis=0))
-        self.high_ = np.maximum(self.code_bound, codes.max(axis=0))
-        return self
 
     def _fit_principal(self, codes: np.ndarray) -> None:
         """The whitening PCA of the ``(n, latent_dim)`` demonstrations' codes:

@@ -3,16 +3,17 @@ with a learned per-output noise scale (App. A.3.1: hidden layers 256-128-64-64-3
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import torch
 from torch import nn
 
 from lfbd.threads import cpu_share
 
-__all__ = ["DEFAULT_THREADS", "VAE", "mlp", "share_threads"]
+__all__ = ["DEFAULT_THREADS", "VAE", "flushing_subnormals", "mlp", "share_threads"]
 
 
 #: torch intra-op threads the plugin's networks use unless told otherwise. They are
@@ -33,6 +34,37 @@ def share_threads(threads: int | None = DEFAULT_THREADS) -> None:
     share = cpu_share() if threads is None else min(threads, cpu_share())
     if torch.get_num_threads() != share:
         torch.set_num_threads(share)
+
+
+#: A float32 subnormal: reads as zero while subnormals are flushed.
+_SUBNORMAL = 1e-40
+
+
+def _subnormals_flushed() -> bool:
+    return torch.tensor(_SUBNORMAL, dtype=torch.float32).mul(1.0).item() == 0.0
+
+
+@contextlib.contextmanager
+def flushing_subnormals() -> Iterator[None]:
+    """Within the block, the CPU treats float subnormals (magnitudes below about
+    1.2e-38) as zero on the calling thread, then goes back to what it did before.
+
+    Why training needs it: the ReLU units that no demonstration switches on (for the
+    planning VAE about two parameters in three get a zero gradient) keep the first
+    moment of their Adam state decaying by 0.9 a step. It reaches the subnormal
+    range within a few hundred steps and then stays there, at the smallest
+    subnormal, which rounds back to itself. Arithmetic on subnormals costs the CPU
+    some hundred cycles per number, and Adam touches those ~6·10^4 numbers every
+    step: on the project's 2-core machine a step took 9.6 ms instead of 6.3 ms, the
+    optimiser 4.3 ms of it instead of 0.65 ms. Flushed, the stuck moments are zero,
+    which moves no parameter either. The mode belongs to a thread: with more than
+    one torch thread, the others keep their own."""
+    before = _subnormals_flushed()
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(before)
 
 
 def mlp(
