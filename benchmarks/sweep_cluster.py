@@ -23,6 +23,7 @@ It prints a table and, last, one JSON line with every figure::
     python benchmarks/sweep_cluster.py --evaluations 20000   # a quick look
     python benchmarks/sweep_cluster.py --quick   # seed 0 at 2000 evaluations (CI)
     python benchmarks/sweep_cluster.py --profile paper --seeds 0   # longer runs
+    python benchmarks/sweep_cluster.py --evaluations 1000000 --no-machine   # ~30 s runs
 """
 
 from __future__ import annotations
@@ -73,6 +74,12 @@ def main() -> None:
         help="minutes per highway-multimodal run at the paper's budget on 2 CPUs",
     )
     parser.add_argument(
+        "--no-machine",
+        action="store_true",
+        help="skip the serial sweep on the whole machine (2 CPUs): a third less time "
+        "for long runs; the efficiency needs only the 1-CPU one",
+    )
+    parser.add_argument(
         "--quick",
         action="store_true",
         help="seed 0 at 2000 evaluations: the same cluster and checks, in seconds",
@@ -88,9 +95,11 @@ def main() -> None:
     runs = len(sweep.cell_overrides()) * len(sweep.seeds)
     with tempfile.TemporaryDirectory() as scratch:
         root = Path(scratch)
-        start = time.perf_counter()
-        run_sweep(sweep, out=root / "machine", log=lambda line: None)
-        machine_s = time.perf_counter() - start
+        machine_s = None
+        if not args.no_machine:
+            start = time.perf_counter()
+            run_sweep(sweep, out=root / "machine", log=lambda line: None)
+            machine_s = time.perf_counter() - start
         # One node's worth: the same runs on one CPU (numba, BLAS, OpenMP threads).
         limit_threads(1)
         start = time.perf_counter()
@@ -133,7 +142,8 @@ def main() -> None:
         f"{runs} planning runs, {cells} cells x {len(sweep.seeds)} seeds, "
         f"{args.profile} archive"
     )
-    print(f"serial, this process, 2 CPUs  {machine_s:8.1f} s")
+    if machine_s is not None:
+        print(f"serial, this process, 2 CPUs  {machine_s:8.1f} s")
     print(f"serial, this process, 1 CPU   {serial_s:8.1f} s  (one node's worth)")
     print(f"{args.nodes} nodes x 1 CPU, Ray actors  {cluster_s:8.1f} s")
     print(f"  of which workers starting   {startup_s:8.1f} s  (until the first run)")
@@ -144,7 +154,8 @@ def main() -> None:
         f"  once the workers run        {steady:8.2f}  "
         "serial 1 CPU / nodes x (wall - starting)"
     )
-    print(f"against the whole machine     {machine_s / cluster_s:8.2f}x")
+    if machine_s is not None:
+        print(f"against the whole machine     {machine_s / cluster_s:8.2f}x")
     print(f"same results                {same}")
     projection = {}
     print(

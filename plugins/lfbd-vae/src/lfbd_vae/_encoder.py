@@ -39,8 +39,9 @@ class VAEEncoder(Encoder):
     mirrors it, with one learned noise scale per output. Training maximises the ELBO
     with Adam, one reparameterised sample per trajectory and step, for
     ``iterations`` steps (full-batch unless ``batch_size``), seeded by
-    ``random_state`` (deterministic on the CPU). Weights and arithmetic are
-    float32; codes and likelihoods are returned as float64 arrays.
+    ``random_state`` (deterministic on the CPU), with float subnormals flushed to
+    zero on the training thread (``lfbd_vae._model.flushing_subnormals``). Weights and
+    arithmetic are float32; codes and likelihoods are returned as float64 arrays.
 
     - **Codes** ``(n, code_dim)``: the posterior means (``code_dim = latent_dim``)
       or their principal coordinates (``code_space="principal"``), continuous. The
