@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from lfbd import plugins, testing
 from lfbd.encoders import load_encoder, save_encoder
 from lfbd.envs import make
-from lfbd_vae import VAEEncoder
+from lfbd_vae import VAEEncoder, _model
 
 SMALL = {"iterations": 300, "hidden": (32, 16), "random_state": 0}
 
@@ -243,16 +244,25 @@ def test_the_vae_keeps_torch_to_its_threads_within_the_process_share(
     assert done.stdout.split()[-1] == expected
 
 
+def _flushing_supported() -> bool:
+    """x86 CPUs can flush subnormals; elsewhere ``set_flush_denormal`` says False."""
+    supported = torch.set_flush_denormal(True)
+    torch.set_flush_denormal(False)
+    return supported
+
+
+needs_flushing = pytest.mark.skipif(
+    not _flushing_supported(), reason="this CPU cannot flush subnormals"
+)
+
+
+@needs_flushing
 def test_training_flushes_subnormals_and_leaves_the_thread_as_it_found_it(
     demos, monkeypatch
 ):
     """Adam's first moments of dead ReLU units get stuck at the smallest subnormal,
     which makes every step several milliseconds slower; training flushes them, and
     the rest of the process keeps IEEE arithmetic."""
-    import torch
-
-    from lfbd_vae import _model
-
     seen = []
     loss = _model.VAE.free_bits_loss
 
@@ -268,11 +278,10 @@ def test_training_flushes_subnormals_and_leaves_the_thread_as_it_found_it(
     assert torch.tensor(1e-40).item() != 0.0
 
 
+@needs_flushing
 def test_flushing_subnormals_restores_the_mode_it_found():
-    import torch
-
-    from lfbd_vae._model import _subnormals_flushed, flushing_subnormals
-
+    _subnormals_flushed = _model._subnormals_flushed
+    flushing_subnormals = _model.flushing_subnormals
     with pytest.raises(RuntimeError), flushing_subnormals():
         assert _subnormals_flushed()
         raise RuntimeError("a failed step")

@@ -58,7 +58,8 @@ def flushing_subnormals() -> Iterator[None]:
     step: on the project's 2-core machine a step took 9.6 ms instead of 6.3 ms, the
     optimiser 4.3 ms of it instead of 0.65 ms. Flushed, the stuck moments are zero,
     which moves no parameter either. The mode belongs to a thread: with more than
-    one torch thread, the others keep their own."""
+    one torch thread, the others keep their own. On a CPU that cannot flush
+    (``torch.set_flush_denormal`` returns False there) the block runs unchanged."""
     before = _subnormals_flushed()
     torch.set_flush_denormal(True)
     try:
