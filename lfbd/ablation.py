@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from lfbd.atomic import atomic_path, atomic_write_text, save_figure
+from lfbd.layout import RunLayout
 from lfbd.sweep import (
     DEFAULT_METRICS,
     PlannedRun,
@@ -248,3 +249,9 @@ def _plot(table: pd.DataFrame, sweep: Sweep, root: Path) -> None:
         ax.grid(axis="y", alpha=0.3)
         fig.tight_layout()
         save_figure(fig, root / f"{metric}.png")
+    from lfbd.archive_views import plot_growth, sweep_metrics
+
+    growth = sweep_metrics(root)
+    if growth:
+        path = RunLayout(root).archive_growth_plot
+        plot_growth(growth, path, f"{sweep.name}: archive growth")

@@ -261,7 +261,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from lfbd.steps import plot
 
-    for path in plot(args.run_dir, allow_import_targets=args.allow_import_targets):
+    for path in plot(
+        args.run_dir,
+        kind=args.kind,
+        colour=args.colour,
+        dims=tuple(args.dims),
+        allow_import_targets=args.allow_import_targets,
+    ):
         print(f"Wrote {path}")
     return 0
 

@@ -249,7 +249,31 @@ def _add_run_folder_outputs(commands: Any, trusting: argparse.ArgumentParser) ->
     plot = commands.add_parser(
         "plot", help="(re)draw a run's plots", parents=[trusting]
     )
-    plot.add_argument("run_dir", help="a run folder written by `lfbd run`")
+    plot.add_argument(
+        "run_dir",
+        help="a run folder written by `lfbd run` (--kind growth: or a sweep folder)",
+    )
+    plot.add_argument(
+        "--kind",
+        choices=["run", "archive", "growth"],
+        default="run",
+        help="run: trajectories and growth (default); archive: the archive itself "
+        "(archive.png); growth: elites, valid elites, QD score of every run of a sweep",
+    )
+    plot.add_argument(
+        "--colour",
+        choices=["objective", "valid", "log_likelihood"],
+        default="objective",
+        help="--kind archive: what colours the elites (default objective)",
+    )
+    plot.add_argument(
+        "--dims",
+        type=int,
+        nargs=2,
+        default=[0, 1],
+        metavar=("I", "J"),
+        help="--kind archive: the measure dimensions of a grid/CVT heatmap",
+    )
 
     export = commands.add_parser(
         "export",

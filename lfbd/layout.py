@@ -16,6 +16,7 @@ runs/<name>/
   analysis.json      the analysis
   trajectories.png   the plots
   archive_growth.png
+  archive.png        lfbd plot --kind archive: the archive itself
   search/            lfbd search's results, and the run's constraint checks
   export/            lfbd export's datasets (archive-dataset.npz, minari/)
   tensorboard/       the TensorBoard callback's event files (its default)
@@ -60,6 +61,7 @@ class RunLayout:
     ANALYSIS = "analysis.json"
     TRAJECTORIES_PLOT = "trajectories.png"
     ARCHIVE_GROWTH_PLOT = "archive_growth.png"
+    ARCHIVE_PLOT = "archive.png"
     SEARCH = "search"
     EXPORT = "export"
     TENSORBOARD = "tensorboard"
@@ -134,6 +136,10 @@ class RunLayout:
     @property
     def archive_growth_plot(self) -> Path:
         return self.root / self.ARCHIVE_GROWTH_PLOT
+
+    @property
+    def archive_plot(self) -> Path:
+        return self.root / self.ARCHIVE_PLOT
 
     @property
     def search(self) -> Path:

@@ -212,20 +212,12 @@ def plot_transfer(
 
 
 def plot_archive_growth(run: Run, path: str | Path) -> Path:
-    """Archive size and valid elites against evaluations."""
-    path = Path(path)
-    metrics = run.metrics
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(metrics["evaluations"], metrics["archive_size"], label="elites")
-    ax.plot(metrics["evaluations"], metrics["valid_elites"], label="valid elites")
-    ax.set_xlabel("evaluations")
-    ax.set_ylabel("solutions in archive")
-    ax.set_title(f"{run.config.name}: archive growth")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    save_figure(fig, path)
-    return path
+    """Elites, valid elites and QD score against evaluations
+    ([`growth_figure()`][lfbd.archive_views.growth_figure] of one run)."""
+    from lfbd.archive_views import plot_growth
+
+    name = run.config.name
+    return plot_growth({name: run.metrics}, path, title=f"{name}: archive growth")
 
 
 def plot_search(

@@ -67,6 +67,7 @@ __all__ = [
     "is_complete",
     "is_finished",
     "load_run",
+    "read_metrics",
     "read_summary",
     "write_inputs",
     "write_search_outputs",
@@ -367,6 +368,16 @@ def _read_metrics_and_summary(layout: RunLayout) -> tuple[pd.DataFrame, dict]:
     if not isinstance(summary, dict):
         raise RunFolderError(f"{str(summary_path)!r} is not a JSON object.")
     return pd.DataFrame() if metrics is None else metrics, summary
+
+
+def read_metrics(path: str | Path) -> pd.DataFrame:
+    """A run folder's ``metrics.csv`` alone (empty when it has none yet), without
+    loading the run.
+
+    Raises:
+        RunFolderError: The file is damaged; the message names it.
+    """
+    return _read_metrics_and_summary(RunLayout(path))[0]
 
 
 def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:

@@ -227,27 +227,73 @@ def analyse(
     return run.summary["analysis"]
 
 
+#: What ``lfbd plot --kind`` draws.
+PLOT_KINDS = ("run", "archive", "growth")
+
+
 def plot(
     run: Run | str | Path,
     folder: str | Path | None = None,
     *,
+    kind: str = "run",
+    colour: str = "objective",
+    dims: tuple[int, int] = (0, 1),
     allow_import_targets: bool = False,
 ) -> list[Path]:
-    """What ``lfbd plot`` does (``lfbd.plot`` at the top level): the run's plots.
+    """What ``lfbd plot`` does (``lfbd.plot`` at the top level): a run's plots.
 
     Args:
-        run: A run, or the path of its folder.
-        folder: Where to draw them; default the run's own folder, whose
-            ``summary.json`` then records them as done.
+        run: A run, or the path of its folder; for ``kind="growth"`` also a sweep's
+            folder (``lfbd ablate``'s).
+        folder: Where to draw them; default the run's (or sweep's) own folder. The
+            run's plots drawn there are recorded as done in its ``summary.json``.
+        kind: ``"run"``: the trajectories and the archive's growth (what
+            ``lfbd run`` draws); ``"archive"``: the archive itself
+            ([`archive_figure()`][lfbd.archive_views.archive_figure], into
+            ``archive.png``); ``"growth"``: elites, valid elites and QD score against
+            evaluations, every run of a sweep on one figure
+            (``archive_growth.png``).
+        colour: ``kind="archive"``: colour the elites by ``objective``, ``valid``
+            or ``log_likelihood``.
+        dims: ``kind="archive"``: the two measure dimensions of a grid or CVT
+            archive's heatmap.
         allow_import_targets: Let the folder's config name ``"module:attr"`` import
             targets (folders you made yourself only).
 
     Returns:
         The paths written.
+
+    Raises:
+        ValueError: An unknown ``kind`` or ``colour``, or bad ``dims``.
     """
+    if kind not in PLOT_KINDS:
+        raise ValueError(f"kind {kind!r} is not one of {', '.join(PLOT_KINDS)}.")
+    if kind == "growth" and not isinstance(run, Run):
+        from lfbd.archive_views import plot_growth, sweep_metrics
+
+        metrics = sweep_metrics(run)
+        if not metrics:
+            raise FileNotFoundError(
+                f"{str(run)!r} holds no run with a metrics.csv (neither a run folder "
+                "nor a sweep folder with runs/<cell>/seed<n>)."
+            )
+        out = Path(folder if folder is not None else run)
+        return [plot_growth(metrics, RunLayout(out).archive_growth_plot)]
+    run = _loaded(run, allow_import_targets)
+    if kind in ("archive", "growth"):
+        from lfbd.archive_views import plot_archive
+        from lfbd.plots import plot_archive_growth
+
+        into = folder if folder is not None else run.path
+        if into is None:
+            raise ValueError("This run has no folder: pass `folder` to draw into.")
+        layout = RunLayout(into)
+        if kind == "growth":
+            return [plot_archive_growth(run, layout.archive_growth_plot)]
+        return [plot_archive(run, layout.archive_plot, colour=colour, dims=dims)]
+
     from lfbd.plots import plot_run
 
-    run = _loaded(run, allow_import_targets)
     if folder is not None:
         return plot_run(run, folder)
     return apply_to_folder(PlotsStep(), run)
