@@ -31,6 +31,7 @@ nav:
   - Configs and sweeps: configs.md
   - Runs and run folders: runs.md
   - Command line: cli.md
+  - Archive views and the report: views.md
   - Tutorials:
       - Your own encoder plugin: tutorials/own-encoder.md
       - A gymnasium environment: tutorials/gymnasium.md
@@ -58,7 +59,7 @@ nav:
       - lfbd.search: reference/search.md
       - Run folders (layout, steps, atomic writes): reference/run-folder.md
       - lfbd.analysis: reference/analysis.md
-      - lfbd.plots: reference/plots.md
+      - lfbd.plots, archive views, the report: reference/plots.md
       - lfbd.ablation and the sweep: reference/ablation.md
       - lfbd.reproduce and the findings: reference/reproduce.md
       - lfbd.testing: reference/testing.md

@@ -202,7 +202,10 @@ def archive_figure(
                 np.arange(len(counts) + 1) - 0.5 + first,
                 shown,
                 cmap="viridis",
-                norm=matplotlib.colors.LogNorm(vmin=1, vmax=max(int(counts.max()), 2)),
+                norm=matplotlib.colors.LogNorm(  # the counts' own range
+                    vmin=max(int(shown.min() or 1), 1),
+                    vmax=max(int(shown.max() or 1), int(shown.min() or 1) + 1),
+                ),
             )
             fig.colorbar(mesh, ax=ax, label="elites")
             ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))

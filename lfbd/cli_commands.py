@@ -272,6 +272,15 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from lfbd.report import write_report
+    from lfbd.run_folder import load_run
+
+    run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
+    print(f"Wrote {write_report(run, args.out)}")
+    return 0
+
+
 def _cmd_ablate(args: argparse.Namespace) -> int:
     from lfbd.ablation import load_sweep, plan, resolve, run_sweep
 
@@ -471,6 +480,7 @@ HANDLERS = {
     "analyse": _cmd_analyse,
     "plot": _cmd_plot,
     "export": _cmd_export,
+    "report": _cmd_report,
     "convert-run": _cmd_convert_run,
     "ablate": _cmd_ablate,
     "reproduce": _cmd_reproduce,

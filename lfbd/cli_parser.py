@@ -275,6 +275,16 @@ def _add_run_folder_outputs(commands: Any, trusting: argparse.ArgumentParser) ->
         help="--kind archive: the measure dimensions of a grid/CVT heatmap",
     )
 
+    report = commands.add_parser(
+        "report",
+        help="write a run as one self-contained, interactive HTML page",
+        parents=[trusting],
+    )
+    report.add_argument("run_dir", help="a run folder written by `lfbd run`")
+    report.add_argument(
+        "--out", default=None, help="the HTML file (default RUN/report.html)"
+    )
+
     export = commands.add_parser(
         "export",
         help="write a run's archive as a dataset of trajectories (.npz)",

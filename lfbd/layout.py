@@ -17,6 +17,7 @@ runs/<name>/
   trajectories.png   the plots
   archive_growth.png
   archive.png        lfbd plot --kind archive: the archive itself
+  report.html        lfbd report: the run as one interactive, self-contained page
   search/            lfbd search's results, and the run's constraint checks
   export/            lfbd export's datasets (archive-dataset.npz, minari/)
   tensorboard/       the TensorBoard callback's event files (its default)
@@ -62,6 +63,7 @@ class RunLayout:
     TRAJECTORIES_PLOT = "trajectories.png"
     ARCHIVE_GROWTH_PLOT = "archive_growth.png"
     ARCHIVE_PLOT = "archive.png"
+    REPORT = "report.html"
     SEARCH = "search"
     EXPORT = "export"
     TENSORBOARD = "tensorboard"
@@ -140,6 +142,10 @@ class RunLayout:
     @property
     def archive_plot(self) -> Path:
         return self.root / self.ARCHIVE_PLOT
+
+    @property
+    def report(self) -> Path:
+        return self.root / self.REPORT
 
     @property
     def search(self) -> Path:

@@ -1,8 +1,9 @@
-"""Shared fixtures: one real Ray for the whole session, started on demand."""
+"""Shared fixtures: one real Ray for the whole session, started on demand; Chromium."""
 
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -53,3 +54,27 @@ def ray_session():
     ray = init_local_ray(2, pythonpath=[REPOSITORY])
     yield ray
     ray.shutdown()
+
+
+def _chromium() -> str | None:
+    for name in (os.environ.get("LFBD_CHROMIUM"), "chromium", "chromium-browser"):
+        if name and (found := shutil.which(name)):
+            return found
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Debian's Chromium driven by playwright (the docs site and the run report);
+    CI sets ``LFBD_REQUIRE_BROWSER=1``, so a missing browser fails there."""
+    chromium = _chromium()
+    if chromium is None:
+        message = "no Chromium: apt-get install chromium (or set LFBD_CHROMIUM)"
+        if os.environ.get("LFBD_REQUIRE_BROWSER"):
+            pytest.fail(message)
+        pytest.skip(message)
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=chromium)
+        yield browser
+        browser.close()

@@ -18,7 +18,6 @@ import html.parser
 import http.server
 import os
 import re
-import shutil
 import subprocess
 import sys
 import threading
@@ -36,13 +35,6 @@ RST_ROLE = re.compile(
     r":(?:py:)?(?:class|func|meth|mod|attr|exc|data|obj|ref|doc|term):[`~\w]"
 )
 RST_DIRECTIVE = re.compile(r"^\s*\.\. [a-z][\w-]*::", re.M)
-
-
-def _chromium() -> str | None:
-    for name in (os.environ.get("LFBD_CHROMIUM"), "chromium", "chromium-browser"):
-        if name and (found := shutil.which(name)):
-            return found
-    return None
 
 
 class _Ids(html.parser.HTMLParser):
@@ -104,21 +96,6 @@ def server(site):
 class _QuietHandler(http.server.SimpleHTTPRequestHandler):
     def log_message(self, format: str, *args: object) -> None:
         pass
-
-
-@pytest.fixture(scope="module")
-def browser():
-    chromium = _chromium()
-    if chromium is None:
-        message = "no Chromium: apt-get install chromium (or set LFBD_CHROMIUM)"
-        if os.environ.get("LFBD_REQUIRE_BROWSER"):
-            pytest.fail(message)
-        pytest.skip(message)
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=chromium)
-        yield browser
-        browser.close()
 
 
 # Material draws each diagram into a closed shadow root; opened here so the check can

@@ -1,0 +1,128 @@
+"""``lfbd report``: one HTML file that loads offline in Chromium, with no JavaScript
+error, and draws the archive's own data."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+import lfbd
+from lfbd import report
+from lfbd.cli import main
+
+pytest.importorskip("plotly")
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    result = lfbd.run(
+        "planning-multimodal",
+        overrides=["evaluations=1000", "initial_samples=500", "batch_size=500"],
+        out=tmp_path_factory.mktemp("report") / "run",
+        progress=False,
+    )
+    # writes search/likelihood-most.csv
+    assert main(["search", str(result.path), "--likelihood", "most", "--n", "4"]) == 0
+    return result
+
+
+@pytest.fixture(scope="module")
+def page_of(browser):
+    """Opens a report file in Chromium; returns the page and its JavaScript errors."""
+    pages = []
+
+    def open_report(path):
+        page = browser.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.on(
+            "console",
+            lambda message: message.type == "error" and errors.append(message.text),
+        )
+        # Nothing from the network: the file must hold all it needs.
+        page.on(
+            "request",
+            lambda request: (
+                request.url.startswith(("file:", "data:"))
+                or errors.append(f"fetched {request.url}")
+            ),
+        )
+        page.route(re.compile(r"^https?://"), lambda route: route.abort())
+        page.goto(path.as_uri())
+        page.wait_for_function("window.lfbdReport !== undefined")
+        pages.append(page)
+        return page, errors
+
+    yield open_report
+    for page in pages:
+        page.close()
+
+
+def test_the_report_is_one_file_with_its_data(run, tmp_path):
+    path = report.write_report(run, tmp_path / "r.html")
+    text = path.read_text()
+    # Outside the inlined plotly.js, nothing names another file or address.
+    page = re.sub(r"<script>.*?</script>", "", text, count=1, flags=re.S)
+    assert not re.search(r"\b(src|href)=", page)
+    data = re.search(r'id="lfbd-data">(.*?)</script>', text, re.S).group(1)
+    assert len(json.loads(data)["elites"]["index"]) == len(run.archive)
+
+
+def test_it_loads_without_errors_and_draws_the_archives_data(run, page_of):
+    path = lfbd.report.write_report(run)
+    assert path == run.path / "report.html"
+    page, errors = page_of(path)
+    assert errors == []
+    archive = run.archive.data()
+    drawn = page.evaluate("window.lfbdReport.drawn.length")
+    assert drawn == len(archive["index"])
+    # The elites panel: x the likelihood, y the objective, of the archive's elites.
+    x, y = page.evaluate(
+        "[document.getElementById('elites').data[0].x,"
+        " document.getElementById('elites').data[0].y]"
+    )
+    np.testing.assert_allclose(
+        np.sort(x), np.sort(archive["log_likelihood"]), atol=1e-4
+    )
+    np.testing.assert_allclose(np.sort(y), np.sort(archive["objective"]), atol=1e-4)
+    # Highlighting an elite draws its re-simulated trajectory.
+    states = run.valid_trajectories()
+    valid_position = int(np.flatnonzero(archive["valid"])[0])
+    page.evaluate(f"window.lfbdReport.highlight({valid_position})")
+    highlighted = page.evaluate(
+        "(() => { const d = document.getElementById('trajectories').data;"
+        " const t = d[d.length - 1]; return [t.x, t.y]; })()"
+    )
+    np.testing.assert_allclose(np.array(highlighted).T, states[0][:, :2], atol=1e-4)
+    assert "archive index" in page.inner_text("#details")
+    assert "likelihood-most" in page.inner_text("#searches")
+
+
+def test_the_filters_keep_what_they_say(run, page_of):
+    page, errors = page_of(report.write_report(run))
+    archive = run.archive.data()
+    page.select_option("#filter-valid", "valid")
+    assert page.evaluate("window.lfbdReport.drawn.length") == archive["valid"].sum()
+    page.select_option("#filter-valid", "")
+    page.select_option("#filter-search", "0")
+    found = page.evaluate(
+        "window.lfbdReport.drawn.map(i => window.lfbdReport.data.elites.index[i])"
+    )
+    searched = run.path / "search" / "likelihood-most.csv"
+    expected = [int(line.split(",")[-1]) for line in searched.read_text().split()[1:]]
+    assert sorted(found) == sorted(expected)
+    modes = page.evaluate(
+        "[...document.querySelectorAll('#filter-mode option')].map(o => o.value)"
+    )
+    assert set(modes) >= {"", "above", "below"}
+    assert errors == []
+
+
+def test_the_command_writes_it(run, tmp_path, capsys):
+    out = tmp_path / "mailed.html"
+    assert main(["report", str(run.path), "--out", str(out)]) == 0
+    assert f"Wrote {out}" in capsys.readouterr().out
+    assert out.stat().st_size > 3_000_000  # plotly.js is in it
