@@ -36,6 +36,7 @@ nav:
       - Your own encoder plugin: tutorials/own-encoder.md
       - A gymnasium environment: tutorials/gymnasium.md
       - Your own demonstrations: tutorials/own-demos.md
+      - In a notebook: tutorials/notebook.md
       - Reproducing the paper: tutorials/reproducing.md
       - Scaling out: tutorials/scaling.md
       - Sweeps on a cluster: tutorials/cluster-sweeps.md

@@ -13,7 +13,13 @@ lfbd.plot(again)           # trajectories.png, archive_growth.png
 lfbd.search.by_likelihood(again, n=10)
 lfbd.resume("runs/stopped-early")
 lfbd.ablate("encodings", seeds=[0], overrides=["evaluations=20000"])
+lfbd.load_sweep("encodings").cell_overrides()
 ```
+
+In a notebook a [`Run`][lfbd.Run] displays itself (its figures and trajectory plot)
+and has the commands as methods: ``run.plot(kind="archive")``, ``run.figure()``,
+``run.search(likelihood="most")``, ``run.analyse()``, ``run.export("minari")``,
+``run.report()``.
 
 The names below are imported on first use (PEP 562), so that ``import lfbd`` and the
 command line's ``lfbd --help`` / ``lfbd plugins`` do not pay for ribs, scikit-learn and
@@ -39,6 +45,7 @@ __all__ = [
     "analyse",
     "load_config",
     "load_run",
+    "load_sweep",
     "plot",
     "resume",
     "run",
@@ -57,6 +64,7 @@ _LAZY = {
     "analyse": "lfbd.steps",
     "plot": "lfbd.steps",
     "ablate": "lfbd.ablation",
+    "load_sweep": "lfbd.sweep",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -67,6 +75,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from lfbd.run_folder import load_run
     from lfbd.runner import resume, run
     from lfbd.steps import analyse, plot
+    from lfbd.sweep import load_sweep
 
 
 def __getattr__(name: str) -> Any:

@@ -228,7 +228,9 @@ def _markdown(table: pd.DataFrame, results: pd.DataFrame, sweep: Sweep) -> str:
 def _plot(table: pd.DataFrame, sweep: Sweep, root: Path) -> None:
     import matplotlib
 
-    matplotlib.use("Agg")
+    from lfbd.matplotlib_backend import backend
+
+    matplotlib.use(backend())
     import matplotlib.pyplot as plt
 
     for metric in sweep.metrics:

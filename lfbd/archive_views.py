@@ -18,7 +18,9 @@ from typing import Any, Literal
 
 import matplotlib
 
-matplotlib.use("Agg")
+from lfbd.matplotlib_backend import backend
+
+matplotlib.use(backend())
 import matplotlib.pyplot as plt
 import matplotlib.ticker
 import numpy as np

@@ -9,7 +9,9 @@ from typing import TYPE_CHECKING
 
 import matplotlib
 
-matplotlib.use("Agg")
+from lfbd.matplotlib_backend import backend
+
+matplotlib.use(backend())
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection

@@ -99,7 +99,9 @@ def _background(run: Run, states: list[np.ndarray]) -> dict[str, Any]:
     """The environment's scene as a PNG data URI and the axis ranges it spans."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    from lfbd.matplotlib_backend import backend
+
+    matplotlib.use(backend())
     import matplotlib.pyplot as plt
 
     fig = plt.figure(figsize=(6, 6))

@@ -270,7 +270,9 @@ def _figure(runs: RunSet, path: Path) -> bool:
     over seeds) beside the paper's; returns whether there was anything to draw."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    from lfbd.matplotlib_backend import backend
+
+    matplotlib.use(backend())
     import matplotlib.pyplot as plt
 
     panels = []

@@ -73,6 +73,7 @@ class Run:
     demos: Any = field(default=None, repr=False)
     evaluator: Evaluator | None = field(default=None, repr=False, compare=False)
     _valid_states: TrajectoryBatch | None = field(default=None, repr=False)
+    _figure_png: str | None = field(default=None, repr=False, compare=False)
 
     def valid_trajectories(self) -> TrajectoryBatch:
         """States of every valid elite, in the order of ``archive.data()``.
@@ -95,3 +96,134 @@ class Run:
                 )
             self._valid_states = rollouts.states
         return self._valid_states
+
+    # -- what the commands do, from a notebook -----------------------------------
+
+    def _repr_html_(self) -> str:
+        """A summary table and the trajectory figure (Jupyter's rich display)."""
+        from lfbd.notebook import run_html
+
+        return run_html(self)
+
+    def plot(
+        self,
+        kind: str = "run",
+        folder: str | Path | None = None,
+        *,
+        colour: str = "objective",
+        dims: tuple[int, int] = (0, 1),
+    ) -> list[Path]:
+        """``lfbd plot``: ``lfbd.plot()`` of this run."""
+        from lfbd.steps import plot
+
+        return plot(self, folder, kind=kind, colour=colour, dims=dims)
+
+    def figure(self, kind: str = "trajectories", **options: Any) -> Any:
+        """A matplotlib figure to show inline: ``"trajectories"``
+        ([`trajectory_figure()`][lfbd.plots.trajectory_figure]) or ``"archive"``
+        ([`archive_figure()`][lfbd.archive_views.archive_figure], ``colour`` and
+        ``dims`` as options)."""
+        if kind == "trajectories":
+            from lfbd.plots import trajectory_figure
+
+            return trajectory_figure(self, **options)
+        if kind == "archive":
+            from lfbd.archive_views import archive_figure
+
+            return archive_figure(self, **options)
+        raise ValueError(f"kind {kind!r} is not 'trajectories' or 'archive'.")
+
+    def analyse(self) -> dict[str, Any]:
+        """``lfbd analyse``: ``lfbd.analyse()`` of this run."""
+        from lfbd.steps import analyse
+
+        return analyse(self)
+
+    def search(
+        self,
+        *,
+        likelihood: str | None = None,
+        match_demo: np.ndarray | str | Path | None = None,
+        constraint: Any = None,
+        n: int | None = None,
+        distance: str = "encoder",
+        valid_only: bool = True,
+    ) -> pd.DataFrame:
+        """``lfbd search``, in memory: give exactly one of the three queries.
+
+        Args:
+            likelihood: ``"most"`` or ``"least"``: the ``n`` (default 10) most or
+                least likely elites ([`by_likelihood()`][lfbd.search.by_likelihood]).
+            match_demo: A ``(T, state_dim)`` trajectory or a file holding one: the
+                ``n`` (default 5) elites closest to it
+                ([`closest_to_demo()`][lfbd.search.closest_to_demo]).
+            constraint: An environment (name, spec or mapping): the elites still
+                valid there ([`by_constraint()`][lfbd.search.by_constraint]), the
+                ``n`` best or all.
+            distance: ``match_demo``: ``"encoder"``, ``"hamming"`` or
+                ``"euclidean"``.
+            valid_only: ``likelihood`` and ``match_demo``: valid elites only.
+
+        Returns:
+            The found elites, one row each (their ``index`` in the archive).
+        """
+        from lfbd import search
+
+        given = [q is not None for q in (likelihood, match_demo, constraint)]
+        if sum(given) != 1:
+            raise ValueError(
+                "Give exactly one of likelihood, match_demo and constraint."
+            )
+        if likelihood is not None:
+            if likelihood not in ("most", "least"):
+                raise ValueError(
+                    f"likelihood must be 'most' or 'least', got {likelihood!r}."
+                )
+            return search.by_likelihood(
+                self, n=n or 10, most=likelihood == "most", valid_only=valid_only
+            )
+        if match_demo is not None:
+            return search.closest_to_demo(
+                self,
+                match_demo,
+                n=n or 5,
+                distance=distance,  # type: ignore[arg-type]  # checked there
+                valid_only=valid_only,
+            )
+        found = search.by_constraint(self, constraint)
+        return found if n is None else found.head(n)
+
+    def export(
+        self,
+        format: str = "npz",
+        path: str | Path | None = None,
+        *,
+        valid_only: bool = False,
+    ) -> Path | str:
+        """``lfbd export``: the archive as a dataset.
+
+        Args:
+            format: ``"npz"`` (returns the file) or ``"minari"`` (returns the
+                dataset's id).
+            path: The file, or Minari's datasets folder; default in the run
+                folder's ``export/``.
+        """
+        from lfbd.export import write_dataset, write_minari
+        from lfbd.layout import RunLayout
+
+        if format not in ("npz", "minari"):
+            raise ValueError(f"format must be 'npz' or 'minari', got {format!r}.")
+        if path is None:
+            if self.path is None:
+                raise ValueError("This run has no folder: pass the export's path.")
+            layout = RunLayout(self.path)
+            path = layout.export_dataset if format == "npz" else layout.export_minari
+        if format == "minari":
+            return write_minari(self, path, valid_only=valid_only)
+        return write_dataset(self, path, valid_only=valid_only)
+
+    def report(self, path: str | Path | None = None) -> Path:
+        """``lfbd report``: [`write_report()`][lfbd.report.write_report]."""
+        from lfbd.report import write_report
+
+        return write_report(self, path)

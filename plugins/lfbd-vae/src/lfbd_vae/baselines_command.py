@@ -189,7 +189,9 @@ def _plots(
 ) -> None:
     import matplotlib
 
-    matplotlib.use("Agg")
+    from lfbd.matplotlib_backend import backend
+
+    matplotlib.use(backend())
     import matplotlib.pyplot as plt
 
     env = run.environment
