@@ -289,7 +289,8 @@ def growth_figure(metrics: Mapping[str, pd.DataFrame], title: str = "") -> plt.F
         ax.set_xlabel("evaluations")
         ax.set_title(name)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="best")
+    if axes[0].get_lines():
+        axes[0].legend(fontsize=7, loc="best")
     fig.suptitle(title or f"archive growth of {len(metrics)} runs")
     fig.tight_layout()
     return fig

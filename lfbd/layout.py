@@ -21,6 +21,8 @@ runs/<name>/
   search/            lfbd search's results, and the run's constraint checks
   export/            lfbd export's datasets (archive-dataset.npz, minari/)
   tensorboard/       the TensorBoard callback's event files (its default)
+  mlflow/            the MLflow callback's SQLite store and artifacts (its default)
+  wandb/             the W&B callback's offline run (W&B names it)
   checkpoints/       checkpoint-<iteration>.pkl, signed, while the run is unfinished
   encoder.pkl        a pickled encoder of lfbd before 0.1 (lfbd convert-run)
 ```
@@ -67,6 +69,7 @@ class RunLayout:
     SEARCH = "search"
     EXPORT = "export"
     TENSORBOARD = "tensorboard"
+    MLFLOW = "mlflow"
     CHECKPOINTS = "checkpoints"
     #: A checkpoint's file name, from its iteration (``checkpoint_name``).
     CHECKPOINT_PATTERN = "checkpoint-{iteration:07d}.pkl"
@@ -166,6 +169,10 @@ class RunLayout:
     @property
     def tensorboard(self) -> Path:
         return self.root / self.TENSORBOARD
+
+    @property
+    def mlflow(self) -> Path:
+        return self.root / self.MLFLOW
 
     @property
     def checkpoints(self) -> Path:

@@ -23,6 +23,11 @@ the config's ``checkpoint:`` section) and ``tensorboard`` (``pip install
 - [`TensorBoardLogger`][lfbd.callbacks.TensorBoardLogger]: Logs each iteration's archive
   size, valid elites, QD score, coverage and best reward (x axis: evaluations), and at
   the end the trajectory figure as an image.
+- [`WandbLogger`][lfbd.callbacks.WandbLogger] (``wandb``, ``pip install
+  'lfbd[wandb]'``) and [`MLflowLogger`][lfbd.callbacks.MLflowLogger] (``mlflow``,
+  ``pip install 'lfbd[mlflow]'``): the same, and the resolved config as parameters;
+  offline, into the run folder, unless ``WANDB_MODE`` / ``MLFLOW_TRACKING_URI`` say
+  otherwise.
 """
 
 from lfbd.callbacks._base import Callback, RunContext
@@ -33,13 +38,16 @@ from lfbd.callbacks._builtin import (
     ProgressBar,
 )
 from lfbd.callbacks._tensorboard import TensorBoardLogger
+from lfbd.callbacks._trackers import MLflowLogger, WandbLogger
 
 __all__ = [
     "Callback",
     "Checkpointer",
     "InterruptHandler",
+    "MLflowLogger",
     "MetricsCSV",
     "ProgressBar",
     "RunContext",
     "TensorBoardLogger",
+    "WandbLogger",
 ]

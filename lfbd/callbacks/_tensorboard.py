@@ -5,8 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from lfbd.atomic import make_folder
 from lfbd.callbacks._base import Callback, RunContext
+from lfbd.callbacks._trackers import (
+    check_relative_folder,
+    tracked_scalars,
+    tracker_folder,
+)
 from lfbd.layout import RunLayout
 
 __all__ = ["TensorBoardLogger"]
@@ -29,13 +33,7 @@ class TensorBoardLogger(Callback):
     """
 
     def __init__(self, *, log_dir: str | None = None, figure: bool = True) -> None:
-        if log_dir is not None:
-            parts = Path(log_dir).parts
-            if Path(log_dir).is_absolute() or ".." in parts or not parts:
-                raise ValueError(
-                    f"TensorBoardLogger.log_dir = {log_dir!r}: give a relative path "
-                    "inside the run folder (no leading '/', no '..')."
-                )
+        check_relative_folder("TensorBoardLogger.log_dir", log_dir)
         self.log_dir = log_dir
         self.figure = figure
         self._writer: Any = None
@@ -43,21 +41,17 @@ class TensorBoardLogger(Callback):
     def on_run_start(self, run: RunContext) -> None:
         from tensorboardX import SummaryWriter
 
-        if self.log_dir is not None:
-            folder = (run.path or Path()) / self.log_dir
-        elif run.path is not None:
-            folder = RunLayout(run.path).tensorboard
+        if run.path is not None:
+            default = RunLayout(run.path).tensorboard
         else:
-            folder = RunLayout(Path("runs")).tensorboard / run.components.config.name
-        self._writer = SummaryWriter(logdir=str(make_folder(folder)))
+            default = RunLayout(Path("runs")).tensorboard / run.components.config.name
+        folder = tracker_folder(run, self.log_dir, default)
+        self._writer = SummaryWriter(logdir=str(folder))
 
     def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
         step = record["evaluations"]
-        for key in ("archive_size", "valid_elites", "qd_score", "best_reward"):
-            self._writer.add_scalar(f"archive/{key}", record[key], step)
-        self._writer.add_scalar(
-            "archive/coverage", float(run.state.archive.stats.coverage), step
-        )
+        for key, value in tracked_scalars(run, record).items():
+            self._writer.add_scalar(key, value, step)
 
     def on_run_end(self, run: RunContext) -> None:
         if self._writer is None:
