@@ -237,7 +237,8 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from lfbd.export import write_dataset, write_minari
+    from lfbd.export import write_dataset
+    from lfbd.minari_export import write_minari
     from lfbd.run_folder import RunFolder, load_run
 
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)

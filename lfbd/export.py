@@ -12,18 +12,10 @@ code, reward, validity and likelihood, for offline learning or data augmentation
   cell index);
 - ``header``: JSON with the run's name, environment, encoder and what was kept.
 
-Environments record states only (the policies are parameter vectors, not per-step
-actions), so the dataset has no actions: it is a state-only dataset, as the
-demonstrations are.
-
-``lfbd export RUN --format minari`` writes the same as a Minari dataset (Farama's
-offline-RL format; ``pip install 'lfbd[minari]'``) under ``RUN/export/minari``, with
-the id ``lfbd/<run name>/archive-v0``: one episode per elite, observations the
-states, actions of dimension 0 (none recorded), the elite's reward at its last step
-(0 before), ``terminations`` true at the end of a valid episode, ``truncations`` at the
-end of the others, and ``infos`` ``code``, ``valid``, ``log_likelihood`` (repeated
-at every step). Load it with ``MINARI_DATASETS_PATH=RUN/export/minari`` and
-``minari.load_dataset("lfbd/<run name>/archive-v0")``.
+This dataset is state-only, as the demonstrations are (the policies are parameter
+vectors). ``lfbd export RUN --format minari``
+([`lfbd.minari_export`][lfbd.minari_export]) writes a Minari dataset instead, with
+per-step actions and rewards where the environment records them.
 """
 
 from __future__ import annotations
@@ -36,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from lfbd.atomic import atomic_path, make_folder
-from lfbd.errors import LfbdError, MissingExtraError
+from lfbd.errors import LfbdError
 from lfbd.results import Run, resimulate
 from lfbd.safe_read import UnsafeFileError, json_member, read_npz
 from lfbd.trajectories import TrajectoryBatch
@@ -47,9 +39,7 @@ __all__ = [
     "archive_digest",
     "dataset_is_current",
     "load_dataset",
-    "minari_id",
     "write_dataset",
-    "write_minari",
 ]
 
 FORMAT = "lfbd-archive-dataset 1"
@@ -199,85 +189,3 @@ def _dataset_trajectories(
             "without decreasing."
         )
     return TrajectoryBatch(states, offsets.astype(np.int64))
-
-
-def minari_id(run: Run) -> str:
-    """The Minari dataset id of a run's archive: ``lfbd/<run name>/archive-v0``."""
-    return f"lfbd/{run.config.name}/archive-v0"
-
-
-def write_minari(run: Run, folder: str | Path, *, valid_only: bool = False) -> str:
-    """Writes the archive of ``run`` as a Minari dataset under ``folder`` (the
-    module docstring says what it holds); returns its id.
-
-    Raises:
-        MissingExtraError: minari is not installed (``pip install 'lfbd[minari]'``).
-        ValueError: ``folder`` already holds a dataset of that id.
-    """
-    import os
-    import warnings
-
-    try:
-        import gymnasium
-        import minari
-        from minari.data_collector.episode_buffer import EpisodeBuffer
-    except ImportError:
-        raise MissingExtraError("Exporting to Minari", "minari", "minari") from None
-    arrays = archive_dataset(run, valid_only=valid_only)
-    trajectories = TrajectoryBatch(arrays["states"], arrays["offsets"])
-    folder = Path(folder)
-    dataset_id = minari_id(run)
-    if (folder / dataset_id).exists():
-        raise ValueError(
-            f"{str(folder / dataset_id)!r} already holds a Minari dataset; remove it "
-            "or export elsewhere with --out."
-        )
-    buffers = []
-    for i, states in enumerate(trajectories):
-        steps = max(len(states) - 1, 0)
-        reward = np.zeros(steps)
-        end = np.zeros(steps, dtype=bool)
-        if steps:
-            reward[-1] = arrays["reward"][i]
-            end[-1] = True
-        valid = bool(arrays["valid"][i])
-        length = len(states)
-        buffers.append(
-            EpisodeBuffer(
-                id=i,
-                observations=states,
-                actions=np.zeros((steps, 0)),
-                rewards=reward,
-                terminations=end & valid,
-                truncations=end & ~valid,
-                infos={
-                    "code": np.repeat(arrays["code"][i][None], length, axis=0),
-                    "valid": np.full(length, valid),
-                    "log_likelihood": np.full(length, arrays["log_likelihood"][i]),
-                },
-            )
-        )
-    dim = trajectories.state_dim
-    previous = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(folder.resolve())
-    try:
-        with warnings.catch_warnings():  # "no env spec": there is no gymnasium env
-            warnings.simplefilter("ignore", UserWarning)
-            minari.create_dataset_from_buffers(
-                dataset_id,
-                buffers,
-                observation_space=gymnasium.spaces.Box(-np.inf, np.inf, (dim,)),
-                action_space=gymnasium.spaces.Box(-np.inf, np.inf, (0,)),
-                algorithm_name="LfBD (MAP-Elites over GMM codes)",
-                description=(
-                    f"The archive of lfbd run {run.config.name!r}: one episode per "
-                    f"{'valid ' if valid_only else ''}elite, state-only."
-                ),
-                data_format="hdf5",
-            )
-    finally:
-        if previous is None:
-            os.environ.pop("MINARI_DATASETS_PATH", None)
-        else:
-            os.environ["MINARI_DATASETS_PATH"] = previous
-    return dataset_id

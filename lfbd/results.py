@@ -208,8 +208,9 @@ class Run:
             path: The file, or Minari's datasets folder; default in the run
                 folder's ``export/``.
         """
-        from lfbd.export import write_dataset, write_minari
+        from lfbd.export import write_dataset
         from lfbd.layout import RunLayout
+        from lfbd.minari_export import write_minari
 
         if format not in ("npz", "minari"):
             raise ValueError(f"format must be 'npz' or 'minari', got {format!r}.")

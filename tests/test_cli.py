@@ -298,14 +298,38 @@ def test_export_to_minari_loads_with_minari(small_run, tmp_path, monkeypatch):
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(datasets))
     dataset = minari.load_dataset("lfbd/planning-multimodal/archive-v0")
     episodes = list(dataset.iterate_episodes())
-    assert len(episodes) == len(trajectories)
+    metadata = list(dataset.storage.get_episode_metadata(dataset.episode_indices))
+    assert len(episodes) == len(metadata) == len(trajectories)
     for k in (0, len(episodes) - 1):
-        np.testing.assert_allclose(episodes[k].observations, trajectories[k])
-        assert episodes[k].rewards.sum() == pytest.approx(fields["reward"][k])
-        assert episodes[k].terminations[-1] == fields["valid"][k]
-        np.testing.assert_allclose(episodes[k].infos["code"][0], fields["code"][k])
+        episode = episodes[k]
+        np.testing.assert_allclose(episode.observations, trajectories[k])
+        # planning records steps: the displacements, and rewards per segment
+        np.testing.assert_allclose(np.diff(trajectories[k], axis=0), episode.actions)
+        assert episode.rewards.sum() == pytest.approx(fields["reward"][k])
+        assert episode.terminations[-1] == fields["valid"][k]
+        assert episode.truncations[-1] == (not fields["valid"][k])
+        np.testing.assert_allclose(metadata[k]["code"], fields["code"][k])
+        assert metadata[k]["archive_index"] == fields["cell"][k]
+        assert metadata[k]["mode"] in ("above", "below")
     # A second export into the same folder is refused, not merged.
     assert main(argv) == 2
+
+
+def test_an_environment_without_steps_exports_state_only(
+    small_run, tmp_path, monkeypatch
+):
+    minari = pytest.importorskip("minari")
+    from lfbd.minari_export import write_minari
+    from lfbd.run_folder import load_run
+
+    run = load_run(small_run)
+    run.environment.transitions = lambda params, seeds=None: None  # records none
+    dataset_id = write_minari(run, tmp_path, valid_only=True)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    dataset = minari.load_dataset(dataset_id)
+    episode = next(dataset.iterate_episodes())
+    assert episode.actions.shape == (len(episode.observations) - 1, 0)
+    assert episode.rewards[:-1].sum() == 0 and episode.terminations[-1]
 
 
 def test_plugins_check_prints_one_line_per_check(capsys):

@@ -23,7 +23,7 @@ loaded on first access only.
 
 from typing import Any
 
-from lfbd.envs._base import Environment, NoDemonstrationsError, Rollouts
+from lfbd.envs._base import Environment, NoDemonstrationsError, Rollouts, Transitions
 from lfbd.envs._planning import (
     PlanningEnvironment,
     SecondObstaclePlanningEnvironment,
@@ -42,6 +42,7 @@ __all__ = [
     "PlanningEnvironment",
     "Rollouts",
     "SecondObstaclePlanningEnvironment",
+    "Transitions",
     "clamped_bspline_basis",
     "make",
 ]

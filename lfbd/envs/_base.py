@@ -12,7 +12,7 @@ import numpy as np
 from lfbd.errors import LfbdError
 from lfbd.trajectories import TrajectoryBatch
 
-__all__ = ["Environment", "NoDemonstrationsError", "Rollouts"]
+__all__ = ["Environment", "NoDemonstrationsError", "Rollouts", "Transitions"]
 
 
 class NoDemonstrationsError(LfbdError, ValueError):
@@ -67,6 +67,39 @@ class Rollouts:
         )
 
 
+@dataclass(frozen=True)
+class Transitions:
+    """Per-step records of ``n`` episodes, for offline RL and behaviour cloning.
+
+    Episode ``i`` has ``T_i`` steps: ``T_i + 1`` observations (the first before any
+    action), ``T_i`` actions and rewards.
+
+    Attributes:
+        observations: Episode ``i``: ``(T_i + 1, obs_dim)``.
+        actions: Episode ``i``: ``(T_i, action_dim)``.
+        rewards: Episode ``i``: ``(T_i, 1)``; they sum to the episode's reward.
+        terminated: ``(n,)`` bool: the episode ended in a terminal state (its last
+            step is a termination; otherwise a truncation).
+    """
+
+    observations: TrajectoryBatch
+    actions: TrajectoryBatch
+    rewards: TrajectoryBatch
+    terminated: np.ndarray
+
+    def __post_init__(self) -> None:
+        steps = self.actions.lengths
+        if not (
+            np.array_equal(self.observations.lengths, steps + 1)
+            and np.array_equal(self.rewards.lengths, steps)
+            and np.shape(self.terminated) == (len(steps),)
+        ):
+            raise ValueError(
+                "Transitions: each episode needs one more observation than actions, "
+                "one reward per action and one terminated flag."
+            )
+
+
 class Environment(abc.ABC):
     """A simulator that rolls out a batch of parameterised policies at once.
 
@@ -118,6 +151,19 @@ class Environment(abc.ABC):
             f"Environment {type(self).__name__} ships no demonstrations; give your "
             "own in the config with demos: {path: FILE}."
         )
+
+    def transitions(
+        self, params: np.ndarray, seeds: np.ndarray | None = None
+    ) -> Transitions | None:
+        """Optional: the per-step observations, actions and rewards of the rollouts
+        of ``params`` (as [`evaluate()`][lfbd.envs.Environment.evaluate] with the same
+        seeds would run them).
+
+        Never called by the search, which stays state-only; ``lfbd export --format
+        minari`` re-simulates the chosen elites with it. The default records none
+        (None).
+        """
+        return None
 
     def plot_background(self, ax: Any) -> None:  # noqa: B027 - optional hook
         """Draws the static scene (obstacles, road) on a matplotlib ``Axes``.

@@ -26,7 +26,7 @@ from typing_extensions import TypedDict
 
 from lfbd import plugins
 from lfbd.constraints import Forwarded
-from lfbd.envs._base import Environment, Rollouts
+from lfbd.envs._base import Environment, Rollouts, Transitions
 from lfbd.envs._policies import BatchedMLP
 from lfbd.trajectories import TrajectoryBatch
 
@@ -353,21 +353,45 @@ class GymnasiumEnvironment(Environment):
     def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:
         """Runs one episode per ``(n, param_dim)`` policy, episode ``i`` from
         ``reset(seed=seeds[i])``."""
+        return self._episodes(params, seeds, record=False)[0]
+
+    def transitions(
+        self, params: np.ndarray, seeds: np.ndarray | None = None
+    ) -> Transitions:
+        """The same episodes as `evaluate()`, step by step: the full observations
+        (not only ``state_indices``), the actions the policies took (a Discrete
+        action as one column), the rewards, and whether each episode terminated
+        (rather than being truncated at ``max_steps`` or by the environment)."""
+        recorded = self._episodes(params, seeds, record=True)[1]
+        assert recorded is not None
+        return recorded
+
+    def _episodes(
+        self, params: np.ndarray, seeds: np.ndarray | None, *, record: bool
+    ) -> tuple[Rollouts, Transitions | None]:
+        """Rolls the episodes out; with ``record``, also keeps every step."""
         params = self.check_params(params)
         n = len(params)
         if n == 0:
-            return Rollouts(
-                TrajectoryBatch(np.empty((0, self.state_dim)), np.zeros(1, np.int64)),
+            empty = TrajectoryBatch(
+                np.empty((0, self.state_dim)), np.zeros(1, np.int64)
+            )
+            rollouts = Rollouts(
+                empty,
                 np.zeros(0),
                 np.zeros(0, dtype=bool),
                 {"steps": np.zeros(0, np.int64), "terminated": np.zeros(0, bool)},
             )
+            return rollouts, None
         vector_env = self._vector_env(n)
         layers = self.policy.unpack(params)
         reset_seeds = [None] * n if seeds is None else [int(s) for s in seeds]
         observations, _ = vector_env.reset(reset_seeds)
         states = np.empty((self.max_steps + 1, n, self.state_dim))
         states[0] = observations[:, self.state_indices]
+        seen: list[np.ndarray] = [observations] if record else []
+        taken: list[np.ndarray] = []
+        earned: list[np.ndarray] = []
         total = np.zeros(n)
         steps = np.zeros(n, dtype=np.int64)
         terminated = np.zeros(n, dtype=bool)
@@ -379,9 +403,12 @@ class GymnasiumEnvironment(Environment):
             running = ~vector_env.done
             if not running.any():
                 break
-            observations, reward, term, _, infos = vector_env.step(
-                self.actions(layers, observations)
-            )
+            actions = self.actions(layers, observations)
+            observations, reward, term, _, infos = vector_env.step(actions)
+            if record:
+                seen.append(observations)
+                taken.append(np.asarray(actions, dtype=np.float64).reshape(n, -1))
+                earned.append(np.asarray(reward, dtype=np.float64))
             states[t + 1] = observations[:, self.state_indices]
             total += reward
             steps[running] += 1
@@ -397,12 +424,27 @@ class GymnasiumEnvironment(Environment):
             valid = info_success
         else:
             valid = total >= self.success["reward_at_least"]
-        return Rollouts(
+        rollouts = Rollouts(
             TrajectoryBatch.from_list(trajectories),
             total,
             valid,
             {"steps": steps, "terminated": terminated},
         )
+        if not record:
+            return rollouts, None
+        per_step = [np.stack(x, axis=1) for x in (seen, taken, earned)]
+        observed, acted, rewarded = per_step  # (n, T + 1, obs), (n, T, a), (n, T)
+        transitions = Transitions(
+            observations=TrajectoryBatch.from_list(
+                [observed[i, : steps[i] + 1] for i in range(n)]
+            ),
+            actions=TrajectoryBatch.from_list([acted[i, : steps[i]] for i in range(n)]),
+            rewards=TrajectoryBatch.from_list(
+                [rewarded[i, : steps[i], None] for i in range(n)]
+            ),
+            terminated=terminated,
+        )
+        return rollouts, transitions
 
     def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
         """RGB frames of one ``(param_dim,)`` policy's episode (unseeded reset)."""

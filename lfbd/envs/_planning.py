@@ -27,7 +27,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 from scipy.special import comb
 
-from lfbd.envs._base import Environment, Rollouts
+from lfbd.envs._base import Environment, Rollouts, Transitions
 from lfbd.envs._planning_kernels import score_paths
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch, resample
 
@@ -206,6 +206,29 @@ class PlanningEnvironment(Environment):
         paths = self.paths(params)
         reward, valid, info = self.score(paths)
         return Rollouts(TrajectoryBatch.from_array(paths), reward, valid, info)
+
+    def transitions(
+        self, params: np.ndarray, seeds: np.ndarray | None = None
+    ) -> Transitions:
+        """The paths as episodes of a point agent: observation ``t`` is state ``t``,
+        action ``t`` the displacement to state ``t + 1``, and reward ``t`` that
+        segment's share of the task reward (minus its length, minus
+        ``collision_penalty / segments`` if it is at fault), so that an episode's
+        rewards sum to its reward. A valid path terminates at the goal; an invalid one
+        is truncated."""
+        paths = self.paths(params)
+        n, states = paths.shape[:2]
+        segments = np.stack([paths[:, :-1], paths[:, 1:]], axis=2).reshape(-1, 2, 2)
+        length, _, bad = score_paths(segments, self.obstacles, self.workspace)
+        rewards = -length - self.collision_penalty * (bad / (states - 1))
+        episodes = TrajectoryBatch.from_array(paths)
+        steps = np.full(n, states - 1)
+        return Transitions(
+            observations=episodes,
+            actions=TrajectoryBatch.from_array(np.diff(paths, axis=1)),
+            rewards=TrajectoryBatch.from_array(rewards.reshape(n, states - 1, 1)),
+            terminated=self.score(paths)[1] & (steps > 0),
+        )
 
     def validate_states(self, trajectories: TrajectoryBatch) -> np.ndarray:
         """Whether each ``(T_i, 2)`` path is collision-free, stays in the workspace

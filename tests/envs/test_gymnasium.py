@@ -302,3 +302,30 @@ def test_ray_workers_give_the_archive_of_a_local_run(ray_session, tmp_path):
     )
     on_ray = lfbd.run(ray_config, save=False, progress=False)
     assert_same_archive(local, on_ray)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"id": "CartPole-v1", "policy": {"name": "linear"}, "max_steps": 80},
+        {"id": "Pendulum-v1", "policy": {"hidden": [4, 4]}, "max_steps": 30},
+    ],
+)
+def test_transitions_replay_the_same_episodes_step_by_step(kwargs):
+    env = make("gymnasium", **kwargs)
+    params, seeds = params_for(env, 8), rollout_seeds(3, 0, 8)
+    rollouts = env.evaluate(params, seeds)
+    steps = env.transitions(params, seeds)
+    np.testing.assert_array_equal(steps.actions.lengths, rollouts.info["steps"])
+    np.testing.assert_allclose([r.sum() for r in steps.rewards], rollouts.reward)
+    np.testing.assert_array_equal(steps.terminated, rollouts.info["terminated"])
+    for observed, states in zip(steps.observations, rollouts.states, strict=True):
+        np.testing.assert_allclose(observed[:, env.state_indices], states)
+    # Replaying the recorded actions in a fresh environment gives the observations.
+    single = gymnasium.make(env.id, max_episode_steps=env.max_steps)
+    observation, _ = single.reset(seed=int(seeds[0]))
+    for t, action in enumerate(steps.actions[0]):
+        if isinstance(single.action_space, spaces.Discrete):
+            action = int(action[0])
+        observation, *_ = single.step(action)
+        np.testing.assert_allclose(observation, steps.observations[0][t + 1], atol=1e-6)

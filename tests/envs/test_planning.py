@@ -164,3 +164,18 @@ def test_sides_and_demonstrations_follow_the_start_to_goal_direction():
     assert (x_at_middle[:5] < 0.45).all() and (x_at_middle[5:] > 0.65).all()
     _, valid, _ = env.score(demos.to_padded())
     assert valid.all()
+
+
+def test_transitions_are_the_paths_step_by_step():
+
+    env = make("planning")
+    params = np.random.default_rng(0).uniform(-5, 5, (40, 6))
+    rollouts = env.evaluate(params)
+    steps = env.transitions(params)
+    np.testing.assert_array_equal(steps.observations.states, rollouts.states.states)
+    np.testing.assert_allclose([r.sum() for r in steps.rewards], rollouts.reward)
+    np.testing.assert_array_equal(steps.terminated, rollouts.valid)
+    for observed, actions in zip(steps.observations, steps.actions, strict=True):
+        np.testing.assert_allclose(
+            observed[0] + np.cumsum(actions, 0), observed[1:], atol=1e-12
+        )
