@@ -37,6 +37,7 @@ nav:
       - A gymnasium environment: tutorials/gymnasium.md
       - Your own demonstrations: tutorials/own-demos.md
       - In a notebook: tutorials/notebook.md
+      - Behaviour cloning per mode: tutorials/behaviour-cloning.md
       - Reproducing the paper: tutorials/reproducing.md
       - Scaling out: tutorials/scaling.md
       - Sweeps on a cluster: tutorials/cluster-sweeps.md
