@@ -126,7 +126,7 @@ def _heatmap(
     archive: Any = run.archive  # a GridArchive or a CVTArchive
     cmap = "coolwarm_r" if label.startswith("valid") else "magma"
     kwargs: dict[str, Any] = {"cmap": cmap, "cbar_kwargs": {"label": label}}
-    if archive.measure_dim <= 2 and tuple(dims) == (0, 1)[: archive.measure_dim]:
+    if archive.measure_dim == 1 or (archive.measure_dim == 2 and dims == (0, 1)):
         frame = pd.DataFrame({"index": archive.data("index"), "objective": values})
         if isinstance(archive, GridArchive):
             grid_archive_heatmap(archive, ax, df=frame, **kwargs)
@@ -172,7 +172,7 @@ def archive_figure(
     values = _colour_values(data, colour)
     label = _colour_label(run, colour)
     dims = tuple(int(d) for d in dims)
-    if (
+    if archive.measure_dim > 1 and (  # a 1-D archive has one heatmap only
         len(dims) != 2
         or dims[0] == dims[1]
         or not all(0 <= d < archive.measure_dim for d in dims)
