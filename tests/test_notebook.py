@@ -43,6 +43,9 @@ def test_the_methods_do_what_the_commands_do(run):
     assert list(most["index"]) == list(lfbd.search.by_likelihood(run, n=3)["index"])
     closest = run.search(match_demo=run.demos[0], n=2)
     assert len(closest) == 2 and "distance" in closest
+    there = run.search(constraint="planning-second-obstacle")
+    expected = lfbd.search.by_constraint(run, "planning-second-obstacle")
+    assert list(there["index"]) == list(expected["index"])
     assert run.analyse()["valid_elites"] == int(run.archive.data("valid").sum())
     (archive_png,) = run.plot(kind="archive")
     assert archive_png == run.path / "archive.png"
