@@ -35,6 +35,7 @@ nav:
   - Tutorials:
       - Your own encoder plugin: tutorials/own-encoder.md
       - A gymnasium environment: tutorials/gymnasium.md
+      - A MuJoCo arm, two ways: tutorials/reacher.md
       - Your own demonstrations: tutorials/own-demos.md
       - In a notebook: tutorials/notebook.md
       - Behaviour cloning per mode: tutorials/behaviour-cloning.md

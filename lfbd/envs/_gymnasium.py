@@ -17,16 +17,16 @@ from __future__ import annotations
 
 import sys
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import ConfigDict, Field, TypeAdapter, with_config
-from typing_extensions import TypedDict
+from typing_extensions import NotRequired, TypedDict
 
 from lfbd import plugins
 from lfbd.constraints import Forwarded
 from lfbd.envs._base import Environment, Rollouts, Transitions
+from lfbd.envs._masked_vector import MaskedSyncVectorEnv
 from lfbd.envs._policies import BatchedMLP
 from lfbd.trajectories import TrajectoryBatch
 
@@ -57,9 +57,24 @@ class RewardAtLeast(TypedDict):
 @with_config(ConfigDict(extra="forbid"))
 class InfoKey(TypedDict):
     """``success: {info_key: is_success}``: the ``info`` entry of the episode's last
-    step is true."""
+    step is true; with ``at_least: X`` (``{info_key: reward_dist, at_least: -0.01}``),
+    it is at least X."""
 
     info_key: str
+    at_least: NotRequired[float]
+
+
+@with_config(ConfigDict(extra="forbid"))
+class ModesBySign(TypedDict):
+    """``modes: {state: 3, positive: elbow-up, negative: elbow-down}``: an
+    episode's mode is ``positive`` when state coordinate ``state`` (an index into
+    the ``state`` list) ends the episode above ``threshold`` (default 0), else
+    ``negative``."""
+
+    state: Annotated[int, Field(ge=0)]
+    positive: str
+    negative: str
+    threshold: NotRequired[float]
 
 
 #: When a rollout counts as a solution (``valid``).
@@ -67,76 +82,12 @@ SuccessCriterion = Literal["terminated"] | RewardAtLeast | InfoKey
 
 _POLICY = TypeAdapter(PolicyConfig)
 _SUCCESS: TypeAdapter[Any] = TypeAdapter(SuccessCriterion)
+_MODES: TypeAdapter[Any] = TypeAdapter(ModesBySign)
 _DEFAULT_POLICY: PolicyConfig = {"name": "mlp", "hidden": [8], "bounds": (-1.0, 1.0)}
 
 
 def _validated(adapter: TypeAdapter[Any], value: Any, field: str) -> Any:
     return plugins.validated(adapter, value, f"environment gymnasium: {field}", field)
-
-
-class MaskedSyncVectorEnv:
-    """``n`` sub-environments stepped in one process, finished ones masked out.
-
-    Gymnasium's own ``SyncVectorEnv`` either resets a sub-environment whose
-    episode has ended (autoreset ``NextStep``/``SameStep``) or refuses to step it
-    (``Disabled``); here such a sub-environment is simply held: `step()` leaves
-    it untouched and reports its final observation again with zero reward. An
-    episode rollout needs exactly that: every sub-environment runs one episode from
-    its own seed.
-
-    Args:
-        make_env: Builds one sub-environment.
-        num_envs: Number of sub-environments ``n``.
-    """
-
-    def __init__(self, make_env: Callable[[], Any], num_envs: int) -> None:
-        self.envs = [make_env() for _ in range(num_envs)]
-        self.num_envs = num_envs
-        self.single_action_space = self.envs[0].action_space
-        self._observations: np.ndarray | None = None
-        self.done = np.zeros(num_envs, dtype=bool)
-
-    def reset(self, seeds: Sequence[int | None]) -> tuple[np.ndarray, list[dict]]:
-        """Resets sub-environment ``i`` with ``seeds[i]``; returns ``(n, obs_dim)``
-        observations and the ``n`` reset infos."""
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments.")
-        results = [env.reset(seed=s) for env, s in zip(self.envs, seeds, strict=True)]
-        self._observations = np.stack([np.asarray(obs) for obs, _ in results])
-        self.done[:] = False
-        return self._observations.copy(), [info for _, info in results]
-
-    def step(
-        self, actions: np.ndarray | Sequence[Any]
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict]]:
-        """Steps every sub-environment whose episode runs with its action.
-
-        Returns:
-            ``(n, obs_dim)`` observations, ``(n,)`` rewards (0 where held), ``(n,)``
-            terminated and ``(n,)`` truncated flags of this step, and ``n`` infos
-            (empty where held).
-        """
-        if self._observations is None:
-            raise RuntimeError("MaskedSyncVectorEnv.step before reset.")
-        rewards = np.zeros(self.num_envs)
-        terminated = np.zeros(self.num_envs, dtype=bool)
-        truncated = np.zeros(self.num_envs, dtype=bool)
-        infos: list[dict] = [{} for _ in range(self.num_envs)]
-        for i in np.flatnonzero(~self.done):
-            obs, reward, term, trunc, info = self.envs[i].step(actions[int(i)])
-            self._observations[i] = obs
-            rewards[i], terminated[i], truncated[i], infos[i] = (
-                reward,
-                term,
-                trunc,
-                info,
-            )
-        self.done |= terminated | truncated
-        return self._observations.copy(), rewards, terminated, truncated, infos
-
-    def close(self) -> None:
-        for env in self.envs:
-            env.close()
 
 
 def _policy_config(policy: PolicyConfig | None) -> dict[str, Any]:
@@ -184,7 +135,13 @@ class GymnasiumEnvironment(Environment):
             all.
         success: When a rollout is valid: ``terminated`` (the episode terminated
             within ``max_steps``, the default), ``{reward_at_least: X}`` or
-            ``{info_key: name}``.
+            ``{info_key: name}`` (``{info_key: name, at_least: X}``).
+        reset_seed: Start every episode from ``reset(seed=reset_seed)``: the same
+            start, and in a task with a random goal the same goal (Reacher's
+            target), whatever the rollout seed. Default: each rollout's own seed.
+        modes: Label each episode by the sign of one final state coordinate
+            ([`ModesBySign`][lfbd.envs._gymnasium.ModesBySign]), so that the
+            analysis counts elites per mode; default no labels.
         env_kwargs: Keyword arguments of ``gymnasium.make``. A string in them that
             names a module, class or function (``"pkg.module.Attr"``: highway-env
             imports its ``other_vehicles_type``) is refused in a config unless
@@ -206,6 +163,8 @@ class GymnasiumEnvironment(Environment):
         max_steps: Annotated[int, Field(gt=0)] = 200,
         state: list[Annotated[int, Field(ge=0)]] | None = None,
         success: SuccessCriterion = "terminated",
+        reset_seed: Annotated[int, Field(ge=0)] | None = None,
+        modes: ModesBySign | None = None,
         env_kwargs: Forwarded[dict[str, Any]] | None = None,
         normalize_observations: bool = True,
         qd_score_offset: float = 0.0,
@@ -224,6 +183,8 @@ class GymnasiumEnvironment(Environment):
         self.max_steps = int(max_steps)
         self.env_kwargs = dict(env_kwargs or {})
         self.success = _validated(_SUCCESS, success, "success")
+        self.reset_seed = reset_seed
+        self.mode_rule = None if modes is None else _validated(_MODES, modes, "modes")
         self.qd_score_offset = float(qd_score_offset)
         policy_config = _policy_config(policy)
         low, high = policy_config["bounds"]
@@ -248,6 +209,11 @@ class GymnasiumEnvironment(Environment):
                 f"{obs_dim} observation coordinates of {id!r}."
             )
         self.state_dim = len(self.state_indices)
+        if self.mode_rule is not None and self.mode_rule["state"] >= self.state_dim:
+            raise ValueError(
+                f"environment gymnasium: modes.state = {self.mode_rule['state']} must "
+                f"pick one of the {self.state_dim} state coordinates."
+            )
 
         self._scale_observations(observation_space, normalize_observations)
         n_outputs, squash = self._map_actions(action_space)
@@ -385,7 +351,10 @@ class GymnasiumEnvironment(Environment):
             return rollouts, None
         vector_env = self._vector_env(n)
         layers = self.policy.unpack(params)
-        reset_seeds = [None] * n if seeds is None else [int(s) for s in seeds]
+        if self.reset_seed is not None:
+            reset_seeds: list[int | None] = [self.reset_seed] * n
+        else:
+            reset_seeds = [None] * n if seeds is None else [int(s) for s in seeds]
         observations, _ = vector_env.reset(reset_seeds)
         states = np.empty((self.max_steps + 1, n, self.state_dim))
         states[0] = observations[:, self.state_indices]
@@ -416,7 +385,7 @@ class GymnasiumEnvironment(Environment):
             if info_key is not None:
                 for i in np.flatnonzero(running):
                     if info_key in infos[i]:
-                        info_success[i] = bool(infos[i][info_key])
+                        info_success[i] = self._info_success(infos[i][info_key])
         trajectories = [states[: steps[i] + 1, i] for i in range(n)]
         if self.success == "terminated":
             valid = terminated
@@ -446,12 +415,26 @@ class GymnasiumEnvironment(Environment):
         )
         return rollouts, transitions
 
+    def _info_success(self, value: Any) -> bool:
+        at_least = self.success.get("at_least")
+        return bool(value) if at_least is None else float(value) >= at_least
+
+    def modes(self, trajectories: TrajectoryBatch) -> np.ndarray | None:
+        """``(n,)`` labels by the ``modes`` rule (None without one)."""
+        if self.mode_rule is None:
+            return None
+        rule = self.mode_rule
+        final = np.array([states[-1, rule["state"]] for states in trajectories])
+        above = final > rule.get("threshold", 0.0)
+        return np.where(above, rule["positive"], rule["negative"])
+
     def render_frames(self, params: np.ndarray) -> list[np.ndarray]:
-        """RGB frames of one ``(param_dim,)`` policy's episode (unseeded reset)."""
+        """RGB frames of one ``(param_dim,)`` policy's episode (reset with
+        ``reset_seed``, else unseeded)."""
         layers = self.policy.unpack(self.check_params(np.atleast_2d(params)))
         env = self._make_one(render_mode="rgb_array")
         try:
-            observation, _ = env.reset()
+            observation, _ = env.reset(seed=self.reset_seed)
             frames = [np.asarray(env.render())]
             for _ in range(self.max_steps):
                 action = self.actions(layers, np.asarray(observation)[None])[0]

@@ -329,3 +329,53 @@ def test_transitions_replay_the_same_episodes_step_by_step(kwargs):
             action = int(action[0])
         observation, *_ = single.step(action)
         np.testing.assert_allclose(observation, steps.observations[0][t + 1], atol=1e-6)
+
+
+def test_a_reset_seed_starts_every_episode_the_same_whatever_its_seed():
+    env = make("gymnasium", id="Pendulum-v1", max_steps=5, reset_seed=3)
+    params = np.repeat(params_for(env, 1), 4, axis=0)
+    rollouts = env.evaluate(params, rollout_seeds(0, 0, 4))
+    first = rollouts.states[0]
+    for states in rollouts.states:
+        np.testing.assert_array_equal(states, first)
+    single = gymnasium.make("Pendulum-v1")
+    np.testing.assert_allclose(first[0], single.reset(seed=3)[0])
+
+
+def test_modes_are_the_sign_of_a_final_state_coordinate():
+    env = make(
+        "gymnasium",
+        id="Pendulum-v1",
+        max_steps=5,
+        state=[0, 1],
+        modes={"state": 1, "positive": "left", "negative": "right"},
+    )
+    rollouts = env.evaluate(params_for(env, 10), rollout_seeds(0, 0, 10))
+    labels = env.modes(rollouts.states)
+    finals = np.array([states[-1, 1] for states in rollouts.states])
+    np.testing.assert_array_equal(labels == "left", finals > 0)
+    assert make("gymnasium", id="Pendulum-v1").modes(rollouts.states) is None
+    with pytest.raises(ValueError, match=r"modes\.state = 2 must pick one of the 2"):
+        make(
+            "gymnasium",
+            id="Pendulum-v1",
+            state=[0, 1],
+            modes={"state": 2, "positive": "a", "negative": "b"},
+        )
+
+
+def test_success_at_least_compares_the_last_steps_info_entry():
+    pytest.importorskip("mujoco")
+    env = make(
+        "gymnasium",
+        id="Reacher-v5",
+        max_steps=10,
+        reset_seed=0,
+        success={"info_key": "reward_dist", "at_least": -0.15},
+    )
+    params = params_for(env, 12)
+    rollouts = env.evaluate(params)
+    steps = env.transitions(params)
+    distance = np.array([np.linalg.norm(o[-1, 8:10]) for o in steps.observations])
+    np.testing.assert_array_equal(rollouts.valid, distance <= 0.15)
+    assert 0 < rollouts.valid.sum() < 12  # the threshold splits this batch
