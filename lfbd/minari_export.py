@@ -5,9 +5,10 @@ One episode per elite, re-simulated with its rollout seed, under
 ``RUN/export/minari`` with the id ``lfbd/<run name>/archive-v0``:
 
 - In an environment that records steps (``Environment.transitions``: planning,
-  gymnasium), the episode holds the real observations, actions and rewards (they
-  sum to the elite's reward), with ``terminations`` at the end of an episode that
-  ended in a terminal state and ``truncations`` at the end of the others.
+  gymnasium, highway, Franka), the episode holds the real observations, actions
+  and rewards (they sum to the elite's reward), with ``terminations`` at the end
+  of an episode that ended in a terminal state and ``truncations`` at the end of
+  the others.
 - Elsewhere it is state-only: the observations are the states, the actions have
   dimension 0, the elite's reward is at its last step, and a valid episode
   terminates, an invalid one is truncated.

@@ -9,7 +9,7 @@ import pytest
 from lfbd import plugins, testing
 from lfbd.callbacks import MetricsCSV, ProgressBar
 from lfbd.encoders import GMMFrequencyEncoder, GMMTopMEncoder, GMMTopMLikelihoodEncoder
-from lfbd.envs import EnvironmentSpec, PlanningEnvironment, Rollouts
+from lfbd.envs import EnvironmentSpec, PlanningEnvironment, Rollouts, Transitions
 from lfbd.evaluators import LocalEvaluator
 from lfbd.trajectories import TrajectoryBatch
 
@@ -104,6 +104,13 @@ class AcceptsAnything(PlanningEnvironment):
         return np.asarray(params, dtype=np.float64)[:, : self.param_dim]
 
 
+class StepsOfAnotherEpisode(PlanningEnvironment):
+    def transitions(self, params, seeds=None):  # rewards doubled
+        steps = super().transitions(params, seeds)
+        doubled = TrajectoryBatch(2 * steps.rewards.states, steps.rewards.offsets)
+        return Transitions(steps.observations, steps.actions, doubled, steps.terminated)
+
+
 ENVIRONMENT_BREAKS = [
     (BadBounds, "param_bounds_shape", "param_bounds has shape"),
     (BadShapes, "rollout_shapes_and_dtypes", "rollouts for"),
@@ -112,6 +119,7 @@ ENVIRONMENT_BREAKS = [
     (NoDemos, "demonstrations", "no demonstration"),
     (DemosNotImplemented, "demonstrations", "keeps the default demos"),
     (AcceptsAnything, "rejects_bad_params", "wrong dimension"),
+    (StepsOfAnotherEpisode, "transitions_match_rollouts", "must sum to evaluate's"),
 ]
 
 

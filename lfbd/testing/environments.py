@@ -15,7 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
-from lfbd.envs import Environment, EnvironmentSpec, NoDemonstrationsError, Rollouts
+from lfbd.envs import (
+    Environment,
+    EnvironmentSpec,
+    NoDemonstrationsError,
+    Rollouts,
+    Transitions,
+)
 from lfbd.seeding import rollout_seeds
 from lfbd.testing._base import (
     Check,
@@ -209,6 +215,30 @@ def check_rebuild_from_spec(case: EnvironmentCase) -> None:
     )
 
 
+def check_transitions_match_rollouts(case: EnvironmentCase) -> None:
+    """An environment that records steps (``transitions`` gives a
+    [`Transitions`][lfbd.envs.Transitions]) records the episodes ``evaluate``
+    runs: one step fewer than states, rewards that sum to the episode's."""
+    steps = case.environment.transitions(case.params, case.seeds)
+    if steps is None:
+        return  # records no steps: the default
+    require(
+        isinstance(steps, Transitions),
+        "transitions must return lfbd.envs.Transitions or None.",
+    )
+    out = case.rollouts()
+    require(
+        np.array_equal(steps.actions.lengths + 1, out.states.lengths),
+        "transitions must record one action per step of evaluate's episodes (one "
+        "fewer than its states).",
+    )
+    totals = np.array([rewards.sum() for rewards in steps.rewards])
+    require(
+        bool(np.allclose(totals, out.reward, rtol=1e-6, atol=1e-6)),
+        "the per-step rewards of transitions must sum to evaluate's rewards.",
+    )
+
+
 _CHECKS = (
     check_param_bounds_shape,
     check_rollout_shapes_and_dtypes,
@@ -216,6 +246,7 @@ _CHECKS = (
     check_batch_split_invariance,
     check_demonstrations,
     check_rejects_bad_params,
+    check_transitions_match_rollouts,
 )
 
 

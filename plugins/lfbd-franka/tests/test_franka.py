@@ -159,3 +159,16 @@ def test_the_toy_to_robot_transfer_at_a_small_budget(tmp_path, capsys):
     at_the_end = pd.read_csv(out / "search" / "constraint-franka.csv")
     pd.testing.assert_frame_equal(by_command, at_the_end)
     assert (out / "search" / "constraint-franka-side-by-side.png").is_file()
+
+
+def test_transitions_replay_the_arm_waypoint_by_waypoint(env):
+    params = np.random.default_rng(3).uniform(0, 1, (4, env.param_dim))
+    rollouts = env.evaluate(params)
+    steps = env.transitions(params)
+    np.testing.assert_allclose([r.sum() for r in steps.rewards], rollouts.reward)
+    np.testing.assert_array_equal(steps.terminated, rollouts.valid)
+    for observed, actions, states in zip(
+        steps.observations, steps.actions, rollouts.states, strict=True
+    ):
+        np.testing.assert_array_equal(observed[:, :2], states)
+        np.testing.assert_array_equal(actions, observed[1:, 2:])  # the next joints

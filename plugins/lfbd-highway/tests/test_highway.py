@@ -161,3 +161,21 @@ def test_the_highway_environment_passes_the_conformance_checks():
 
     check_environment("highway", n=12)
     check_environment(EnvironmentSpec("highway", {"demos": "upper"}), n=8)
+
+
+@pytest.mark.parametrize("simulator", ["twin", "highway-env"])
+def test_transitions_replay_the_episodes_step_by_step(simulator):
+    env = make("highway", simulator=simulator)
+    params = np.random.default_rng(2).uniform(-1, 1, size=(4, PARAM_DIM))
+    params[0] = 0.0  # drives straight into the obstacle: terminated
+    rollouts = env.evaluate(params)
+    steps = env.transitions(params)
+    np.testing.assert_array_equal(steps.observations.states, rollouts.states.states)
+    np.testing.assert_allclose([r.sum() for r in steps.rewards], rollouts.reward)
+    assert steps.terminated[0] and rollouts.info["crashed"][0]
+    # The recorded steering, replayed in highway-env, drives the same episode.
+    scene = env.scene()
+    state, _ = scene.reset(seed=0)
+    for t, action in enumerate(steps.actions[1][:20]):
+        state, *_ = scene.step(action)
+        np.testing.assert_allclose(state, steps.observations[1][t + 1], atol=1e-6)

@@ -9,7 +9,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field
 
-from lfbd.envs import Environment, Rollouts, clamped_bspline_basis
+from lfbd.envs import Environment, Rollouts, Transitions, clamped_bspline_basis
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 from lfbd_franka._demos import human_like_demos
 from lfbd_franka._scene import TABLE_TOP, FrankaScene
@@ -134,15 +134,18 @@ class FrankaEnvironment(Environment):
 
     def follow(self, path: np.ndarray) -> dict[str, Any]:
         """Drives the tool along one ``(T, 2)`` path; returns its achieved ``(T, 2)``
-        states, IK errors ``(T,)`` and which waypoints touched ``(T,)``."""
+        states, IK errors ``(T,)``, which waypoints touched ``(T,)`` and the
+        ``(T, 7)`` joint angles commanded at each waypoint."""
         scene = self._at_start()
         z = TABLE_TOP + self.height
         achieved = np.empty((len(path), 2))
         errors = np.empty(len(path))
         touching = np.zeros(len(path), dtype=bool)
+        commanded = np.empty((len(path), 7))
         for i, (x, y) in enumerate(path):
             target = (float(x), float(y), z)
             angles = scene.ik(target)
+            commanded[i] = angles
             if self.fidelity == "kinematic":
                 scene.set_joints(angles)
             else:
@@ -153,7 +156,12 @@ class FrankaEnvironment(Environment):
             achieved[i] = position[:2]
             errors[i] = np.linalg.norm(position - target)
             touching[i] = scene.touches()
-        return {"states": achieved, "errors": errors, "touching": touching}
+        return {
+            "states": achieved,
+            "errors": errors,
+            "touching": touching,
+            "joints": commanded,
+        }
 
     def _score(self, paths: np.ndarray, outcomes: list[dict]) -> tuple:
         length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(1)
@@ -179,6 +187,39 @@ class FrankaEnvironment(Environment):
         reward, valid, info = self._score(paths, outcomes)
         states = TrajectoryBatch.from_array(np.stack([o["states"] for o in outcomes]))
         return Rollouts(states, reward, valid, info)
+
+    def transitions(
+        self, params: np.ndarray, seeds: np.ndarray | None = None
+    ) -> Transitions:
+        """The episodes of `evaluate()`, waypoint by waypoint. Observation ``t`` is
+        the tool's achieved ``(x, y)`` at waypoint ``t`` and the 7 joint angles
+        commanded there; action ``t`` the joint angles commanded for waypoint
+        ``t + 1``. The reward splits the episode's: step ``t`` gets its segment's
+        length, the turn at its start (the smoothness term) and waypoint ``t + 1``'s
+        share of the touching penalty (step 0 also waypoint 0's); the last step also
+        gets the IK-error penalty. A valid episode terminates at the goal; the
+        others are truncated."""
+        paths = self.paths(params)
+        outcomes = [self.follow(path) for path in paths]
+        _, valid, _ = self._score(paths, outcomes)
+        observations, actions, rewards = [], [], []
+        for path, outcome in zip(paths, outcomes, strict=True):
+            joints, touching = outcome["joints"], outcome["touching"].astype(float)
+            observations.append(np.hstack([outcome["states"], joints]))
+            actions.append(joints[1:])
+            step = -np.linalg.norm(np.diff(path, axis=0), axis=1)
+            turns = (np.diff(path, 2, axis=0) ** 2).sum(1) * self.n_waypoints
+            step[1:] -= turns
+            step -= 10.0 * touching[1:] / len(path)
+            step[0] -= 10.0 * touching[0] / len(path)
+            step[-1] -= 10.0 * min(float(outcome["errors"].max()), 1.0)
+            rewards.append(step[:, None])
+        return Transitions(
+            observations=TrajectoryBatch.from_list(observations),
+            actions=TrajectoryBatch.from_list(actions),
+            rewards=TrajectoryBatch.from_list(rewards),
+            terminated=valid,
+        )
 
     def validate_states(self, trajectories: TrajectoryBatch) -> np.ndarray:
         """Whether the arm can follow each ``(T_i, 2)`` path without touching

@@ -10,7 +10,7 @@ from typing import Any, Literal
 import numpy as np
 from highway_env.vehicle.objects import Obstacle
 
-from lfbd.envs import Environment, Rollouts
+from lfbd.envs import Environment, Rollouts, Transitions
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 from lfbd_highway._policy import PARAM_DIM, TanhPolicy
 from lfbd_highway._scene import LANE_WIDTH, LANES, MIDDLE_Y, OvertakingScene
@@ -205,8 +205,36 @@ class HighwayOvertakingEnvironment(Environment):
         first = trajectories.states[trajectories.offsets[:-1], 0]
         last = trajectories.states[trajectories.offsets[1:] - 1, 0]
         reward, valid, passed = self._scores(last, first, crashed, off_road)
-        return Rollouts(
-            trajectories, reward, valid, {"crashed": crashed, "passed": passed}
+        info = {"crashed": crashed, "passed": passed, "off_road": off_road}
+        return Rollouts(trajectories, reward, valid, info)
+
+    def transitions(
+        self, params: np.ndarray, seeds: np.ndarray | None = None
+    ) -> Transitions:
+        """The episodes of `evaluate()`, step by step. The action of a step is the
+        policy's steering command in ``[-1, 1]`` (the network sees the state only,
+        so it is recomputed from the states). The reward of a step is its share of
+        ``progress``, and the last step also gets ``passed - crashed - off_road``,
+        so that an episode's rewards sum to its reward. An episode that crashed or
+        left the road terminated; the others ran their ``duration`` (truncated)."""
+        params = self.check_params(params)
+        rollouts = self.evaluate(params)
+        info = rollouts.info
+        actions, rewards = [], []
+        for i, (theta, states) in enumerate(zip(params, rollouts.states, strict=True)):
+            policy = TanhPolicy(theta)
+            steering = [policy(self.features(state)) for state in states[:-1]]
+            actions.append(np.array(steering, dtype=np.float64).reshape(-1, 1))
+            step = np.diff(states[:, 0]) / (self.ego_speed * self.duration)
+            if len(step):
+                end = float(info["passed"][i]) - float(info["crashed"][i])
+                step[-1] += end - float(info["off_road"][i])
+            rewards.append(step.reshape(-1, 1))
+        return Transitions(
+            observations=rollouts.states,
+            actions=TrajectoryBatch.from_list(actions),
+            rewards=TrajectoryBatch.from_list(rewards),
+            terminated=info["crashed"] | info["off_road"],
         )
 
     def passing_side(self, paths) -> np.ndarray:
