@@ -33,11 +33,17 @@ import numpy as np
 import pandas as pd
 
 from lfbd.atomic import atomic_write_text
+from lfbd.errors import LfbdError
 from lfbd.layout import RunLayout
 from lfbd.results import Run, resimulate
 from lfbd.safe_read import MAX_TEXT_BYTES, check_regular_file
 
-__all__ = ["MAX_ELITES", "report_data", "report_html", "write_report"]
+__all__ = ["MAX_ELITES", "ReportError", "report_data", "report_html", "write_report"]
+
+
+class ReportError(LfbdError, ValueError):
+    """A file of the run folder cannot go into the report; the message names it."""
+
 
 #: At most this many elites are drawn: every one's trajectory is in the file (a
 #: planning elite: 50 states, about 1 kB of JSON).
@@ -76,18 +82,26 @@ def _searches(run: Run) -> list[dict[str, Any]]:
     folder = RunLayout(run.path).search
     results = []
     for path in sorted(folder.glob("*.csv")) if folder.is_dir() else []:
-        check_regular_file(path, MAX_TEXT_BYTES)
-        frame = pd.read_csv(path)
-        if "index" not in frame:
-            continue
+        try:
+            check_regular_file(path, MAX_TEXT_BYTES)
+            frame = pd.read_csv(path)
+            indices = (
+                frame["index"].astype(np.int64).tolist() if "index" in frame else None
+            )
+        except (ValueError, OSError) as error:  # ParserError, UnsafeFileError too
+            raise ReportError(
+                f"{str(path)!r} is not a readable search result: {error}"
+            ) from None
+        if indices is None:
+            continue  # not a search of elites (no archive index column)
         hidden = ("solution_", "measures_")  # in the details of a hovered elite
-        shown = [c for c in frame.columns if not c.startswith(hidden)]
-        table = frame[shown].round(_DIGITS)
+        shown = [str(c) for c in frame.columns if not str(c).startswith(hidden)]
+        table = frame[shown].round(_DIGITS).replace([np.inf, -np.inf], np.nan)
         rows = table.astype(object).where(table.notna(), None)
         results.append(
             {
                 "name": path.stem,
-                "indices": frame["index"].astype(int).tolist(),
+                "indices": indices,
                 "columns": shown,
                 "rows": rows.to_numpy().tolist(),
             }

@@ -126,3 +126,15 @@ def test_the_command_writes_it(run, tmp_path, capsys):
     assert main(["report", str(run.path), "--out", str(out)]) == 0
     assert f"Wrote {out}" in capsys.readouterr().out
     assert out.stat().st_size > 3_000_000  # plotly.js is in it
+
+
+def test_a_damaged_search_result_is_one_sentence(run, tmp_path, capsys):
+    import shutil
+
+    folder = tmp_path / "copy"
+    shutil.copytree(run.path, folder)
+    (folder / "search" / "broken.csv").write_text('index,objective\n"x,1\n')
+    assert main(["report", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert "broken.csv' is not a readable search result" in err
+    assert len(err.strip().splitlines()) == 1
