@@ -11,7 +11,8 @@ environment:
   name: gymnasium
   id: Reacher-v5
   # A linear map from the observation (which holds the fingertip-to-target vector)
-  # to the two torques: in 2 * 10^4 episodes it finds both ways, an 8-unit MLP did not.
+  # to the two torques. In 5000 episodes an 8-unit MLP (bounds 1 or 3) found no
+  # valid elite, this map 3 (one way); in 20 000 it finds both ways.
   policy: {name: linear, bounds: [-10, 10]}
   max_steps: 50
   reset_seed: 0             # every episode: the same start and target
