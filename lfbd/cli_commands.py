@@ -237,25 +237,19 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from lfbd.export import write_dataset
-    from lfbd.minari_export import write_minari
     from lfbd.run_folder import RunFolder, load_run
 
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     with RunFolder.open(args.run_dir) as folder:
-        if args.format == "minari":
-            where = Path(args.out) if args.out else folder.layout.export_minari
-            dataset_id = write_minari(run, where, valid_only=args.valid_only)
-            print(
-                f"Wrote Minari dataset {dataset_id!r} under {where}; load it with "
-                f"MINARI_DATASETS_PATH={where} and minari.load_dataset({dataset_id!r})"
-            )
-            return 0
-        default = folder.layout.export_dataset
-        path = write_dataset(
-            run, Path(args.out) if args.out else default, valid_only=args.valid_only
+        written = run.export(args.format, args.out, valid_only=args.valid_only)
+    if args.format == "minari":
+        where = Path(args.out) if args.out else folder.layout.export_minari
+        print(
+            f"Wrote Minari dataset {written!r} under {where}; load it with "
+            f"MINARI_DATASETS_PATH={where} and minari.load_dataset({written!r})"
         )
-    print(f"Wrote {path}")
+    else:
+        print(f"Wrote {written}")
     return 0
 
 

@@ -15,6 +15,7 @@ sending to a server is the user's own choice, made where the libraries expect it
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -207,13 +208,21 @@ class MLflowLogger(Callback):
         )
         name = run.components.config.name
         self._run_id = self._client.create_run(experiment_id, run_name=name).info.run_id
-        for key, value in _flat_config(run).items():
-            self._client.log_param(self._run_id, key, str(value)[:6000])
+        from mlflow.entities import Param
+
+        params = [Param(k, str(v)[:6000]) for k, v in _flat_config(run).items()]
+        for start in range(0, len(params), 100):  # log_batch takes 100 at a time
+            self._client.log_batch(self._run_id, params=params[start : start + 100])
 
     def on_iteration(self, run: RunContext, record: dict[str, Any]) -> None:
-        step = int(record["evaluations"])
-        for key, value in tracked_scalars(run, record).items():
-            self._client.log_metric(self._run_id, key, value, step=step)
+        from mlflow.entities import Metric
+
+        step, now = int(record["evaluations"]), int(time.time() * 1000)
+        metrics = [
+            Metric(key, value, now, step)
+            for key, value in tracked_scalars(run, record).items()
+        ]
+        self._client.log_batch(self._run_id, metrics=metrics)  # one call, not five
 
     def on_run_end(self, run: RunContext) -> None:
         if self._run_id is None:

@@ -142,14 +142,16 @@ class HighwayOvertakingEnvironment(Environment):
         return self._scene
 
     def features(self, state: np.ndarray) -> np.ndarray:
-        """``(4,)`` normalised policy input of one ``(4,)`` state."""
-        return np.array(
+        """``(..., 4)`` normalised policy input of ``(..., 4)`` states."""
+        state = np.asarray(state, dtype=np.float64)
+        return np.stack(
             [
-                (state[0] - self.obstacle_x) / 50.0,
-                (state[1] - MIDDLE_Y) / LANE_WIDTH,
-                state[2],
-                state[3],
-            ]
+                (state[..., 0] - self.obstacle_x) / 50.0,
+                (state[..., 1] - MIDDLE_Y) / LANE_WIDTH,
+                state[..., 2],
+                state[..., 3],
+            ],
+            axis=-1,
         )
 
     def episode(
@@ -222,9 +224,8 @@ class HighwayOvertakingEnvironment(Environment):
         info = rollouts.info
         actions, rewards = [], []
         for i, (theta, states) in enumerate(zip(params, rollouts.states, strict=True)):
-            policy = TanhPolicy(theta)
-            steering = [policy(self.features(state)) for state in states[:-1]]
-            actions.append(np.array(steering, dtype=np.float64).reshape(-1, 1))
+            steering = TanhPolicy(theta).steer_many(self.features(states[:-1]))
+            actions.append(steering.reshape(-1, 1))
             step = np.diff(states[:, 0]) / (self.ego_speed * self.duration)
             if len(step):
                 end = float(info["passed"][i]) - float(info["crashed"][i])

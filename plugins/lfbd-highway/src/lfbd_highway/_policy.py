@@ -45,3 +45,10 @@ class TanhPolicy:
         for weights, bias in self.layers:
             h = np.tanh(h @ weights + bias)
         return float(h[0])
+
+    def steer_many(self, features: np.ndarray) -> np.ndarray:
+        """``(T,)`` steering of ``(T, 4)`` features at once (``(1,)`` for one)."""
+        h = np.atleast_2d(features)
+        for weights, bias in self.layers:
+            h = np.tanh(h @ weights + bias)
+        return h[:, 0]
