@@ -1,4 +1,5 @@
-"""Shared fixtures: one real Ray for the whole session, started on demand; Chromium."""
+"""Shared fixtures: one real Ray for the whole session, started on demand; Chromium,
+launched once; finished runs that many tests only read, built once."""
 
 from __future__ import annotations
 
@@ -35,10 +36,14 @@ def checkpoint_key_folder(tmp_path_factory):
 @pytest.fixture(scope="session", autouse=True)
 def centroid_cache_folder(tmp_path_factory):
     """Cached CVT centroids of the tests live in a temporary folder, never in the
-    user's ``~/.cache``."""
-    yield from _temporary_folder_in(
-        "LFBD_CACHE_DIR", tmp_path_factory.mktemp("lfbd-cache")
-    )
+    user's ``~/.cache``; the pytest-xdist workers share one (its writes are atomic),
+    so each set of centroids is drawn once per session."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # basetemp/popen-gw0: above is shared
+        root = root.parent
+    folder = root / "lfbd-cache"
+    folder.mkdir(exist_ok=True)
+    yield from _temporary_folder_in("LFBD_CACHE_DIR", folder)
 
 
 @pytest.fixture(scope="session")
@@ -63,7 +68,7 @@ def _chromium() -> str | None:
     return None
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser():
     """Debian's Chromium driven by playwright (the docs site and the run report);
     CI sets ``LFBD_REQUIRE_BROWSER=1``, so a missing browser fails there."""

@@ -24,16 +24,32 @@ from lfbd.checkpoints import (
 )
 from tests.helpers import assert_same_archive
 
-BUDGET = ["evaluations=300000", "initial_samples=10000", "batch_size=1000"]
+#: 25 iterations after the initial samples, each batch slowed to 0.05 s (a slow
+#: simulator) so that a signal or kill lands while the run goes on, not after it.
+BUDGET = [
+    "evaluations=30000",
+    "initial_samples=5000",
+    "batch_size=1000",
+    "plots=false",
+    'environment={name: "tests.helpers:SlowPlanningEnvironment", delay_s: 0.05}',
+]
 LFBD = os.path.join(os.path.dirname(sys.executable), "lfbd")
+REPOSITORY = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def uninterrupted():
-    return lfbd.run("planning-multimodal", overrides=BUDGET, progress=False, save=False)
+    return lfbd.run(
+        "planning-multimodal",
+        overrides=BUDGET,
+        progress=False,
+        save=False,
+        allow_import_targets=True,
+    )
 
 
 def start(out: Path, every: int = 3) -> subprocess.Popen:
+    """``lfbd run`` in its own process (what a signal or a kill is sent to)."""
     return subprocess.Popen(
         [
             LFBD,
@@ -41,6 +57,7 @@ def start(out: Path, every: int = 3) -> subprocess.Popen:
             "planning-multimodal",
             *[f"--set={o}" for o in BUDGET],
             f"--set=checkpoint.every_iterations={every}",
+            "--allow-import-targets",
             "--out",
             str(out),
             "--no-progress",
@@ -48,10 +65,11 @@ def start(out: Path, every: int = 3) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        env={**os.environ, "PYTHONPATH": str(REPOSITORY)},  # tests.helpers
     )
 
 
-def wait_for_checkpoint(out: Path, process: subprocess.Popen, timeout=120.0) -> None:
+def wait_for_checkpoint(out: Path, process: subprocess.Popen, timeout=60.0) -> None:
     deadline = time.monotonic() + timeout
     while not list_checkpoints(out / "checkpoints"):
         assert process.poll() is None, process.communicate()[1][-2000:]
@@ -60,7 +78,12 @@ def wait_for_checkpoint(out: Path, process: subprocess.Popen, timeout=120.0) -> 
 
 
 @pytest.mark.slow
-def test_sigkill_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupted):
+@pytest.mark.xdist_group("signals")
+def test_sigkill_then_resume_equals_the_uninterrupted_run(
+    tmp_path, uninterrupted, capsys
+):
+    from lfbd.cli import main
+
     out = tmp_path / "run"
     process = start(out)
     wait_for_checkpoint(out, process)
@@ -68,19 +91,17 @@ def test_sigkill_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupte
     process.wait(timeout=60)
     assert process.returncode == -signal.SIGKILL
     assert not (out / "summary.json").exists()
-    resumed = subprocess.run(
-        [LFBD, "run", "--resume", str(out), "--no-progress"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert "resuming planning-multimodal" in resumed.stderr
-    assert_same_archive(uninterrupted, lfbd.load_run(out))
-    assert lfbd.load_run(out).summary["evaluations"] == 300_000
+    # The resume has no process to test: it runs here.
+    argv = ["run", "--resume", str(out), "--no-progress", "--allow-import-targets"]
+    assert main(argv) == 0
+    assert "resuming planning-multimodal" in capsys.readouterr().err
+    assert_same_archive(uninterrupted, lfbd.load_run(out, allow_import_targets=True))
+    summary = lfbd.load_run(out, allow_import_targets=True).summary
+    assert summary["evaluations"] == 30_000
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("signals")
 @pytest.mark.parametrize(
     ("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)]
 )
@@ -89,7 +110,7 @@ def test_a_signal_checkpoints_exits_and_resumes(tmp_path, uninterrupted, signum,
     a checkpoint is written, exit 128 + signal."""
     out = tmp_path / "run"
     process = start(out, every=1000)  # no periodic checkpoint: only the one of Ctrl-C
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 60
     while not (out / "config.yaml").exists():
         assert time.monotonic() < deadline
         time.sleep(0.01)
@@ -99,15 +120,14 @@ def test_a_signal_checkpoints_exits_and_resumes(tmp_path, uninterrupted, signum,
     assert process.returncode == code, stderr[-2000:]
     assert "resume with: lfbd run --resume" in stderr
     assert "Traceback" not in stderr
-    summary = lfbd.load_run(out).summary
-    assert summary["completed"] is False and summary["evaluations"] < 300_000
+    summary = lfbd.load_run(out, allow_import_targets=True).summary
+    assert summary["completed"] is False and summary["evaluations"] < 30_000
     assert len(list_checkpoints(out / "checkpoints")) == 1
-    result = lfbd.runner.resume(out, progress=False)
+    result = lfbd.runner.resume(out, progress=False, allow_import_targets=True)
     assert result.summary["completed"] is True
     assert_same_archive(uninterrupted, result)
 
 
-@pytest.mark.slow
 def test_a_truncated_checkpoint_falls_back_to_the_previous_one(
     tmp_path, uninterrupted, capsys
 ):
@@ -116,15 +136,16 @@ def test_a_truncated_checkpoint_falls_back_to_the_previous_one(
         "planning-multimodal",
         overrides=[
             *BUDGET,
-            "checkpoint.every_iterations=40",
+            "checkpoint.every_iterations=10",
             "checkpoint.keep_after_completion=true",
         ],
         out=out,
         progress=False,
+        allow_import_targets=True,
     )
     newest, previous = list_checkpoints(out / "checkpoints")
     newest.write_bytes(newest.read_bytes()[:1000])
-    result = lfbd.runner.resume(out, progress=False)
+    result = lfbd.runner.resume(out, progress=False, allow_import_targets=True)
     err = capsys.readouterr().err
     assert f"{newest} is corrupt or truncated" in err
     assert f"resuming planning-multimodal from {previous.name}" in err

@@ -17,6 +17,9 @@ from lfbd.run_folder import RunFolderError
 from tests.conftest import REPOSITORY
 from tests.helpers import assert_same_archive
 
+# One xdist worker holds every Ray test, so one Ray (or cluster) runs at a time.
+pytestmark = pytest.mark.xdist_group("ray")
+
 #: Results columns that a run's seed fixes (timings and the node do not).
 DETERMINED = [
     "cell",

@@ -28,7 +28,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-pytestmark = pytest.mark.slow
+# One xdist worker opens the site and the reports: one Chromium for the session.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("browser")]
 
 UNRESOLVED_INCLUDE = re.compile(r"-{1,2}\s*8\s*<\s*-{1,2}")
 RST_ROLE = re.compile(

@@ -15,6 +15,9 @@ from lfbd.cli import main
 
 pytest.importorskip("plotly")
 
+# One xdist worker opens the site and the reports: one Chromium for the session.
+pytestmark = pytest.mark.xdist_group("browser")
+
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -88,15 +86,11 @@ def test_an_unknown_finding_is_refused_in_one_sentence(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_quick_reproduce_holds_every_checked_finding(tmp_path):
+@pytest.mark.timeout(600)  # 37 runs, two at a time: about 2.5 min on 2 cores
+def test_quick_reproduce_holds_every_checked_finding(tmp_path, capsys):
     out = tmp_path / "quick"
-    done = subprocess.run(
-        [sys.executable, "-m", "lfbd.cli", "reproduce", "--quick", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
+    argv = ["reproduce", "--quick", "--parallel", "2", "--out", str(out)]
+    assert cli.main(argv) == 0, capsys.readouterr().err[-3000:]
     findings = json.loads((out / "findings.json").read_text())
     assert [f["id"] for f in findings] == [f"F{i}" for i in range(1, 10)]
     checked = [f for f in findings if f["checked"]]

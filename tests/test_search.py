@@ -231,6 +231,7 @@ def test_analysis_in_the_summary(run):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")
 def test_cli_constraint_search_on_ray_workers_matches_in_process(run, tmp_path):
     import ray
 

@@ -15,6 +15,8 @@ import pytest
 
 pytestmark = [
     pytest.mark.slow,
+    # Timing-sensitive (signals at a moment of a run): one worker runs them in turn.
+    pytest.mark.xdist_group("signals"),
     pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc, prctl"),
 ]
 

@@ -7,6 +7,10 @@ copy of ``docs/``, as a reader in a clone would run them. Then its ```` ```pytho
 blocks run, in order, as one script in the same folder; a block that only includes a
 file (``--8<--``) shows a file that the commands run or install, and is not run twice.
 ``<!-- tutorial-produces: PATH ... -->`` lists the files the commands must leave.
+
+Pages run at the budgets written on them: test budgets of seconds, each page saying
+how to run the full one (the paper's budgets are ``lfbd reproduce``'s and the
+benchmarks').
 """
 
 from __future__ import annotations
@@ -30,6 +34,21 @@ PRODUCES = re.compile(r"<!-- tutorial-produces: (.*?) -->")
 
 pytestmark = pytest.mark.slow
 
+#: Pages that start a Ray of their own: they run on the xdist worker of the Ray tests.
+ON_RAY = {"scaling", "cluster-sweeps"}
+#: Pages that take longer than the suite's default limit (measured on the 2-core
+#: machine, beside the other xdist worker): the quickstart runs the main job at its
+#: full 10^5 (the README's), three searches over its ~55 000 elites and a highway
+#: search; reproducing draws the CVT archives' centroids when the cache is cold.
+LIMIT_S = {"quickstart": 300, "reproducing": 300, "reacher": 240}
+
+
+def _page_param(page: Path):
+    marks = [pytest.mark.timeout(LIMIT_S.get(page.stem, 120))]
+    if page.stem in ON_RAY:
+        marks.append(pytest.mark.xdist_group("ray"))
+    return pytest.param(page, id=page.stem, marks=marks)
+
 
 def commands(page: Path) -> str:
     return "\n".join(BASH_BLOCK.findall(page.read_text()))
@@ -47,7 +66,7 @@ def test_python_snippets_are_found():
     assert python_snippets(ROOT / "docs" / "tutorials" / "own-demos.md") == ""
 
 
-@pytest.mark.parametrize("page", PAGES, ids=[p.stem for p in PAGES])
+@pytest.mark.parametrize("page", [_page_param(p) for p in PAGES])
 def test_tutorial_commands_run(page, tmp_path):
     script = commands(page)
     if not script:
@@ -80,6 +99,16 @@ def test_tutorial_commands_run(page, tmp_path):
     for listed in PRODUCES.findall(page.read_text()):
         for path in listed.split():
             assert (tmp_path / path).is_file(), f"{page.name}: no {path}"
+
+
+def test_a_page_s_test_command_not_run_is_in_the_suite():
+    """The encoder tutorial shows ``pytest docs/examples/lfbd-kmeans/tests`` without
+    running it: the suite's own ``testpaths`` hold that folder."""
+    page = (ROOT / "docs" / "tutorials" / "own-encoder.md").read_text()
+    assert "python -m pytest -q docs/examples/lfbd-kmeans/tests" in page
+    assert "pytest" not in commands(ROOT / "docs" / "tutorials" / "own-encoder.md")
+    testpaths = (ROOT / "pyproject.toml").read_text().split("testpaths = [")[1]
+    assert '"docs/examples/lfbd-kmeans/tests",' in testpaths.split("]")[0]
 
 
 def test_every_tutorial_page_is_in_the_site_navigation():

@@ -289,6 +289,7 @@ def test_a_run_without_demos_says_to_give_them(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")
 def test_ray_workers_give_the_archive_of_a_local_run(ray_session, tmp_path):
     import lfbd
     from tests.helpers import assert_same_archive

@@ -16,7 +16,8 @@ from lfbd.envs import EnvironmentSpec
 from lfbd.evaluators import EvaluationError, RayEvaluator, rollout_seeds
 from tests.helpers import assert_same_archive
 
-pytestmark = pytest.mark.slow  # Ray / highway-env / subprocesses
+# Ray / subprocesses; the suite's Ray tests share one worker (and one Ray) under xdist.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray")]
 
 SMALL = ["evaluations=3000", "initial_samples=1000", "batch_size=500"]
 
