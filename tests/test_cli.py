@@ -1,7 +1,7 @@
 """The command line: outputs and exit codes."""
 
 import json
-import subprocess
+import os
 import sys
 
 import numpy as np
@@ -79,15 +79,26 @@ def test_bad_input_exits_2_with_one_line(args, message, capsys, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-@pytest.mark.slow
-def test_console_script_is_installed():
-    result = subprocess.run(
-        [sys.executable, "-m", "lfbd.cli", "plugins"],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    assert result.returncode == 0 and "planning" in result.stdout
+# runpy warns that lfbd.cli is imported already (by this module): harmless here.
+@pytest.mark.filterwarnings("ignore:.*found in sys.modules:RuntimeWarning")
+def test_console_script_is_installed(monkeypatch, capsys):
+    """``lfbd`` (the console script) and ``python -m lfbd.cli`` run `main()` on the
+    command line and exit with its code; checked here, without a process (what a
+    process adds, an import from an installed wheel, is test_packaging's)."""
+    import gc
+    import importlib.metadata
+    import runpy
+
+    scripts = importlib.metadata.entry_points(group="console_scripts")
+    assert [e.value for e in scripts if e.name == "lfbd"] == ["lfbd.cli:console_main"]
+    assert os.path.isfile(os.path.join(os.path.dirname(sys.executable), "lfbd"))
+    monkeypatch.setattr(sys, "argv", ["lfbd", "plugins"])
+    try:
+        with pytest.raises(SystemExit) as exited:
+            runpy.run_module("lfbd.cli", run_name="__main__")
+    finally:
+        gc.unfreeze()  # console_main freezes the collector for a process's exit
+    assert exited.value.code == 0 and "planning" in capsys.readouterr().out
 
 
 def test_render_of_an_environment_without_frames_exits_2(tmp_path, capsys):

@@ -40,6 +40,7 @@ def write_sweep(folder, *, delay_s=None, checkpoint=False):
         else "{name: planning}"
     )
     extra = "\n  checkpoint: {every_iterations: 2}" if checkpoint else ""
+    folder.mkdir(parents=True, exist_ok=True)
     path = folder / "sweep.yaml"
     path.write_text(
         f"""name: two-by-two
@@ -106,11 +107,52 @@ def test_an_embedded_cluster_gives_the_serial_results(tmp_path):
     assert ray.is_initialized() == connected
 
 
-@pytest.fixture
-def cluster(tmp_path, monkeypatch):
+@pytest.mark.slow
+def test_a_run_with_its_own_rollout_workers_joins_the_cluster(tmp_path, capsys):
+    from lfbd.cli import main
+
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(
+        """name: rollouts
+base: planning-multimodal
+cells:
+  - {label: local}
+  - {label: on-actors, evaluator: {name: ray, workers: 1}}
+  - {label: no-workers, evaluator: {name: ray}}
+seeds: [0]
+set: {evaluations: 3000, initial_samples: 1000, plots: false}
+"""
+    )
+    code = main(
+        [
+            "ablate",
+            str(sweep),
+            "--ray-address",
+            "local",
+            "--parallel",
+            "2",
+            "--out",
+            str(tmp_path / "out"),
+        ]
+    )
+    assert code == 1  # one run could not be placed
+    err = capsys.readouterr().err
+    assert (
+        "no-workers seed 0 failed: no-workers seed 0 cannot run on this cluster" in err
+    )
+    assert "name evaluator.workers" in err
+    results = pd.read_csv(tmp_path / "out" / "results.csv").set_index("cell")
+    assert results.loc["on-actors", "evaluator"] == "ray"
+    for column in ("total_solutions", "valid_solutions", "qd_score"):
+        assert results.loc["local", column] == results.loc["on-actors", column]
+
+
+@pytest.fixture(scope="module")
+def cluster_nodes(tmp_path_factory):
     """A head node without CPUs (the driver and the snapshot store) and two worker
     nodes with one CPU each, each with its own checkpoint-signing key, as separate
-    machines would have."""
+    machines would have: started once for this module's cluster tests (the
+    session's local Ray is shut down meanwhile, and started again after)."""
     pytest.importorskip("ray")
     import ray
     from ray.cluster_utils import Cluster
@@ -120,48 +162,70 @@ def cluster(tmp_path, monkeypatch):
     connected = ray.is_initialized()  # the test session's local Ray
     if connected:
         ray.shutdown()
-
-    monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
-    monkeypatch.setenv("PYTHONPATH", str(REPOSITORY))
-    cluster = Cluster(
-        initialize_head=True,
-        head_node_args={
-            "num_cpus": 0,
-            "include_dashboard": False,
-            "_system_config": {
-                "health_check_initial_delay_ms": 0,
-                "health_check_period_ms": 500,
-                "health_check_failure_threshold": 3,
-            },
-        },
-    )
-    workers = [
-        cluster.add_node(
-            num_cpus=1,
-            env_vars={
-                "LFBD_CONFIG_DIR": str(tmp_path / f"key-{i}"),
-                "PYTHONPATH": str(REPOSITORY),
+    keys = tmp_path_factory.mktemp("node-keys")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("RAY_USAGE_STATS_ENABLED", "0")
+        patch.setenv("PYTHONPATH", str(REPOSITORY))
+        cluster = Cluster(
+            initialize_head=True,
+            head_node_args={
+                "num_cpus": 0,
+                "include_dashboard": False,
+                "_system_config": {
+                    "health_check_initial_delay_ms": 0,
+                    "health_check_period_ms": 500,
+                    "health_check_failure_threshold": 3,
+                },
             },
         )
-        for i in range(2)
-    ]
+        started = []
+
+        def add_worker():
+            """A new machine: a worker node with a key of its own."""
+            started.append(
+                cluster.add_node(
+                    num_cpus=1,
+                    env_vars={
+                        "LFBD_CONFIG_DIR": str(keys / f"key-{len(started)}"),
+                        "PYTHONPATH": str(REPOSITORY),
+                    },
+                )
+            )
+            return started[-1]
+
+        workers = [add_worker() for _ in range(2)]
+        cluster.wait_for_nodes()
+        ray.init(address=cluster.address, log_to_driver=False, logging_level="ERROR")
+        try:
+            yield cluster, workers, add_worker
+        finally:
+            ray.shutdown()
+            cluster.shutdown()
+    if connected:
+        init_local_ray(2, pythonpath=[REPOSITORY])
+
+
+@pytest.fixture
+def cluster(cluster_nodes):
+    """The module's cluster with both worker nodes up; a node a test removed is
+    replaced by a new one afterwards."""
+    cluster, workers, add_worker = cluster_nodes
+    yield cluster, workers
+    for i, node in enumerate(workers):
+        if node not in cluster.worker_nodes:
+            workers[i] = add_worker()
     cluster.wait_for_nodes()
-    ray.init(address=cluster.address, log_to_driver=False, logging_level="ERROR")
-    try:
-        yield cluster, workers
-    finally:
-        ray.shutdown()
-        cluster.shutdown()
-        if connected:
-            init_local_ray(2, pythonpath=[REPOSITORY])
 
 
 @pytest.mark.slow
 def test_a_sweep_survives_losing_a_node_while_it_runs_a_cell(tmp_path, cluster):
     cluster, workers = cluster
     sweep = write_sweep(tmp_path, delay_s=0.4, checkpoint=True)
+    # The reference needs no slow simulator: the delay changes no rollout.
     serial = run_sweep(
-        sweep, out=tmp_path / "serial", log=lambda line: None, allow_import_targets=True
+        write_sweep(tmp_path / "reference", checkpoint=True),
+        out=tmp_path / "serial",
+        log=lambda line: None,
     )
     lines: list[str] = []
     removed: list[str] = []
@@ -269,43 +333,3 @@ def lfbd_nodes_alive() -> list:
     import ray
 
     return [n for n in ray.nodes() if n["Alive"]]
-
-
-@pytest.mark.slow
-def test_a_run_with_its_own_rollout_workers_joins_the_cluster(tmp_path, capsys):
-    from lfbd.cli import main
-
-    sweep = tmp_path / "sweep.yaml"
-    sweep.write_text(
-        """name: rollouts
-base: planning-multimodal
-cells:
-  - {label: local}
-  - {label: on-actors, evaluator: {name: ray, workers: 1}}
-  - {label: no-workers, evaluator: {name: ray}}
-seeds: [0]
-set: {evaluations: 3000, initial_samples: 1000, plots: false}
-"""
-    )
-    code = main(
-        [
-            "ablate",
-            str(sweep),
-            "--ray-address",
-            "local",
-            "--parallel",
-            "2",
-            "--out",
-            str(tmp_path / "out"),
-        ]
-    )
-    assert code == 1  # one run could not be placed
-    err = capsys.readouterr().err
-    assert (
-        "no-workers seed 0 failed: no-workers seed 0 cannot run on this cluster" in err
-    )
-    assert "name evaluator.workers" in err
-    results = pd.read_csv(tmp_path / "out" / "results.csv").set_index("cell")
-    assert results.loc["on-actors", "evaluator"] == "ray"
-    for column in ("total_solutions", "valid_solutions", "qd_score"):
-        assert results.loc["local", column] == results.loc["on-actors", column]

@@ -61,6 +61,11 @@ def _anchors(page: Path) -> frozenset[str]:
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory) -> Path:
+    """The site, built with ``mkdocs build --strict``: here, or once by ``.ci/run``,
+    which builds it first and names the folder in ``LFBD_BUILT_SITE``."""
+    if built := os.environ.get("LFBD_BUILT_SITE"):
+        assert (Path(built) / "index.html").is_file(), f"no site in {built}"
+        return Path(built)
     folder = tmp_path_factory.mktemp("site")
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
     result = subprocess.run(

@@ -136,7 +136,17 @@ def test_the_toy_to_robot_transfer_at_a_small_budget(tmp_path, capsys):
     from lfbd.cli import main
 
     out = tmp_path / "transfer"
-    small = {"evaluations": 1500, "initial_samples": 1000, "batch_size": 250}
+    # Where the time goes: every elite re-simulated on the arm, twice (at the end
+    # and by `lfbd search`), the arm's demonstrations (each checked on the arm) and
+    # the mixture's fit. Fewer elites, 20 demonstrations and 8 components: 16 s
+    # where the experiment's own 140 and 25 took 70 s.
+    small = [
+        "evaluations=600",
+        "initial_samples=400",
+        "batch_size=100",
+        "demos.environment={name: franka, n_demos: 20}",
+        "encoder.n_components=8",
+    ]
     result = lfbd.run("planning-franka-workspace", overrides=small, out=out)
     figures = result.summary["constraints"]["franka"]
     assert figures["elites"] == len(result.archive)
