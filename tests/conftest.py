@@ -46,6 +46,24 @@ def centroid_cache_folder(tmp_path_factory):
     yield from _temporary_folder_in("LFBD_CACHE_DIR", folder)
 
 
+#: The shared finished run's budget (``planning-lower``).
+FINISHED_RUN = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
+
+
+@pytest.fixture(scope="session")
+def finished_run(tmp_path_factory) -> Path:
+    """A small finished planning run folder (``planning-lower``, 1500 evaluations,
+    plots and analysis included), built once a session (per xdist worker) for the
+    tests that only read it. A test that changes a run folder, or writes into one
+    (a search, an export to its default place), works on a copy:
+    `tests.helpers.copy_run`."""
+    import lfbd
+
+    out = tmp_path_factory.mktemp("finished") / "run"
+    lfbd.run("planning-lower", overrides=FINISHED_RUN, out=out, progress=False)
+    return out
+
+
 @pytest.fixture(scope="session")
 def ray_session():
     """A local Ray with 2 CPUs, shut down when the session ends.

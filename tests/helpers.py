@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
 
 from lfbd.envs import PlanningEnvironment, Rollouts
+
+
+def copy_run(source: Path, destination: Path) -> Path:
+    """A copy of the run folder ``source`` at ``destination`` (without its lock
+    file), for a test that changes a shared run; returns ``destination``."""
+    shutil.copytree(source, destination, ignore=shutil.ignore_patterns(".lfbd.lock"))
+    return destination
 
 
 def archive_arrays(run) -> dict[str, np.ndarray]:

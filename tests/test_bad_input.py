@@ -381,18 +381,6 @@ def test_base_naming_a_folder_and_unreadable_files(tmp_path, capsys, monkeypatch
     one_line_exit_2(["run", str(locked)], capsys, "cannot be read: Permission denied")
 
 
-@pytest.fixture(scope="module")
-def finished_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("finished") / "run"
-    lfbd.run(
-        "planning-lower",
-        overrides=["evaluations=1000", "initial_samples=500", "batch_size=500"],
-        out=out,
-        progress=False,
-    )
-    return out
-
-
 @pytest.mark.parametrize(
     ("damage", "message"),
     [

@@ -20,10 +20,9 @@ DEEP = "[" * 5000 + "]" * 5000  # deeper than Python's parser recurses
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory):
-    out = tmp_path_factory.mktemp("hostile") / "run"
-    lfbd.run("planning-lower", overrides=SMALL, out=out, progress=False)
-    return out
+def finished(finished_run):
+    """The session's finished run: read here, copied where a test changes it."""
+    return finished_run
 
 
 @pytest.fixture(scope="module")

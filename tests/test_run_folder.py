@@ -13,6 +13,7 @@ import pytest
 import lfbd
 from lfbd.cli import main
 from lfbd.run_folder import RunFolder, RunFolderBusyError, RunFolderError
+from tests.helpers import copy_run
 
 SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
 CLI_SMALL = [a for o in SMALL for a in ("--set", o)] + ["--no-progress"]
@@ -25,9 +26,8 @@ def small_run(out: Path, *extra: str, experiment="planning-lower", **kwargs):
     )
 
 
-def test_a_finished_run_is_not_overwritten(tmp_path, capsys):
-    out = tmp_path / "run"
-    small_run(out)
+def test_a_finished_run_is_not_overwritten(finished_run, tmp_path, capsys):
+    out = copy_run(finished_run, tmp_path / "run")
     before = (out / "archive.npz").read_bytes()
     code = main(["run", "planning-upper", *CLI_SMALL, "--out", str(out)])
     err = capsys.readouterr().err
@@ -37,16 +37,14 @@ def test_a_finished_run_is_not_overwritten(tmp_path, capsys):
     assert (out / "archive.npz").read_bytes() == before
 
 
-def test_from_python_the_refusal_names_the_python_arguments(tmp_path):
-    out = tmp_path / "run"
-    small_run(out)
+def test_from_python_the_refusal_names_the_python_arguments(finished_run):
+    out = finished_run  # refused before anything is written
     with pytest.raises(RunFolderError, match=r"overwrite=True in Python"):
         small_run(out)
 
 
-def test_overwrite_empties_the_folder_first(tmp_path):
-    out = tmp_path / "run"
-    small_run(out)
+def test_overwrite_empties_the_folder_first(finished_run, tmp_path):
+    out = copy_run(finished_run, tmp_path / "run")
     (out / "search").mkdir()
     (out / "search" / "old.csv").write_text("stale")
     (out / "stale.txt").write_text("{}")
@@ -236,7 +234,9 @@ def test_ctrl_c_during_the_fit_saves_nothing_and_leaves_no_folder(
     assert not out.exists()
 
 
-def test_the_trajectory_plot_says_how_many_elites_it_draws(tmp_path, monkeypatch):
+def test_the_trajectory_plot_says_how_many_elites_it_draws(
+    finished_run, tmp_path, monkeypatch
+):
     import matplotlib.axes
 
     from lfbd import plots
@@ -250,7 +250,7 @@ def test_the_trajectory_plot_says_how_many_elites_it_draws(tmp_path, monkeypatch
             titles.append(text) or original(self, text, *a, **k)
         ),
     )
-    run = small_run(tmp_path / "run", "plots=false", "analysis=false")
+    run = lfbd.load_run(finished_run)  # read only: the figures go to tmp_path
     valid = int(run.archive.data("valid").sum())
     plots.plot_trajectories(run, tmp_path / "all.png")
     assert f"B. all {valid} valid elites" in titles
