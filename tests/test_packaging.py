@@ -93,3 +93,21 @@ def test_an_experiment_runs_from_the_installed_wheel(tmp_path):
         check=True,
     ).stdout
     assert str(site / "lfbd" / "experiments" / "planning") in listing
+
+
+def test_ci_runs_the_readme_s_test_command():
+    """The README's second command ends in the pytest call that ``.ci/run`` makes
+    (CI adds only ``--durations``), and the docs' home page gives the same one."""
+    readme = (ROOT / "README.md").read_text()
+    install_and_test = next(
+        line
+        for line in readme.splitlines()
+        if line.startswith("python3 -m venv") and "pytest" in line
+    )
+    pytest_call = install_and_test[install_and_test.index("python -m pytest") :]
+    ci = (ROOT / ".ci" / "run").read_text()
+    (ci_call,) = [
+        line for line in ci.splitlines() if line.startswith("python -m pytest")
+    ]
+    assert ci_call.replace(" --durations=15", "") == pytest_call
+    assert install_and_test in (ROOT / "docs" / "index.md").read_text()

@@ -37,10 +37,19 @@ pytestmark = pytest.mark.slow
 #: Pages that start a Ray of their own: they run on the xdist worker of the Ray tests.
 ON_RAY = {"scaling", "cluster-sweeps"}
 #: Pages that take longer than the suite's default limit (measured on the 2-core
-#: machine, beside the other xdist worker): the quickstart runs the main job at its
-#: full 10^5 (the README's), three searches over its ~55 000 elites and a highway
-#: search; reproducing draws the CVT archives' centroids when the cache is cold.
-LIMIT_S = {"quickstart": 300, "reproducing": 300, "reacher": 240}
+#: machine, beside the other xdist worker): the quickstart runs the README's main job
+#: at its full 10^5 evaluations, three searches over its ~55 000 elites and a
+#: highway search; reproducing draws four sets of 10^4 CVT centroids when the cache
+#: is cold; Reacher needs its 2 × 10^4 episodes to find both ways (the page says
+#: why); behaviour cloning trains three torch policies; cluster-sweeps starts an
+#: embedded Ray twice.
+LIMIT_S = {
+    "quickstart": 300,
+    "reproducing": 300,
+    "reacher": 300,
+    "behaviour-cloning": 300,
+    "cluster-sweeps": 300,
+}
 
 
 def _page_param(page: Path):
