@@ -13,8 +13,13 @@ from __future__ import annotations
 
 import os
 
+import pytest
 
-def pytest_configure(config) -> None:
+
+# After pytest-cov's session start (a worker's coverage starts there, so lfbd's own
+# imports here are measured) and before collection imports numba.
+@pytest.hookimpl(trylast=True)
+def pytest_sessionstart(session) -> None:
     workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT", "")
     if not workers.isdigit():
         return  # not an xdist worker: the whole machine is this process's

@@ -201,8 +201,8 @@ def cluster_nodes(tmp_path_factory):
         finally:
             ray.shutdown()
             cluster.shutdown()
-    if connected:
-        init_local_ray(2, pythonpath=[REPOSITORY])
+            if connected:  # PYTHONPATH still set: the workers get both paths
+                init_local_ray(2, pythonpath=[REPOSITORY])
 
 
 @pytest.fixture

@@ -36,6 +36,9 @@ pytestmark = pytest.mark.slow
 
 #: Pages that start a Ray of their own: they run on the xdist worker of the Ray tests.
 ON_RAY = {"scaling", "cluster-sweeps"}
+#: Pages that draw the same 10^4 CVT centroids (K = 20, m = 6, seed 0): one worker
+#: runs them in turn, so the second reads them from the session's cache.
+SAME_CENTROIDS = {"own-demos", "reproducing"}
 #: Pages that take longer than the suite's default limit (measured on the 2-core
 #: machine, beside the other xdist worker): the quickstart runs the README's main job
 #: at its full 10^5 evaluations, three searches over its ~55 000 elites and a
@@ -56,6 +59,8 @@ def _page_param(page: Path):
     marks = [pytest.mark.timeout(LIMIT_S.get(page.stem, 120))]
     if page.stem in ON_RAY:
         marks.append(pytest.mark.xdist_group("ray"))
+    if page.stem in SAME_CENTROIDS:
+        marks.append(pytest.mark.xdist_group("cvt-centroids"))
     return pytest.param(page, id=page.stem, marks=marks)
 
 

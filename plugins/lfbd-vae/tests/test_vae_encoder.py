@@ -244,6 +244,18 @@ def test_the_vae_keeps_torch_to_its_threads_within_the_process_share(
     assert done.stdout.split()[-1] == expected
 
 
+def test_share_threads_lowers_torch_to_the_share_in_this_process(monkeypatch):
+    """The same rule in this process, from torch's default of a thread per core."""
+    before = torch.get_num_threads()
+    monkeypatch.setenv("LFBD_CPU_SHARE", "1")
+    try:
+        torch.set_num_threads(2)
+        _model.share_threads(None)  # as many as the share allows
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+
+
 def _flushing_supported() -> bool:
     """x86 CPUs can flush subnormals; elsewhere ``set_flush_denormal`` says False."""
     supported = torch.set_flush_denormal(True)
