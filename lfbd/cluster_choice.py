@@ -11,13 +11,12 @@ Python).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Literal
+from typing import Literal, TypeVar
+
+from pydantic import BaseModel
 
 from lfbd.config_tree import ConfigError
 from lfbd.overrides import Override, last_setter
-
-if TYPE_CHECKING:
-    from lfbd.config import ExperimentConfig
 
 __all__ = ["EVALUATOR_KEYS", "ClusterChoiceError", "refuse_a_cluster_chosen_by_a_file"]
 
@@ -25,16 +24,21 @@ __all__ = ["EVALUATOR_KEYS", "ClusterChoiceError", "refuse_a_cluster_chosen_by_a
 EVALUATOR_KEYS = ("evaluator", "constraint_evaluator")
 
 
+#: The experiment config (`lfbd.config.ExperimentConfig`, whose module calls this
+#: one): any model with the evaluator sections as attributes.
+Config = TypeVar("Config", bound=BaseModel)
+
+
 class ClusterChoiceError(ConfigError):
     """A file, not the user, names the Ray cluster to join."""
 
 
 def refuse_a_cluster_chosen_by_a_file(
-    experiment: ExperimentConfig,
+    experiment: Config,
     label: str,
     applied: Sequence[Override],
     instead: Literal["refuse", "local"],
-) -> ExperimentConfig:
+) -> Config:
     """Refuses (`ClusterChoiceError`) an evaluator section whose Ray address other
     than ``local`` came from a file, not from the user's ``applied`` overrides.
 
