@@ -52,23 +52,23 @@ nav:
   - Architecture: architecture.md
   - API reference:
       - lfbd: reference/lfbd.md
-      - lfbd.config: reference/config.md
+      - lfbd.config._schema: reference/config.md
       - lfbd.envs: reference/envs.md
       - lfbd.encoders: reference/encoders.md
       - lfbd.archives: reference/archives.md
       - lfbd.emitters: reference/emitters.md
       - lfbd.evaluators: reference/evaluators.md
       - lfbd.callbacks: reference/callbacks.md
-      - lfbd.search: reference/search.md
+      - lfbd.views.search: reference/search.md
       - Run folders (layout, steps, atomic writes): reference/run-folder.md
-      - lfbd.analysis: reference/analysis.md
-      - lfbd.plots, archive views, the report: reference/plots.md
-      - lfbd.ablation and the sweep: reference/ablation.md
-      - lfbd.reproduce and the findings: reference/reproduce.md
+      - lfbd.views._analysis: reference/analysis.md
+      - lfbd.views._plots, archive views, the report: reference/plots.md
+      - lfbd.sweeps._ablation and the sweep: reference/ablation.md
+      - lfbd.paper._reproduce and the findings: reference/reproduce.md
       - lfbd.testing: reference/testing.md
-      - lfbd.plugins, constraints and preflight: reference/plugins.md
+      - lfbd.registry._plugins, constraints and preflight: reference/plugins.md
       - lfbd.errors: reference/errors.md
-      - lfbd_vae and lfbd.export: reference/vae.md
+      - lfbd_vae and lfbd.views._export: reference/vae.md
       - Data types: reference/data.md
 
 markdown_extensions:

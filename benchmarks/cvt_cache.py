@@ -22,7 +22,7 @@ from pathlib import Path
 
 
 def timed(overrides: list[str], out: Path, cache: Path) -> float:
-    command = [sys.executable, "-m", "lfbd.cli", "run", "planning-multimodal"]
+    command = [sys.executable, "-m", "lfbd.cli._main", "run", "planning-multimodal"]
     command += [arg for item in overrides for arg in ("--set", item)]
     command += ["--out", str(out), "--overwrite", "--no-progress"]
     env = {**os.environ, "LFBD_CACHE_DIR": str(cache)}

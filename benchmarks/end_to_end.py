@@ -29,14 +29,14 @@ import tempfile
 import time
 from pathlib import Path
 
-LFBD = [sys.executable, "-m", "lfbd.cli"]
+LFBD = [sys.executable, "-m", "lfbd.cli._main"]
 
 CHILD = """
 import json, sys, time
 start = time.perf_counter()
-import lfbd.runner
+import lfbd._runner
 imported = time.perf_counter()
-result = lfbd.runner.run(
+result = lfbd._runner.run(
     "planning-multimodal", out=sys.argv[1], overrides=sys.argv[2:], progress=False
 )
 done = time.perf_counter()

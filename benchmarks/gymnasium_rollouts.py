@@ -30,7 +30,7 @@ import gymnasium
 import numpy as np
 
 from lfbd.envs import make
-from lfbd.seeding import rollout_seeds
+from lfbd.utils._seeding import rollout_seeds
 
 CASES = [
     ("MountainCarContinuous-v0", {"policy": {"name": "mlp", "hidden": [8]}}, 300),

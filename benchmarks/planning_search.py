@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 
 import lfbd
-from lfbd import search
-from lfbd.analysis import demo_distances, resample
 from lfbd.envs import PlanningEnvironment
+from lfbd.views import search
+from lfbd.views._analysis import demo_distances, resample
 
 EXPERIMENTS = ("planning-multimodal", "planning-upper", "planning-lower")
 

@@ -36,7 +36,7 @@ import lfbd
 from lfbd.archives import hashed
 from lfbd.encoders import GMMTopMEncoder, MeasureSpace
 from lfbd.envs import make
-from lfbd.runner import EXTRA_FIELDS
+from lfbd.store import EXTRA_FIELDS
 
 
 def _run(

@@ -36,7 +36,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from lfbd.ablation import limit_threads, load_sweep, run_sweep
+from lfbd.sweeps._ablation import load_sweep, run_sweep
+from lfbd.utils._threads import limit_threads
 
 DETERMINED = ["cell", "seed", "status", "total_solutions", "valid_solutions"]
 

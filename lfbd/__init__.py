@@ -10,7 +10,7 @@ again = lfbd.load_run(result.path)
 again.archive.data(return_type="pandas")
 lfbd.analyse(again)        # analysis.json: coverage, modes, beyond the demos
 lfbd.plot(again)           # trajectories.png, archive_growth.png
-lfbd.search.by_likelihood(again, n=10)
+lfbd.views.search.by_likelihood(again, n=10)
 lfbd.resume("runs/stopped-early")
 lfbd.ablate("encodings", seeds=[0], overrides=["evaluations=20000"])
 lfbd.load_sweep("encodings").cell_overrides()
@@ -57,25 +57,22 @@ _LAZY = {
     "ExperimentConfig": "lfbd.config",
     "load_config": "lfbd.config",
     "LfbdError": "lfbd.errors",
-    "Run": "lfbd.results",
-    "load_run": "lfbd.run_folder",
-    "run": "lfbd.runner",
-    "resume": "lfbd.runner",
-    "analyse": "lfbd.steps",
-    "plot": "lfbd.steps",
-    "ablate": "lfbd.ablation",
-    "load_sweep": "lfbd.sweep",
+    "Run": "lfbd._run",
+    "load_run": "lfbd._run",
+    "analyse": "lfbd._run",
+    "plot": "lfbd._run",
+    "run": "lfbd._runner",
+    "resume": "lfbd._runner",
+    "ablate": "lfbd.sweeps",
+    "load_sweep": "lfbd.sweeps",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
-    from lfbd.ablation import ablate
+    from lfbd._run import Run, analyse, load_run, plot
+    from lfbd._runner import resume, run
     from lfbd.config import ConfigError, ExperimentConfig, load_config
     from lfbd.errors import LfbdError
-    from lfbd.results import Run
-    from lfbd.run_folder import load_run
-    from lfbd.runner import resume, run
-    from lfbd.steps import analyse, plot
-    from lfbd.sweep import load_sweep
+    from lfbd.sweeps import ablate, load_sweep
 
 
 def __getattr__(name: str) -> Any:
@@ -85,7 +82,7 @@ def __getattr__(name: str) -> Any:
         globals()[name] = value
         return value
     if not name.startswith("_") and importlib.util.find_spec(f"lfbd.{name}"):
-        return importlib.import_module(f"lfbd.{name}")  # lfbd.envs, lfbd.runner, ...
+        return importlib.import_module(f"lfbd.{name}")  # lfbd.envs, lfbd.views, ...
     raise AttributeError(f"module 'lfbd' has no attribute {name!r}")
 
 

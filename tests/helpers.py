@@ -115,7 +115,7 @@ class SlowPlanningEnvironment(PlanningEnvironment):
 def one_line_exit_2(args, capsys, *needles) -> str:
     """Runs the CLI with ``args``; asserts exit code 2 and one ``lfbd: error:`` line
     on stderr holding every needle; returns stderr."""
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     code = main(args)
     err = capsys.readouterr().err

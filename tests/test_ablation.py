@@ -6,9 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lfbd.ablation import load_sweep, plan, run_sweep, sweep_names
-from lfbd.cli import main
-from lfbd.config import ConfigError
+from lfbd.cli._main import main
+from lfbd.config._schema import ConfigError
+from lfbd.sweeps._ablation import load_sweep, plan, run_sweep
+from lfbd.sweeps._plan import sweep_names
 
 TINY = "{evaluations: 600, initial_samples: 300, batch_size: 300, plots: false}"
 
@@ -199,7 +200,7 @@ def test_parallel_workers_share_the_cores():
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    from lfbd.ablation import limit_threads
+    from lfbd.utils._threads import limit_threads
 
     with ProcessPoolExecutor(
         1, mp_context=get_context("spawn"), initializer=limit_threads, initargs=(1,)
@@ -221,7 +222,7 @@ def _import_numba_then_limit_and_compile():
     import numba
     import numpy as np
 
-    from lfbd.ablation import limit_threads
+    from lfbd.utils._threads import limit_threads
 
     limit_threads(1)
 
@@ -250,7 +251,7 @@ def test_thread_limits_work_when_numba_is_already_imported():
 
 
 def test_a_sweep_files_demo_path_resolves_from_its_folder(tmp_path, monkeypatch):
-    from lfbd.ablation import resolve
+    from lfbd.sweeps._plan import resolve
 
     (tmp_path / "sweep.yaml").write_text(
         "name: mine\nbase: planning-lower\n"

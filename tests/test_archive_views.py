@@ -9,8 +9,8 @@ import pytest
 from matplotlib.collections import PathCollection, QuadMesh
 
 import lfbd
-from lfbd import archive_views
-from lfbd.cli import main
+from lfbd.cli._main import main
+from lfbd.views import _archive_views as archive_views
 from tests.helpers import one_line_exit_2
 
 SMALL = ["evaluations=1000", "initial_samples=500", "batch_size=500"]

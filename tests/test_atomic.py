@@ -1,4 +1,4 @@
-"""lfbd.atomic: the one writer every lfbd file goes through."""
+"""lfbd.utils._atomic: the one writer every lfbd file goes through."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import stat
 import numpy as np
 import pytest
 
-from lfbd import atomic
-from lfbd.atomic import atomic_path, atomic_write_bytes, atomic_write_text
+from lfbd.utils import _atomic as atomic
+from lfbd.utils._atomic import atomic_path, atomic_write_bytes, atomic_write_text
 
 
 class Boom(Exception):
@@ -57,9 +57,10 @@ def test_the_file_gets_the_mode_open_would_give_it(tmp_path):
 def test_every_file_writer_of_lfbd_goes_through_it(tmp_path, monkeypatch):
     """The checkpoint, encoder and archive writers write through atomic_path (and so
     leave no temporary behind when they fail half-way)."""
-    from lfbd.checkpoints import write_checkpoint
-    from lfbd.encoders import GMMTopMEncoder, save_encoder
+    from lfbd.encoders import GMMTopMEncoder
     from lfbd.envs import PlanningEnvironment
+    from lfbd.store._checkpoints import write_checkpoint
+    from lfbd.store._encoder_files import save_encoder
 
     calls: list[str] = []
     real = atomic.atomic_path
@@ -68,17 +69,21 @@ def test_every_file_writer_of_lfbd_goes_through_it(tmp_path, monkeypatch):
         calls.append(os.path.basename(path))
         return real(path)
 
-    import lfbd.checkpoints
-    import lfbd.encoders._persistence
-    import lfbd.storage
+    import lfbd.store._archive_file
+    import lfbd.store._checkpoints
+    import lfbd.store._encoder_files
 
-    for module in (lfbd.checkpoints, lfbd.encoders._persistence, lfbd.storage):
+    for module in (
+        lfbd.store._checkpoints,
+        lfbd.store._encoder_files,
+        lfbd.store._archive_file,
+    ):
         monkeypatch.setattr(module, "atomic_path", counting)
     write_checkpoint(tmp_path / "checkpoints", 1, {"x": 1}, identity="i")
     encoder = GMMTopMEncoder(n_components=3, m=2).fit(PlanningEnvironment().demos())
     save_encoder(encoder, "gmm-topm", tmp_path)
     from lfbd.archives import hashed
-    from lfbd.storage import save_archive
+    from lfbd.store._archive_file import save_archive
 
     archive = hashed(
         solution_dim=2, measure_space=encoder.measure_space, extra_fields={}, seed=0

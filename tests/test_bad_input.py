@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import lfbd
-from lfbd.cli import main
-from lfbd.trajectory_files import TrajectoryFileError, load_demos
+from lfbd.cli._main import main
+from lfbd.store._trajectory_files import TrajectoryFileError, load_demos
 from tests.helpers import one_line_exit_2
 
 TINY = [
@@ -222,7 +222,7 @@ SMALL_RUN = [
 def test_ray_missing(tmp_path, capsys, monkeypatch):
     import sys
 
-    from lfbd import plugins
+    from lfbd.registry import _plugins as plugins
 
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` fails
     real = plugins._installed
@@ -370,14 +370,14 @@ def test_base_naming_a_folder_and_unreadable_files(tmp_path, capsys, monkeypatch
     locked.write_text("name: x\n")
     import builtins
 
-    import lfbd.safe_read
+    import lfbd.utils._safe_read
 
     def refuse(file, *args, **kwargs):  # as for a file root cannot read either
         if str(file).endswith("locked.yaml"):
             raise PermissionError(13, "Permission denied")
         return builtins.open(file, *args, **kwargs)
 
-    monkeypatch.setattr(lfbd.safe_read, "open", refuse, raising=False)
+    monkeypatch.setattr(lfbd.utils._safe_read, "open", refuse, raising=False)
     one_line_exit_2(["run", str(locked)], capsys, "cannot be read: Permission denied")
 
 

@@ -1,4 +1,4 @@
-"""lfbd.catalog: experiments and sweeps found through the lfbd.experiments entry
+"""lfbd.config._catalog: experiments and sweeps found through the lfbd.experiments entry
 points and ./experiments, without importing any plugin."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from importlib.metadata import EntryPoint
 
 import pytest
 
-from lfbd import catalog
-from lfbd.config import ConfigError, config_path
+from lfbd.config import _catalog as catalog
+from lfbd.config._schema import ConfigError, config_path
 
 
 def test_the_core_ships_the_planning_experiments_and_plugins_theirs():

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 import lfbd
-from lfbd.checkpoints import (
+from lfbd.store._checkpoints import (
     CheckpointError,
     CheckpointSignatureError,
     countersign,
@@ -82,7 +82,7 @@ def wait_for_checkpoint(out: Path, process: subprocess.Popen, timeout=60.0) -> N
 def test_sigkill_then_resume_equals_the_uninterrupted_run(
     tmp_path, uninterrupted, capsys
 ):
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     out = tmp_path / "run"
     process = start(out)
@@ -123,7 +123,7 @@ def test_a_signal_checkpoints_exits_and_resumes(tmp_path, uninterrupted, signum,
     summary = lfbd.load_run(out, allow_import_targets=True).summary
     assert summary["completed"] is False and summary["evaluations"] < 30_000
     assert len(list_checkpoints(out / "checkpoints")) == 1
-    result = lfbd.runner.resume(out, progress=False, allow_import_targets=True)
+    result = lfbd._runner.resume(out, progress=False, allow_import_targets=True)
     assert result.summary["completed"] is True
     assert_same_archive(uninterrupted, result)
 
@@ -145,7 +145,7 @@ def test_a_truncated_checkpoint_falls_back_to_the_previous_one(
     )
     newest, previous = list_checkpoints(out / "checkpoints")
     newest.write_bytes(newest.read_bytes()[:1000])
-    result = lfbd.runner.resume(out, progress=False, allow_import_targets=True)
+    result = lfbd._runner.resume(out, progress=False, allow_import_targets=True)
     err = capsys.readouterr().err
     assert f"{newest} is corrupt or truncated" in err
     assert f"resuming planning-multimodal from {previous.name}" in err
@@ -212,7 +212,7 @@ def test_a_checkpoint_of_another_config_is_refused(tmp_path):
 
 
 def test_resume_errors_exit_2(tmp_path, capsys):
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     assert main(["run", "--resume", str(tmp_path)]) == 2
     assert "no config.yaml" in capsys.readouterr().err

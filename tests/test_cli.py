@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from lfbd.cli import main
+from lfbd.cli._main import main
 
 
 def test_plugins_lists_names_with_distribution(capsys):
@@ -128,7 +128,7 @@ def test_render_of_an_environment_without_frames_exits_2(tmp_path, capsys):
 
 
 def test_plugins_marks_missing_dependencies(capsys, monkeypatch):
-    from lfbd import plugins
+    from lfbd.registry import _plugins as plugins
 
     real = plugins._installed
     monkeypatch.setattr(
@@ -144,7 +144,8 @@ def test_plugins_marks_missing_dependencies(capsys, monkeypatch):
 def _without(monkeypatch, *missing: str) -> None:
     """As if the shipped plugin packages ``missing`` (``"highway"``, ...) were not
     installed: neither their plugins nor their experiments are found."""
-    from lfbd import catalog, plugins
+    from lfbd.config import _catalog as catalog
+    from lfbd.registry import _plugins as plugins
 
     real = plugins._entry_points
     real_experiments = catalog._entry_points
@@ -238,7 +239,7 @@ def test_an_unknown_run_option_suggests_the_override(capsys):
 
 
 def test_an_empty_plugin_group_says_so(capsys, monkeypatch):
-    from lfbd import plugins
+    from lfbd.registry import _plugins as plugins
 
     real = plugins.describe
     monkeypatch.setattr(
@@ -249,7 +250,7 @@ def test_an_empty_plugin_group_says_so(capsys, monkeypatch):
 
 
 def test_an_unknown_environment_lists_the_installed_ones(monkeypatch):
-    from lfbd import plugins
+    from lfbd.registry import _plugins as plugins
 
     monkeypatch.setattr(plugins, "_entry_points", lambda kind: {})
     with pytest.raises(plugins.PluginError, match="Unknown environment 'highway'"):
@@ -280,7 +281,7 @@ def small_run(tmp_path_factory):
 
 def test_export_writes_the_archive_as_a_dataset(small_run, tmp_path):
     import lfbd
-    from lfbd.export import load_dataset
+    from lfbd.views._export import load_dataset
 
     out = tmp_path / "valid.npz"
     assert main(["export", str(small_run), "--valid-only", "--out", str(out)]) == 0
@@ -299,7 +300,7 @@ def test_export_refuses_a_folder_that_is_no_run(tmp_path, capsys):
 
 def test_export_to_minari_loads_with_minari(small_run, tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
-    from lfbd.export import load_dataset
+    from lfbd.views._export import load_dataset
 
     npz, datasets = tmp_path / "all.npz", tmp_path / "minari"
     assert main(["export", str(small_run), "--out", str(npz)]) == 0
@@ -330,8 +331,8 @@ def test_an_environment_without_steps_exports_state_only(
     small_run, tmp_path, monkeypatch
 ):
     minari = pytest.importorskip("minari")
-    from lfbd.minari_export import write_minari
-    from lfbd.run_folder import load_run
+    from lfbd._run import load_run
+    from lfbd.views._minari_export import write_minari
 
     run = load_run(small_run)
     run.environment.transitions = lambda params, seeds=None: None  # records none
@@ -352,8 +353,8 @@ def test_plugins_check_prints_one_line_per_check(capsys):
 
 
 def test_plugins_check_fails_on_a_broken_plugin(capsys):
-    from lfbd import plugins
     from lfbd.encoders import GMMTopMEncoder
+    from lfbd.registry import _plugins as plugins
 
     class ReturnsNothing(GMMTopMEncoder):
         def fit(self, demos):
@@ -388,11 +389,11 @@ def test_plugins_check_refuses_an_unknown_name(capsys):
 
 
 def test_a_bare_ctrl_c_says_interrupted(monkeypatch, capsys):
-    import lfbd.cli_commands
+    import lfbd.cli._commands
 
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setitem(lfbd.cli_commands.HANDLERS, "experiments", interrupted)
+    monkeypatch.setitem(lfbd.cli._commands.HANDLERS, "experiments", interrupted)
     assert main(["experiments"]) == 130
     assert capsys.readouterr().err == "lfbd: interrupted\n"

@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 
 import lfbd
-from lfbd.ablation import load_sweep, run_sweep
-from lfbd.checkpoints import list_checkpoints, signed_by_you
-from lfbd.cluster_snapshots import pack_run_folder, unpack_run_folder
-from lfbd.run_folder import RunFolderError
+from lfbd.store._checkpoints import list_checkpoints, signed_by_you
+from lfbd.store._run_folder import RunFolderError
+from lfbd.sweeps._ablation import load_sweep, run_sweep
+from lfbd.sweeps._snapshots import pack_run_folder, unpack_run_folder
 from tests.conftest import REPOSITORY
 from tests.helpers import assert_same_archive
 
@@ -109,7 +109,7 @@ def test_an_embedded_cluster_gives_the_serial_results(tmp_path):
 
 @pytest.mark.slow
 def test_a_run_with_its_own_rollout_workers_joins_the_cluster(tmp_path, capsys):
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     sweep = tmp_path / "sweep.yaml"
     sweep.write_text(

@@ -3,7 +3,7 @@
 import pytest
 import yaml
 
-from lfbd.config import ConfigError, experiment_names, load_config
+from lfbd.config._schema import ConfigError, experiment_names, load_config
 
 BASE = {
     "name": "t",
@@ -214,8 +214,8 @@ def test_relative_paths_in_a_config_file_resolve_from_its_folder(tmp_path, monke
 
 
 def test_missing_plugins_of_a_config_tree_name_the_package(monkeypatch):
-    from lfbd import plugins
-    from lfbd.config import missing_plugins, named_plugins
+    from lfbd.config._tree import missing_plugins, named_plugins
+    from lfbd.registry import _plugins as plugins
 
     tree = {
         "environment": {"name": "planning"},

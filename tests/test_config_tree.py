@@ -1,4 +1,4 @@
-"""lfbd.config_tree: overrides' relative file paths resolve where they were written."""
+"""lfbd.config._tree: overrides' relative file paths resolve where they were written."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from lfbd.config import load_config
-from lfbd.config_tree import anchor_override
-from lfbd.overrides import parse_override
+from lfbd.config._overrides import parse_override
+from lfbd.config._schema import load_config
+from lfbd.config._tree import anchor_override
 
 FOLDER = Path("/somewhere")
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import pytest
 
-from lfbd import plugins
-from lfbd.config import ConfigError, load_config
-from lfbd.constraints import PositiveFinite, PositiveInt
+from lfbd.config._schema import ConfigError, load_config
 from lfbd.encoders import GMMTopMEncoder, GMMTopMLikelihoodEncoder
-from lfbd.plugins import PluginParameterError, check_parameters
+from lfbd.registry import _plugins as plugins
+from lfbd.registry._constraints import PositiveFinite, PositiveInt
+from lfbd.registry._plugins import PluginParameterError, check_parameters
 from lfbd_kmeans import KMeansTopMEncoder
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib.metadata as metadata
 
-from lfbd.entry_points import distribution_label, installed_entry_points
+from lfbd.registry._entry_points import distribution_label, installed_entry_points
 
 GROUP = "lfbd.test-probe"
 

@@ -55,6 +55,6 @@ def test_the_root_is_at_the_top_and_catches_bad_input(tmp_path):
 
 
 def test_a_ctrl_c_is_not_an_error():
-    from lfbd.runner import RunInterrupted
+    from lfbd._runner import RunInterrupted
 
     assert not issubclass(RunInterrupted, Exception)

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 import lfbd
-from lfbd.cli import _is_bad_input, _machine_sentence
+from lfbd.cli._main import _is_bad_input, _machine_sentence
 
 SEED = int(os.environ.get("LFBD_FUZZ_SEED", "0"))
 CASES = int(os.environ.get("LFBD_FUZZ_CASES", "32"))
@@ -187,7 +187,7 @@ def sources(tmp_path_factory) -> dict[str, Path]:
         out=run,
         progress=False,
     )
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     assert main(["export", str(run), "--out", str(root / "dataset.npz")]) == 0
     (root / "config.yaml").write_text(
@@ -201,7 +201,7 @@ def sources(tmp_path_factory) -> dict[str, Path]:
         "metrics: [total_solutions, analysis.coverage.mean]\n"
         "cells: [{label: a, encoder.m: 2}, {label: b, evaluations: 3000}]\n"
     )
-    demos = lfbd.run_folder.load_run(run).demos
+    demos = lfbd.load_run(run).demos
     np.savez(root / "demos.npz", *[np.asarray(d) for d in demos])
     np.save(root / "demo.npy", np.asarray(demos[0]))
     np.savetxt(root / "demo.csv", np.asarray(demos[0]), delimiter=",")
@@ -213,15 +213,15 @@ def _readers(
 ) -> dict[str, tuple[Path, Callable[[Path], object]]]:
     """``{label: (the real file, how lfbd reads a copy of it)}``: each reader gets
     the path of the mutated file (a run-folder file is read through its folder)."""
-    from lfbd.checkpoints import latest_checkpoint
-    from lfbd.config import load_config
-    from lfbd.encoders import load_encoder
-    from lfbd.export import load_dataset
-    from lfbd.run_files import read_summary
-    from lfbd.run_folder import load_run
-    from lfbd.storage import load_archive
-    from lfbd.sweep import load_sweep
-    from lfbd.trajectory_files import load_demos, load_trajectory
+    from lfbd._run import load_run
+    from lfbd.config._schema import load_config
+    from lfbd.store._archive_file import load_archive
+    from lfbd.store._checkpoints import latest_checkpoint
+    from lfbd.store._encoder_files import load_encoder
+    from lfbd.store._run_files import read_summary
+    from lfbd.store._trajectory_files import load_demos, load_trajectory
+    from lfbd.sweeps._plan import load_sweep
+    from lfbd.views._export import load_dataset
 
     root, run = sources["root"], sources["run"]
     (checkpoint, *_) = sorted((run / "checkpoints").glob("*.pkl"))

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import lfbd
-from lfbd.cli import main
+from lfbd.cli._main import main
 from tests.helpers import one_line_exit_2 as refused
 
 SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
@@ -102,7 +102,7 @@ DAMAGES = {
 
 @pytest.mark.parametrize("damage", list(DAMAGES))
 def test_a_damaged_dataset_is_refused_naming_what_is_wrong(dataset, tmp_path, damage):
-    from lfbd.export import DatasetFileError, load_dataset
+    from lfbd.views._export import DatasetFileError, load_dataset
 
     change, needle = DAMAGES[damage]
     path = _rewritten(dataset, tmp_path, change)
@@ -115,7 +115,7 @@ def test_a_damaged_dataset_is_refused_naming_what_is_wrong(dataset, tmp_path, da
     "content", [b"", b"PK\x03\x04 truncated zip", b"\x93NUMPY not an npz", b"text"]
 )
 def test_a_file_that_is_no_zip_is_not_a_dataset(tmp_path, content):
-    from lfbd.export import DatasetFileError, load_dataset
+    from lfbd.views._export import DatasetFileError, load_dataset
 
     path = tmp_path / "bad.npz"
     path.write_bytes(content)
@@ -124,8 +124,8 @@ def test_a_file_that_is_no_zip_is_not_a_dataset(tmp_path, content):
 
 
 def test_a_dataset_of_another_archive_is_stale(finished, dataset, tmp_path):
-    from lfbd.export import dataset_is_current, write_dataset
-    from lfbd.run_folder import load_run
+    from lfbd._run import load_run
+    from lfbd.views._export import dataset_is_current, write_dataset
 
     run = load_run(finished)
     assert dataset_is_current(dataset, run, valid_only=False)
@@ -267,7 +267,7 @@ def test_a_name_longer_than_a_folder_name_holds_is_refused(tmp_path, capsys):
 
 
 def test_a_long_sweep_label_still_makes_a_folder(tmp_path):
-    from lfbd.sweep import load_sweep, plan
+    from lfbd.sweeps._plan import load_sweep, plan
 
     sweep = tmp_path / "sweep.yaml"
     sweep.write_text(
@@ -280,7 +280,7 @@ def test_a_long_sweep_label_still_makes_a_folder(tmp_path):
 
 
 def test_a_foreign_newest_checkpoint_falls_back_to_your_own(tmp_path, capsys):
-    from lfbd.checkpoints import list_checkpoints
+    from lfbd.store._checkpoints import list_checkpoints
 
     out = tmp_path / "run"
     keep = ["checkpoint.every_iterations=1", "checkpoint.keep_after_completion=true"]
@@ -321,8 +321,8 @@ def test_a_refused_overwrite_leaves_the_folder_as_it_was(tmp_path, capsys):
     ids=["NUL", "long name", "file and folder", "onto a folder", "through a link"],
 )
 def test_unpacking_a_run_folder_refuses_in_one_sentence(tmp_path, files, needle):
-    from lfbd.cluster_snapshots import unpack_run_folder
-    from lfbd.run_folder import RunFolderError
+    from lfbd.store._run_folder import RunFolderError
+    from lfbd.sweeps._snapshots import unpack_run_folder
 
     folder = tmp_path / "run"
     (folder / "search").mkdir(parents=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from lfbd.layout import RunLayout
+from lfbd.store._layout import RunLayout
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = [
@@ -70,6 +70,6 @@ def test_no_other_module_spells_a_run_files_name():
     spelled = {
         str(path.relative_to(ROOT)): found
         for path in SOURCES
-        if path.name != "layout.py" and (found := _spellings(path))
+        if path.name != "_layout.py" and (found := _spellings(path))
     }
-    assert not spelled, f"run-file names outside lfbd/layout.py: {spelled}"
+    assert not spelled, f"run-file names outside lfbd/store/_layout.py: {spelled}"

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import lfbd
-from lfbd.notebook import run_html
+from lfbd.views._notebook import run_html
 from tests.conftest import REPOSITORY
 
 NOTEBOOK = REPOSITORY / "docs" / "notebooks" / "quickstart.ipynb"
@@ -40,11 +40,13 @@ def test_a_run_shown_in_memory_names_no_folder(run):
 
 def test_the_methods_do_what_the_commands_do(run):
     most = run.search(likelihood="most", n=3)
-    assert list(most["index"]) == list(lfbd.search.by_likelihood(run, n=3)["index"])
+    assert list(most["index"]) == list(
+        lfbd.views.search.by_likelihood(run, n=3)["index"]
+    )
     closest = run.search(match_demo=run.demos[0], n=2)
     assert len(closest) == 2 and "distance" in closest
     there = run.search(constraint="planning-second-obstacle")
-    expected = lfbd.search.by_constraint(run, "planning-second-obstacle")
+    expected = lfbd.views.search.by_constraint(run, "planning-second-obstacle")
     assert list(there["index"]) == list(expected["index"])
     assert run.analyse()["valid_elites"] == int(run.archive.data("valid").sum())
     (archive_png,) = run.plot(kind="archive")

@@ -3,8 +3,7 @@ errors that name the override."""
 
 import pytest
 
-from lfbd.config import ConfigError, load_config
-from lfbd.overrides import (
+from lfbd.config._overrides import (
     Override,
     OverrideError,
     apply_overrides,
@@ -12,6 +11,7 @@ from lfbd.overrides import (
     merge,
     parse_override,
 )
+from lfbd.config._schema import ConfigError, load_config
 
 GMM = {"name": "gmm-topm", "n_components": 20, "m": 6}
 

@@ -68,7 +68,7 @@ def test_an_experiment_runs_from_the_installed_wheel(tmp_path):
     script = (
         "import lfbd, sys\n"
         f"assert lfbd.__file__.startswith({str(site)!r}), lfbd.__file__\n"
-        "from lfbd.cli import main\n"
+        "from lfbd.cli._main import main\n"
         "sys.exit(main(['run', 'planning-multimodal', '--out', 'run', '--no-progress',"
         " '--set', 'evaluations=1000', '--set', 'initial_samples=500',"
         " '--set', 'batch_size=500', '--set', 'analysis=false']))\n"
@@ -85,7 +85,11 @@ def test_an_experiment_runs_from_the_installed_wheel(tmp_path):
     assert done.returncode == 0, done.stderr
     assert (work / "run" / "summary.json").is_file()
     listing = subprocess.run(
-        [sys.executable, "-c", "from lfbd.cli import main; main(['experiments'])"],
+        [
+            sys.executable,
+            "-c",
+            "from lfbd.cli._main import main; main(['experiments'])",
+        ],
         cwd=work,
         env=env,
         capture_output=True,

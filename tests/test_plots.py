@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import lfbd
-from lfbd import plots
+from lfbd.views import _plots as plots
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,10 @@ import json
 
 import pytest
 
-from lfbd import plugins
-from lfbd.ablation import load_sweep, run_sweep
-from lfbd.cli import main
-from lfbd.config import load_config
+from lfbd.cli._main import main
+from lfbd.config._schema import load_config
+from lfbd.registry import _plugins as plugins
+from lfbd.sweeps._ablation import load_sweep, run_sweep
 
 SMALL = [
     "--set",

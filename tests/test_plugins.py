@@ -7,8 +7,8 @@ import types
 
 import pytest
 
-from lfbd import plugins
 from lfbd.encoders import GMMTopMEncoder
+from lfbd.registry import _plugins as plugins
 
 
 def test_builtins_are_found_through_entry_points_with_their_distribution():

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import pytest
 
-from lfbd import plugins
 from lfbd.archives import hashed
-from lfbd.cli import main
+from lfbd.cli._main import main
 from lfbd.emitters import gaussian
+from lfbd.registry import _plugins as plugins
 
 
 def emitter_with_a_hook(archive, *, bounds, batch_size, seed=None):

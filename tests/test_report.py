@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import lfbd
-from lfbd import report
-from lfbd.cli import main
+from lfbd.cli._main import main
+from lfbd.views import _report as report
 
 pytest.importorskip("plotly")
 
@@ -75,7 +75,7 @@ def test_the_report_is_one_file_with_its_data(run, tmp_path):
 
 
 def test_it_loads_without_errors_and_draws_the_archives_data(run, page_of):
-    path = lfbd.report.write_report(run)
+    path = lfbd.views._report.write_report(run)
     assert path == run.path / "report.html"
     page, errors = page_of(path)
     assert errors == []

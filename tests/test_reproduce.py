@@ -10,9 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lfbd import cli, paper
-from lfbd.findings import RunSet
-from lfbd.paper import FINDINGS, four_mode_demos
+from lfbd.cli import _main as cli
+from lfbd.paper import _checks as paper
+from lfbd.paper._checks import FINDINGS, four_mode_demos
+from lfbd.paper._findings import RunSet
 
 ROOT = Path(__file__).resolve().parents[1]
 

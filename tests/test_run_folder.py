@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 import lfbd
-from lfbd.cli import main
-from lfbd.run_folder import RunFolder, RunFolderBusyError, RunFolderError
+from lfbd.cli._main import main
+from lfbd.store._run_folder import RunFolder, RunFolderBusyError, RunFolderError
 from tests.helpers import copy_run
 
 SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
@@ -178,7 +178,7 @@ def test_resume_uses_the_folders_own_demos_and_refuses_another_config(
         late.unlink()
     demos.unlink()  # the original demo file is gone
     monkeypatch.chdir(tmp_path.parent)  # and we resume from elsewhere
-    resumed = lfbd.runner.resume(out, progress=False)
+    resumed = lfbd._runner.resume(out, progress=False)
     assert resumed.summary["completed"] is True
     np.testing.assert_array_equal(
         resumed.archive.data("objective"), finished.archive.data("objective")
@@ -186,19 +186,21 @@ def test_resume_uses_the_folders_own_demos_and_refuses_another_config(
     # A config.yaml edited after the checkpoint was written is not resumed from it.
     text = (out / "config.yaml").read_text().replace("seed: 0", "seed: 5")
     (out / "config.yaml").write_text(text)
-    with pytest.raises(lfbd.checkpoints.CheckpointError, match="this run's config"):
-        lfbd.runner.resume(out, progress=False)
+    with pytest.raises(
+        lfbd.store._checkpoints.CheckpointError, match="this run's config"
+    ):
+        lfbd._runner.resume(out, progress=False)
 
 
 @pytest.mark.parametrize("step", ["analysis", "plots"])
 def test_ctrl_c_after_the_search_keeps_the_search(tmp_path, monkeypatch, capsys, step):
-    import lfbd.analysis
-    import lfbd.plots
+    import lfbd.views._analysis
+    import lfbd.views._plots
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    module = lfbd.analysis if step == "analysis" else lfbd.plots
+    module = lfbd.views._analysis if step == "analysis" else lfbd.views._plots
     monkeypatch.setattr(
         module, "analyse" if step == "analysis" else "plot_run", interrupted
     )
@@ -239,7 +241,7 @@ def test_the_trajectory_plot_says_how_many_elites_it_draws(
 ):
     import matplotlib.axes
 
-    from lfbd import plots
+    from lfbd.views import _plots as plots
 
     titles = []
     original = matplotlib.axes.Axes.set_title
@@ -257,16 +259,3 @@ def test_the_trajectory_plot_says_how_many_elites_it_draws(
     monkeypatch.setattr(plots, "MAX_TRAJECTORIES", 5)
     plots.plot_trajectories(run, tmp_path / "some.png")
     assert f"B. 5 of {valid} valid elites (random subset)" in titles
-
-
-def test_names_that_moved_out_still_import_with_a_warning():
-    import lfbd.run_folder
-    from lfbd.cluster_snapshots import pack_run_folder
-    from lfbd.results import resimulate
-
-    with pytest.warns(DeprecationWarning, match="moved to lfbd.results.resimulate"):
-        assert lfbd.run_folder.resimulate is resimulate
-    with pytest.warns(DeprecationWarning, match="lfbd.cluster_snapshots"):
-        assert lfbd.run_folder.pack_run_folder is pack_run_folder
-    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
-        lfbd.run_folder.nothing  # noqa: B018

@@ -8,7 +8,7 @@ import pytest
 from ribs.archives import ArchiveBase
 
 import lfbd
-from lfbd.storage import read_header
+from lfbd.store._archive_file import read_header
 
 SMALL = ["evaluations=4000", "initial_samples=1000", "batch_size=500"]
 
@@ -210,7 +210,7 @@ def test_the_commands_have_top_level_python_counterparts(tmp_path):
         lfbd.__all__
     )
     assert "Any" not in dir(lfbd) and "importlib" not in dir(lfbd)
-    assert "search" in dir(lfbd)  # the public submodules are listed
+    assert "views" in dir(lfbd)  # the public subpackages are listed
     result = lfbd.run(
         "planning-lower",
         overrides=["evaluations=1000", "initial_samples=500", "batch_size=500"],
@@ -229,9 +229,9 @@ def test_the_post_run_steps_re_simulate_on_the_searchs_evaluator(tmp_path, monke
     """The analysis re-simulates the valid elites on the evaluator the search ran on
     (a run's Ray workers, say), not in the driver; the figures are those of a
     re-simulation in this process."""
-    import lfbd.results
-    from lfbd.analysis import analyse
+    import lfbd._run
     from lfbd.evaluators import LocalEvaluator
+    from lfbd.views._analysis import analyse
 
     batches: list[int] = []
     evaluate = LocalEvaluator.evaluate
@@ -244,7 +244,7 @@ def test_the_post_run_steps_re_simulate_on_the_searchs_evaluator(tmp_path, monke
         raise AssertionError("re-simulated in the driver")
 
     monkeypatch.setattr(LocalEvaluator, "evaluate", counted)
-    monkeypatch.setattr(lfbd.results, "resimulate", in_the_driver)
+    monkeypatch.setattr(lfbd._run, "resimulate", in_the_driver)
     run = lfbd.run(
         "planning-multimodal",
         overrides=["evaluations=2000", "initial_samples=1000", "plots=false"],

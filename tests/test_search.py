@@ -9,16 +9,16 @@ import pandas as pd
 import pytest
 
 import lfbd
-from lfbd import search
-from lfbd.analysis import analyse, resample
-from lfbd.cli import main
+from lfbd.cli._main import main
 from lfbd.envs import (
     EnvironmentSpec,
     PlanningEnvironment,
     SecondObstaclePlanningEnvironment,
 )
 from lfbd.evaluators import LocalEvaluator
-from lfbd.trajectory_files import TrajectoryFileError, load_trajectory
+from lfbd.store._trajectory_files import TrajectoryFileError, load_trajectory
+from lfbd.views import search
+from lfbd.views._analysis import analyse, resample
 
 SMALL = ["evaluations=4000", "initial_samples=1000", "batch_size=500"]
 

@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 import lfbd
-from lfbd.cli import main
+from lfbd.cli._main import main
 
 SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
 CLI_SMALL = [a for o in SMALL for a in ("--set", o)] + ["--no-progress"]
@@ -441,7 +441,7 @@ def test_a_config_file_never_chooses_the_constraint_checks_cluster(tmp_path, cap
 
 
 def test_a_sweep_file_never_chooses_the_ray_cluster(tmp_path):
-    from lfbd.overrides import Override
+    from lfbd.config._overrides import Override
 
     cell = Override(
         "evaluator",
@@ -492,7 +492,7 @@ def test_a_sweep_metric_never_names_a_path(tmp_path, capsys, metric):
 
 
 def _checkpoint_bytes(tmp_path: Path, identity: str) -> bytes:
-    from lfbd.checkpoints import write_checkpoint
+    from lfbd.store._checkpoints import write_checkpoint
 
     written = write_checkpoint(
         tmp_path / f"made-{identity}", 3, {"state": 1}, identity=identity, keep=1
@@ -501,8 +501,8 @@ def _checkpoint_bytes(tmp_path: Path, identity: str) -> bytes:
 
 
 def test_the_sweep_store_trusts_only_what_the_driver_planned(tmp_path):
-    from lfbd.checkpoints import signed_by_you
-    from lfbd.cluster_snapshots import SnapshotStore
+    from lfbd.store._checkpoints import signed_by_you
+    from lfbd.sweeps._snapshots import SnapshotStore
 
     planned = tmp_path / "sweep" / "cell" / "seed0"
     victim = tmp_path / "thesis"
@@ -602,8 +602,8 @@ def test_a_symlinked_subfolder_is_never_written_through(
 
 
 def test_a_symlinked_checkpoints_folder_is_never_written_through(tmp_path):
-    from lfbd.atomic import SymlinkedFolderError
-    from lfbd.checkpoints import write_checkpoint
+    from lfbd.store._checkpoints import write_checkpoint
+    from lfbd.utils._atomic import SymlinkedFolderError
 
     victim = _victim(tmp_path)
     link = tmp_path / "run" / "checkpoints"
@@ -772,14 +772,14 @@ def test_a_sparse_giant_summary_is_refused_by_its_size(finished, tmp_path, capsy
 def test_a_deflate_bomb_demo_file_is_refused_before_decompressing(
     tmp_path, capsys, monkeypatch
 ):
-    import lfbd.safe_read
+    import lfbd.utils._safe_read
 
     bomb = tmp_path / "demos.npz"
     np.savez_compressed(bomb, demo_0000=np.zeros((2**23, 2)))  # 128 MiB of zeros
     assert bomb.stat().st_size < 2**20
     # As on a machine with 200 MiB free: the members' sizes, read from the zip's
     # directory, are compared with it before anything is decompressed.
-    monkeypatch.setattr(lfbd.safe_read, "available_memory", lambda: 200 * 2**20)
+    monkeypatch.setattr(lfbd.utils._safe_read, "available_memory", lambda: 200 * 2**20)
     refused(
         ["run", "planning-multimodal", "--set", f"demos.path={bomb}"],
         capsys,

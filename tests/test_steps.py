@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 import lfbd
-from lfbd import plugins
 from lfbd.callbacks import Callback
-from lfbd.checkpoints import list_checkpoints
-from lfbd.cli import main
+from lfbd.cli._main import main
 from lfbd.encoders import GMMTopMEncoder
 from lfbd.errors import RunNotFinishedError
-from lfbd.layout import RunLayout
+from lfbd.registry import _plugins as plugins
+from lfbd.store._checkpoints import list_checkpoints
+from lfbd.store._layout import RunLayout
 
 _SETS = ["evaluations=1200", "batch_size=200", "initial_samples=200"]
 
@@ -91,14 +91,14 @@ def test_the_python_api_raises_an_lfbd_error_naming_the_step(broken_distance, tm
 def test_outputs_that_cannot_be_written_stay_in_a_checkpoint(
     tmp_path, capsys, monkeypatch
 ):
-    import lfbd.runner
+    import lfbd._runner
 
-    def disk_full(result, path):
+    def disk_full(path, **outputs):
         raise OSError(28, "No space left on device")
 
     out = tmp_path / "run"
     with monkeypatch.context() as patch:
-        patch.setattr(lfbd.runner, "write_search_outputs", disk_full)
+        patch.setattr(lfbd._runner, "write_search_outputs", disk_full)
         assert _run_cli(out) == 1
     err = capsys.readouterr().err
     assert "writing of the search's outputs failed" in err

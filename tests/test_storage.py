@@ -8,8 +8,8 @@ import pytest
 
 from lfbd.archives import cvt, grid, hashed
 from lfbd.encoders import MeasureSpace
-from lfbd.runner import EXTRA_FIELDS
-from lfbd.storage import load_archive, read_header, save_archive
+from lfbd.store import EXTRA_FIELDS
+from lfbd.store._archive_file import load_archive, read_header, save_archive
 
 SPACE = MeasureSpace(np.full(2, -1.0), np.full(2, 4.0), True, math.perm(5, 2))
 

@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfbd import plugins, testing
+from lfbd import testing
 from lfbd.callbacks import MetricsCSV, ProgressBar
 from lfbd.encoders import GMMFrequencyEncoder, GMMTopMEncoder, GMMTopMLikelihoodEncoder
 from lfbd.envs import EnvironmentSpec, PlanningEnvironment, Rollouts, Transitions
 from lfbd.evaluators import LocalEvaluator
+from lfbd.registry import _plugins as plugins
 from lfbd.trajectories import TrajectoryBatch
 
 BUILT_INS = [

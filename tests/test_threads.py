@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from lfbd.threads import SHARE_VARIABLE, cpu_share
+from lfbd.utils._threads import SHARE_VARIABLE, cpu_share
 
 
 def _cores() -> int:
@@ -32,7 +32,7 @@ def test_the_share_is_what_limit_threads_said_and_never_more_than_the_cores(
 LIMITED = """
 import torch, numba
 from threadpoolctl import threadpool_info
-from lfbd.threads import cpu_share, limit_threads
+from lfbd.utils._threads import cpu_share, limit_threads
 limit_threads(1)
 pools = {i["internal_api"]: i["num_threads"] for i in threadpool_info()}
 counts = cpu_share(), torch.get_num_threads(), numba.get_num_threads()

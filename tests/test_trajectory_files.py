@@ -1,11 +1,11 @@
-"""``lfbd.trajectory_files``: each demonstration format reads back what was written
+"""``lfbd.store._trajectory_files``: each demonstration format reads back what was written
 (the bad files and their one-sentence errors are in test_bad_input and the fuzzers)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from lfbd.trajectory_files import load_demos
+from lfbd.store._trajectory_files import load_demos
 
 
 def test_an_npy_of_shape_n_t_d_is_n_demonstrations(tmp_path):

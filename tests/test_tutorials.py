@@ -132,8 +132,8 @@ def test_every_tutorial_page_is_in_the_site_navigation():
 
 
 def test_every_cli_command_has_a_section_on_the_cli_page():
-    from lfbd import plugins
-    from lfbd.cli_parser import build_parser
+    from lfbd.cli._parser import build_parser
+    from lfbd.registry import _plugins as plugins
 
     parser = build_parser()
     commands_action = next(a for a in parser._actions if a.choices)

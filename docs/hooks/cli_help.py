@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import re
 
-from lfbd.cli_parser import build_parser
+from lfbd.cli._parser import build_parser
 
 _MARKER = re.compile(r"<!-- lfbd-help: ([a-z-]+) -->")
 

@@ -28,10 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lfbd.atomic import atomic_path, make_folder
-from lfbd.safe_read import UnsafeFileError, read_npz
-
-__all__ = ["cache_folder", "cached_centroids"]
+from lfbd.utils._atomic import atomic_path, make_folder
+from lfbd.utils._safe_read import UnsafeFileError, read_npz
 
 #: Bump when the file layout changes: older files are then simply not found.
 _FORMAT = 1

@@ -18,9 +18,7 @@ from ribs.typing import FieldDesc
 from lfbd.archives._centroid_cache import cached_centroids
 from lfbd.archives._hashed_archive import HashedArchive
 from lfbd.measure_space import MeasureSpace
-from lfbd.memory import available_memory
-
-__all__ = ["cvt", "grid", "hashed"]
+from lfbd.utils._memory import available_memory
 
 #: A grid with more cells than this is refused up front (see
 #: [`grid()`][lfbd.archives.grid]).

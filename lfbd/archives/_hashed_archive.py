@@ -18,8 +18,6 @@ from ribs.archives import ArchiveBase, ArchiveDataFrame, ArchiveStats, ArrayStor
 from ribs.archives._utils import fill_sentinel_values
 from ribs.typing import BatchData, FieldDesc, Int, SingleData
 
-__all__ = ["HashedArchive"]
-
 #: numpy_groupies' numba ``aggregate`` (its stubs allow None when numba is absent;
 #: numba is one of lfbd's dependencies).
 aggregate: Any = aggregate_nb

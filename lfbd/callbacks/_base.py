@@ -6,10 +6,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lfbd.loop import METRIC_COLUMNS, Components, RunState
-from lfbd.results import Run
-
-__all__ = ["Callback", "RunContext"]
+from lfbd._loop import METRIC_COLUMNS, Components, RunState
+from lfbd._run import Run
 
 
 @dataclass

@@ -10,13 +10,11 @@ from typing import Any
 import pandas as pd
 from tqdm.auto import tqdm
 
-from lfbd.atomic import atomic_path
+from lfbd._loop import METRIC_COLUMNS
 from lfbd.callbacks._base import Callback, RunContext
-from lfbd.checkpoints import write_checkpoint
-from lfbd.layout import RunLayout
-from lfbd.loop import METRIC_COLUMNS
-
-__all__ = ["Checkpointer", "InterruptHandler", "MetricsCSV", "ProgressBar"]
+from lfbd.store._checkpoints import write_checkpoint
+from lfbd.store._layout import RunLayout
+from lfbd.utils._atomic import atomic_path
 
 
 class ProgressBar(Callback):
@@ -77,7 +75,7 @@ class MetricsCSV(Callback):
 
 
 class Checkpointer(Callback):
-    """Writes resumable checkpoints (`lfbd.checkpoints`) after every
+    """Writes resumable checkpoints (`lfbd.store._checkpoints`) after every
     ``every_iterations`` iterations and/or every ``every_seconds``, and one when the
     search is stopped early; keeps the newest ``keep``."""
 

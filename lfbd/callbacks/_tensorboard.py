@@ -11,9 +11,7 @@ from lfbd.callbacks._trackers import (
     tracked_scalars,
     tracker_folder,
 )
-from lfbd.layout import RunLayout
-
-__all__ = ["TensorBoardLogger"]
+from lfbd.store._layout import RunLayout
 
 
 class TensorBoardLogger(Callback):
@@ -57,7 +55,7 @@ class TensorBoardLogger(Callback):
         if self._writer is None:
             return
         if self.figure and not run.interrupted and len(run.state.archive):
-            from lfbd.plots import trajectory_figure
+            from lfbd.views._plots import trajectory_figure
 
             self._writer.add_figure(
                 "trajectories", trajectory_figure(run.as_run()), run.state.evaluations

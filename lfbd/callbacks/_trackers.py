@@ -19,17 +19,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from lfbd.atomic import make_folder
 from lfbd.callbacks._base import Callback, RunContext
-from lfbd.layout import RunLayout
-
-__all__ = [
-    "MLflowLogger",
-    "WandbLogger",
-    "check_relative_folder",
-    "tracked_scalars",
-    "tracker_folder",
-]
+from lfbd.store._layout import RunLayout
+from lfbd.utils._atomic import make_folder
 
 
 def tracked_scalars(run: RunContext, record: dict[str, Any]) -> dict[str, float]:
@@ -87,7 +79,7 @@ def _final_figure(run: RunContext, wanted: bool) -> Any:
     """The trajectory figure at the end of a whole run, or None."""
     if not wanted or run.interrupted or not len(run.state.archive):
         return None
-    from lfbd.plots import trajectory_figure
+    from lfbd.views._plots import trajectory_figure
 
     return trajectory_figure(run.as_run())
 

@@ -20,9 +20,7 @@ from pydantic import Field
 from ribs.archives import ArchiveBase
 from ribs.emitters import EvolutionStrategyEmitter, GaussianEmitter, IsoLineEmitter
 
-from lfbd.constraints import PositiveFinite
-
-__all__ = ["PositiveFinite", "cma_me", "gaussian", "iso_line"]
+from lfbd.registry._constraints import PositiveFinite
 
 
 def _centre(bounds: np.ndarray) -> np.ndarray:

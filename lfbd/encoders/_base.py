@@ -11,7 +11,6 @@ from typing import Any, ClassVar
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from lfbd import plugins
 from lfbd.encoders._estimator_state import (
     MARKERS,
     from_plain,
@@ -19,9 +18,8 @@ from lfbd.encoders._estimator_state import (
     to_plain,
 )
 from lfbd.measure_space import MeasureSpace
+from lfbd.registry import _plugins as plugins
 from lfbd.trajectories import Trajectories, TrajectoryBatch, check_trajectories
-
-__all__ = ["Encoder"]
 
 
 class Encoder(BaseEstimator, abc.ABC):
@@ -46,7 +44,7 @@ class Encoder(BaseEstimator, abc.ABC):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Makes a subclass's ``__init__`` check the parameters it declares
-        ([`lfbd.plugins.check_parameters()`][lfbd.plugins.check_parameters]) once
+        ([`lfbd.registry._plugins.check_parameters()`][lfbd.registry._plugins.check_parameters]) once
         the outermost ``__init__`` has set them."""
         super().__init_subclass__(**kwargs)
         if "__init__" in vars(cls):
@@ -114,14 +112,14 @@ class Encoder(BaseEstimator, abc.ABC):
         """
         return {}
 
-    # -- persistence (no pickle: see lfbd.encoders.save_encoder) ----------------
+    # -- persistence (no pickle: see lfbd.store.save_encoder) ----------------
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """What ``fit`` learned, as plain data: JSON-ready values and named arrays.
 
         With the hyper-parameters (``get_params()``), this rebuilds the fitted
         encoder through [`set_state()`][lfbd.encoders.Encoder.set_state];
-        [`lfbd.encoders.save_encoder()`][lfbd.encoders.save_encoder] writes it as JSON
+        [`lfbd.store.save_encoder()`][lfbd.store.save_encoder] writes it as JSON
         plus ``.npz`` (never a pickle). The default covers every fitted attribute
         (public, trailing underscore) that is a numpy array, a number, a string, a bool,
         None, a fitted scikit-learn estimator of a public scikit-learn module

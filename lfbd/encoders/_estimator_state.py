@@ -23,8 +23,6 @@ import numpy as np
 import sklearn
 from sklearn.base import BaseEstimator
 
-__all__ = ["ESTIMATOR_KEY", "MARKERS", "from_plain", "holds_markers", "to_plain"]
-
 #: The key that marks a saved estimator in a state's JSON part.
 ESTIMATOR_KEY = "__lfbd_estimator__"
 _ARRAY_KEY = "__lfbd_array__"

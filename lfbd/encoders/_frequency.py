@@ -8,8 +8,6 @@ from sklearn.utils.validation import check_is_fitted
 from lfbd.encoders._gmm import SENTINEL, GMMEncoderBase
 from lfbd.measure_space import MeasureSpace
 
-__all__ = ["GMMFrequencyEncoder"]
-
 
 class GMMFrequencyEncoder(GMMEncoderBase):
     """Code = fraction of the trajectory's states assigned to each of the K components.

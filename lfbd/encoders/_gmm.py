@@ -21,12 +21,10 @@ from sklearn.mixture import GaussianMixture
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
-from lfbd.constraints import NonNegativeFinite, PositiveInt, StrictBool
 from lfbd.encoders._base import Encoder
 from lfbd.encoders._kernels import assign_trajectories
+from lfbd.registry._constraints import NonNegativeFinite, PositiveInt, StrictBool
 from lfbd.trajectories import TrajectoryBatch, check_trajectories
-
-__all__ = ["SENTINEL", "GMMEncoderBase", "bhattacharyya_matrix"]
 
 #: Code value of an unused position: a trajectory that visits fewer than ``m``
 #: components has its remaining top-m positions set to this value.

@@ -17,8 +17,6 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["assign_trajectories"]
-
 # exp(-40) < 4.3e-18: K such terms added to the leading 1 cannot move the sum by
 # more than ~1e-16 relative, so they are skipped (most components are that far).
 _NEGLIGIBLE = -40.0

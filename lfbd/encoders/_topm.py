@@ -8,7 +8,6 @@ from typing import Any, Literal
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
-from lfbd.constraints import NonNegativeFinite, PositiveInt, StrictBool
 from lfbd.encoders._gmm import (
     SENTINEL,
     Backend,
@@ -17,8 +16,7 @@ from lfbd.encoders._gmm import (
     GMMEncoderBase,
 )
 from lfbd.measure_space import MeasureSpace
-
-__all__ = ["GMMTopMEncoder", "GMMTopMLikelihoodEncoder", "top_m_code"]
+from lfbd.registry._constraints import NonNegativeFinite, PositiveInt, StrictBool
 
 
 def top_m_code(counts: np.ndarray, m: int) -> np.ndarray:

@@ -12,8 +12,6 @@ import numpy as np
 from lfbd.errors import LfbdError
 from lfbd.trajectories import TrajectoryBatch
 
-__all__ = ["Environment", "NoDemonstrationsError", "Rollouts", "Transitions"]
-
 
 class NoDemonstrationsError(LfbdError, ValueError):
     """The environment ships no demonstrations; the config must give its own with

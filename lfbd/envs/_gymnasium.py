@@ -23,14 +23,12 @@ import numpy as np
 from pydantic import ConfigDict, Field, TypeAdapter, with_config
 from typing_extensions import NotRequired, TypedDict
 
-from lfbd import plugins
-from lfbd.constraints import Forwarded
 from lfbd.envs._base import Environment, Rollouts, Transitions
 from lfbd.envs._masked_vector import MaskedSyncVectorEnv
 from lfbd.envs._policies import BatchedMLP
+from lfbd.registry import _plugins as plugins
+from lfbd.registry._constraints import Forwarded
 from lfbd.trajectories import TrajectoryBatch
-
-__all__ = ["GymnasiumEnvironment", "MaskedSyncVectorEnv", "PolicyConfig"]
 
 
 @with_config(ConfigDict(extra="forbid"))

@@ -7,8 +7,6 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MaskedSyncVectorEnv"]
-
 
 class MaskedSyncVectorEnv:
     """``n`` sub-environments stepped in one process, finished ones masked out.

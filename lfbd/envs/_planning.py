@@ -31,13 +31,6 @@ from lfbd.envs._base import Environment, Rollouts, Transitions
 from lfbd.envs._planning_kernels import score_paths
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch, resample
 
-__all__ = [
-    "DEFAULT_OBSTACLES",
-    "SECOND_OBSTACLE",
-    "PlanningEnvironment",
-    "SecondObstaclePlanningEnvironment",
-]
-
 #: The central obstacle, ``(centre_x, centre_y, radius)``.
 DEFAULT_OBSTACLES: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 1.5),)
 #: The obstacle added by the ``planning-second-obstacle`` variant (post-hoc search).

@@ -7,8 +7,6 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["score_paths"]
-
 
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _score_kernel(

@@ -14,8 +14,6 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["BatchedMLP"]
-
 
 class BatchedMLP:
     """A ``tanh`` multi-layer perceptron whose weights are a flat parameter vector.

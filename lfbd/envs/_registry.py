@@ -5,10 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from lfbd import plugins
 from lfbd.envs._base import Environment
-
-__all__ = ["EnvironmentSpec", "make"]
+from lfbd.registry import _plugins as plugins
 
 
 @dataclass(frozen=True)
@@ -32,7 +30,7 @@ def make(name: str, **kwargs: Any) -> Environment:
     """Builds the environment registered as ``name`` (like ``gymnasium.make``).
 
     Raises:
-        lfbd.plugins.PluginError: ``name`` is unknown or fails to import.
+        lfbd.registry._plugins.PluginError: ``name`` is unknown or fails to import.
         TypeError: The object registered is not an
             [`Environment`][lfbd.envs.Environment].
     """

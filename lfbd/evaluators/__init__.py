@@ -17,9 +17,10 @@
   position in the low 32 bits.
 """
 
-from lfbd.evaluators._base import EvaluationError, Evaluator, rollout_seeds
+from lfbd.evaluators._base import EvaluationError, Evaluator
 from lfbd.evaluators._local import LocalEvaluator
 from lfbd.evaluators._ray import RayEvaluator, connect_ray, init_local_ray
+from lfbd.utils._seeding import rollout_seeds
 
 __all__ = [
     "EvaluationError",

@@ -8,9 +8,6 @@ import numpy as np
 
 from lfbd.envs import Rollouts
 from lfbd.errors import LfbdError
-from lfbd.seeding import rollout_seeds  # re-exported: evaluators receive these
-
-__all__ = ["EvaluationError", "Evaluator", "rollout_seeds"]
 
 
 class EvaluationError(LfbdError, RuntimeError):

@@ -7,8 +7,6 @@ import numpy as np
 from lfbd.envs import EnvironmentSpec, Rollouts
 from lfbd.evaluators._base import Evaluator
 
-__all__ = ["LocalEvaluator"]
-
 
 class LocalEvaluator(Evaluator):
     """Builds the environment from its spec once and evaluates in this process.

@@ -25,12 +25,10 @@ import numpy as np
 from lfbd.envs import EnvironmentSpec, Rollouts
 from lfbd.evaluators._base import EvaluationError, Evaluator
 
-__all__ = ["RayEvaluator", "connect_ray", "init_local_ray"]
-
 #: Environment variables of every rollout actor: one thread per actor, since each
 #: actor holds one CPU.
 WORKER_ENV_VARS = {
-    "LFBD_CPU_SHARE": "1",  # lfbd.threads.cpu_share(), for plugins' own pools
+    "LFBD_CPU_SHARE": "1",  # lfbd.utils._threads.cpu_share(), for plugins' own pools
     "OMP_WAIT_POLICY": "PASSIVE",
     "NUMBA_NUM_THREADS": "1",
     "OMP_NUM_THREADS": "1",

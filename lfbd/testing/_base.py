@@ -12,16 +12,6 @@ import numpy as np
 from lfbd.envs import Rollouts
 from lfbd.errors import LfbdError
 
-__all__ = [
-    "Check",
-    "ConformanceError",
-    "bind",
-    "parametrize_with_checks",
-    "require",
-    "run_all",
-    "same_rollouts",
-]
-
 
 class ConformanceError(LfbdError, AssertionError):
     """A plugin breaks a promise of its interface; the message says which and how

@@ -9,7 +9,7 @@ import functools
 from collections.abc import Callable
 from typing import Any
 
-from lfbd import plugins
+from lfbd.registry import _plugins as plugins
 from lfbd.testing._base import Check, require, run_all
 
 __all__ = ["callback_checks", "check_callback", "check_hooks_in_a_run"]
@@ -21,8 +21,8 @@ def check_hooks_in_a_run(callback_factory: Callable[[], Any]) -> None:
     """The callback ``callback_factory()`` builds is a
     [`Callback`][lfbd.callbacks.Callback] and survives a run of ``planning-lower``
     (its hooks called with the run and each record)."""
+    from lfbd._runner import run
     from lfbd.callbacks import Callback
-    from lfbd.runner import run
 
     callback = callback_factory()
     require(isinstance(callback, Callback), "must be an lfbd.callbacks.Callback.")

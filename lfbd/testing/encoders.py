@@ -15,10 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from lfbd import plugins
-from lfbd.encoders import Encoder, load_encoder, save_encoder
+from lfbd.encoders import Encoder
 from lfbd.envs import EnvironmentSpec
 from lfbd.measure_space import MeasureSpace
+from lfbd.registry import _plugins as plugins
+from lfbd.store._encoder_files import load_encoder, save_encoder
 from lfbd.testing._base import Check, ConformanceError, bind, require, run_all
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 

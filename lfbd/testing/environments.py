@@ -22,7 +22,6 @@ from lfbd.envs import (
     Rollouts,
     Transitions,
 )
-from lfbd.seeding import rollout_seeds
 from lfbd.testing._base import (
     Check,
     ConformanceError,
@@ -32,6 +31,7 @@ from lfbd.testing._base import (
     same_rollouts,
 )
 from lfbd.trajectories import as_trajectory_batch
+from lfbd.utils._seeding import rollout_seeds
 
 __all__ = [
     "EnvironmentCase",

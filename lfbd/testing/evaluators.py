@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 
 from lfbd.envs import EnvironmentSpec
-from lfbd.seeding import rollout_seeds
 from lfbd.testing._base import Check, require, run_all, same_rollouts
+from lfbd.utils._seeding import rollout_seeds
 
 __all__ = ["check_evaluator", "check_same_as_environment", "evaluator_checks"]
 

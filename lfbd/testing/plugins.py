@@ -7,8 +7,8 @@ import functools
 from collections.abc import Mapping
 from typing import Any
 
-from lfbd import plugins
 from lfbd.envs import EnvironmentSpec
+from lfbd.registry import _plugins as plugins
 from lfbd.testing._base import Check
 from lfbd.testing.archives import archive_factory_checks
 from lfbd.testing.callbacks import callback_checks
@@ -39,7 +39,7 @@ def plugin_checks(
 
     Raises:
         ValueError: ``group`` has no checks.
-        lfbd.plugins.PluginError: ``name`` is not a plugin of ``group``.
+        lfbd.registry._plugins.PluginError: ``name`` is not a plugin of ``group``.
     """
     if group not in CHECKED_GROUPS:
         raise ValueError(

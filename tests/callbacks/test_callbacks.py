@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 import lfbd
-from lfbd import plugins
 from lfbd.callbacks import Callback
+from lfbd.registry import _plugins as plugins
 
 SMALL = ["evaluations=2000", "initial_samples=1000", "batch_size=500"]
 
@@ -65,7 +65,7 @@ def test_a_callback_can_stop_the_search_and_it_is_checkpointed(tmp_path, recorde
         "callbacks=[{name: recorder, stop_after: 2}]",
         "checkpoint.every_iterations=100",
     ]
-    with pytest.raises(lfbd.runner.RunInterrupted) as stopped:
+    with pytest.raises(lfbd._runner.RunInterrupted) as stopped:
         lfbd.run(
             "planning-lower", overrides=overrides, out=tmp_path / "r", progress=False
         )
@@ -75,14 +75,14 @@ def test_a_callback_can_stop_the_search_and_it_is_checkpointed(tmp_path, recorde
     summary = lfbd.load_run(tmp_path / "r").summary
     assert summary["completed"] is False and summary["evaluations"] == 1000
     assert len(list((tmp_path / "r" / "checkpoints").glob("checkpoint-*.pkl"))) == 1
-    resumed = lfbd.runner.resume(tmp_path / "r", progress=False)  # 2 more: done
+    resumed = lfbd._runner.resume(tmp_path / "r", progress=False)  # 2 more: done
     assert (
         resumed.summary["completed"] is True and resumed.summary["evaluations"] == 2000
     )
 
 
 def test_callbacks_are_listed_and_validated(capsys):
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     assert {"progress", "metrics-csv", "checkpoint", "tensorboard"} <= set(
         plugins.available("callbacks")
@@ -129,12 +129,12 @@ def test_a_stopped_run_without_a_checkpoint_schedule_can_still_resume(
     tmp_path, recorders
 ):
     overrides = [*SMALL, "callbacks=[{name: recorder, stop_after: 3}]"]
-    with pytest.raises(lfbd.runner.RunInterrupted):
+    with pytest.raises(lfbd._runner.RunInterrupted):
         lfbd.run(
             "planning-lower", overrides=overrides, out=tmp_path / "r", progress=False
         )
     assert len(list((tmp_path / "r" / "checkpoints").glob("checkpoint-*.pkl"))) == 1
-    resumed = lfbd.runner.resume(tmp_path / "r", progress=False)
+    resumed = lfbd._runner.resume(tmp_path / "r", progress=False)
     assert resumed.summary["completed"] is True
 
 

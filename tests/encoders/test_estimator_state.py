@@ -16,14 +16,9 @@ from sklearn.mixture import GaussianMixture
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from lfbd import plugins
-from lfbd.encoders import (
-    Encoder,
-    EncoderFileError,
-    MeasureSpace,
-    load_encoder,
-    save_encoder,
-)
+from lfbd.encoders import Encoder, MeasureSpace
+from lfbd.registry import _plugins as plugins
+from lfbd.store._encoder_files import EncoderFileError, load_encoder, save_encoder
 from lfbd.trajectories import check_trajectories
 
 _ESTIMATORS = {

@@ -274,7 +274,7 @@ def test_standardize_reports_components_in_state_units(stretched):
 
 
 def test_standardize_survives_saving_and_refuses_a_mismatch(stretched, tmp_path):
-    from lfbd.encoders import load_encoder, save_encoder
+    from lfbd.store._encoder_files import load_encoder, save_encoder
 
     encoder = GMMTopMEncoder(n_components=4, m=3, standardize=True).fit(stretched)
     save_encoder(encoder, "gmm-topm", tmp_path)

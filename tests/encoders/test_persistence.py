@@ -6,10 +6,11 @@ from __future__ import annotations
 import pytest
 from sklearn.cluster import KMeans
 
-from lfbd import plugins
-from lfbd.cli import main
-from lfbd.encoders import EncoderStateError, GMMTopMEncoder, check_round_trip
+from lfbd.cli._main import main
+from lfbd.encoders import GMMTopMEncoder
 from lfbd.envs import PlanningEnvironment
+from lfbd.registry import _plugins as plugins
+from lfbd.store._encoder_files import EncoderStateError, check_round_trip
 from lfbd_kmeans import KMeansTopMEncoder
 
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from lfbd import plugins
 from lfbd.envs import GymnasiumEnvironment, NoDemonstrationsError, make
-from lfbd.seeding import rollout_seeds
+from lfbd.registry import _plugins as plugins
+from lfbd.utils._seeding import rollout_seeds
 
 
 class Countdown(gymnasium.Env):

@@ -242,7 +242,7 @@ def test_a_local_run_checks_its_constraints_on_the_constraint_evaluator(
 ):
     """``constraint_evaluator`` gives only the constraint checks actors: the search
     stays in-process, and the figures are those of an all-local run."""
-    from lfbd import plugins
+    from lfbd.registry import _plugins as plugins
 
     constraint = ["constraints=[planning-second-obstacle]"]
     here = run(constraint)

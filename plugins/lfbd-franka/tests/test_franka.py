@@ -7,8 +7,9 @@ import pandas as pd
 import pytest
 
 import lfbd
-from lfbd import plugins, testing
+from lfbd import testing
 from lfbd.envs import EnvironmentSpec
+from lfbd.registry import _plugins as plugins
 from lfbd.trajectories import TrajectoryBatch
 from lfbd_franka import FrankaEnvironment
 from lfbd_franka._scene import TABLE_TOP
@@ -122,7 +123,7 @@ def test_a_small_run_finds_valid_elites_on_both_sides(tmp_path):
     )
     modes = result.summary["analysis"]["modes"]["valid_elites"]
     assert modes.get("far", 0) > 0 and modes.get("near", 0) > 0
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     assert main(["render", str(tmp_path / "run"), "--elite", "0", "--valid-only"]) == 0
     gifs = list((tmp_path / "run").glob("*.gif"))
@@ -133,7 +134,7 @@ def test_a_small_run_finds_valid_elites_on_both_sides(tmp_path):
 def test_the_toy_to_robot_transfer_at_a_small_budget(tmp_path, capsys):
     """App. A.6: train on the planning toy in the arm's workspace, re-simulate the
     archive on the arm, at the end of the run and with `lfbd search`."""
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     out = tmp_path / "transfer"
     # Where the time goes: every elite re-simulated on the arm, twice (at the end

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 import lfbd
-from lfbd import plugins
 from lfbd.envs import EnvironmentSpec
+from lfbd.registry import _plugins as plugins
 
 
 def main() -> None:

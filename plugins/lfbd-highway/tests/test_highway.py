@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import lfbd
-from lfbd import plugins
 from lfbd.envs import EnvironmentSpec, make
+from lfbd.registry import _plugins as plugins
 from lfbd_highway import PARAM_DIM, HighwayOvertakingEnvironment, TanhPolicy
 
 pytestmark = pytest.mark.slow  # Ray / highway-env / subprocesses
@@ -143,7 +143,7 @@ def test_render_frames(env):
 def test_cli_render_writes_a_gif(tmp_path):
     from PIL import Image
 
-    from lfbd.cli import main
+    from lfbd.cli._main import main
 
     lfbd.run(
         "highway-upper",

@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 import lfbd
-from lfbd import search
-from lfbd.analysis import demo_distances
 from lfbd.envs import PlanningEnvironment
 from lfbd.trajectories import resample
+from lfbd.views import search
+from lfbd.views._analysis import demo_distances
 
 #: Small budgets of --quick: the same steps in seconds.
 QUICK = [

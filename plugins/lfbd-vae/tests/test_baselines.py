@@ -7,7 +7,7 @@ import json
 import pytest
 
 import lfbd
-from lfbd.cli import main
+from lfbd.cli._main import main
 
 pytestmark = pytest.mark.slow  # trains three networks
 

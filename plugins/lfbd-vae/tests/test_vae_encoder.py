@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from lfbd import plugins, testing
-from lfbd.encoders import load_encoder, save_encoder
+from lfbd import testing
 from lfbd.envs import make
+from lfbd.registry import _plugins as plugins
+from lfbd.store._encoder_files import load_encoder, save_encoder
 from lfbd_vae import VAEEncoder, _model
 
 SMALL = {"iterations": 300, "hidden": (32, 16), "random_state": 0}
@@ -192,7 +193,7 @@ def test_the_hashed_archive_refuses_vae_codes():
 @pytest.mark.slow
 def test_highway_episodes_of_different_lengths_are_encoded():
     pytest.importorskip("lfbd_highway")
-    from lfbd.seeding import rollout_seeds
+    from lfbd.utils._seeding import rollout_seeds
 
     env = make("highway")
     demos = env.demos()

@@ -11,7 +11,7 @@ from collections.abc import Iterator, Sequence
 import torch
 from torch import nn
 
-from lfbd.threads import cpu_share
+from lfbd.utils._threads import cpu_share
 
 __all__ = ["DEFAULT_THREADS", "VAE", "flushing_subnormals", "mlp", "share_threads"]
 
@@ -28,7 +28,7 @@ DEFAULT_THREADS = 1
 def share_threads(threads: int | None = DEFAULT_THREADS) -> None:
     """Sets torch's intra-op threads to ``threads`` (``None``: as many as the share),
     never more than this process's share of the cores
-    ([`lfbd.threads.cpu_share`][lfbd.threads.cpu_share]): a sweep worker or a Ray
+    ([`lfbd.utils._threads.cpu_share`][lfbd.utils._threads.cpu_share]): a sweep worker or a Ray
     actor has fewer than the machine, and threads beyond the share spin against the
     processes beside it."""
     share = cpu_share() if threads is None else min(threads, cpu_share())

@@ -35,9 +35,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from lfbd._run import Run
 from lfbd.encoders import GMMTopMEncoder
 from lfbd.envs import Environment
-from lfbd.results import Run
 from lfbd.trajectories import TrajectoryBatch, resample
 from lfbd_vae._encoder import VAEEncoder
 from lfbd_vae._model import mlp, share_threads

@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from lfbd.atomic import atomic_path, atomic_write_text, make_folder
-from lfbd.export import dataset_is_current, load_dataset, write_dataset
-from lfbd.layout import RunLayout
-from lfbd.results import Run
-from lfbd.run_folder import RunFolder, load_run
+from lfbd._run import Run, load_run
+from lfbd.store._layout import RunLayout
+from lfbd.store._run_folder import RunFolder
 from lfbd.trajectories import resample
+from lfbd.utils._atomic import atomic_path, atomic_write_text, make_folder
+from lfbd.views._export import dataset_is_current, load_dataset, write_dataset
 from lfbd_vae.baselines import N_POINTS, gan_baseline, gmr_baseline, vae_generator
 
 __all__ = ["command", "run_baselines"]
@@ -189,7 +189,7 @@ def _plots(
 ) -> None:
     import matplotlib
 
-    from lfbd.matplotlib_backend import backend
+    from lfbd.utils._matplotlib_backend import backend
 
     matplotlib.use(backend())
     import matplotlib.pyplot as plt

@@ -9,8 +9,8 @@ import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.utils.validation import check_is_fitted
 
-from lfbd.constraints import PositiveInt
 from lfbd.encoders import SENTINEL, Encoder, MeasureSpace, top_m_code
+from lfbd.registry._constraints import PositiveInt
 from lfbd.trajectories import check_trajectories
 
 __all__ = ["KMeansTopMEncoder"]

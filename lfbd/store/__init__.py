@@ -1,0 +1,70 @@
+"""The run folder on disk: its layout (the one place that spells its file names), the
+folder itself (created, locked, read back), its files (inputs, archive, encoder,
+summary, search results), checkpoints, trajectory files and the conversion of old
+pickled folders. Nothing here knows `Run`: [`lfbd.load_run()`][lfbd.load_run] builds one
+from `read_run_parts()`.
+"""
+
+from lfbd.store._archive_file import (
+    EXTRA_FIELDS,
+    ArchiveFileError,
+    load_archive,
+    save_archive,
+)
+from lfbd.store._checkpoints import (
+    CheckpointError,
+    latest_checkpoint,
+    list_checkpoints,
+    write_checkpoint,
+)
+from lfbd.store._encoder_files import (
+    EncoderFileError,
+    EncoderStateError,
+    check_round_trip,
+    load_encoder,
+    save_encoder,
+)
+from lfbd.store._layout import RunLayout
+from lfbd.store._legacy import convert_pickled_run
+from lfbd.store._run_files import is_complete, is_finished, read_summary
+from lfbd.store._run_folder import (
+    RunFolder,
+    RunFolderBusyError,
+    RunFolderError,
+    read_metrics,
+    read_run_parts,
+)
+from lfbd.store._trajectory_files import (
+    TrajectoryFileError,
+    load_demos,
+    load_trajectory,
+)
+
+__all__ = [
+    "EXTRA_FIELDS",
+    "ArchiveFileError",
+    "CheckpointError",
+    "EncoderFileError",
+    "EncoderStateError",
+    "RunFolder",
+    "RunFolderBusyError",
+    "RunFolderError",
+    "RunLayout",
+    "TrajectoryFileError",
+    "check_round_trip",
+    "convert_pickled_run",
+    "is_complete",
+    "is_finished",
+    "latest_checkpoint",
+    "list_checkpoints",
+    "load_archive",
+    "load_demos",
+    "load_encoder",
+    "load_trajectory",
+    "read_metrics",
+    "read_run_parts",
+    "read_summary",
+    "save_archive",
+    "save_encoder",
+    "write_checkpoint",
+]

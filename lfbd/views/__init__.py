@@ -1,0 +1,41 @@
+"""What is read and drawn from a run: the analysis, the post-hoc search
+([`lfbd.views.search`][lfbd.views.search]), the figures, the archive views, the
+report, the exports and the notebook display. Each takes a
+[`RunLike`][lfbd.views.RunLike] (a [`Run`][lfbd.Run] is one).
+"""
+
+from lfbd.views import search
+from lfbd.views._analysis import analyse, demo_distances
+from lfbd.views._animation import render_elite
+from lfbd.views._archive_views import (
+    archive_figure,
+    plot_archive,
+    plot_growth,
+    sweep_metrics,
+)
+from lfbd.views._export import dataset_is_current, load_dataset, write_dataset
+from lfbd.views._minari_export import write_minari
+from lfbd.views._plots import plot_run, trajectory_figure
+from lfbd.views._report import report_data, write_report
+from lfbd.views._run_like import RunLike, resimulate
+
+__all__ = [
+    "RunLike",
+    "analyse",
+    "archive_figure",
+    "dataset_is_current",
+    "demo_distances",
+    "load_dataset",
+    "plot_archive",
+    "plot_growth",
+    "plot_run",
+    "render_elite",
+    "report_data",
+    "resimulate",
+    "search",
+    "sweep_metrics",
+    "trajectory_figure",
+    "write_dataset",
+    "write_minari",
+    "write_report",
+]

@@ -1,0 +1,314 @@
+"""Views of a run's archive itself, not of its trajectories.
+
+- [`archive_figure()`][lfbd.views._archive_views.archive_figure]: for a grid or CVT archive,
+  ``ribs.visualize``'s heatmap over two measure dimensions; for discrete codes (the
+  mixture encoders' top-m codes), the occupancy of each code position by each value
+  (component × rank); for every encoder, the elites embedded in the plane by their
+  code distance (``Encoder.distance``, t-SNE). Heatmap and embedding are
+  coloured by ``objective``, ``valid`` or ``log_likelihood``.
+- [`growth_figure()`][lfbd.views._archive_views.growth_figure]: elites, valid elites and QD
+  score against evaluations for several runs (a sweep's) on one figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import matplotlib
+
+from lfbd.utils._matplotlib_backend import backend
+
+matplotlib.use(backend())
+import matplotlib.pyplot as plt
+import matplotlib.ticker
+import numpy as np
+import pandas as pd
+from ribs.archives import ArchiveBase, CVTArchive, GridArchive
+
+from lfbd.store._layout import RunLayout
+from lfbd.utils._atomic import save_figure
+from lfbd.views._run_like import RunLike
+
+ColourField = Literal["objective", "valid", "log_likelihood"]
+#: What the heatmap and the embedding can be coloured by: fields every elite has.
+COLOUR_FIELDS: tuple[str, ...] = ("objective", "valid", "log_likelihood")
+
+#: At most this many elites are embedded (a seeded random subset): the distance
+#: matrix is quadratic in their number (t-SNE of 600: about 3 s).
+MAX_EMBEDDED = 600
+
+#: Cells per chosen dimension when a CVT archive is projected on two dimensions.
+PROJECTION_BINS = 40
+
+
+def code_occupancy(codes: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """How many elites hold each value at each code position.
+
+    Args:
+        codes: ``(n, d_z)`` integer-valued codes.
+        low: ``(d_z,)`` smallest value of each position.
+        high: ``(d_z,)`` largest value.
+
+    Returns:
+        ``(n_values, d_z)`` counts; row ``v`` is the value ``min(low) + v`` (for a
+        top-m code: component ``v - 1``, row 0 the sentinel "no component").
+    """
+    first, last = int(np.min(low)), int(np.max(high))
+    values = np.rint(codes).astype(np.int64) - first
+    counts = np.zeros((last - first + 1, codes.shape[1]), dtype=np.int64)
+    for position in range(codes.shape[1]):
+        counts[:, position] = np.bincount(values[:, position], minlength=len(counts))
+    return counts
+
+
+def code_embedding(run: RunLike, indices: np.ndarray) -> np.ndarray:
+    """``(len(indices), 2)`` planar positions of the chosen elites, near each other
+    when their codes are (``run.encoder.distance``).
+
+    The embedding is t-SNE on the precomputed distances, seeded (the same elites
+    give the same picture). Not metric MDS: the mixture codes' Bhattacharyya
+    distances span seven orders of magnitude (1 % of pairs of a planning run lie
+    100× beyond the median), and MDS then spends the plane on a few outliers.
+    """
+    from sklearn.manifold import TSNE
+
+    codes = run.archive.data("measures")[indices]
+    if len(codes) < 5:
+        return np.zeros((len(codes), 2))
+    distances = run.encoder.distance(codes[:, None, :], codes[None, :, :])
+    distances = 0.5 * (distances + distances.T)  # exactly symmetric
+    tsne = TSNE(
+        metric="precomputed",
+        init="random",
+        perplexity=min(30.0, (len(codes) - 1) / 3),
+        random_state=0,
+    )
+    return tsne.fit_transform(distances)
+
+
+def _colour_values(data: Mapping[str, np.ndarray], colour: str) -> np.ndarray:
+    if colour not in COLOUR_FIELDS:
+        raise ValueError(
+            f"colour {colour!r} is not an elite field to colour by; choose one of "
+            f"{', '.join(COLOUR_FIELDS)}."
+        )
+    return np.asarray(data[colour], dtype=np.float64)
+
+
+def _colour_label(run: RunLike, colour: str) -> str:
+    if colour == "valid":
+        return "valid (1) / not (0)"
+    return run.encoder.score_label if colour == "log_likelihood" else "objective"
+
+
+def _heatmap(
+    ax: plt.Axes, run: RunLike, values: np.ndarray, dims: tuple[int, int], label: str
+) -> None:
+    """``ribs.visualize``'s heatmap of a grid or CVT archive over ``dims``; an
+    archive of more than two dimensions is first projected: each cell of the two
+    chosen dimensions shows its best elite."""
+    from ribs.visualize import cvt_archive_heatmap, grid_archive_heatmap
+
+    archive: Any = run.archive  # a GridArchive or a CVTArchive
+    cmap = "coolwarm_r" if label.startswith("valid") else "magma"
+    kwargs: dict[str, Any] = {"cmap": cmap, "cbar_kwargs": {"label": label}}
+    if archive.measure_dim == 1 or (archive.measure_dim == 2 and dims == (0, 1)):
+        frame = pd.DataFrame({"index": archive.data("index"), "objective": values})
+        if isinstance(archive, GridArchive):
+            grid_archive_heatmap(archive, ax, df=frame, **kwargs)
+        else:
+            cvt_archive_heatmap(archive, ax, df=frame, **kwargs)
+        return
+    space = run.encoder.measure_space
+    low, high = archive.lower_bounds[list(dims)], archive.upper_bounds[list(dims)]
+    if isinstance(archive, GridArchive):
+        bins = [int(archive.dims[d]) for d in dims]
+    elif space.discrete:  # a CVT archive over integer codes: a cell per value
+        bins = [int(space.values_per_dim[d]) for d in dims]
+        low, high = space.low[list(dims)] - 0.5, space.high[list(dims)] + 0.5
+    else:
+        bins = [PROJECTION_BINS, PROJECTION_BINS]
+    projected = GridArchive(
+        solution_dim=1,
+        dims=bins,
+        ranges=list(zip(low.tolist(), high.tolist(), strict=True)),
+    )
+    measures = archive.data("measures")[:, list(dims)]
+    projected.add(np.zeros((len(values), 1)), values, measures)
+    grid_archive_heatmap(projected, ax, **kwargs)
+    ax.set_title(f"best elite of each cell of dimensions {dims[0]}, {dims[1]}")
+
+
+def archive_figure(
+    run: RunLike, *, colour: str = "objective", dims: Sequence[int] = (0, 1)
+) -> plt.Figure:
+    """The run's archive in up to three panels (see the module docstring).
+
+    Args:
+        run: The run.
+        colour: ``objective``, ``valid`` or ``log_likelihood``.
+        dims: The two measure dimensions of the heatmap (grid and CVT archives).
+
+    Raises:
+        ValueError: An unknown ``colour``, or ``dims`` not two distinct dimensions
+            of the archive's measures.
+    """
+    archive: ArchiveBase = run.archive
+    data = archive.data()
+    values = _colour_values(data, colour)
+    label = _colour_label(run, colour)
+    dims = tuple(int(d) for d in dims)
+    if archive.measure_dim > 1 and (  # a 1-D archive has one heatmap only
+        len(dims) != 2
+        or dims[0] == dims[1]
+        or not all(0 <= d < archive.measure_dim for d in dims)
+    ):
+        last = archive.measure_dim - 1
+        raise ValueError(
+            f"dims must be two distinct measure dimensions in 0..{last}, got "
+            f"{list(dims)}."
+        )
+    space = run.encoder.measure_space
+    panels = ["heatmap"] if isinstance(archive, GridArchive | CVTArchive) else []
+    panels += ["occupancy"] if space.discrete else []
+    panels += ["embedding"]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.4 * len(panels), 4.6))
+    axes = np.atleast_1d(axes)
+    letters = iter("ABC")
+    for ax, panel in zip(axes, panels, strict=True):
+        if panel == "heatmap":
+            _heatmap(ax, run, values, (dims[0], dims[1]), label)
+            ax.set_title(f"{next(letters)}. {ax.get_title() or 'the archive'}")
+            ax.set_xlabel(f"measure {dims[0]}")
+            ax.set_ylabel(f"measure {dims[1]}")
+        elif panel == "occupancy":
+            counts = code_occupancy(data["measures"], space.low, space.high)
+            first = int(np.min(space.low))
+            shown = np.ma.masked_equal(counts, 0)
+            mesh = ax.pcolormesh(
+                np.arange(counts.shape[1] + 1) - 0.5,
+                np.arange(len(counts) + 1) - 0.5 + first,
+                shown,
+                cmap="viridis",
+                norm=matplotlib.colors.LogNorm(  # the counts' own range
+                    vmin=max(int(shown.min() or 1), 1),
+                    vmax=max(int(shown.max() or 1), int(shown.min() or 1) + 1),
+                ),
+            )
+            fig.colorbar(mesh, ax=ax, label="elites")
+            ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+            ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+            ax.set_xlabel("code position (rank)")
+            ax.set_ylabel("value (component; -1: none)")
+            ax.set_title(f"{next(letters)}. code occupancy, {len(values)} elites")
+        else:
+            rng = np.random.default_rng(0)
+            chosen = np.arange(len(values))
+            if len(chosen) > MAX_EMBEDDED:
+                chosen = np.sort(rng.choice(chosen, MAX_EMBEDDED, replace=False))
+            points = code_embedding(run, chosen)
+            order = np.argsort(values[chosen], kind="stable")  # high on top
+            scatter = ax.scatter(
+                points[order, 0],
+                points[order, 1],
+                c=values[chosen][order],
+                cmap="coolwarm_r" if colour == "valid" else "viridis",
+                s=9,
+                linewidths=0,
+            )
+            fig.colorbar(scatter, ax=ax, label=label)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(
+                f"{next(letters)}. {len(chosen)} elites placed by code distance"
+            )
+    fig.suptitle(f"{run.config.name}: archive ({type(archive).__name__})")
+    fig.tight_layout()
+    return fig
+
+
+def plot_archive(
+    run: RunLike,
+    path: str | Path,
+    *,
+    colour: str = "objective",
+    dims: Sequence[int] = (0, 1),
+) -> Path:
+    """Writes [`archive_figure()`][lfbd.views._archive_views.archive_figure] to ``path``."""
+    return save_figure(archive_figure(run, colour=colour, dims=dims), Path(path))
+
+
+def growth_figure(metrics: Mapping[str, pd.DataFrame], title: str = "") -> plt.Figure:
+    """Elites, valid elites and QD score against evaluations, one line per run.
+
+    Args:
+        metrics: Run label -> its ``metrics.csv`` (columns ``evaluations``,
+            ``archive_size``, ``valid_elites``, ``qd_score``).
+        title: The figure's title.
+    """
+    columns = (
+        ("archive_size", "elites"),
+        ("valid_elites", "valid elites"),
+        ("qd_score", "QD score"),
+    )
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    # A sweep's runs "<cell>/seed<n>": one colour per cell, one line style per seed.
+    cells = list(dict.fromkeys(label.split("/")[0] for label in metrics))
+    colours = plt.get_cmap("tab10" if len(cells) <= 10 else "tab20")
+    styles = ("-", "--", ":", "-.")
+    seen: dict[str, int] = {}
+    for label, frame in metrics.items():
+        cell = label.split("/")[0]
+        style = styles[seen.get(cell, 0) % len(styles)]
+        seen[cell] = seen.get(cell, 0) + 1
+        for ax, (column, _) in zip(axes, columns, strict=True):
+            if column in frame and len(frame):
+                ax.plot(
+                    frame["evaluations"],
+                    frame[column],
+                    color=colours(cells.index(cell) % colours.N),
+                    ls=style,
+                    lw=1.2,
+                    label=label,
+                )
+    for ax, (_, name) in zip(axes, columns, strict=True):
+        ax.set_xlabel("evaluations")
+        ax.set_title(name)
+        ax.grid(alpha=0.3)
+    if axes[0].get_lines():
+        axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle(title or f"archive growth of {len(metrics)} runs")
+    fig.tight_layout()
+    return fig
+
+
+def sweep_metrics(folder: str | Path) -> dict[str, pd.DataFrame]:
+    """Every run's ``metrics.csv`` under a folder, by run label.
+
+    Args:
+        folder: A sweep's folder (its runs in ``runs/<cell>/seed<n>``, as
+            ``lfbd ablate`` writes them) or one run folder.
+
+    Returns:
+        ``"<cell>/seed<n>"`` (or the run folder's name) -> its metrics, in sorted
+        order; runs without metrics yet are left out.
+
+    Raises:
+        lfbd.store._run_folder.RunFolderError: A ``metrics.csv`` is damaged.
+    """
+    from lfbd.store._run_folder import read_metrics
+
+    folder = Path(folder)
+    if (folder / RunLayout.METRICS).is_file():
+        return {folder.name: read_metrics(folder)}
+    runs = sorted(p.parent for p in folder.glob(f"runs/*/*/{RunLayout.METRICS}"))
+    return {f"{run.parent.name}/{run.name}": read_metrics(run) for run in runs}
+
+
+def plot_growth(
+    metrics: Mapping[str, pd.DataFrame], path: str | Path, title: str = ""
+) -> Path:
+    """Writes [`growth_figure()`][lfbd.views._archive_views.growth_figure] to ``path``."""
+    return save_figure(growth_figure(metrics, title), Path(path))
