@@ -4,7 +4,7 @@ kit's): each pytest-xdist worker keeps to its share of the cores.
 The README's test command runs ``pytest -n 2``: two worker processes on the 2-core
 machine. Numba, BLAS/OpenMP and torch would each start a thread per core in both,
 four spinning threads on two cores, which slows the pair several-fold; so a worker
-takes ``cores // workers`` threads (``lfbd.utils._threads.limit_threads``), and the
+takes ``cores // workers`` threads (``lfbd.utils.limit_threads``), and the
 processes it starts (the CLI, the tutorials, the benchmarks) inherit that share
 through ``LFBD_CPU_SHARE``.
 """

@@ -52,23 +52,22 @@ nav:
   - Architecture: architecture.md
   - API reference:
       - lfbd: reference/lfbd.md
-      - lfbd.config._schema: reference/config.md
+      - lfbd.config: reference/config.md
+      - lfbd.registry and preflight: reference/registry.md
       - lfbd.envs: reference/envs.md
       - lfbd.encoders: reference/encoders.md
       - lfbd.archives: reference/archives.md
       - lfbd.emitters: reference/emitters.md
       - lfbd.evaluators: reference/evaluators.md
       - lfbd.callbacks: reference/callbacks.md
-      - lfbd.views.search: reference/search.md
-      - Run folders (layout, steps, atomic writes): reference/run-folder.md
-      - lfbd.views._analysis: reference/analysis.md
-      - lfbd.views._plots, archive views, the report: reference/plots.md
-      - lfbd.sweeps._ablation and the sweep: reference/ablation.md
-      - lfbd.paper._reproduce and the findings: reference/reproduce.md
+      - lfbd.store and the post-run steps: reference/store.md
+      - lfbd.views: reference/views.md
+      - lfbd.sweeps: reference/sweeps.md
+      - lfbd.paper: reference/paper.md
       - lfbd.testing: reference/testing.md
-      - lfbd.registry._plugins, constraints and preflight: reference/plugins.md
+      - lfbd.utils: reference/utils.md
       - lfbd.errors: reference/errors.md
-      - lfbd_vae and lfbd.views._export: reference/vae.md
+      - lfbd_vae: reference/vae.md
       - Data types: reference/data.md
 
 markdown_extensions:

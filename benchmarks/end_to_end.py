@@ -36,7 +36,7 @@ import json, sys, time
 start = time.perf_counter()
 import lfbd._runner
 imported = time.perf_counter()
-result = lfbd._runner.run(
+result = lfbd.run(
     "planning-multimodal", out=sys.argv[1], overrides=sys.argv[2:], progress=False
 )
 done = time.perf_counter()

@@ -53,7 +53,7 @@ def check_saveable(
             it (runs with a folder).
 
     Raises:
-        lfbd.store._checkpoints.CheckpointError: The signing key cannot be made or used.
+        lfbd.store.CheckpointError: The signing key cannot be made or used.
         lfbd.store.EncoderStateError: The encoder's state.
         StateNotSaveableError: The archive or a checkpoint.
     """

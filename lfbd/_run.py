@@ -104,8 +104,8 @@ class Run:
 
     def figure(self, kind: str = "trajectories", **options: Any) -> Any:
         """A matplotlib figure to show inline: ``"trajectories"``
-        ([`trajectory_figure()`][lfbd.views._plots.trajectory_figure]) or ``"archive"``
-        ([`archive_figure()`][lfbd.views._archive_views.archive_figure], ``colour`` and
+        ([`trajectory_figure()`][lfbd.views.trajectory_figure]) or ``"archive"``
+        ([`archive_figure()`][lfbd.views.archive_figure], ``colour`` and
         ``dims`` as options)."""
         if kind == "trajectories":
             from lfbd.views._plots import trajectory_figure
@@ -135,7 +135,8 @@ class Run:
 
         Args:
             likelihood: ``"most"`` or ``"least"``: the ``n`` (default 10) most or
-                least likely elites ([`by_likelihood()`][lfbd.views.search.by_likelihood]).
+                least likely elites
+                ([`by_likelihood()`][lfbd.views.search.by_likelihood]).
             match_demo: A ``(T, state_dim)`` trajectory or a file holding one: the
                 ``n`` (default 5) elites closest to it
                 ([`closest_to_demo()`][lfbd.views.search.closest_to_demo]).
@@ -206,7 +207,7 @@ class Run:
         return write_dataset(self, path, valid_only=valid_only)
 
     def report(self, path: str | Path | None = None) -> Path:
-        """``lfbd report``: [`write_report()`][lfbd.views._report.write_report]."""
+        """``lfbd report``: [`write_report()`][lfbd.views.write_report]."""
         from lfbd.views._report import write_report
 
         return write_report(self, path)
@@ -262,7 +263,7 @@ def analyse(
             targets (folders you made yourself only).
 
     Returns:
-        The analysis (see [`lfbd.views._analysis`](analysis.md)).
+        The analysis (see [`lfbd.views.analyse()`][lfbd.views.analyse]).
     """
     run = _loaded(run, allow_import_targets)
     step = AnalysisStep()
@@ -295,7 +296,7 @@ def plot(
             run's plots drawn there are recorded as done in its ``summary.json``.
         kind: ``"run"``: the trajectories and the archive's growth (what
             ``lfbd run`` draws); ``"archive"``: the archive itself
-            ([`archive_figure()`][lfbd.views._archive_views.archive_figure], into
+            ([`archive_figure()`][lfbd.views.archive_figure], into
             ``archive.png``); ``"growth"``: elites, valid elites and QD score against
             evaluations, every run of a sweep on one figure
             (``archive_growth.png``).

@@ -82,7 +82,7 @@ def run(
         config: A YAML path, a short name (``"planning-multimodal"``), a dict or an
             [`ExperimentConfig`][lfbd.ExperimentConfig].
         overrides: Dotted-key overrides, ``["encoder.m=4", "~encoder.m"]`` or
-            ``{"encoder.m": 4}`` (see [`lfbd.config._overrides`][lfbd.config._overrides]).
+            ``{"encoder.m": 4}`` (see [`lfbd.config`][lfbd.config]).
         out: Run folder; default ``runs/<name>``.
         seed: Replaces the config's seed.
         progress: Show a tqdm progress bar.
@@ -99,8 +99,8 @@ def run(
         The finished [`Run`][lfbd.Run].
 
     Raises:
-        lfbd.config._schema.ConfigError: The config is invalid (nothing has been computed).
-        lfbd.store._run_folder.RunFolderError: ``out`` cannot be used (it holds files, is
+        lfbd.config.ConfigError: The config is invalid (nothing has been computed).
+        lfbd.store.RunFolderError: ``out`` cannot be used (it holds files, is
             in use by another run, is a file or is not writable).
         RunInterrupted: Ctrl-C; the message says what was saved.
     """
@@ -179,9 +179,9 @@ def resume(
     (``--ray-address``): a run folder never chooses the cluster to join.
 
     Raises:
-        lfbd.store._checkpoints.CheckpointError: The folder holds no intact checkpoint of
+        lfbd.store.CheckpointError: The folder holds no intact checkpoint of
             the config in its ``config.yaml``.
-        lfbd.store._run_folder.RunFolderError: ``path`` is not a run folder or is in use.
+        lfbd.store.RunFolderError: ``path`` is not a run folder or is in use.
     """
     started = time.perf_counter()
     folder = RunFolder.open(path)

@@ -121,7 +121,7 @@ def _release_the_search_evaluator(run: RunLike) -> None:
 
 class AnalysisStep(Step):
     """Coverage, modes and the elites beyond the demonstrations
-    ([`lfbd.views._analysis.analyse()`][lfbd.views._analysis.analyse]), in ``summary.json`` and
+    ([`lfbd.views.analyse()`][lfbd.views.analyse]), in ``summary.json`` and
     ``analysis.json``."""
 
     name = "analysis"
@@ -141,7 +141,7 @@ class AnalysisStep(Step):
 
 
 class PlotsStep(Step):
-    """The run's plots ([`lfbd.views._plots.plot_run()`][lfbd.views._plots.plot_run]), when it has a
+    """The run's plots ([`lfbd.views.plot_run()`][lfbd.views.plot_run]), when it has a
     folder to draw them into."""
 
     name = "plots"
@@ -185,7 +185,9 @@ def apply_to_folder(step: Step, run: RunLike) -> list[Path]:
 # -- applying them: nothing lost whatever fails ----------------------------------
 
 
-def apply_steps(result: RunLike, steps: list[Step], on_failure: Callable[[], None]) -> None:
+def apply_steps(
+    result: RunLike, steps: list[Step], on_failure: Callable[[], None]
+) -> None:
     """Applies the post-run ``steps`` to ``result`` in order, each one taken off the
     summary's ``pending`` list (and ``summary.json`` rewritten) when it is done.
 

@@ -1,5 +1,6 @@
-"""``lfbd.store._trajectory_files``: each demonstration format reads back what was written
-(the bad files and their one-sentence errors are in test_bad_input and the fuzzers)."""
+"""``lfbd.store._trajectory_files``: each demonstration format reads back what was
+written (the bad files and their one-sentence errors are in test_bad_input and the
+fuzzers)."""
 
 from __future__ import annotations
 

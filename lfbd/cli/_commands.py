@@ -1,4 +1,4 @@
-"""What each ``lfbd`` command does, once [`lfbd.cli._main`][lfbd.cli._main] has parsed it:
+"""What each ``lfbd`` command does, once [`lfbd.cli`][lfbd.cli] has parsed it:
 one ``_cmd_<command>(args) -> exit code`` function per command, in `HANDLERS`.
 
 Each handler imports the modules it needs when it runs, so that ``lfbd --help`` and

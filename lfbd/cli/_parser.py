@@ -1,6 +1,6 @@
 """The ``lfbd`` command line's parser: one ``_add_<command>`` function per command.
 
-[`lfbd.cli._main`][lfbd.cli._main] parses with it and hands the arguments to the command's
+[`lfbd.cli`][lfbd.cli] parses with it and hands the arguments to the command's
 handler in `lfbd.cli._commands`; a plugin's command (entry-point group
 ``lfbd.commands``) gets a subparser here and parses its own arguments.
 """

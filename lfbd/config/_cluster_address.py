@@ -22,7 +22,7 @@ from lfbd.config._tree import ConfigError
 EVALUATOR_KEYS = ("evaluator", "constraint_evaluator")
 
 
-#: The experiment config (`lfbd.config._schema.ExperimentConfig`, whose module calls this
+#: The experiment config (`lfbd.config.ExperimentConfig`, whose module calls this
 #: one): any model with the evaluator sections as attributes.
 Config = TypeVar("Config", bound=BaseModel)
 

@@ -128,11 +128,11 @@ def as_overrides(
     source: str | None = None,
 ) -> list[Override]:
     """Normalises the accepted override forms to a list of
-    [`Override`][lfbd.config._overrides.Override].
+    [`Override`][lfbd.config.Override].
 
     Args:
         overrides: ``{"encoder.m": 4, "~encoder.n_components": None}``, a sequence of
-            ``"key=value"`` / ``"~key"`` strings, [`Override`][lfbd.config._overrides.Override]
+            ``"key=value"`` / ``"~key"`` strings, [`Override`][lfbd.config.Override]
             objects, or None.
         source: Prefix of each override's name in messages (e.g. ``--set`` or a sweep
             file's cell); default ``override``.

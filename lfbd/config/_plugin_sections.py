@@ -1,7 +1,7 @@
 """A config's plugin sections checked against the installed plugins: the name is a
 registered plugin (or an import target the user allowed), its requirements are
 installed, and its keyword arguments fit the plugin's declared parameters
-([`lfbd.registry._plugins.check_kwargs()`][lfbd.registry._plugins.check_kwargs])."""
+([`lfbd.registry.check_kwargs()`][lfbd.registry.check_kwargs])."""
 
 from __future__ import annotations
 
@@ -20,7 +20,6 @@ class PluginSection(Protocol):
 
     @property
     def kwargs(self) -> dict[str, Any]: ...
-
 
 
 def check_plugin_section(

@@ -1,5 +1,5 @@
 """Experiment configs: YAML files merged and overridden
-([`lfbd.config._overrides`][lfbd.config._overrides]), validated into typed pydantic models, plugin
+([`lfbd.config`][lfbd.config]), validated into typed pydantic models, plugin
 sections checked against each plugin's own parameters.
 
 A config looks like:
@@ -22,9 +22,9 @@ another with ``base: other.yaml`` (a path relative to the file, or a shipped
 experiment's name); its keys are merged over the base's. Overrides are dotted keys,
 ``encoder.m=4`` or ``emitters.0.sigma=0.3``, with YAML values, ``~encoder.m`` to
 remove a key. A plugin section whose ``name`` changes starts empty, as a config group
-does in Hydra (see [`lfbd.config._overrides`][lfbd.config._overrides]).
+does in Hydra (see [`lfbd.config`][lfbd.config]).
 
-Files are read into plain trees by [`lfbd.config._tree`][lfbd.config._tree].
+Files are read into plain trees by [`lfbd.config`][lfbd.config].
 """
 
 from __future__ import annotations
@@ -152,7 +152,7 @@ class DemosSection(BaseModel):
     """Where the demonstrations come from instead of the environment's own
     [`demos()`][lfbd.envs.Environment.demos]: exactly one of
 
-    - ``path``: the user's own file (see `lfbd.store._trajectory_files.load_demos()`
+    - ``path``: the user's own file (see `lfbd.store.load_demos()`
       for the formats);
     - ``environment``: another environment's demonstrations, as for
       `environment_section()` (the Franka arm's for the planning toy laid out in
@@ -217,7 +217,7 @@ class ExperimentConfig(BaseModel):
             ``ray`` (actors; ``workers``, ``address``, ``chunk_size``, ...).
         plots: Whether to write PNG plots into the run folder.
         analysis: Whether to add the coverage / modes analysis
-            ([`lfbd.views._analysis.analyse()`][lfbd.views._analysis.analyse]) to the summary.
+            ([`lfbd.views.analyse()`][lfbd.views.analyse]) to the summary.
         demos: The user's own demonstrations (or another environment's), or None
             for the environment's.
         constraints: Environments every elite is re-simulated in once the search
@@ -393,14 +393,14 @@ def load_config(
 ) -> ExperimentConfig:
     """Loads, merges, overrides and validates an experiment config.
 
-    Plugin sections follow config-group semantics ([`lfbd.config._overrides`][lfbd.config._overrides]):
+    Plugin sections follow config-group semantics ([`lfbd.config`][lfbd.config]):
     a section whose ``name`` changes starts empty.
 
     Args:
         source: A YAML path, a short experiment name (``planning-multimodal``) or a
             dict.
         overrides: ``["key.sub=value", "~key", ...]``, ``{"key.sub": value}`` or
-            [`Override`][lfbd.config._overrides.Override] objects (which name their source, such
+            [`Override`][lfbd.config.Override] objects (which name their source, such
             as ``--set key=value``, in messages).
         seed: Replaces the config's ``seed``.
         allow_import_targets: Let plugin sections name ``"package.module:Attr"``

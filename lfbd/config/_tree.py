@@ -2,8 +2,8 @@
 chain merged, its relative paths anchored to its file's folder, and the plugins it
 names listed (without loading them).
 
-[`lfbd.config._schema.load_config()`][lfbd.config._schema.load_config] validates such a tree into an
-[`ExperimentConfig`][lfbd.config._schema.ExperimentConfig]; ``lfbd experiments`` and
+[`lfbd.config.load_config()`][lfbd.config.load_config] validates such a tree into an
+[`ExperimentConfig`][lfbd.config.ExperimentConfig]; ``lfbd experiments`` and
 ``lfbd ablate --dry-run`` read trees to say what a config needs.
 
 YAML is read with `lfbd.utils._safe_yaml.load()`: plain data only, bounded nesting and
@@ -44,7 +44,7 @@ class ConfigError(LfbdError, ValueError):
 
 def experiment_names() -> dict[str, Path]:
     """The config file of every experiment lfbd knows by name
-    ([`lfbd.config._catalog`][lfbd.config._catalog]: ``./experiments``, then lfbd's and each
+    ([`lfbd.config`][lfbd.config]: ``./experiments``, then lfbd's and each
     plugin's), e.g. ``planning-multimodal``."""
     return {name: entry.path for name, entry in catalog.experiments().items()}
 
@@ -184,7 +184,7 @@ def named_plugins(tree: Mapping[str, Any]) -> list[tuple[str, str]]:
 
     Args:
         tree: A config as a plain mapping, not yet validated (e.g. from
-            [`load_config_tree()`][lfbd.config._tree.load_config_tree]).
+            [`load_config_tree()`][lfbd.config.load_config_tree]).
     """
     found: list[tuple[str, str]] = []
 

@@ -44,7 +44,7 @@ class Encoder(BaseEstimator, abc.ABC):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Makes a subclass's ``__init__`` check the parameters it declares
-        ([`lfbd.registry._plugins.check_parameters()`][lfbd.registry._plugins.check_parameters]) once
+        ([`lfbd.registry.check_parameters()`][lfbd.registry.check_parameters]) once
         the outermost ``__init__`` has set them."""
         super().__init_subclass__(**kwargs)
         if "__init__" in vars(cls):

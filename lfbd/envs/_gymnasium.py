@@ -4,7 +4,7 @@ feed-forward policies (built-in environment ``gymnasium``).
 A batch of ``n`` policies runs as ``n`` sub-environments of one
 `MaskedSyncVectorEnv`: every step takes all ``n``
 actions from one batched forward pass of the policies
-([`lfbd.envs._policies.BatchedMLP`][lfbd.envs.BatchedMLP]), and a sub-environment whose
+([`lfbd.envs.BatchedMLP`][lfbd.envs.BatchedMLP]), and a sub-environment whose
 episode has ended is masked out, neither stepped nor reset, until the whole batch is
 done. Rollout ``i`` resets its sub-environment with seed ``seeds[i]``, so a rollout does
 not depend on the batch it is part of, and an archive does not depend on how batches are

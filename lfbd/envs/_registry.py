@@ -30,7 +30,7 @@ def make(name: str, **kwargs: Any) -> Environment:
     """Builds the environment registered as ``name`` (like ``gymnasium.make``).
 
     Raises:
-        lfbd.registry._plugins.PluginError: ``name`` is unknown or fails to import.
+        lfbd.registry.PluginError: ``name`` is unknown or fails to import.
         TypeError: The object registered is not an
             [`Environment`][lfbd.envs.Environment].
     """

@@ -28,7 +28,7 @@ from lfbd.evaluators._base import EvaluationError, Evaluator
 #: Environment variables of every rollout actor: one thread per actor, since each
 #: actor holds one CPU.
 WORKER_ENV_VARS = {
-    "LFBD_CPU_SHARE": "1",  # lfbd.utils._threads.cpu_share(), for plugins' own pools
+    "LFBD_CPU_SHARE": "1",  # lfbd.utils.cpu_share(), for plugins' own pools
     "OMP_WAIT_POLICY": "PASSIVE",
     "NUMBA_NUM_THREADS": "1",
     "OMP_NUM_THREADS": "1",

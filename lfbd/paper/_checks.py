@@ -1,9 +1,10 @@
 """The paper's claims as checks that can fail: the cells it ran and its nine findings.
 
-Each [`Finding`][lfbd.paper._findings.Finding] of `FINDINGS` names the claim, where the
+Each [`Finding`][lfbd.paper.Finding] of `FINDINGS` names the claim, where the
 paper makes it, the `CELLS` it reads and its check, a function of the finished runs
 ([`RunSet`][lfbd.paper._findings.RunSet]) that returns an
-[`Outcome`][lfbd.paper._findings.Outcome]. The thresholds sit in each check, beside the claim.
+[`Outcome`][lfbd.paper._findings.Outcome]. The thresholds sit in each check, beside
+the claim.
 """
 
 from __future__ import annotations

@@ -1,12 +1,13 @@
 """What a finding is: a claim of the paper, the runs it reads, a check that can fail.
 
-A [`Finding`][lfbd.paper._findings.Finding] is one claim of the paper (a table, a figure, a
+A [`Finding`][lfbd.paper.Finding] is one claim of the paper (a table, a figure, a
 section), the cells it needs (sweep cells, so finished runs are reused as ``lfbd
 ablate`` reuses them) and a check that reads those runs
-([`RunSet`][lfbd.paper._findings.RunSet]) and returns an [`Outcome`][lfbd.paper._findings.Outcome]:
+([`RunSet`][lfbd.paper._findings.RunSet]) and returns an
+[`Outcome`][lfbd.paper._findings.Outcome]:
 whether the claim holds, with the paper's figure and ours side by side. The thresholds
-sit in each check, beside the claim. [`lfbd.paper._reproduce`][lfbd.paper._reproduce] runs the cells
-and writes the report; [`lfbd.paper._checks`][lfbd.paper._checks] holds the paper's nine.
+sit in each check, beside the claim. [`lfbd.paper`][lfbd.paper] runs the cells
+and writes the report; [`lfbd.paper`][lfbd.paper] holds the paper's nine.
 """
 
 from __future__ import annotations

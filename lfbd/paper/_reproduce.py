@@ -1,7 +1,7 @@
 """``lfbd reproduce``: the runs the paper's findings need, their checks, the report.
 
 The findings themselves, each a claim of the paper with a check that can fail, are in
-[`lfbd.paper._checks`][lfbd.paper._checks] (what a finding is: [`lfbd.paper._findings`][lfbd.paper._findings]).
+[`lfbd.paper`][lfbd.paper] (what a finding is: [`lfbd.paper`][lfbd.paper]).
 This module runs the cells they read (as one sweep, so finished runs are reused as
 ``lfbd ablate`` reuses them) and writes what the checks say.
 
@@ -10,7 +10,7 @@ This module runs the cells they read (as one sweep, so finished runs are reused 
 "runs"}``) and ``DIR/report.md`` with ``DIR/findings.png`` (the archive sizes compared);
 each record also says its ``"budget"`` (``"quick"`` or ``"paper"``). ``quick=True``
 runs small budgets (minutes on a 2-core machine) and checks only the findings whose
-direction already holds there ([`Finding.quick`][lfbd.paper._findings.Finding]); the
+direction already holds there ([`Finding.quick`][lfbd.paper.Finding]); the
 others are reported as not checked.
 """
 

@@ -4,9 +4,9 @@ checked once where the parameter is set, in a config or in Python.
 A plugin declares its parameters' types and ranges in its ``__init__`` (or factory)
 signature, with these names or any ``typing.Annotated[..., pydantic.Field(...)]`` /
 ``Literal[...]``; lfbd checks them when a config is resolved
-([`lfbd.registry._plugins.check_kwargs()`][lfbd.registry._plugins.check_kwargs]) and, for an encoder,
+([`lfbd.registry.check_kwargs()`][lfbd.registry.check_kwargs]) and, for an encoder,
 when it is built or its parameters are set in Python
-([`lfbd.registry._plugins.check_parameters()`][lfbd.registry._plugins.check_parameters]), with the same
+([`lfbd.registry.check_parameters()`][lfbd.registry.check_parameters]), with the same
 sentence. ``fit`` keeps only the checks that relate parameters to each other or to
 the data (``m <= n_components``).
 

@@ -80,7 +80,7 @@ class PluginInfo:
         name: The registry name, e.g. ``"gmm-topm"``.
         target: ``"module:attribute"`` the name resolves to.
         distribution: ``"name version"`` of the distribution providing it, or
-            ``"<registered>"`` for [`register()`][lfbd.registry._plugins.register].
+            ``"<registered>"`` for [`register()`][lfbd.registry.register].
     """
 
     kind: str
@@ -201,7 +201,7 @@ def missing_requirements(kind: str, name: str) -> list[str]:
     Read from the packaging metadata: the requirements of the distribution that
     provides the entry point, and of the extras its entry point names (the core's
     ``ray = "lfbd.evaluators._ray:RayEvaluator [ray]"`` needs ``lfbd[ray]``).
-    Plugins registered with [`register()`][lfbd.registry._plugins.register] have no metadata: an
+    Plugins registered with [`register()`][lfbd.registry.register] have no metadata: an
     empty list.
     """
     eps = _entry_points(kind).get(name)
@@ -264,7 +264,7 @@ def register(kind: str, name: str, obj: Any, *, overwrite: bool = False) -> None
 
 
 def unregister(kind: str, name: str) -> None:
-    """Removes a name added with [`register()`][lfbd.registry._plugins.register] (no-op if
+    """Removes a name added with [`register()`][lfbd.registry.register] (no-op if
     absent)."""
     _check_kind(kind)
     _REGISTERED[kind].pop(name, None)
@@ -336,7 +336,7 @@ def check_kwargs(
     hierarchy), by type against its annotations (pydantic), that none is one
     lfbd passes itself (`SUPPLIED_BY_LFBD`) and none required is missing, and that
     no value the plugin forwards to a third party
-    (`lfbd.registry._constraints.Forwarded`) names an import
+    (`lfbd.registry.Forwarded`) names an import
     path, unless ``allow_import_targets``.
 
     Raises:
@@ -413,7 +413,7 @@ def _check_type(annotation: Any, value: Any, where: str, key: str) -> None:
 
 def validated(adapter: Any, value: Any, where: str, key: str | None = None) -> Any:
     """``value`` validated by the pydantic ``TypeAdapter`` ``adapter``, or a
-    [`PluginParameterError`][lfbd.registry._plugins.PluginParameterError] of one sentence naming
+    [`PluginParameterError`][lfbd.registry.PluginParameterError] of one sentence naming
     ``where`` and, inside a
     nested value, the failing entry (``where = {...}: hidden.0: ...``)."""
     from pydantic import ValidationError
@@ -444,7 +444,7 @@ def check_parameters(obj: Any, *, where: str | None = None) -> None:
     ``__init__`` declares (``m: Annotated[int, Field(ge=1)]``, ``Literal[...]``),
     those of every class up its hierarchy included: the same check, with the same
     sentence, as a config's section gets in
-    [`check_kwargs()`][lfbd.registry._plugins.check_kwargs]. lfbd's `Encoder` calls it when an
+    [`check_kwargs()`][lfbd.registry.check_kwargs]. lfbd's `Encoder` calls it when an
     encoder is built or its parameters are set, so an encoder made in Python with a
     bad value fails at once, as a config would.
 

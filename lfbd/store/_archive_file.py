@@ -69,7 +69,7 @@ def save_archive(
     extra_fields: dict[str, tuple[tuple[int, ...], Any]],
     qd_score_offset: float,
 ) -> None:
-    """Writes ``archive`` to ``path`` atomically ([`lfbd.utils._atomic`][lfbd.utils._atomic])."""
+    """Writes ``archive`` to ``path`` atomically ([`lfbd.utils`][lfbd.utils])."""
     path = Path(path)
     header = {
         "format_version": FORMAT_VERSION,

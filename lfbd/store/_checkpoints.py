@@ -4,7 +4,7 @@ A checkpoint file ``RUN_DIR/checkpoints/checkpoint-<iteration>.pkl`` starts with
 header line, ``lfbd-checkpoint 3 <payload sha256> <config identity> <signature>``,
 followed by the payload: the zlib-compressed pickle of the run loop's state (archive,
 scheduler with its emitters, every RNG, the metrics so far). The config identity
-([`lfbd.config._schema.ExperimentConfig.identity`][lfbd.config._schema.ExperimentConfig.identity]) ties
+([`lfbd.config.ExperimentConfig.identity`][lfbd.config.ExperimentConfig.identity]) ties
 the checkpoint to its run, so a checkpoint left by another config is never resumed.
 
 A pickle can run any code when it is loaded, and anyone can compute a SHA-256, so the
@@ -15,7 +15,7 @@ Jupyter keeps its notebook-trust secret): a checkpoint is unpickled only when it
 signature matches, that is, when this user wrote it, unless the caller says it trusts
 the file (``lfbd run --resume RUN --trust-checkpoint``).
 
-A checkpoint is written atomically ([`lfbd.utils._atomic`][lfbd.utils._atomic]), and the previous
+A checkpoint is written atomically ([`lfbd.utils`][lfbd.utils]), and the previous
 checkpoints are deleted only once the new one is complete, so a kill at any moment
 leaves at least one intact checkpoint. Reading verifies the checksum and falls back
 to the previous checkpoint when the newest is corrupt or truncated. Files in the

@@ -4,7 +4,7 @@
 hyper-parameters (``get_params()``) and the JSON part of its fitted state;
 ``encoder.npz`` the array part, read back with ``allow_pickle=False``. Loading builds
 the class registered under that name (entry points or
-[`lfbd.registry._plugins.register()`][lfbd.registry._plugins.register] only, never an import path from the
+[`lfbd.registry.register()`][lfbd.registry.register] only, never an import path from the
 file) and hands it the state through
 [`Encoder.set_state()`][lfbd.encoders.Encoder.set_state]. Nothing in either file can
 make Python run code.
@@ -128,7 +128,7 @@ def save_encoder(
     folder: str | Path,
 ) -> list[Path]:
     """Writes a fitted encoder as ``encoder.json`` and ``encoder.npz`` in ``folder``,
-    each atomically ([`lfbd.utils._atomic`][lfbd.utils._atomic]).
+    each atomically ([`lfbd.utils`][lfbd.utils]).
 
     Args:
         encoder: A fitted encoder.

@@ -28,7 +28,7 @@ runs/<name>/
 ```
 
 Every module that reads or writes a run file asks a
-[`RunLayout`][lfbd.store._layout.RunLayout] for its path; a test checks that no other module
+[`RunLayout`][lfbd.store.RunLayout] for its path; a test checks that no other module
 spells a run file's name.
 """
 

@@ -2,7 +2,7 @@
 (``demos.npz``, ``config.yaml``), the search's outputs (archive, encoder, then
 ``summary.json``, written last), the summary's state (complete, finished), and the
 search results under ``RUN/search``. Every file goes through
-[`lfbd.utils._atomic`][lfbd.utils._atomic]; `lfbd.store._run_folder` owns the folder
+[`lfbd.utils`][lfbd.utils]; `lfbd.store._run_folder` owns the folder
 itself (created, locked, read back)."""
 
 from __future__ import annotations

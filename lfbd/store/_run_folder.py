@@ -1,10 +1,10 @@
 """The run folder: created, locked, written and read back.
 
 Created safely, locked while written, every file replaced atomically
-([`lfbd.utils._atomic`][lfbd.utils._atomic]); [`load_run()`][lfbd.load_run] reads a
+([`lfbd.utils`][lfbd.utils]); [`load_run()`][lfbd.load_run] reads a
 [`Run`][lfbd.Run] back without running any code.
 
-The files of ``runs/<name>/`` are named by [`RunLayout`][lfbd.store._layout.RunLayout]
+The files of ``runs/<name>/`` are named by [`RunLayout`][lfbd.store.RunLayout]
 (`lfbd.store._layout`), the one module that spells them.
 
 Rules a user can rely on:

@@ -17,14 +17,15 @@ resources_per_run: {CPU: 1}      # what each sweep worker holds (ray_address)
 max_retries: 3                   # how often a run whose node died runs again
 ```
 
-[`run_sweep()`][lfbd.sweeps._ablation.run_sweep] runs every (cell, seed) into
+[`run_sweep()`][lfbd.sweeps.run_sweep] runs every (cell, seed) into
 ``ablations/<name>/runs/<cell>/seed<k>``, skipping runs that already finished (their
 ``summary.json`` exists), recording a run that fails with its error and carrying on,
 and reporting cells whose plugins are not installed as skipped; a run folder holding
 a checkpoint of the run's config signed by you is resumed from it. Where the runs go
 is an executor (`lfbd.sweeps._executors`): one after another, in a process pool
 (``parallel``) or on the workers of a Ray cluster (``ray_address``,
-`lfbd.sweeps._cluster`). The sweep file and its runs are `lfbd.sweeps._plan`'s. It writes
+`lfbd.sweeps._cluster`). The sweep file and its runs are `lfbd.sweeps._plan`'s. It
+writes
 ``results.csv`` (one row per run), ``table.md`` (one row per cell, mean ± std over
 seeds) and one bar plot per metric.
 """
@@ -49,8 +50,8 @@ from lfbd.sweeps._plan import (
 )
 from lfbd.utils._atomic import atomic_path, atomic_write_text, save_figure
 
-# The sweep file and its runs live in lfbd.sweeps._plan; they are named here too, where a
-# sweep is run from.
+# The sweep file and its runs live in lfbd.sweeps._plan; they are named here too,
+# where a sweep is run from.
 
 
 def _metric_column(results: pd.DataFrame, metric: str) -> str | None:
@@ -125,12 +126,12 @@ def run_sweep(
 
 def ablate(sweep: Sweep | str | Path, **options: Any) -> pd.DataFrame:
     """What ``lfbd ablate`` does (``lfbd.ablate`` at the top level): runs a sweep
-    given as a [`Sweep`][lfbd.sweeps._ablation.Sweep], a sweep file or a shipped sweep's
+    given as a [`Sweep`][lfbd.sweeps.Sweep], a sweep file or a shipped sweep's
     name (``"encodings"``).
 
     Args:
         sweep: The sweep.
-        **options: Those of [`run_sweep()`][lfbd.sweeps._ablation.run_sweep] (``out``,
+        **options: Those of [`run_sweep()`][lfbd.sweeps.run_sweep] (``out``,
             ``seeds``, ``overrides``, ``parallel``, ``ray_address``, ...).
 
     Returns:

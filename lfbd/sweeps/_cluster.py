@@ -1,6 +1,6 @@
 """A sweep on a Ray cluster: the (cell, seed) runs on long-lived Ray actors.
 
-[`lfbd.sweeps._ablation.run_sweep()`][lfbd.sweeps._ablation.run_sweep] with ``ray_address`` comes here.
+[`lfbd.sweeps.run_sweep()`][lfbd.sweeps.run_sweep] with ``ray_address`` comes here.
 The driver (the process running ``lfbd ablate``) resolves every run's config itself, so
 a bad cell fails before anything is submitted, then starts a pool of
 [`SweepWorker`][lfbd.sweeps._workers.SweepWorker] actors, each holding the sweep's
@@ -69,7 +69,7 @@ def run_on_cluster(
     Args:
         runs: ``(position in the sweep, planned run)`` pairs.
         resolve: A run's resolved config, or its results row when it cannot run
-            ([`lfbd.sweeps._plan.resolve()`][lfbd.sweeps._plan.resolve]); called for every run
+            ([`lfbd.sweeps.resolve()`][lfbd.sweeps.resolve]); called for every run
             before the first starts, so that the snapshot store knows each run's
             folder and config identity from the driver, not from the workers.
         total: The sweep's number of runs (for the log).
@@ -147,7 +147,7 @@ class RayCluster:
     parallel: int = 1
 
     def run(self, job: SweepJob) -> dict[int, dict[str, Any]]:
-        """See `lfbd.sweeps._executors.SweepExecutor.run()`."""
+        """See `lfbd.sweeps.SweepExecutor.run()`."""
         return run_on_cluster(
             job.runs,
             lambda planned: resolve(

@@ -2,7 +2,7 @@
 
 An executor takes the unfinished ``(position, planned run)`` pairs of a sweep and
 returns their results rows by position;
-[`lfbd.sweeps._ablation.run_sweep()`][lfbd.sweeps._ablation.run_sweep] plans the sweep, hands the runs
+[`lfbd.sweeps.run_sweep()`][lfbd.sweeps.run_sweep] plans the sweep, hands the runs
 to one executor and tabulates the rows, knowing nothing of how they ran. Three ship
 with lfbd: [`Serial`][lfbd.sweeps._executors.Serial] (one after another, in this
 process), [`ProcessPool`][lfbd.sweeps._executors.ProcessPool] (``parallel`` spawned

@@ -122,7 +122,7 @@ class PlannedRun:
 
 
 def sweep_names() -> dict[str, Path]:
-    """The file of every sweep lfbd knows by name ([`lfbd.config._catalog`][lfbd.config._catalog]:
+    """The file of every sweep lfbd knows by name ([`lfbd.config`][lfbd.config]:
     ``./experiments/ablations``, then lfbd's and each plugin's)."""
     return {name: entry.path for name, entry in catalog.sweeps().items()}
 
@@ -245,10 +245,10 @@ def resolve(
 
 def plugins_not_installed(sweep: Sweep) -> list[str]:
     """The plugins some cell of ``sweep`` names that are not installed, as
-    [`missing_plugins()`][lfbd.config._tree.missing_plugins] words them, and the
+    [`missing_plugins()`][lfbd.config.missing_plugins] words them, and the
     experiments no installed package ships (``"experiment 'x'"``); the
     configs are read, no plugin is loaded. A cell whose config is malformed is left
-    to [`resolve()`][lfbd.sweeps._plan.resolve] to report."""
+    to [`resolve()`][lfbd.sweeps.resolve] to report."""
     missing: list[str] = []
     for cell in sweep.cell_overrides():
         keys = {k: v for k, v in cell.items() if k not in ("experiment", "label")}
@@ -383,7 +383,7 @@ class SweepJob:
         sweep: The sweep the runs belong to.
         runs: The unfinished runs and their positions in the sweep.
         overrides: ``key=value`` overrides applied to every run.
-        allow_import_targets: As for [`resolve()`][lfbd.sweeps._plan.resolve].
+        allow_import_targets: As for [`resolve()`][lfbd.sweeps.resolve].
         total: The sweep's number of runs (for the log).
         log: Called with one line per run.
     """

@@ -4,7 +4,7 @@ A sweep worker sends its finished run back as packed files
 (`pack_run_folder()` / `unpack_run_folder()`), and each new checkpoint of an
 unfinished run to the driver's `SnapshotStore` (through the `ShipCheckpoints`
 callback), so that a run started again resumes where the lost one stopped. See
-[`lfbd.sweeps._cluster`][lfbd.sweeps._cluster] for the whole picture.
+[`lfbd.sweeps`][lfbd.sweeps] for the whole picture.
 """
 
 from __future__ import annotations

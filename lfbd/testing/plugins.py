@@ -39,7 +39,7 @@ def plugin_checks(
 
     Raises:
         ValueError: ``group`` has no checks.
-        lfbd.registry._plugins.PluginError: ``name`` is not a plugin of ``group``.
+        lfbd.registry.PluginError: ``name`` is not a plugin of ``group``.
     """
     if group not in CHECKED_GROUPS:
         raise ValueError(

@@ -1,9 +1,9 @@
 """Every random stream of a run, derived from its one master seed.
 
-- [`component_seeds()`][lfbd.utils._seeding.component_seeds]: independent seeds for the run's
-  components (initial samples, archive, each emitter), split with
+- [`component_seeds()`][lfbd.utils._seeding.component_seeds]: independent seeds for
+  the run's components (initial samples, archive, each emitter), split with
   `numpy.random.SeedSequence`;
-- [`rollout_seeds()`][lfbd.utils._seeding.rollout_seeds]: one seed per rollout, from the run
+- [`rollout_seeds()`][lfbd.utils.rollout_seeds]: one seed per rollout, from the run
   seed and the rollout's position in the run only, so a stochastic environment gives the
   same result wherever (on which worker, in which chunk) the rollout runs.
 """

@@ -4,9 +4,9 @@ Numba's kernels, BLAS, OpenMP and torch each start as many threads as the machin
 cores. Two such processes side by side (a sweep's workers, a run beside a Ray actor)
 then run twice the threads the cores hold, and OpenMP's threads spin while they wait,
 slowing each other several-fold. A process that knows its share says so once with
-[`limit_threads()`][lfbd.utils._threads.limit_threads] (lfbd does, in every sweep worker and
+[`limit_threads()`][lfbd.utils.limit_threads] (lfbd does, in every sweep worker and
 Ray actor); a plugin that starts a thread pool of its own reads
-[`cpu_share()`][lfbd.utils._threads.cpu_share], as the VAE plugin does for torch:
+[`cpu_share()`][lfbd.utils.cpu_share], as the VAE plugin does for torch:
 
 ```python
 import torch
@@ -36,7 +36,7 @@ def _usable_cores() -> int:
 
 def cpu_share() -> int:
     """How many threads a thread pool of this process should use: the share given by
-    [`limit_threads()`][lfbd.utils._threads.limit_threads] (``$LFBD_CPU_SHARE``), else the
+    [`limit_threads()`][lfbd.utils.limit_threads] (``$LFBD_CPU_SHARE``), else the
     cores this process may run on."""
     value = os.environ.get(SHARE_VARIABLE, "")
     if value.isdigit() and int(value) >= 1:
@@ -47,7 +47,7 @@ def cpu_share() -> int:
 def limit_threads(threads: int) -> None:
     """Caps this process's thread pools at ``threads``: numba's, BLAS/OpenMP's
     (through threadpoolctl), torch's when it is loaded, and any a plugin starts from
-    [`cpu_share()`][lfbd.utils._threads.cpu_share]. What a sweep worker or a Ray actor calls
+    [`cpu_share()`][lfbd.utils.cpu_share]. What a sweep worker or a Ray actor calls
     first, so that processes side by side share the cores instead of each using all
     of them."""
     threads = max(1, int(threads))

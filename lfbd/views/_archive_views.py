@@ -1,13 +1,13 @@
 """Views of a run's archive itself, not of its trajectories.
 
-- [`archive_figure()`][lfbd.views._archive_views.archive_figure]: for a grid or CVT archive,
+- [`archive_figure()`][lfbd.views.archive_figure]: for a grid or CVT archive,
   ``ribs.visualize``'s heatmap over two measure dimensions; for discrete codes (the
   mixture encoders' top-m codes), the occupancy of each code position by each value
   (component × rank); for every encoder, the elites embedded in the plane by their
   code distance (``Encoder.distance``, t-SNE). Heatmap and embedding are
   coloured by ``objective``, ``valid`` or ``log_likelihood``.
-- [`growth_figure()`][lfbd.views._archive_views.growth_figure]: elites, valid elites and QD
-  score against evaluations for several runs (a sweep's) on one figure.
+- `growth_figure()`: elites, valid elites
+  and QD score against evaluations for several runs (a sweep's) on one figure.
 """
 
 from __future__ import annotations
@@ -236,7 +236,7 @@ def plot_archive(
     colour: str = "objective",
     dims: Sequence[int] = (0, 1),
 ) -> Path:
-    """Writes [`archive_figure()`][lfbd.views._archive_views.archive_figure] to ``path``."""
+    """Writes [`archive_figure()`][lfbd.views.archive_figure] to ``path``."""
     return save_figure(archive_figure(run, colour=colour, dims=dims), Path(path))
 
 
@@ -296,7 +296,7 @@ def sweep_metrics(folder: str | Path) -> dict[str, pd.DataFrame]:
         order; runs without metrics yet are left out.
 
     Raises:
-        lfbd.store._run_folder.RunFolderError: A ``metrics.csv`` is damaged.
+        lfbd.store.RunFolderError: A ``metrics.csv`` is damaged.
     """
     from lfbd.store._run_folder import read_metrics
 
@@ -310,5 +310,6 @@ def sweep_metrics(folder: str | Path) -> dict[str, pd.DataFrame]:
 def plot_growth(
     metrics: Mapping[str, pd.DataFrame], path: str | Path, title: str = ""
 ) -> Path:
-    """Writes [`growth_figure()`][lfbd.views._archive_views.growth_figure] to ``path``."""
+    """Writes `growth_figure()` to
+    ``path``."""
     return save_figure(growth_figure(metrics, title), Path(path))

@@ -14,7 +14,7 @@ code, reward, validity and likelihood, for offline learning or data augmentation
 
 This dataset is state-only, as the demonstrations are (the policies are parameter
 vectors). ``lfbd export RUN --format minari``
-([`lfbd.views._minari_export`][lfbd.views._minari_export]) writes a Minari dataset instead, with
+([`lfbd.views`][lfbd.views]) writes a Minari dataset instead, with
 per-step actions and rewards where the environment records them.
 """
 
@@ -103,7 +103,7 @@ def write_dataset(run: RunLike, path: str | Path, *, valid_only: bool = False) -
 
 
 def load_dataset(path: str | Path) -> tuple[TrajectoryBatch, dict[str, Any]]:
-    """Reads a dataset written by [`write_dataset()`][lfbd.views._export.write_dataset]
+    """Reads a dataset written by [`write_dataset()`][lfbd.views.write_dataset]
     (``allow_pickle=False``), checking its layout before anything uses it.
 
     Returns:

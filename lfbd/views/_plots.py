@@ -51,8 +51,10 @@ def _elite_subset(run: RunLike, valid_only: bool) -> tuple[dict[str, np.ndarray]
     return elites, list(resimulate(run.environment, elites["solution"], seeds).states)
 
 
-def plot_trajectories(run: RunLike, path: str | Path, *, valid_only: bool = True) -> Path:
-    """Writes [`trajectory_figure()`][lfbd.views._plots.trajectory_figure] to ``path``
+def plot_trajectories(
+    run: RunLike, path: str | Path, *, valid_only: bool = True
+) -> Path:
+    """Writes [`trajectory_figure()`][lfbd.views.trajectory_figure] to ``path``
     (PNG)."""
     path = Path(path)
     save_figure(trajectory_figure(run, valid_only=valid_only), path)
@@ -206,7 +208,7 @@ def plot_transfer(
 
 def plot_archive_growth(run: RunLike, path: str | Path) -> Path:
     """Elites, valid elites and QD score against evaluations
-    ([`growth_figure()`][lfbd.views._archive_views.growth_figure] of one run)."""
+    (`growth_figure()` of one run)."""
     from lfbd.views._archive_views import plot_growth
 
     name = run.config.name

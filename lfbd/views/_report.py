@@ -224,7 +224,7 @@ def report_html(run: RunLike) -> str:
 
 
 def write_report(run: RunLike, path: str | Path | None = None) -> Path:
-    """Writes [`report_html()`][lfbd.views._report.report_html] to ``path`` (default
+    """Writes `report_html()` to ``path`` (default
     ``report.html`` in the run's folder: ``RunLayout.report``) and returns it.
 
     Raises:

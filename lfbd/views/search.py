@@ -118,8 +118,8 @@ def constraint_spec(
     allow_import_targets: bool = False,
 ) -> EnvironmentSpec:
     """The spec of a constraint environment given as in
-    [`as_environment()`][lfbd.views.search.as_environment] (what an evaluator needs to build
-    it on its workers); an environment object
+    [`as_environment()`][lfbd.views.search.as_environment] (what an evaluator needs to
+    build it on its workers); an environment object
     has no spec and is refused."""
     if isinstance(environment, EnvironmentSpec):
         return environment
@@ -240,7 +240,8 @@ def write_constraint_results(
         run: The run searched.
         environment: The constraint environment, or its spec (built only to draw
             the plots' scene).
-        frame: [`resimulate_in()`][lfbd.views.search.resimulate_in]'s frame and ``rollouts``.
+        frame: [`resimulate_in()`][lfbd.views.search.resimulate_in]'s frame and
+            ``rollouts``.
         rollouts: The rollouts in ``frame``'s order.
         folder: Where the files go (``RUN/search``).
         stem: Their name; a free variant is taken when an earlier search used it.
@@ -400,8 +401,8 @@ def check_constraints(
 
 
 def valid_there(frame: pd.DataFrame) -> pd.DataFrame:
-    """The rows of a [`resimulate_in()`][lfbd.views.search.resimulate_in] frame valid in the
-    constraint
+    """The rows of a [`resimulate_in()`][lfbd.views.search.resimulate_in] frame valid in
+    the constraint
     environment (without the ``constraint_valid`` column), best there first."""
     kept = frame[frame["constraint_valid"].to_numpy(dtype=bool)]
     kept = kept.drop(columns="constraint_valid")
@@ -456,7 +457,7 @@ def closest_to_demo(
         objective first). ``frame.attrs["query_code"]`` holds the demo's code.
 
     Raises:
-        lfbd.store._trajectory_files.TrajectoryFileError: The demonstration is malformed.
+        lfbd.store.TrajectoryFileError: The demonstration is malformed.
     """
     if n < 1:
         raise ValueError(f"n must be at least 1, got {n}.")

@@ -93,7 +93,7 @@ class VAEEncoder(Encoder):
         random_state: Seed of the weights' initialisation and of the training noise.
         threads: torch intra-op threads for training and encoding, at most the
             process's share of the cores
-            ([`lfbd.utils._threads.cpu_share`][lfbd.utils._threads.cpu_share]); ``None``: the
+            ([`lfbd.utils.cpu_share`][lfbd.utils.cpu_share]); ``None``: the
             whole share. One by default: the networks are small, a second thread
             gains about 10 % on a quiet machine and spins against any process
             beside it.

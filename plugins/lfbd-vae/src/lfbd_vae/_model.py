@@ -28,7 +28,7 @@ DEFAULT_THREADS = 1
 def share_threads(threads: int | None = DEFAULT_THREADS) -> None:
     """Sets torch's intra-op threads to ``threads`` (``None``: as many as the share),
     never more than this process's share of the cores
-    ([`lfbd.utils._threads.cpu_share`][lfbd.utils._threads.cpu_share]): a sweep worker or a Ray
+    ([`lfbd.utils.cpu_share`][lfbd.utils.cpu_share]): a sweep worker or a Ray
     actor has fewer than the machine, and threads beyond the share spin against the
     processes beside it."""
     share = cpu_share() if threads is None else min(threads, cpu_share())
