@@ -42,8 +42,10 @@ from lfbd.callbacks import (
     ProgressBar,
     RunContext,
 )
+from lfbd.config._loading import load_config
 from lfbd.config._overrides import Override
-from lfbd.config._schema import ConfigError, ExperimentConfig, load_config
+from lfbd.config._schema import ExperimentConfig
+from lfbd.config._tree import ConfigError
 from lfbd.envs import Environment, EnvironmentSpec
 from lfbd.errors import LfbdError, RunInterrupted, RunNotFinishedError
 from lfbd.registry import _plugins as plugins

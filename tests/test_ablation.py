@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from lfbd.cli._main import main
-from lfbd.config._schema import ConfigError
+from lfbd.config._tree import ConfigError
 from lfbd.sweeps._ablation import load_sweep, plan, run_sweep
 from lfbd.sweeps._plan import sweep_names
 

@@ -10,7 +10,7 @@ from importlib.metadata import EntryPoint
 import pytest
 
 from lfbd.config import _catalog as catalog
-from lfbd.config._schema import ConfigError, config_path
+from lfbd.config._tree import ConfigError, config_path
 
 
 def test_the_core_ships_the_planning_experiments_and_plugins_theirs():

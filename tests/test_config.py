@@ -3,7 +3,9 @@
 import pytest
 import yaml
 
-from lfbd.config._schema import ConfigError, experiment_names, load_config
+from lfbd.config._loading import load_config
+from lfbd.config._schema import experiment_names
+from lfbd.config._tree import ConfigError
 
 BASE = {
     "name": "t",

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from lfbd.config._loading import load_config
 from lfbd.config._overrides import parse_override
-from lfbd.config._schema import load_config
 from lfbd.config._tree import anchor_override
 
 FOLDER = Path("/somewhere")

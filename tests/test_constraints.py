@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from lfbd.config._schema import ConfigError, load_config
+from lfbd.config._loading import load_config
+from lfbd.config._tree import ConfigError
 from lfbd.encoders import GMMTopMEncoder, GMMTopMLikelihoodEncoder
 from lfbd.registry import _plugins as plugins
 from lfbd.registry._constraints import PositiveFinite, PositiveInt

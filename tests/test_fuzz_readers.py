@@ -214,7 +214,7 @@ def _readers(
     """``{label: (the real file, how lfbd reads a copy of it)}``: each reader gets
     the path of the mutated file (a run-folder file is read through its folder)."""
     from lfbd._run import load_run
-    from lfbd.config._schema import load_config
+    from lfbd.config._loading import load_config
     from lfbd.store._archive_file import load_archive
     from lfbd.store._checkpoints import latest_checkpoint
     from lfbd.store._encoder_files import load_encoder

@@ -3,6 +3,7 @@ errors that name the override."""
 
 import pytest
 
+from lfbd.config._loading import load_config
 from lfbd.config._overrides import (
     Override,
     OverrideError,
@@ -11,7 +12,7 @@ from lfbd.config._overrides import (
     merge,
     parse_override,
 )
-from lfbd.config._schema import ConfigError, load_config
+from lfbd.config._tree import ConfigError
 
 GMM = {"name": "gmm-topm", "n_components": 20, "m": 6}
 

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from lfbd.cli._main import main
-from lfbd.config._schema import load_config
+from lfbd.config._loading import load_config
 from lfbd.registry import _plugins as plugins
 from lfbd.sweeps._ablation import load_sweep, run_sweep
 

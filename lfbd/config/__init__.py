@@ -4,6 +4,7 @@ rule for a config's cluster address.
 """
 
 from lfbd.config._catalog import ExperimentNotFoundError, experiments, sweeps
+from lfbd.config._loading import load_config
 from lfbd.config._overrides import (
     Override,
     OverrideError,
@@ -11,7 +12,7 @@ from lfbd.config._overrides import (
     as_overrides,
     parse_override,
 )
-from lfbd.config._schema import ExperimentConfig, load_config
+from lfbd.config._schema import ExperimentConfig
 from lfbd.config._tree import (
     ConfigError,
     config_path,

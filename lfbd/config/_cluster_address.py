@@ -11,20 +11,14 @@ Python).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal, TypeVar
-
-from pydantic import BaseModel
+from typing import Literal
 
 from lfbd.config._overrides import Override, last_setter
+from lfbd.config._schema import ExperimentConfig
 from lfbd.config._tree import ConfigError
 
 #: The config keys that hold an evaluator section.
 EVALUATOR_KEYS = ("evaluator", "constraint_evaluator")
-
-
-#: The experiment config (`lfbd.config.ExperimentConfig`, whose module calls this
-#: one): any model with the evaluator sections as attributes.
-Config = TypeVar("Config", bound=BaseModel)
 
 
 class ClusterChoiceError(ConfigError):
@@ -32,11 +26,11 @@ class ClusterChoiceError(ConfigError):
 
 
 def refuse_a_cluster_chosen_by_a_file(
-    experiment: Config,
+    experiment: ExperimentConfig,
     label: str,
     applied: Sequence[Override],
     instead: Literal["refuse", "local"],
-) -> Config:
+) -> ExperimentConfig:
     """Refuses (`ClusterChoiceError`) an evaluator section whose Ray address other
     than ``local`` came from a file, not from the user's ``applied`` overrides.
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import pickle
 from pathlib import Path
 
-from lfbd.config._schema import load_config
+from lfbd.config._loading import load_config
 from lfbd.encoders import Encoder
 from lfbd.store._encoder_files import save_encoder
 from lfbd.store._run_folder import RunFolder, RunFolderError

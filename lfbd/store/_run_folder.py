@@ -32,7 +32,7 @@ from typing import Any
 import filelock
 import pandas as pd
 
-from lfbd.config._schema import load_config
+from lfbd.config._loading import load_config
 from lfbd.envs import EnvironmentSpec
 from lfbd.errors import LfbdError
 from lfbd.store._archive_file import load_archive

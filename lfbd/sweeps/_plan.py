@@ -22,13 +22,9 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lfbd.config import _catalog as catalog
+from lfbd.config._loading import load_config
 from lfbd.config._overrides import OverrideError, apply_overrides, as_overrides
-from lfbd.config._schema import (
-    MAX_NAME_BYTES,
-    ExperimentConfig,
-    check_folder_name,
-    load_config,
-)
+from lfbd.config._schema import MAX_NAME_BYTES, ExperimentConfig, check_folder_name
 from lfbd.config._tree import (
     ConfigError,
     anchor_override,

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lfbd.config._schema import ExperimentConfig, load_config
+from lfbd.config._loading import load_config
+from lfbd.config._schema import ExperimentConfig
 from lfbd.store._run_folder import RunFolder
 from lfbd.sweeps._plan import PlannedRun, execute, first_columns
 from lfbd.sweeps._snapshots import ShipCheckpoints, pack_run_folder, unpack_run_folder

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfbd.config._schema import load_config
+from lfbd.config._loading import load_config
 from lfbd_highway import PARAM_DIM, HighwayOvertakingEnvironment, TwinScene
 
 pytestmark = pytest.mark.slow  # highway-env episodes
