@@ -108,18 +108,7 @@ def run(
     """
     started = time.perf_counter()
     clock = Clock()  # the run's time counts from here, validation included
-    if isinstance(config, ExperimentConfig):
-        if overrides or seed is not None:
-            config = load_config(
-                config.to_dict(),
-                overrides,
-                seed=seed,
-                allow_import_targets=allow_import_targets,
-            )
-    else:
-        config = load_config(
-            config, overrides, seed=seed, allow_import_targets=allow_import_targets
-        )
+    config = _resolved(config, overrides, seed, allow_import_targets)
     path = Path(out) if out is not None else Path("runs") / config.name
     spec = EnvironmentSpec(config.environment.name, config.environment.kwargs)
     environment = spec.make()
@@ -127,20 +116,7 @@ def run(
     check_batch_memory(config, environment, demos)
     folder = RunFolder.create(path, overwrite=overwrite) if save else None
     try:
-        try:
-            components = Components.build(config, environment, demos)
-            state = RunState.fresh(components, clock)
-            # Before the search: a state that cannot be saved would lose the run.
-            check_saveable(components, state, checkpoints=save)
-        except BaseException as error:
-            if folder is not None:  # nothing was computed: leave no trace
-                folder.discard()
-            if isinstance(error, KeyboardInterrupt):
-                raise RunInterrupted(
-                    None,
-                    "Interrupted before the search started; nothing was computed yet.",
-                ) from None
-            raise
+        components, state = _prepared(config, environment, demos, clock, folder)
         if folder is not None:
             write_inputs(demos, config, folder.layout)
         chosen = [*_callbacks(config, progress=progress, save=save), *callbacks]
@@ -155,6 +131,49 @@ def run(
     finally:
         if folder is not None:
             folder.release()
+
+
+def _resolved(
+    config: str | Path | Mapping[str, Any] | ExperimentConfig,
+    overrides: Mapping[str, Any] | Sequence[str | Override] | None,
+    seed: int | None,
+    allow_import_targets: bool,
+) -> ExperimentConfig:
+    """The config `run()` was given, loaded, overridden and validated (an
+    `ExperimentConfig` with nothing to change is used as it is)."""
+    if isinstance(config, ExperimentConfig):
+        if not overrides and seed is None:
+            return config
+        config = config.to_dict()
+    return load_config(
+        config, overrides, seed=seed, allow_import_targets=allow_import_targets
+    )
+
+
+def _prepared(
+    config: ExperimentConfig,
+    environment: Environment,
+    demos: TrajectoryBatch,
+    clock: Clock,
+    folder: RunFolder | None,
+) -> tuple[Components, RunState]:
+    """The run's components and its fresh state, checked to be saveable before the
+    search starts (a state that cannot be saved would lose the run). A failure or
+    a Ctrl-C here leaves no trace in ``folder``: nothing was computed."""
+    try:
+        components = Components.build(config, environment, demos)
+        state = RunState.fresh(components, clock)
+        check_saveable(components, state, checkpoints=folder is not None)
+    except BaseException as error:
+        if folder is not None:
+            folder.discard()
+        if isinstance(error, KeyboardInterrupt):
+            raise RunInterrupted(
+                None,
+                "Interrupted before the search started; nothing was computed yet.",
+            ) from None
+        raise
+    return components, state
 
 
 def resume(

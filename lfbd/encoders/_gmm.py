@@ -11,7 +11,9 @@ over all states of the batch at once, in chunks that bound memory.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import inspect
+import typing
+from collections.abc import Callable, Sequence
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -493,3 +495,26 @@ class GMMEncoderBase(Encoder):
         pair = np.where(missing_a ^ missing_b, worst, pair)
         pair = np.where(missing_a & missing_b, 0.0, pair)
         return pair.mean(axis=-1)
+
+
+def with_mixture_parameters(init: Callable[..., None]) -> Callable[..., None]:
+    """Gives a subclass's ``__init__(self, *, <its own>, **mixture)`` the whole
+    signature: its own keyword parameters, then `GMMEncoderBase`'s, annotations
+    included. The mixture's parameters are written once, in `GMMEncoderBase`;
+    scikit-learn's ``get_params``/``clone``, lfbd's parameter checks and ``help()``
+    read the signature (``__signature__``) and see every one of them."""
+    own = inspect.signature(init)
+    base = inspect.signature(GMMEncoderBase.__init__)
+    hints = typing.get_type_hints(GMMEncoderBase.__init__, include_extras=True)
+    mixture = [
+        p.replace(annotation=hints[name])
+        for name, p in base.parameters.items()
+        if name != "self"
+    ]
+    forwarded = {p.name for p in own.parameters.values() if p.kind is p.VAR_KEYWORD}
+    kept = [p for p in own.parameters.values() if p.kind is not p.VAR_KEYWORD]
+    signature = own.replace(parameters=[*kept, *mixture])
+    init.__signature__ = signature  # type: ignore[attr-defined]
+    own_hints = {k: v for k, v in init.__annotations__.items() if k not in forwarded}
+    init.__annotations__ = {**own_hints, **{p.name: p.annotation for p in mixture}}
+    return init

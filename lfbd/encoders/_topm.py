@@ -3,20 +3,14 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
-from lfbd.encoders._gmm import (
-    SENTINEL,
-    Backend,
-    Candidates,
-    CovarianceType,
-    GMMEncoderBase,
-)
+from lfbd.encoders._gmm import SENTINEL, GMMEncoderBase, with_mixture_parameters
 from lfbd.measure_space import MeasureSpace
-from lfbd.registry._constraints import NonNegativeFinite, PositiveInt, StrictBool
+from lfbd.registry._constraints import PositiveInt
 
 
 def top_m_code(counts: np.ndarray, m: int) -> np.ndarray:
@@ -58,31 +52,14 @@ class GMMTopMEncoder(GMMEncoderBase):
     [`GMMEncoderBase`][lfbd.encoders.GMMEncoderBase].
     """
 
+    @with_mixture_parameters
     def __init__(
         self,
         *,
         m: PositiveInt = 6,
-        n_components: PositiveInt | Literal["auto"] = 20,
-        n_components_candidates: Candidates = tuple(range(2, 31)),
-        covariance_type: CovarianceType = "full",
-        random_state: int = 0,
-        n_init: PositiveInt = 1,
-        max_iter: PositiveInt = 200,
-        reg_covar: NonNegativeFinite = 1e-6,
-        backend: Backend = "numba",
-        standardize: StrictBool = False,
+        **mixture: Any,
     ) -> None:
-        super().__init__(
-            n_components=n_components,
-            n_components_candidates=n_components_candidates,
-            covariance_type=covariance_type,
-            random_state=random_state,
-            n_init=n_init,
-            max_iter=max_iter,
-            reg_covar=reg_covar,
-            backend=backend,
-            standardize=standardize,
-        )
+        super().__init__(**mixture)
         self.m = m
 
     def fit(self, demos) -> GMMTopMEncoder:
@@ -158,33 +135,15 @@ class GMMTopMLikelihoodEncoder(GMMTopMEncoder):
     [`GMMEncoderBase`][lfbd.encoders.GMMEncoderBase].
     """
 
+    @with_mixture_parameters
     def __init__(
         self,
         *,
         m: PositiveInt = 6,
         likelihood_bins: PositiveInt = 10,
-        n_components: PositiveInt | Literal["auto"] = 20,
-        n_components_candidates: Candidates = tuple(range(2, 31)),
-        covariance_type: CovarianceType = "full",
-        random_state: int = 0,
-        n_init: PositiveInt = 1,
-        max_iter: PositiveInt = 200,
-        reg_covar: NonNegativeFinite = 1e-6,
-        backend: Backend = "numba",
-        standardize: StrictBool = False,
+        **mixture: Any,
     ) -> None:
-        super().__init__(
-            m=m,
-            n_components=n_components,
-            n_components_candidates=n_components_candidates,
-            covariance_type=covariance_type,
-            random_state=random_state,
-            n_init=n_init,
-            max_iter=max_iter,
-            reg_covar=reg_covar,
-            backend=backend,
-            standardize=standardize,
-        )
+        super().__init__(m=m, **mixture)
         self.likelihood_bins = likelihood_bins
 
     def likelihood_bin(self, log_likelihood: np.ndarray) -> np.ndarray:

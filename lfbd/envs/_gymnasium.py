@@ -337,16 +337,7 @@ class GymnasiumEnvironment(Environment):
         params = self.check_params(params)
         n = len(params)
         if n == 0:
-            empty = TrajectoryBatch(
-                np.empty((0, self.state_dim)), np.zeros(1, np.int64)
-            )
-            rollouts = Rollouts(
-                empty,
-                np.zeros(0),
-                np.zeros(0, dtype=bool),
-                {"steps": np.zeros(0, np.int64), "terminated": np.zeros(0, bool)},
-            )
-            return rollouts, None
+            return self._no_rollouts(), None
         vector_env = self._vector_env(n)
         layers = self.policy.unpack(params)
         if self.reset_seed is not None:
@@ -399,19 +390,17 @@ class GymnasiumEnvironment(Environment):
         )
         if not record:
             return rollouts, None
-        per_step = [np.stack(x, axis=1) for x in (seen, taken, earned)]
-        observed, acted, rewarded = per_step  # (n, T + 1, obs), (n, T, a), (n, T)
-        transitions = Transitions(
-            observations=TrajectoryBatch.from_list(
-                [observed[i, : steps[i] + 1] for i in range(n)]
-            ),
-            actions=TrajectoryBatch.from_list([acted[i, : steps[i]] for i in range(n)]),
-            rewards=TrajectoryBatch.from_list(
-                [rewarded[i, : steps[i], None] for i in range(n)]
-            ),
-            terminated=terminated,
+        return rollouts, _transitions(seen, taken, earned, steps, terminated)
+
+    def _no_rollouts(self) -> Rollouts:
+        """The rollouts of no episodes at all."""
+        empty = TrajectoryBatch(np.empty((0, self.state_dim)), np.zeros(1, np.int64))
+        return Rollouts(
+            empty,
+            np.zeros(0),
+            np.zeros(0, dtype=bool),
+            {"steps": np.zeros(0, np.int64), "terminated": np.zeros(0, bool)},
         )
-        return rollouts, transitions
 
     def _info_success(self, value: Any) -> bool:
         at_least = self.success.get("at_least")
@@ -449,3 +438,28 @@ class GymnasiumEnvironment(Environment):
         for vector_env in self._vector_envs.values():
             vector_env.close()
         self._vector_envs.clear()
+
+
+def _transitions(
+    seen: list[np.ndarray],
+    taken: list[np.ndarray],
+    earned: list[np.ndarray],
+    steps: np.ndarray,
+    terminated: np.ndarray,
+) -> Transitions:
+    """Every step of ``n`` episodes from the per-step lists: ``seen`` holds T + 1
+    ``(n, obs)`` observations, ``taken`` T ``(n, a)`` actions, ``earned`` T ``(n,)``
+    rewards; episode i ran ``steps[i]`` of them."""
+    per_step = [np.stack(x, axis=1) for x in (seen, taken, earned)]
+    observed, acted, rewarded = per_step  # (n, T + 1, obs), (n, T, a), (n, T)
+    n = len(steps)
+    return Transitions(
+        observations=TrajectoryBatch.from_list(
+            [observed[i, : steps[i] + 1] for i in range(n)]
+        ),
+        actions=TrajectoryBatch.from_list([acted[i, : steps[i]] for i in range(n)]),
+        rewards=TrajectoryBatch.from_list(
+            [rewarded[i, : steps[i], None] for i in range(n)]
+        ),
+        terminated=terminated,
+    )

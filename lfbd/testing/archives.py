@@ -17,19 +17,6 @@ import numpy as np
 from lfbd.measure_space import MeasureSpace
 from lfbd.testing._base import Check, ConformanceError, bind, require, run_all
 
-__all__ = [
-    "CHECK_FIELDS",
-    "CHECK_SPACE",
-    "archive_factory_checks",
-    "check_add_and_retrieve",
-    "check_archive_factory",
-    "check_clear_during_iteration_raises",
-    "check_failed_add_changes_nothing",
-    "check_index_of_single",
-    "check_is_ribs_archive",
-    "make_archive",
-]
-
 #: The measure space the checks build archives for: 2-D codes in ``[0, 9]``.
 CHECK_SPACE = MeasureSpace(
     low=np.zeros(2), high=np.full(2, 9.0), discrete=True, n_codes=100

@@ -12,8 +12,6 @@ from typing import Any
 from lfbd.registry import _plugins as plugins
 from lfbd.testing._base import Check, require, run_all
 
-__all__ = ["callback_checks", "check_callback", "check_hooks_in_a_run"]
-
 _NAME = "lfbd-testing-callback"
 
 

@@ -14,8 +14,6 @@ import numpy as np
 from lfbd.testing._base import Check, require, run_all
 from lfbd.testing.archives import CHECK_FIELDS, CHECK_SPACE, factory_label
 
-__all__ = ["check_ask_within_bounds", "check_emitter_factory", "emitter_factory_checks"]
-
 
 def check_ask_within_bounds(factory: Callable[..., Any]) -> None:
     """``ask`` returns ``(batch_size, param_dim)`` solutions within the bounds once

@@ -23,21 +23,6 @@ from lfbd.store._encoder_files import load_encoder, save_encoder
 from lfbd.testing._base import Check, ConformanceError, bind, require, run_all
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch
 
-__all__ = [
-    "EncoderCase",
-    "check_batch_split_invariance",
-    "check_code_shapes",
-    "check_codes_inside_measure_space",
-    "check_deterministic",
-    "check_distances",
-    "check_encoder",
-    "check_fit_returns_self",
-    "check_not_fitted_error",
-    "check_rejects_wrong_dimension",
-    "check_save_load_round_trip",
-    "encoder_checks",
-]
-
 
 @dataclass
 class EncoderCase:

@@ -33,19 +33,6 @@ from lfbd.testing._base import (
 from lfbd.trajectories import as_trajectory_batch
 from lfbd.utils._seeding import rollout_seeds
 
-__all__ = [
-    "EnvironmentCase",
-    "check_batch_split_invariance",
-    "check_demonstrations",
-    "check_deterministic_under_seeds",
-    "check_environment",
-    "check_param_bounds_shape",
-    "check_rebuild_from_spec",
-    "check_rejects_bad_params",
-    "check_rollout_shapes_and_dtypes",
-    "environment_checks",
-]
-
 
 @dataclass
 class EnvironmentCase:

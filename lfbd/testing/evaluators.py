@@ -15,8 +15,6 @@ from lfbd.envs import EnvironmentSpec
 from lfbd.testing._base import Check, require, run_all, same_rollouts
 from lfbd.utils._seeding import rollout_seeds
 
-__all__ = ["check_evaluator", "check_same_as_environment", "evaluator_checks"]
-
 
 def check_same_as_environment(
     factory: Callable[..., Any], spec: EnvironmentSpec, kwargs: dict[str, Any]

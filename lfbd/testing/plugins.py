@@ -17,8 +17,6 @@ from lfbd.testing.encoders import encoder_checks
 from lfbd.testing.environments import environment_checks
 from lfbd.testing.evaluators import evaluator_checks
 
-__all__ = ["CHECKED_GROUPS", "plugin_checks"]
-
 #: The groups whose plugins have conformance checks (commands have none).
 CHECKED_GROUPS = (
     "environments",

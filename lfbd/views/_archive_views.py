@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 from ribs.archives import ArchiveBase, CVTArchive, GridArchive
 
+from lfbd.measure_space import MeasureSpace
 from lfbd.store._layout import RunLayout
 from lfbd.utils._atomic import save_figure
 from lfbd.views._run_like import RunLike
@@ -141,6 +142,61 @@ def _heatmap(
     ax.set_title(f"best elite of each cell of dimensions {dims[0]}, {dims[1]}")
 
 
+def _occupancy_panel(
+    fig: plt.Figure, ax: plt.Axes, measures: np.ndarray, space: MeasureSpace
+) -> None:
+    """How many of the ``(n, m)`` discrete codes hold each value at each position,
+    on a log scale of the counts' own range."""
+    counts = code_occupancy(measures, space.low, space.high)
+    first = int(np.min(space.low))
+    shown = np.ma.masked_equal(counts, 0)
+    mesh = ax.pcolormesh(
+        np.arange(counts.shape[1] + 1) - 0.5,
+        np.arange(len(counts) + 1) - 0.5 + first,
+        shown,
+        cmap="viridis",
+        norm=matplotlib.colors.LogNorm(
+            vmin=max(int(shown.min() or 1), 1),
+            vmax=max(int(shown.max() or 1), int(shown.min() or 1) + 1),
+        ),
+    )
+    fig.colorbar(mesh, ax=ax, label="elites")
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    ax.set_xlabel("code position (rank)")
+    ax.set_ylabel("value (component; -1: none)")
+
+
+def _embedding_panel(
+    fig: plt.Figure,
+    ax: plt.Axes,
+    run: RunLike,
+    values: np.ndarray,
+    colour: str,
+    label: str,
+) -> int:
+    """Up to `MAX_EMBEDDED` elites (a seeded subset) placed by code distance,
+    coloured by their ``(n,)`` ``values``; returns how many are drawn."""
+    rng = np.random.default_rng(0)
+    chosen = np.arange(len(values))
+    if len(chosen) > MAX_EMBEDDED:
+        chosen = np.sort(rng.choice(chosen, MAX_EMBEDDED, replace=False))
+    points = code_embedding(run, chosen)
+    order = np.argsort(values[chosen], kind="stable")  # high on top
+    scatter = ax.scatter(
+        points[order, 0],
+        points[order, 1],
+        c=values[chosen][order],
+        cmap="coolwarm_r" if colour == "valid" else "viridis",
+        s=9,
+        linewidths=0,
+    )
+    fig.colorbar(scatter, ax=ax, label=label)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    return len(chosen)
+
+
 def archive_figure(
     run: RunLike, *, colour: str = "objective", dims: Sequence[int] = (0, 1)
 ) -> plt.Figure:
@@ -178,52 +234,18 @@ def archive_figure(
     axes = np.atleast_1d(axes)
     letters = iter("ABC")
     for ax, panel in zip(axes, panels, strict=True):
+        title = f"{next(letters)}. "
         if panel == "heatmap":
             _heatmap(ax, run, values, (dims[0], dims[1]), label)
-            ax.set_title(f"{next(letters)}. {ax.get_title() or 'the archive'}")
+            ax.set_title(title + (ax.get_title() or "the archive"))
             ax.set_xlabel(f"measure {dims[0]}")
             ax.set_ylabel(f"measure {dims[1]}")
         elif panel == "occupancy":
-            counts = code_occupancy(data["measures"], space.low, space.high)
-            first = int(np.min(space.low))
-            shown = np.ma.masked_equal(counts, 0)
-            mesh = ax.pcolormesh(
-                np.arange(counts.shape[1] + 1) - 0.5,
-                np.arange(len(counts) + 1) - 0.5 + first,
-                shown,
-                cmap="viridis",
-                norm=matplotlib.colors.LogNorm(  # the counts' own range
-                    vmin=max(int(shown.min() or 1), 1),
-                    vmax=max(int(shown.max() or 1), int(shown.min() or 1) + 1),
-                ),
-            )
-            fig.colorbar(mesh, ax=ax, label="elites")
-            ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
-            ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
-            ax.set_xlabel("code position (rank)")
-            ax.set_ylabel("value (component; -1: none)")
-            ax.set_title(f"{next(letters)}. code occupancy, {len(values)} elites")
+            _occupancy_panel(fig, ax, data["measures"], space)
+            ax.set_title(f"{title}code occupancy, {len(values)} elites")
         else:
-            rng = np.random.default_rng(0)
-            chosen = np.arange(len(values))
-            if len(chosen) > MAX_EMBEDDED:
-                chosen = np.sort(rng.choice(chosen, MAX_EMBEDDED, replace=False))
-            points = code_embedding(run, chosen)
-            order = np.argsort(values[chosen], kind="stable")  # high on top
-            scatter = ax.scatter(
-                points[order, 0],
-                points[order, 1],
-                c=values[chosen][order],
-                cmap="coolwarm_r" if colour == "valid" else "viridis",
-                s=9,
-                linewidths=0,
-            )
-            fig.colorbar(scatter, ax=ax, label=label)
-            ax.set_xticks([])
-            ax.set_yticks([])
-            ax.set_title(
-                f"{next(letters)}. {len(chosen)} elites placed by code distance"
-            )
+            shown = _embedding_panel(fig, ax, run, values, colour, label)
+            ax.set_title(f"{title}{shown} elites placed by code distance")
     fig.suptitle(f"{run.config.name}: archive ({type(archive).__name__})")
     fig.tight_layout()
     return fig

@@ -30,20 +30,13 @@ __all__ = [
     "DISTANCES",
     "ConstraintQuery",
     "ConstraintResults",
-    "as_environment",
     "by_constraint",
     "by_likelihood",
     "check_constraints",
     "closest_to_demo",
-    "code_distances",
-    "config_queries",
-    "constraint_spec",
     "measures",
-    "resimulate_in",
     "solutions",
     "trajectories",
-    "valid_there",
-    "write_constraint_results",
 ]
 
 #: Distances between codes that [`closest_to_demo()`][lfbd.views.search.closest_to_demo]
