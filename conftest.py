@@ -23,6 +23,6 @@ def pytest_sessionstart(session) -> None:
     workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT", "")
     if not workers.isdigit():
         return  # not an xdist worker: the whole machine is this process's
-    from lfbd.utils._threads import cpu_share, limit_threads
+    from lfbd.utils import cpu_share, limit_threads
 
     limit_threads(max(1, cpu_share() // int(workers)))

@@ -10,31 +10,31 @@ Target: a warm CVT run within 2 s of a hashed one. Prints a table and one JSON l
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+from _common import arguments, seconds
 
 
 def timed(overrides: list[str], out: Path, cache: Path) -> float:
-    command = [sys.executable, "-m", "lfbd.cli._main", "run", "planning-multimodal"]
+    command = [sys.executable, "-m", "lfbd.cli", "run", "planning-multimodal"]
     command += [arg for item in overrides for arg in ("--set", item)]
     command += ["--out", str(out), "--overwrite", "--no-progress"]
     env = {**os.environ, "LFBD_CACHE_DIR": str(cache)}
-    start = time.perf_counter()
-    subprocess.run(command, check=True, capture_output=True, env=env)
-    return time.perf_counter() - start
+    return seconds(
+        lambda: subprocess.run(command, check=True, capture_output=True, env=env)
+    )
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--quick", action="store_true")
+    parser = arguments(
+        __doc__, quick="500 centroids, 2000 evaluations, once (seconds)", repeats=3
+    )
     args = parser.parse_args()
     centroids = 500 if args.quick else 10_000
     budget = ["evaluations=2000", "initial_samples=1000"] if args.quick else []

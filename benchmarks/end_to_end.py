@@ -18,18 +18,17 @@ without torch, so that the 3.0 s target is measured where it applies.
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-LFBD = [sys.executable, "-m", "lfbd.cli._main"]
+from _common import Figures, arguments, command_seconds, print_json, print_table
+
+LFBD = [sys.executable, "-m", "lfbd.cli"]
 
 CHILD = """
 import json, sys, time
@@ -45,19 +44,58 @@ print(json.dumps({"import_s": imported - start, "run_s": done - imported,
 """
 
 
-def timed(command: list[str]) -> float:
-    start = time.perf_counter()
-    subprocess.run(command, check=True, capture_output=True)
-    return time.perf_counter() - start
+TARGETS = {"whole_run_s": 3.0, "help_s": 0.5, "plugins_s": 0.5, "search_s": 0.7}
+SHOWN = (
+    "whole_run_s",
+    "help_s",
+    "plugins_s",
+    "import_s",
+    "run_s",
+    "setup_s",
+    "search_s",
+    "writing_s",
+    "analysis_s",
+    "plots_s",
+)
+
+
+def _hide_torch(folder: Path) -> None:
+    """Puts a ``torch`` that raises ImportError first on the children's path."""
+    folder.mkdir()
+    (folder / "torch.py").write_text(
+        'raise ImportError("hidden by end_to_end.py --without-torch")\n'
+    )
+    path = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(folder), *([path] if path else [])])
+
+
+def _measure(repeats: int, overrides: list[str], tmp: Path) -> Figures:
+    """The commands, each repeat in fresh processes, after one discarded warm run."""
+    sets = [arg for item in overrides for arg in ("--set", item)]
+    run = [*LFBD, "run", "planning-multimodal", *sets, "--out"]
+    subprocess.run([*run, str(tmp / "warm")], check=True, capture_output=True)
+    figures = Figures()
+    for i in range(repeats):
+        out = str(tmp / f"run{i}")
+        figures.add("whole_run_s", command_seconds([*run, out, "--no-progress"]))
+        figures.add("help_s", command_seconds([*LFBD, "--help"]))
+        figures.add("plugins_s", command_seconds([*LFBD, "plugins"]))
+        child = subprocess.run(
+            [sys.executable, "-c", CHILD, str(tmp / f"child{i}"), *overrides],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        for key, value in json.loads(child.stdout.strip().splitlines()[-1]).items():
+            figures.add(key, value)
+    return figures
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="one repeat of a 2000-evaluation run: the same commands, in seconds",
+    parser = arguments(
+        __doc__,
+        quick="one repeat of a 2000-evaluation run: the same commands, in seconds",
+        repeats=5,
     )
     parser.add_argument(
         "--without-torch",
@@ -66,94 +104,35 @@ def main() -> None:
     )
     args = parser.parse_args()
     overrides = ["evaluations=2000", "initial_samples=1000"] if args.quick else []
-    if args.quick:
-        args.repeats = 1
-    sets = [arg for item in overrides for arg in ("--set", item)]
-    figures: dict[str, list[float]] = {}
-
-    def add(name: str, value: float) -> None:
-        figures.setdefault(name, []).append(value)
-
+    repeats = 1 if args.quick else args.repeats
     with tempfile.TemporaryDirectory() as tmp:
         if args.without_torch:
-            hidden = Path(tmp) / "without-torch"
-            hidden.mkdir()
-            (hidden / "torch.py").write_text(
-                'raise ImportError("hidden by end_to_end.py --without-torch")\n'
-            )
-            path = os.environ.get("PYTHONPATH")
-            os.environ["PYTHONPATH"] = os.pathsep.join(
-                [str(hidden), *([path] if path else [])]
-            )
-        warm = Path(tmp) / "warm"
-        subprocess.run(
-            [*LFBD, "run", "planning-multimodal", "--out", str(warm), *sets],
-            check=True,
-            capture_output=True,
-        )
-        for i in range(args.repeats):
-            out = Path(tmp) / f"run{i}"
-            add(
-                "whole_run_s",
-                timed(
-                    [
-                        *LFBD,
-                        "run",
-                        "planning-multimodal",
-                        "--out",
-                        str(out),
-                        "--no-progress",
-                        *sets,
-                    ]
-                ),
-            )
-            add("help_s", timed([*LFBD, "--help"]))
-            add("plugins_s", timed([*LFBD, "plugins"]))
-            child = subprocess.run(
-                [sys.executable, "-c", CHILD, str(Path(tmp) / f"child{i}"), *overrides],
-                check=True,
-                capture_output=True,
-                text=True,
-            )
-            for key, value in json.loads(child.stdout.strip().splitlines()[-1]).items():
-                add(key, value)
-    medians = {k: statistics.median(v) for k, v in figures.items()}
-    spread = {k: (min(v), max(v)) for k, v in figures.items()}
+            _hide_torch(Path(tmp) / "without-torch")
+        figures = _measure(repeats, overrides, Path(tmp))
+    medians, spread = figures.medians(), figures.spread()
     torch = importlib.util.find_spec("torch") is not None and not args.without_torch
-    targets = {
-        "whole_run_s": 4.5 if torch else 3.0,
-        "help_s": 0.5,
-        "plugins_s": 0.5,
-        "search_s": 0.7,
-    }
-    print(f"| figure (median of {args.repeats}) | seconds | min-max | target |")
-    print("|---|---|---|---|")
-    for key in (
-        "whole_run_s",
-        "help_s",
-        "plugins_s",
-        "import_s",
-        "run_s",
-        "setup_s",
-        "search_s",
-        "writing_s",
-        "analysis_s",
-        "plots_s",
-    ):
-        if key in medians:
-            low, high = spread[key]
-            target = f"<= {targets[key]}" if key in targets else ""
-            print(f"| {key} | {medians[key]:.2f} | {low:.2f}-{high:.2f} | {target} |")
-    print(
-        json.dumps(
-            {
-                "median": medians,
-                "min_max": spread,
-                "quick": args.quick,
-                "torch": torch,
-                "cpus": os.cpu_count(),
-            }
-        )
+    targets = {**TARGETS, "whole_run_s": 4.5 if torch else 3.0}
+    print_table(
+        [f"figure (median of {repeats})", "seconds", "min-max", "target"],
+        [
+            (
+                key,
+                f"{medians[key]:.2f}",
+                "{:.2f}-{:.2f}".format(*spread[key]),
+                f"<= {targets[key]}" if key in targets else "",
+            )
+            for key in SHOWN
+            if key in medians
+        ],
+    )
+    print_json(
+        {
+            "median": medians,
+            "min_max": spread,
+            "quick": args.quick,
+            "torch": torch,
+            "cpus": os.cpu_count(),
+        }
     )
 
 

@@ -21,16 +21,15 @@ rollouts per second, and steps per second. Last, one JSON line with every figure
 
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
 import time
 
 import gymnasium
 import numpy as np
+from _common import arguments, print_json
 
 from lfbd.envs import make
-from lfbd.utils._seeding import rollout_seeds
+from lfbd.utils import rollout_seeds
 
 CASES = [
     ("MountainCarContinuous-v0", {"policy": {"name": "mlp", "hidden": [8]}}, 300),
@@ -58,12 +57,8 @@ def one_at_a_time(env, params, seeds) -> tuple[np.ndarray, int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, quick="20 policies, one repeat (seconds)", repeats=5)
     parser.add_argument("--batch", type=int, default=500)
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument(
-        "--quick", action="store_true", help="20 policies, one repeat (seconds)"
-    )
     args = parser.parse_args()
     if args.quick:
         args.batch, args.repeats = 20, 1
@@ -111,7 +106,7 @@ def main() -> None:
         figures[env_id]["speedup"] = speedup
         print(f"{'':26} {'speed-up':14} {speedup:>21.2f}x")
         env.close()
-    print(json.dumps(figures))
+    print_json(figures)
 
 
 if __name__ == "__main__":

@@ -19,17 +19,17 @@ Prints tables, then one JSON line::
 
 from __future__ import annotations
 
-import argparse
 import json
 import tempfile
 from pathlib import Path
 
 import numpy as np
+from _common import arguments
 
 import lfbd
 from lfbd.envs import PlanningEnvironment
-from lfbd.views import search
-from lfbd.views._analysis import demo_distances, resample
+from lfbd.trajectories import resample
+from lfbd.views import demo_distances, search
 
 EXPERIMENTS = ("planning-multimodal", "planning-upper", "planning-lower")
 
@@ -48,16 +48,14 @@ def _load_or_run(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(
+        __doc__,
+        quick="3000-evaluation runs in a temporary folder (seconds; the same steps)",
+    )
     parser.add_argument("--runs", default="runs/planning-search")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--held-out-seed", type=int, default=123)
     parser.add_argument("--held-out", type=int, default=3, help="demos per side")
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="3000-evaluation runs in a temporary folder (seconds; the same steps)",
-    )
     args = parser.parse_args()
     overrides = QUICK if args.quick else None
     folder = Path(tempfile.mkdtemp()) if args.quick else Path(args.runs)

@@ -12,12 +12,12 @@ figures, then one JSON line with every number.
 
 from __future__ import annotations
 
-import argparse
 import json
 import tempfile
 from pathlib import Path
 
 import numpy as np
+from _common import arguments
 
 import lfbd
 
@@ -51,16 +51,14 @@ def _sides(run: lfbd.Run) -> dict[str, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(
+        __doc__,
+        quick="seed 0 at 3000 evaluations in a temporary folder (seconds)",
+    )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--out", default="runs/planning-tables")
     parser.add_argument("--experiments", nargs="+", default=list(PAPER))
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="seed 0 at 3000 evaluations in a temporary folder (seconds)",
-    )
     args = parser.parse_args()
     if args.quick:
         args.seeds = [0]

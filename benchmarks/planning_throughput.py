@@ -23,14 +23,13 @@ It prints a table and, last, one JSON line with every figure::
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import resource
 import statistics
 import time
 
 import numpy as np
+from _common import arguments, per_second, print_json, repeated, seconds
 
 import lfbd
 from lfbd.archives import hashed
@@ -79,12 +78,11 @@ def _encode_rate(n: int, repeats: int) -> tuple[float, float]:
         encoder = GMMTopMEncoder(n_components=20, m=6, backend=backend).fit(demos)
         batch = states if count == n else [states[i] for i in range(count)]
         encoder.encode_and_score(batch)  # warm-up (numba compile or cache load)
-        times = []
-        for _ in range(repeats if backend == "numba" else 1):
-            start = time.perf_counter()
-            encoder.encode_and_score(batch)
-            times.append(time.perf_counter() - start)
-        rates[backend] = count / statistics.median(times)
+        times = repeated(
+            lambda: encoder.encode_and_score(batch),  # noqa: B023  called here
+            repeats if backend == "numba" else 1,
+        )
+        rates[backend] = per_second(count, times)
     return rates["numba"], rates["sklearn"]
 
 
@@ -119,21 +117,17 @@ def _add_rate(batch: int, prefill: int, repeats: int) -> float:
         measures = np.concatenate([existing, codes(batch - batch // 2)])
         args = (rng.normal(size=(batch, 6)), rng.normal(size=batch), measures)
         extra = fields(batch)
-        start = time.perf_counter()
-        archive.add(*args, **extra)
-        times.append(time.perf_counter() - start)
-    return batch / statistics.median(times)
+        times.append(seconds(lambda: archive.add(*args, **extra)))  # noqa: B023
+    return per_second(batch, times)
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--evaluations", type=int, default=100_000)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="seconds, the same code paths and output (CI runs it so it cannot rot)",
+    parser = arguments(
+        __doc__,
+        quick="seconds, the same code paths and output (CI runs it so it cannot rot)",
+        repeats=3,
     )
+    parser.add_argument("--evaluations", type=int, default=100_000)
     args = parser.parse_args()
     scale = 10 if args.quick else 1
     initial = 10_000
@@ -181,7 +175,7 @@ def main() -> None:
     print(f"|{'-' * 36}|{'-' * 14}|{'-' * 13}|")
     for name, value, target in rows:
         print(f"| {name:<34} | {value:>12} | {target:>11} |")
-    print(json.dumps(figures))
+    print_json(figures)
 
 
 if __name__ == "__main__":

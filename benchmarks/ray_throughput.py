@@ -14,15 +14,12 @@ Prints a table, then one JSON line::
 
 from __future__ import annotations
 
-import argparse
-import json
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import ray
+from _common import arguments, per_second, print_json, repeated
 
 from lfbd.envs import EnvironmentSpec
 from lfbd.evaluators import (
@@ -38,23 +35,15 @@ HERE = Path(__file__).resolve().parent
 def _rate(evaluator, params: np.ndarray, repeats: int) -> float:
     seeds = rollout_seeds(0, 0, len(params))
     evaluator.evaluate(params[:64], seeds[:64])  # warm-up: imports, numba, caches
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        evaluator.evaluate(params, seeds)
-        times.append(time.perf_counter() - start)
-    return len(params) / statistics.median(times)
+    times = repeated(lambda: evaluator.evaluate(params, seeds), repeats)
+    return per_second(len(params), times)
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, quick="few rollouts, one repeat (seconds)", repeats=3)
     parser.add_argument("--cost-ms", type=float, default=7.0)
     parser.add_argument("--rollouts", type=int, default=1000)
     parser.add_argument("--cheap-rollouts", type=int, default=20_000)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument(
-        "--quick", action="store_true", help="few rollouts, one repeat (seconds)"
-    )
     args = parser.parse_args()
     if args.quick:
         args.rollouts, args.cheap_rollouts, args.repeats = 100, 2000, 1
@@ -108,7 +97,7 @@ def main() -> None:
     print(f"|{'-' * 38}|{'-' * 16}|{'-' * 10}|")
     for name, value, target in rows:
         print(f"| {name:<36} | {value:>14} | {target:>8} |")
-    print(json.dumps(figures))
+    print_json(figures)
 
 
 if __name__ == "__main__":

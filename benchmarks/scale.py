@@ -12,7 +12,6 @@ and one JSON line::
 
 from __future__ import annotations
 
-import argparse
 import json
 import resource
 import subprocess
@@ -21,6 +20,8 @@ import tempfile
 import time
 import zlib
 from pathlib import Path
+
+from _common import arguments, print_json
 
 CHILD = """
 import json, resource, sys, time
@@ -38,12 +39,9 @@ print(json.dumps({
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, quick="10^4 evaluations (seconds)")
     parser.add_argument("--evaluations", type=int, default=1_000_000)
     parser.add_argument("--out", default=None, help="run folder (default: a temp dir)")
-    parser.add_argument(
-        "--quick", action="store_true", help="10^4 evaluations (seconds)"
-    )
     args = parser.parse_args()
     if args.quick:
         args.evaluations = 10_000
@@ -98,7 +96,7 @@ def main() -> None:
     ]
     for name, value, target in rows:
         print(f"| {name:<16} | {value:>14} | {target:>12} |")
-    print(json.dumps(figures))
+    print_json(figures)
 
 
 if __name__ == "__main__":

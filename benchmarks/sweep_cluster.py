@@ -28,16 +28,16 @@ It prints a table and, last, one JSON line with every figure::
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
 import tempfile
 import time
 from pathlib import Path
 
-from lfbd.sweeps._ablation import load_sweep, run_sweep
-from lfbd.utils._threads import limit_threads
+from _common import arguments, print_json, seconds
+
+from lfbd.sweeps import load_sweep, run_sweep
+from lfbd.utils import limit_threads
 
 DETERMINED = ["cell", "seed", "status", "total_solutions", "valid_solutions"]
 
@@ -56,8 +56,11 @@ def _sweep(evaluations: int | None, profile: str = "hashed", seeds=None):
     return sweep.model_copy(update=update)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def _arguments():
+    parser = arguments(
+        __doc__,
+        quick="seed 0 at 2000 evaluations: the same cluster and checks, in seconds",
+    )
     parser.add_argument("--nodes", type=int, default=2)
     parser.add_argument("--evaluations", type=int, default=None)
     parser.add_argument(
@@ -80,62 +83,65 @@ def main() -> None:
         help="skip the serial sweep on the whole machine (2 CPUs): a third less time "
         "for long runs; the efficiency needs only the 1-CPU one",
     )
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="seed 0 at 2000 evaluations: the same cluster and checks, in seconds",
-    )
     args = parser.parse_args()
     if args.quick:
         args.evaluations, args.seeds = 2000, [0]
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    return args
+
+
+def _on_a_cluster(sweep, nodes: int, out: Path):
+    """The sweep on a local Ray cluster of ``nodes`` 1-CPU nodes: its results, its
+    wall time and the seconds until the first run started on a node."""
     import ray
     from ray.cluster_utils import Cluster
 
+    cluster = Cluster(
+        initialize_head=True,
+        head_node_args={"num_cpus": 0, "include_dashboard": False},
+    )
+    for _ in range(nodes):
+        cluster.add_node(num_cpus=1)
+    cluster.wait_for_nodes()
+    ray.init(address=cluster.address, log_to_driver=False, logging_level="ERROR")
+    first_start: list[float] = []
+
+    def log(line: str) -> None:
+        if "started on node" in line and not first_start:
+            first_start.append(time.perf_counter())
+
+    try:
+        start = time.perf_counter()
+        results = run_sweep(sweep, out=out, ray_address="auto", log=log)
+        return results, time.perf_counter() - start, first_start[0] - start
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
+
+
+def _determined(frame):
+    return frame[DETERMINED].sort_values(["cell", "seed"]).reset_index(drop=True)
+
+
+def main() -> None:
+    args = _arguments()
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     sweep = _sweep(args.evaluations, args.profile, args.seeds)
     runs = len(sweep.cell_overrides()) * len(sweep.seeds)
+    quiet = {"log": lambda line: None}
     with tempfile.TemporaryDirectory() as scratch:
         root = Path(scratch)
         machine_s = None
         if not args.no_machine:
-            start = time.perf_counter()
-            run_sweep(sweep, out=root / "machine", log=lambda line: None)
-            machine_s = time.perf_counter() - start
+            machine_s = seconds(lambda: run_sweep(sweep, out=root / "machine", **quiet))
         # One node's worth: the same runs on one CPU (numba, BLAS, OpenMP threads).
         limit_threads(1)
         start = time.perf_counter()
-        serial = run_sweep(sweep, out=root / "serial", log=lambda line: None)
+        serial = run_sweep(sweep, out=root / "serial", **quiet)
         serial_s = time.perf_counter() - start
-
-        cluster = Cluster(
-            initialize_head=True,
-            head_node_args={"num_cpus": 0, "include_dashboard": False},
+        distributed, cluster_s, startup_s = _on_a_cluster(
+            sweep, args.nodes, root / "cluster"
         )
-        for _ in range(args.nodes):
-            cluster.add_node(num_cpus=1)
-        cluster.wait_for_nodes()
-        ray.init(address=cluster.address, log_to_driver=False, logging_level="ERROR")
-        first_start: list[float] = []
-
-        def log(line: str) -> None:
-            if "started on node" in line and not first_start:
-                first_start.append(time.perf_counter())
-
-        try:
-            start = time.perf_counter()
-            distributed = run_sweep(
-                sweep, out=root / "cluster", ray_address="auto", log=log
-            )
-            cluster_s = time.perf_counter() - start
-            startup_s = first_start[0] - start
-        finally:
-            ray.shutdown()
-            cluster.shutdown()
-
-    def determined(frame):
-        return frame[DETERMINED].sort_values(["cell", "seed"]).reset_index(drop=True)
-
-    same = determined(serial).equals(determined(distributed))
+    same = _determined(serial).equals(_determined(distributed))
     efficiency = serial_s / (args.nodes * cluster_s)
     steady = serial_s / (args.nodes * (cluster_s - startup_s))
     cells = len(sweep.cell_overrides())
@@ -166,22 +172,20 @@ def main() -> None:
         minutes = math.ceil(18 / nodes) * args.highway_run_min
         projection[nodes] = minutes
         print(f"  {nodes:2d} nodes of 2 CPUs: {minutes / 60:5.1f} h")
-    print(
-        json.dumps(
-            {
-                "runs": runs,
-                "profile": args.profile,
-                "nodes": args.nodes,
-                "serial_2cpu_s": machine_s,
-                "serial_1cpu_s": serial_s,
-                "cluster_s": cluster_s,
-                "startup_s": startup_s,
-                "efficiency": efficiency,
-                "efficiency_once_started": steady,
-                "same_results": bool(same),
-                "highway_projection_min": projection,
-            }
-        )
+    print_json(
+        {
+            "runs": runs,
+            "profile": args.profile,
+            "nodes": args.nodes,
+            "serial_2cpu_s": machine_s,
+            "serial_1cpu_s": serial_s,
+            "cluster_s": cluster_s,
+            "startup_s": startup_s,
+            "efficiency": efficiency,
+            "efficiency_once_started": steady,
+            "same_results": bool(same),
+            "highway_projection_min": projection,
+        }
     )
 
 

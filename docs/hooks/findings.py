@@ -8,7 +8,7 @@ import json
 import re
 from pathlib import Path
 
-from lfbd.paper._reproduce import findings_markdown
+from lfbd.paper import findings_markdown
 
 _MARKER = re.compile(r"<!-- lfbd-findings: (\S+) -->")
 

@@ -24,8 +24,7 @@ import numpy as np
 import lfbd
 from lfbd.envs import PlanningEnvironment
 from lfbd.trajectories import resample
-from lfbd.views import search
-from lfbd.views._analysis import demo_distances
+from lfbd.views import demo_distances, search
 
 #: Small budgets of --quick: the same steps in seconds.
 QUICK = [

@@ -11,7 +11,7 @@ from collections.abc import Iterator, Sequence
 import torch
 from torch import nn
 
-from lfbd.utils._threads import cpu_share
+from lfbd.utils import cpu_share
 
 __all__ = ["DEFAULT_THREADS", "VAE", "flushing_subnormals", "mlp", "share_threads"]
 

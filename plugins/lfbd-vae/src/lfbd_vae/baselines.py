@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from lfbd._run import Run
+from lfbd import Run
 from lfbd.encoders import GMMTopMEncoder
 from lfbd.envs import Environment
 from lfbd.trajectories import TrajectoryBatch, resample

@@ -15,12 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from lfbd._run import Run, load_run
-from lfbd.store._layout import RunLayout
-from lfbd.store._run_folder import RunFolder
+from lfbd import Run, load_run
+from lfbd.store import RunFolder, RunLayout
 from lfbd.trajectories import resample
-from lfbd.utils._atomic import atomic_path, atomic_write_text, make_folder
-from lfbd.views._export import dataset_is_current, load_dataset, write_dataset
+from lfbd.utils import atomic_path, atomic_write_text, make_folder
+from lfbd.views import dataset_is_current, load_dataset, write_dataset
 from lfbd_vae.baselines import N_POINTS, gan_baseline, gmr_baseline, vae_generator
 
 __all__ = ["command", "run_baselines"]
@@ -189,7 +188,7 @@ def _plots(
 ) -> None:
     import matplotlib
 
-    from lfbd.utils._matplotlib_backend import backend
+    from lfbd.utils import backend
 
     matplotlib.use(backend())
     import matplotlib.pyplot as plt

@@ -10,7 +10,7 @@ from sklearn.cluster import KMeans
 from sklearn.utils.validation import check_is_fitted
 
 from lfbd.encoders import SENTINEL, Encoder, MeasureSpace, top_m_code
-from lfbd.registry._constraints import PositiveInt
+from lfbd.registry import PositiveInt
 from lfbd.trajectories import check_trajectories
 
 __all__ = ["KMeansTopMEncoder"]
