@@ -35,8 +35,8 @@ def test_listing_imports_no_plugin():
     # In a fresh process: this one's modules are shared with the other tests.
     script = (
         "import sys\n"
-        "from lfbd import catalog\n"
-        "assert 'highway-multimodal' in catalog.experiments()\n"
+        "from lfbd.config import experiments\n"
+        "assert 'highway-multimodal' in experiments()\n"
         "assert not [m for m in sys.modules if m.startswith('lfbd_highway')]\n"
     )
     subprocess.run([sys.executable, "-c", script], check=True, timeout=120)

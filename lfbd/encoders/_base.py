@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import abc
 import functools
-import warnings
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -19,7 +18,7 @@ from lfbd.encoders._estimator_state import (
 )
 from lfbd.measure_space import MeasureSpace
 from lfbd.registry import _plugins as plugins
-from lfbd.trajectories import Trajectories, TrajectoryBatch, check_trajectories
+from lfbd.trajectories import Trajectories
 
 
 class Encoder(BaseEstimator, abc.ABC):
@@ -188,20 +187,6 @@ class Encoder(BaseEstimator, abc.ABC):
         for name, value in restored.items():
             setattr(self, name, value)
         return self
-
-    @staticmethod
-    def _as_batch(
-        trajectories: Trajectories, state_dim: int, what: str
-    ) -> TrajectoryBatch:
-        """Deprecated: use
-        [`lfbd.trajectories.check_trajectories()`][lfbd.trajectories.check_trajectories]."""
-        warnings.warn(
-            "Encoder._as_batch is deprecated; use "
-            "lfbd.trajectories.check_trajectories(trajectories, state_dim, what=...).",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return check_trajectories(trajectories, state_dim, what=what)
 
 
 def _checked_init(init: Callable[..., None]) -> Callable[..., None]:
