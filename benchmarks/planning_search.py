@@ -19,12 +19,11 @@ Prints tables, then one JSON line::
 
 from __future__ import annotations
 
-import json
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from _common import arguments
+from _common import arguments, print_json
 
 import lfbd
 from lfbd.envs import PlanningEnvironment
@@ -47,32 +46,10 @@ def _load_or_run(
     return lfbd.load_run(folder)
 
 
-def main() -> None:
-    parser = arguments(
-        __doc__,
-        quick="3000-evaluation runs in a temporary folder (seconds; the same steps)",
-    )
-    parser.add_argument("--runs", default="runs/planning-search")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--held-out-seed", type=int, default=123)
-    parser.add_argument("--held-out", type=int, default=3, help="demos per side")
-    args = parser.parse_args()
-    overrides = QUICK if args.quick else None
-    folder = Path(tempfile.mkdtemp()) if args.quick else Path(args.runs)
-    runs = {
-        name: _load_or_run(name, folder, args.seed, overrides) for name in EXPERIMENTS
-    }
-    multimodal = runs["planning-multimodal"]
-
-    constraint = search.by_constraint(multimodal, "planning-second-obstacle")
-    print(
-        f"second obstacle: {len(constraint)} of {len(multimodal.archive)} elites "
-        f"valid (paper: 1738)"
-    )
-
-    held_out = PlanningEnvironment(
-        demo_seed=args.held_out_seed, n_demos_per_side=args.held_out
-    ).demos()
+def _held_out_matches(multimodal, seed: int, per_side: int) -> list[dict]:
+    """The 5 elites closest to each held-out demonstration, against the median
+    distance of every valid elite to it; printed as a table."""
+    held_out = PlanningEnvironment(demo_seed=seed, n_demos_per_side=per_side).demos()
     data = multimodal.archive.data()
     valid_states = multimodal.environment.evaluate(
         data["solution"][data["valid"]]
@@ -101,7 +78,12 @@ def main() -> None:
             f"| {k} | {sides[k]} | {', '.join(f'{d:.2f}' for d in closest)} "
             f"| {median:.2f} |"
         )
+    return matches
 
+
+def _modes_table(runs: dict) -> dict:
+    """Valid elites per mode (all and the top 10 % by likelihood) and beyond the
+    demonstrations, per archive; printed as a table."""
     print(
         "\n| archive | valid | above | below | top-10% above | top-10% below "
         "| beyond demos |"
@@ -120,15 +102,41 @@ def main() -> None:
             f"| {top.get('above', 0)} | {top.get('below', 0)} "
             f"| {analysis['beyond_demonstrations']} |"
         )
+    return modes
+
+
+def main() -> None:
+    parser = arguments(
+        __doc__,
+        quick="3000-evaluation runs in a temporary folder (seconds; the same steps)",
+    )
+    parser.add_argument("--runs", default="runs/planning-search")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--held-out-seed", type=int, default=123)
+    parser.add_argument("--held-out", type=int, default=3, help="demos per side")
+    args = parser.parse_args()
+    overrides = QUICK if args.quick else None
+    folder = Path(tempfile.mkdtemp()) if args.quick else Path(args.runs)
+    runs = {
+        name: _load_or_run(name, folder, args.seed, overrides) for name in EXPERIMENTS
+    }
+    multimodal = runs["planning-multimodal"]
+
+    constraint = search.by_constraint(multimodal, "planning-second-obstacle")
     print(
-        json.dumps(
-            {
-                "second_obstacle_valid": len(constraint),
-                "archive_size": len(multimodal.archive),
-                "held_out": matches,
-                "modes": modes,
-            }
-        )
+        f"second obstacle: {len(constraint)} of {len(multimodal.archive)} elites "
+        f"valid (paper: 1738)"
+    )
+
+    matches = _held_out_matches(multimodal, args.held_out_seed, args.held_out)
+    modes = _modes_table(runs)
+    print_json(
+        {
+            "second_obstacle_valid": len(constraint),
+            "archive_size": len(multimodal.archive),
+            "held_out": matches,
+            "modes": modes,
+        }
     )
 
 
