@@ -1,4 +1,5 @@
-"""The LfBD run loop (Alg. 2) and its outputs.
+"""`run()` and `resume()`: one LfBD experiment (Alg. 2), from its config to its run
+folder.
 
 One run: build the environment from its spec, fit the encoder on the environment's
 demonstrations, evaluate ``initial_samples`` uniformly drawn policies, then ask the
@@ -6,10 +7,10 @@ emitters (through a ribs `Scheduler`) for batches of mutated
 elites until the evaluation budget is spent. Every batch is rolled out, encoded and
 told to the archive with the extra fields ``valid`` and ``log_likelihood``.
 
-A run folder (its files named by `lfbd.store._layout`, its lock and atomic writes in
-`lfbd.store._run_folder`) holds ``config.yaml`` (fully resolved), ``demos.npz``,
-``archive.npz``, ``encoder.json`` + ``encoder.npz``, ``metrics.csv`` (one row per
-iteration), ``summary.json``, ``analysis.json`` and PNG plots;
+A run folder (its files named by [`RunLayout`][lfbd.store.RunLayout], its lock in
+[`RunFolder`][lfbd.store.RunFolder]) holds ``config.yaml`` (fully resolved),
+``demos.npz``, ``archive.npz``, ``encoder.json`` + ``encoder.npz``, ``metrics.csv`` (one
+row per iteration), ``summary.json``, ``analysis.json`` and PNG plots;
 [`load_run()`][lfbd.load_run] reads it back. The search's outputs are written before
 the post-run steps (`lfbd._steps`: constraint checks, analysis, plots), which
 ``summary.json`` lists in ``pending`` until they are done, so an interruption there
