@@ -21,7 +21,7 @@ from lfbd._steps import AnalysisStep, PlotsStep, apply_to_folder
 from lfbd.config import ExperimentConfig
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment
-from lfbd.store import RunLayout, read_run_parts
+from lfbd.store import NotARunFolderError, RunLayout, read_run_parts
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.views import resimulate
 
@@ -84,11 +84,16 @@ class Run:
     # -- what the commands do, from a notebook -----------------------------------
 
     def _repr_html_(self) -> str:
-        """A summary table and the trajectory figure (Jupyter's rich display)."""
+        """A summary table and the trajectory figure (Jupyter's rich display). A
+        display hook never raises: a figure that cannot be drawn is left out, and
+        a summary field of an unexpected type is shown as text or left out."""
         from lfbd.views._notebook import figure_png, run_html
 
         if self._figure_png is None and len(self.archive):
-            self._figure_png = figure_png(self)
+            try:
+                self._figure_png = figure_png(self)
+            except Exception:  # the table is still worth showing
+                self._figure_png = None
         return run_html(self, self._figure_png)
 
     def plot(
@@ -232,7 +237,8 @@ def load_run(path: str | Path, *, allow_import_targets: bool = False) -> Run:
         rebuilt from the config.
 
     Raises:
-        FileNotFoundError: ``path`` is not a run folder.
+        lfbd.store.NotARunFolderError: ``path`` does not exist or is not a run
+            folder (a `FileNotFoundError`).
         lfbd.store.RunFolderError: A file of the folder is damaged (truncated,
             empty or of another kind), or the folder comes from an lfbd that pickled
             its encoder; the message names the file.
@@ -320,7 +326,7 @@ def plot(
 
         metrics = sweep_metrics(run)
         if not metrics:
-            raise FileNotFoundError(
+            raise NotARunFolderError(
                 f"{str(run)!r} holds no run with a metrics.csv (neither a run folder "
                 "nor a sweep folder with runs/<cell>/seed<n>)."
             )

@@ -38,6 +38,36 @@ def test_a_run_shown_in_memory_names_no_folder(run):
     assert "(in memory)" in run_html(replace(run, path=None))
 
 
+@pytest.mark.parametrize(
+    "field",
+    [
+        {"analysis": "x"},
+        {"analysis": {"modes": {"valid_elites": [1, 2]}}},
+        {"analysis": {"modes": "above"}},
+        {"analysis": {"modes": {"valid_elites": {6: 3, "<b>": None}}}},
+        {"pending": 5},
+        {"evaluations": "<script>x</script>"},
+    ],
+)
+def test_a_display_hook_shows_what_it_can_of_a_strange_summary(run, field):
+    from dataclasses import replace
+
+    strange = replace(run, summary={**run.summary, **field}, _figure_png=None)
+    page = strange._repr_html_()
+    assert "<table>" in page and "<script>" not in page and "<b>" not in page
+
+
+def test_a_figure_that_cannot_be_drawn_leaves_the_table(run, monkeypatch):
+    from dataclasses import replace
+
+    def broken(_):
+        raise RuntimeError("no figure")
+
+    monkeypatch.setattr("lfbd.views._notebook.figure_png", broken)
+    page = replace(run, _figure_png=None)._repr_html_()
+    assert "<table>" in page and "data:image/png" not in page
+
+
 def test_the_methods_do_what_the_commands_do(run):
     most = run.search(likelihood="most", n=3)
     assert list(most["index"]) == list(

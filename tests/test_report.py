@@ -141,3 +141,18 @@ def test_a_damaged_search_result_is_one_sentence(run, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "broken.csv' is not a readable search result" in err
     assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("index", ["1e23", "-1", "2.5", "nan", "999999999"])
+def test_a_search_result_naming_no_cell_of_the_archive_is_one_sentence(
+    run, tmp_path, capsys, index
+):
+    import shutil
+
+    folder = tmp_path / "copy"
+    shutil.copytree(run.path, folder)
+    (folder / "search" / "planted.csv").write_text(f"index,objective\n{index},1\n")
+    assert main(["report", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert "planted.csv' is not a search result of this run" in err
+    assert "not cell indices" in err and len(err.strip().splitlines()) == 1

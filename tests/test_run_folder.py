@@ -12,6 +12,7 @@ import pytest
 
 import lfbd
 from lfbd.cli._main import main
+from lfbd.store import NotARunFolderError, SummaryFileError
 from lfbd.store._run_folder import RunFolder, RunFolderBusyError, RunFolderError
 from tests.helpers import copy_run
 
@@ -259,3 +260,34 @@ def test_the_trajectory_plot_says_how_many_elites_it_draws(
     monkeypatch.setattr(plots, "MAX_TRAJECTORIES", 5)
     plots.plot_trajectories(run, tmp_path / "some.png")
     assert f"B. 5 of {valid} valid elites (random subset)" in titles
+
+
+def test_a_folder_that_is_not_a_run_is_an_lfbd_error_naming_what_is_missing(tmp_path):
+    with pytest.raises(NotARunFolderError, match="does not exist") as missing:
+        lfbd.load_run(tmp_path / "nowhere")
+    assert isinstance(missing.value, lfbd.LfbdError)
+    assert isinstance(missing.value, FileNotFoundError)  # the built-in base is kept
+    (tmp_path / "a-file").write_text("x")
+    with pytest.raises(NotARunFolderError, match="is a file, not a run folder"):
+        lfbd.load_run(tmp_path / "a-file")
+    with pytest.raises(lfbd.LfbdError, match=r"no config\.yaml"):
+        lfbd.load_run(tmp_path)
+
+
+@pytest.mark.parametrize(
+    "field",
+    [{"pending": 5}, {"pending": [1]}, {"completed": "yes"}, {"analysis": "x"}],
+    ids=["pending-int", "pending-ints", "completed-str", "analysis-str"],
+)
+def test_a_summary_field_of_the_wrong_type_is_one_sentence(
+    finished_run, tmp_path, capsys, field
+):
+    run = copy_run(finished_run, tmp_path / "run")
+    summary = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(json.dumps({**summary, **field}))
+    (key,) = field
+    assert main(["run", "--resume", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "summary.json" in err and f"{key} = " in err and "Traceback" not in err
+    with pytest.raises(SummaryFileError, match=key):
+        lfbd.load_run(run)

@@ -279,6 +279,22 @@ def test_import_targets_work_behind_the_opt_in(tmp_path):
     assert len(lfbd.load_run(tmp_path / "r", allow_import_targets=True).archive)
 
 
+def test_plugins_check_imports_only_registered_plugins(tmp_path, capsys):
+    """``lfbd plugins check os:system --set command=...`` imported and called any
+    target; it is refused as a config naming it is, and allowed behind the opt-in."""
+    marker = tmp_path / "MARKER"
+    command = f"command=touch {marker}"
+    args = ["plugins", "check", "os:system", "--group", "environments"]
+    assert main([*args, "--set", command]) == 2
+    err = capsys.readouterr().err
+    assert "'os:system' is an import target" in err and "--allow-import-targets" in err
+    assert not marker.exists()
+    target = "lfbd.envs._planning:PlanningEnvironment"
+    opted_in = ["plugins", "check", target, "--group", "environments"]
+    assert main([*opted_in, "--allow-import-targets"]) == 0
+    assert "All checks pass." in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("name", ["../../escaped", "a/b", "..", ".hidden", "a\\b"])
 def test_a_run_name_is_a_plain_folder_name(tmp_path, capsys, monkeypatch, name):
     monkeypatch.chdir(tmp_path)

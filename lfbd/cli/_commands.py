@@ -347,7 +347,9 @@ def _cmd_convert_run(args: argparse.Namespace) -> int:
 
 def _cmd_plugins(args: argparse.Namespace) -> int:
     if args.action == "check":
-        return _check_plugin(args.name, args.group, args.params)
+        return _check_plugin(
+            args.name, args.group, args.params, args.allow_import_targets
+        )
     if args.name is not None or args.group is not None or args.params:
         raise ValueError(
             "lfbd plugins takes a name, --group or --set only after 'check'."
@@ -366,9 +368,16 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_plugin(name: str | None, group: str | None, settings: list[str]) -> int:
+def _check_plugin(
+    name: str | None,
+    group: str | None,
+    settings: list[str],
+    allow_import_targets: bool = False,
+) -> int:
     """``lfbd plugins check NAME``: one line per conformance check; exit 1 when one
-    fails (or the plugin cannot be built with the given parameters)."""
+    fails (or the plugin cannot be built with the given parameters). ``NAME`` is a
+    registered plugin name; a ``package.module:Attr`` import target only with
+    ``allow_import_targets`` (importing it runs its code), as in a config."""
     from lfbd.config._overrides import parse_override
     from lfbd.testing import CHECKED_GROUPS, ConformanceError, plugin_checks
 
@@ -381,6 +390,13 @@ def _check_plugin(name: str | None, group: str | None, settings: list[str]) -> i
 
     if not name:
         raise ValueError("lfbd plugins check needs a plugin name, e.g. gmm-topm.")
+    registered = any(name in plugins.available(g) for g in CHECKED_GROUPS)
+    if ":" in name and not registered and not allow_import_targets:
+        raise ValueError(
+            f"{name!r} is an import target, not a registered plugin name: lfbd "
+            "plugins check imports only registered plugins (see `lfbd plugins`). For "
+            "code you trust, pass --allow-import-targets."
+        )
     groups = (
         [group]
         if group

@@ -68,6 +68,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="a parameter of the plugin, as in its config section (YAML value; "
         "repeatable), e.g. --set id=CartPole-v1",
     )
+    listing.add_argument(
+        "--allow-import-targets",
+        action="store_true",
+        help="let check name a 'package.module:Attr' import target besides "
+        "registered plugins (only for code you trust: importing runs it)",
+    )
     commands.add_parser("experiments", help="list the shipped experiment configs")
     for name, distribution in plugins.available("commands").items():
         if name in commands.choices:  # a plugin cannot replace a core command

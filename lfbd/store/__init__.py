@@ -31,8 +31,14 @@ if TYPE_CHECKING:
     )
     from lfbd.store._layout import RunLayout
     from lfbd.store._legacy import convert_pickled_run
-    from lfbd.store._run_files import is_complete, is_finished, read_summary
+    from lfbd.store._run_files import (
+        SummaryFileError,
+        is_complete,
+        is_finished,
+        read_summary,
+    )
     from lfbd.store._run_folder import (
+        NotARunFolderError,
         RunFolder,
         RunFolderBusyError,
         RunFolderError,
@@ -51,10 +57,12 @@ __all__ = [
     "CheckpointError",
     "EncoderFileError",
     "EncoderStateError",
+    "NotARunFolderError",
     "RunFolder",
     "RunFolderBusyError",
     "RunFolderError",
     "RunLayout",
+    "SummaryFileError",
     "TrajectoryFileError",
     "check_round_trip",
     "convert_pickled_run",
@@ -95,9 +103,11 @@ __getattr__, __dir__ = lazy_attributes(
         "is_complete": "_run_files",
         "is_finished": "_run_files",
         "read_summary": "_run_files",
+        "SummaryFileError": "_run_files",
         "RunFolder": "_run_folder",
         "RunFolderBusyError": "_run_folder",
         "RunFolderError": "_run_folder",
+        "NotARunFolderError": "_run_folder",
         "read_metrics": "_run_folder",
         "read_run_parts": "_run_folder",
         "TrajectoryFileError": "_trajectory_files",

@@ -12,21 +12,66 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import yaml
 from ribs.archives import ArchiveBase
 
 from lfbd.config._schema import ExperimentConfig
 from lfbd.encoders import Encoder
+from lfbd.errors import LfbdError
 from lfbd.store._archive_file import EXTRA_FIELDS, save_archive
 from lfbd.store._encoder_files import save_encoder
 from lfbd.store._layout import RunLayout
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.utils._atomic import atomic_path, atomic_write_text, make_folder
-from lfbd.utils._safe_read import read_json
+from lfbd.utils._safe_read import MAX_TEXT_BYTES, check_regular_file, read_json
+
+
+class SummaryFileError(LfbdError, ValueError):
+    """A field of ``summary.json`` that lfbd acts on has the wrong type; the message
+    names the file, the field and the value."""
+
+
+#: The fields of ``summary.json`` that lfbd acts on (resume, the post-run steps, a
+#: sweep's bookkeeping), and the type each must have.
+SUMMARY_FIELDS: dict[str, type | tuple[type, ...]] = {
+    "completed": bool,
+    "pending": list,
+    "failed": dict,
+    "timing": dict,
+    "analysis": dict,
+}
+
+
+def check_summary(figures: dict[str, Any], path: str | Path) -> dict[str, Any]:
+    """``figures`` (a summary read from ``path``), refused when a field lfbd acts on
+    has the wrong type (`SUMMARY_FIELDS`; ``pending`` lists step names).
+
+    Raises:
+        SummaryFileError: Naming the file, the field and its value.
+    """
+    for key, kind in SUMMARY_FIELDS.items():
+        value = figures.get(key)
+        wrong = key in figures and not isinstance(value, kind)
+        if key == "pending" and not wrong:
+            wrong = not all(isinstance(step, str) for step in value)
+        if wrong:
+            shown = repr(value)
+            shown = shown if len(shown) <= 60 else shown[:57] + "..."
+            expected = "a list of step names" if key == "pending" else kind.__name__
+            raise SummaryFileError(
+                f"{str(path)!r}: {key} = {shown} is not {expected}; this summary was "
+                "not written by lfbd."
+            )
+    return figures
 
 
 def read_summary(path: str | Path) -> dict[str, Any] | None:
-    """The run's ``summary.json``, or None when it has none or it is not JSON."""
+    """The run's ``summary.json``, or None when it has none or it is not JSON.
+
+    Raises:
+        SummaryFileError: A field lfbd acts on has the wrong type (`check_summary`).
+    """
     summary = RunLayout(Path(path)).summary
     if not summary.is_file():
         return None
@@ -34,7 +79,7 @@ def read_summary(path: str | Path) -> dict[str, Any] | None:
         figures = read_json(summary)
     except (OSError, ValueError):
         return None
-    return figures if isinstance(figures, dict) else None
+    return check_summary(figures, summary) if isinstance(figures, dict) else None
 
 
 def is_finished(path: str | Path) -> bool:
@@ -113,3 +158,37 @@ def write_search_results(folder: str | Path, stem: str, frame) -> str:
     records = frame.to_json(orient="records", indent=1)
     atomic_write_text(folder / f"{stem}.json", records)
     return stem
+
+
+class SearchFileError(LfbdError, ValueError):
+    """A search result under ``RUN/search`` cannot be read; the message names it."""
+
+
+def read_search_results(path: str | Path, cells: int) -> pd.DataFrame | None:
+    """A search's ``<stem>.csv``, its ``index`` column checked to hold cell indices of
+    an archive of ``cells`` cells (whole numbers in ``[0, cells)``); None for a CSV
+    without an ``index`` column (not a search of elites).
+
+    Raises:
+        SearchFileError: The file is not a readable CSV, too large, or its ``index``
+            column holds something else; the message names the file.
+    """
+    path = Path(path)
+    try:
+        check_regular_file(path, MAX_TEXT_BYTES)
+        frame = pd.read_csv(path)
+    except (ValueError, OSError) as error:  # ParserError, UnsafeFileError too
+        raise SearchFileError(
+            f"{str(path)!r} is not a readable search result: {error}"
+        ) from None
+    if "index" not in frame:
+        return None
+    index = pd.to_numeric(frame["index"], errors="coerce").to_numpy(dtype=float)
+    if not (
+        np.isfinite(index) & (index >= 0) & (index < cells) & (index % 1 == 0)
+    ).all():
+        raise SearchFileError(
+            f"{str(path)!r} is not a search result of this run: its index column "
+            f"holds values that are not cell indices of the archive (0 to {cells - 1})."
+        )
+    return frame.assign(index=index.astype(np.int64))

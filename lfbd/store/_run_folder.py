@@ -38,6 +38,7 @@ from lfbd.errors import LfbdError
 from lfbd.store._archive_file import load_archive
 from lfbd.store._encoder_files import EncoderFileError, load_encoder
 from lfbd.store._layout import RunLayout
+from lfbd.store._run_files import check_summary
 from lfbd.store._trajectory_files import load_demos
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.utils._atomic import atomic_write_text
@@ -51,6 +52,11 @@ from lfbd.utils._safe_read import (
 
 class RunFolderError(LfbdError, ValueError):
     """A run folder cannot be used; the message names it and says what to do."""
+
+
+class NotARunFolderError(LfbdError, FileNotFoundError):
+    """The folder is missing, or holds no lfbd run (no ``config.yaml``, archive or
+    encoder); the message names it and what is missing."""
 
 
 class RunFolderBusyError(RunFolderError):
@@ -314,6 +320,7 @@ def _read_metrics_and_summary(layout: RunLayout) -> tuple[pd.DataFrame, dict]:
         raise RunFolderError(f"{str(summary_path)!r} cannot be read: {error}") from None
     if not isinstance(summary, dict):
         raise RunFolderError(f"{str(summary_path)!r} is not a JSON object.")
+    check_summary(summary, summary_path)
     return pd.DataFrame() if metrics is None else metrics, summary
 
 
@@ -335,14 +342,19 @@ def read_run_parts(
     config), ``encoder``, ``archive``, ``metrics``, ``summary`` and ``demos``.
 
     Raises:
-        FileNotFoundError: ``path`` is not a run folder.
+        NotARunFolderError: ``path`` does not exist, is not a folder, or is not a run
+            folder.
         RunFolderError: A file of the folder is damaged, or the folder comes from an
             lfbd that pickled its encoder; the message names the file.
     """
     path = Path(path)
     layout = RunLayout(path)
+    if not path.exists():
+        raise NotARunFolderError(f"Run folder {str(path)!r} does not exist.")
+    if not path.is_dir():
+        raise NotARunFolderError(f"{str(path)!r} is a file, not a run folder.")
     if not layout.config.is_file():
-        raise FileNotFoundError(
+        raise NotARunFolderError(
             f"{str(path)!r} is not an lfbd run folder: no config.yaml."
         )
     if not layout.encoder_json.is_file() and layout.legacy_encoder.is_file():
@@ -354,7 +366,7 @@ def read_run_parts(
         )
     for required in (layout.archive, layout.encoder_json):
         if not required.is_file():
-            raise FileNotFoundError(
+            raise NotARunFolderError(
                 f"{str(path)!r} is not an lfbd run folder: no {required.name}."
             )
     config = load_config(  # never the cluster the folder names

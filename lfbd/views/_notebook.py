@@ -49,29 +49,41 @@ def figure_png(run: RunLike) -> str:
     return base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
+def _summary_rows(summary: Any) -> list[tuple[str, str]]:
+    """The table's rows from a summary read from a folder (anything may be there:
+    what is not of the expected type is shown as text or left out)."""
+    if not isinstance(summary, dict):
+        return []
+    rows = [(key, _format(summary[key])) for key in SUMMARY_KEYS if key in summary]
+    analysis = summary.get("analysis")
+    modes = analysis.get("modes") if isinstance(analysis, dict) else None
+    counts = modes.get("valid_elites") if isinstance(modes, dict) else None
+    if isinstance(counts, dict) and counts:
+        shown = ", ".join(f"{k}: {_format(v)}" for k, v in counts.items())
+        rows.append(("valid elites per mode", shown))
+    pending = summary.get("pending")
+    if pending:
+        listed = pending if isinstance(pending, list) else [pending]
+        rows.append(("pending", ", ".join(map(str, listed))))
+    return rows
+
+
 def run_html(run: RunLike, png: str | None = None) -> str:
     """An HTML summary of ``run``: name, folder, the figures of `SUMMARY_KEYS`, the
     mode counts of its analysis, and its trajectory figure (``png``, from
-    `figure_png()`; drawn here when not given)."""
-    summary = run.summary or {}
-    rows = [("run", run.config.name), ("folder", str(run.path or "(in memory)"))]
-    rows += [(key, _format(summary[key])) for key in SUMMARY_KEYS if key in summary]
-    modes = (summary.get("analysis") or {}).get("modes") or {}
-    if modes.get("valid_elites"):
-        counts = ", ".join(f"{k}: {v}" for k, v in modes["valid_elites"].items())
-        rows.append(("valid elites per mode", counts))
-    if summary.get("pending"):
-        rows.append(("pending", ", ".join(map(str, summary["pending"]))))
+    `figure_png()`; none when not given). Every value is escaped as text."""
+    name = str(run.config.name)
+    rows = [("run", name), ("folder", str(run.path or "(in memory)"))]
+    rows += _summary_rows(run.summary)
     table = "".join(
-        f"<tr><th style='text-align:left'>{html.escape(k)}</th>"
-        f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
+        f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+        f"<td style='text-align:left'>{html.escape(str(v))}</td></tr>"
         for k, v in rows
     )
     figure = ""
-    if len(run.archive):
-        png = png or figure_png(run)
+    if png is not None:
         figure = (
-            f"<img alt='trajectories of {html.escape(run.config.name)}' "
+            f"<img alt='trajectories of {html.escape(name)}' "
             f"src='data:image/png;base64,{png}' style='max-width:100%'>"
         )
     return f"<div class='lfbd-run'><table>{table}</table>{figure}</div>"

@@ -30,12 +30,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from lfbd.errors import LfbdError
 from lfbd.store._layout import RunLayout
+from lfbd.store._run_files import read_search_results
 from lfbd.utils._atomic import atomic_write_text
-from lfbd.utils._safe_read import MAX_TEXT_BYTES, check_regular_file
 from lfbd.views._run_like import RunLike, resimulate
 
 
@@ -80,18 +79,10 @@ def _searches(run: RunLike) -> list[dict[str, Any]]:
     folder = RunLayout(run.path).search
     results = []
     for path in sorted(folder.glob("*.csv")) if folder.is_dir() else []:
-        try:
-            check_regular_file(path, MAX_TEXT_BYTES)
-            frame = pd.read_csv(path)
-            indices = (
-                frame["index"].astype(np.int64).tolist() if "index" in frame else None
-            )
-        except (ValueError, OSError) as error:  # ParserError, UnsafeFileError too
-            raise ReportError(
-                f"{str(path)!r} is not a readable search result: {error}"
-            ) from None
-        if indices is None:
+        frame = read_search_results(path, run.archive.cells)
+        if frame is None:
             continue  # not a search of elites (no archive index column)
+        indices = frame["index"].tolist()
         hidden = ("solution_", "measures_")  # in the details of a hovered elite
         shown = [str(c) for c in frame.columns if not str(c).startswith(hidden)]
         table = frame[shown].round(_DIGITS).replace([np.inf, -np.inf], np.nan)
