@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 import lfbd
+from lfbd.cli import main
 from lfbd.views import _plots as plots
+from tests.helpers import copy_run
 
 
 @pytest.fixture(scope="module")
@@ -46,3 +48,17 @@ def test_a_search_plot_draws_the_best_on_top(run, tmp_path, monkeypatch):
     ]
     np.testing.assert_array_equal(lines.get_array(), [9.0, 1.0])  # last drawn: best
     np.testing.assert_array_equal(lines.get_segments()[-1], best)
+
+
+@pytest.mark.parametrize(
+    "name", ["$a^b^c$", "$" + "{" * 98 + "x" + "}" * 98 + "$"], ids=["math", "deep"]
+)
+def test_a_name_from_a_config_is_drawn_as_plain_text(finished_run, tmp_path, name):
+    import yaml
+
+    run = copy_run(finished_run, tmp_path / "run")
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    (run / "config.yaml").write_text(yaml.safe_dump({**config, "name": name}))
+    (run / "trajectories.png").unlink()
+    assert main(["plot", str(run)]) == 0
+    assert (run / "trajectories.png").stat().st_size > 10_000

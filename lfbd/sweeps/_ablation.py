@@ -205,7 +205,7 @@ def _markdown(table: pd.DataFrame, results: pd.DataFrame, sweep: Sweep) -> str:
 def _plot(table: pd.DataFrame, sweep: Sweep, root: Path) -> None:
     import matplotlib
 
-    from lfbd.utils._matplotlib_backend import backend
+    from lfbd.utils._matplotlib_backend import backend, plain_text
 
     matplotlib.use(backend())
     import matplotlib.pyplot as plt
@@ -224,7 +224,8 @@ def _plot(table: pd.DataFrame, sweep: Sweep, root: Path) -> None:
         seeds = int(table["runs"].max()) if len(table) else 0
         over = f"over {seeds} seeds" if seeds else "over seeds"
         # Two lines: one would be cut off over a sweep of few cells.
-        ax.set_title(f"{sweep.name}: {metric}\nmean ± std {over}", fontsize=10)
+        title = f"{sweep.name}: {metric}\nmean ± std {over}"
+        ax.set_title(plain_text(title), fontsize=10)
         ax.grid(axis="y", alpha=0.3)
         fig.tight_layout()
         save_figure(fig, root / f"{metric}.png")

@@ -1,4 +1,4 @@
-"""Which matplotlib backend lfbd's figures use.
+"""Which matplotlib backend lfbd's figures use, and names drawn as plain text.
 
 lfbd draws into files, so it asks for matplotlib's headless ``Agg`` backend, unless
 the backend is already someone else's choice: ``MPLBACKEND`` is set (Jupyter's
@@ -23,3 +23,10 @@ def backend() -> str:
 
         return str(matplotlib.get_backend())
     return "Agg"
+
+
+def plain_text(text: object) -> str:
+    """``text`` for a figure's title, label or legend, drawn as written: a name read
+    from a config or a run folder may hold ``$...$``, which matplotlib would parse as
+    math text (and a stranger's could make it recurse without end)."""
+    return str(text).replace("$", r"\$")

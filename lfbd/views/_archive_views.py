@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 import matplotlib
 
-from lfbd.utils._matplotlib_backend import backend
+from lfbd.utils._matplotlib_backend import backend, plain_text
 
 matplotlib.use(backend())
 import matplotlib.pyplot as plt
@@ -246,7 +246,8 @@ def archive_figure(
         else:
             shown = _embedding_panel(fig, ax, run, values, colour, label)
             ax.set_title(f"{title}{shown} elites placed by code distance")
-    fig.suptitle(f"{run.config.name}: archive ({type(archive).__name__})")
+    kind = type(archive).__name__
+    fig.suptitle(plain_text(f"{run.config.name}: archive ({kind})"))
     fig.tight_layout()
     return fig
 
@@ -293,15 +294,15 @@ def growth_figure(metrics: Mapping[str, pd.DataFrame], title: str = "") -> plt.F
                     color=colours(cells.index(cell) % colours.N),
                     ls=style,
                     lw=1.2,
-                    label=label,
+                    label=plain_text(label),
                 )
     for ax, (_, name) in zip(axes, columns, strict=True):
         ax.set_xlabel("evaluations")
-        ax.set_title(name)
+        ax.set_title(plain_text(name))
         ax.grid(alpha=0.3)
     if axes[0].get_lines():
         axes[0].legend(fontsize=7, loc="best")
-    fig.suptitle(title or f"archive growth of {len(metrics)} runs")
+    fig.suptitle(plain_text(title or f"archive growth of {len(metrics)} runs"))
     fig.tight_layout()
     return fig
 

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import matplotlib
 
-from lfbd.utils._matplotlib_backend import backend
+from lfbd.utils._matplotlib_backend import backend, plain_text
 
 matplotlib.use(backend())
 import matplotlib.pyplot as plt
@@ -135,7 +135,7 @@ def trajectory_figure(run: RunLike, *, valid_only: bool = True) -> plt.Figure:
         ax.update_datalim(np.array([axes[1].get_xlim(), axes[1].get_ylim()]).T)
         ax.autoscale_view()
 
-    fig.suptitle(run.config.name)
+    fig.suptitle(plain_text(run.config.name))
     fig.tight_layout()
     return fig
 
@@ -200,7 +200,7 @@ def plot_transfer(
         ax.add_collection(LineCollection(lines, colors="tab:blue", lw=0.4, alpha=alpha))
         ax.set_aspect("equal")
         ax.set_title(label)
-    fig.suptitle(title or run.config.name)
+    fig.suptitle(plain_text(title or run.config.name))
     fig.tight_layout()
     save_figure(fig, path)
     return path
@@ -257,9 +257,8 @@ def plot_search(
     if query is not None:
         ax.plot(query[:, 0], query[:, 1], "k--", lw=2.0, label="query", zorder=5)
         ax.legend(loc="upper right")
-    ax.set_title(
-        f"{title}\n(best drawn on top)" if many and title else title, fontsize=10
-    )
+    shown = f"{title}\n(best drawn on top)" if many and title else title
+    ax.set_title(plain_text(shown), fontsize=10)
     fig.tight_layout()
     save_figure(fig, path)
     return path
