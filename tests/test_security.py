@@ -801,3 +801,21 @@ def test_a_deflate_bomb_demo_file_is_refused_before_decompressing(
         capsys,
         "once uncompressed",
     )
+
+
+@pytest.mark.parametrize("n_states", [30_000_000, 10**12])
+def test_a_config_cannot_size_an_allocation_beyond_the_memory(
+    finished, tmp_path, capsys, monkeypatch, n_states
+):
+    """A shared ``config.yaml`` with a huge ``environment.n_states`` made every reader
+    (at 10^12) or the report (30 million: 447 GiB of rollouts) allocate without end."""
+    monkeypatch.setattr("lfbd.utils._memory.available_memory", lambda: 2 * 2**30)
+    run = tmp_path / "run"
+    shutil.copytree(finished, run, ignore=shutil.ignore_patterns(".lfbd.lock"))
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    config["environment"]["n_states"] = n_states
+    (run / "config.yaml").write_text(yaml.safe_dump(config))
+    assert main(["report", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert f"n_states = {n_states}" in err and "GiB" in err
+    assert len(err.strip().splitlines()) == 1

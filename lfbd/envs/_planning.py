@@ -30,6 +30,7 @@ from scipy.special import comb
 from lfbd.envs._base import Environment, Rollouts, Transitions
 from lfbd.envs._planning_kernels import score_paths
 from lfbd.trajectories import TrajectoryBatch, as_trajectory_batch, resample
+from lfbd.utils._memory import check_allocation
 
 #: The central obstacle, ``(centre_x, centre_y, radius)``.
 DEFAULT_OBSTACLES: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 1.5),)
@@ -109,6 +110,8 @@ class PlanningEnvironment(Environment):
             )
         if n_states < 2:
             raise ValueError(f"n_states must be at least 2, got {n_states}.")
+        # The spline basis, (n_states, 5), and one demonstration at a time.
+        check_allocation(8 * 7 * n_states, f"n_states = {n_states}: its curves")
         if n_demos_per_side < 1:
             raise ValueError(
                 f"n_demos_per_side must be at least 1, got {n_demos_per_side}."
@@ -173,7 +176,16 @@ class PlanningEnvironment(Environment):
         return np.concatenate([ends[0], free, ends[1]], axis=1)
 
     def paths(self, params: np.ndarray) -> np.ndarray:
-        """``(n, n_states, 2)`` states of the ``(n, 6)`` policies ``params``."""
+        """``(n, n_states, 2)`` states of the ``(n, 6)`` policies ``params``.
+
+        Raises:
+            lfbd.utils._memory.MemoryBudgetError: The ``n`` paths (and the scoring's
+                temporaries) would not fit in memory.
+        """
+        check_allocation(
+            3 * 16 * len(params) * self.n_states,
+            f"n_states = {self.n_states}: {len(params)} rollouts",
+        )
         return np.matmul(self._design, self.spline_points(params))
 
     # -- task -----------------------------------------------------------------
@@ -267,6 +279,11 @@ class PlanningEnvironment(Environment):
         obstacle; ``upper`` and ``lower`` give one side. Every demonstration is
         valid for this environment's own obstacles.
         """
+        count = self.n_demos_per_side * (2 if self.demo_set == "multimodal" else 1)
+        check_allocation(
+            16 * count * self.n_states,
+            f"n_states = {self.n_states}: {count} demonstrations",
+        )
         rng = np.random.default_rng(self.demo_seed)
         upper = self._bezier_demos(rng, side=+1)
         lower = self._bezier_demos(rng, side=-1)
