@@ -156,3 +156,43 @@ def test_a_search_result_naming_no_cell_of_the_archive_is_one_sentence(
     err = capsys.readouterr().err
     assert "planted.csv' is not a search result of this run" in err
     assert "not cell indices" in err and len(err.strip().splitlines()) == 1
+
+
+MARKUP = (
+    "<a href='http://127.0.0.1:9/link'>up</a>",
+    '<span style="fill:url(http://127.0.0.1:9/x.svg#a)">down</span>',
+)
+
+
+def test_a_mode_label_from_the_run_folder_is_drawn_as_text(page_of, tmp_path):
+    """A ``side_names`` label (a stranger's config) went into plotly's hover text,
+    which plotly renders as markup: a link, and styles that fetch from outside."""
+    result = lfbd.run(
+        "planning-multimodal",
+        overrides=[
+            "evaluations=600",
+            "initial_samples=500",
+            "batch_size=100",
+            f"environment.side_names={json.dumps(list(MARKUP))}",
+        ],
+        out=tmp_path / "run",
+        progress=False,
+    )
+    page, errors = page_of(result.report())
+    # What plotly is handed: the labels as entities, not tags.
+    text = page.evaluate("document.getElementById('elites').data[0].text")
+    assert any("&lt;a href=" in t or "&lt;span style=" in t for t in text)
+    assert not any("<a" in t or "<span" in t for t in text)
+    # What it draws when an elite is hovered: the label as text, no link.
+    page.evaluate(
+        """() => {
+          const gd = document.getElementById('elites');
+          Plotly.Fx.hover(gd, {xval: gd.data[0].x[0], yval: gd.data[0].y[0]});
+        }"""
+    )
+    hover = page.locator("#elites .hovertext").first
+    hover.wait_for(state="attached", timeout=10_000)
+    shown = hover.text_content()
+    assert "<a href=" in shown or "<span style=" in shown  # the label, as written
+    assert hover.locator("a").count() == 0  # and no link
+    assert not errors  # nothing fetched from outside the file
