@@ -36,26 +36,43 @@ def tracked_scalars(run: RunContext, record: dict[str, Any]) -> dict[str, float]
 
 def check_relative_folder(owner: str, folder: str | None) -> None:
     """Refuses a tracker folder that a shared config could aim outside the run
-    folder.
+    folder: an absolute path, ``..``, or a character that a URL decoder (SQLAlchemy's
+    ``sqlite:///`` URL, a file URI) would turn into another path (``%``, ``?``,
+    ``#``, a backslash) or a control character.
 
     Raises:
-        ValueError: ``folder`` is absolute or holds ``..`` (``owner`` names the
-            setting in the message).
+        ValueError: ``owner`` names the setting in the message.
     """
     if folder is None:
         return
     parts = Path(folder).parts
-    if Path(folder).is_absolute() or ".." in parts or not parts:
+    odd = set(folder) & set("%?#\\") or any(ord(c) < 32 for c in folder)
+    if Path(folder).is_absolute() or ".." in parts or not parts or odd:
         raise ValueError(
             f"{owner} = {folder!r}: give a relative path inside the run folder (no "
-            "leading '/', no '..')."
+            "leading '/', no '..', none of % ? # \\)."
         )
 
 
 def tracker_folder(run: RunContext, folder: str | None, default: Path) -> Path:
     """``folder`` inside the run folder (the current folder for a run kept in
-    memory), or ``default``; made if missing."""
-    chosen = default if folder is None else (run.path or Path()) / folder
+    memory), or ``default``; made if missing.
+
+    Raises:
+        ValueError: The folder, or a folder on the way to it, is a symbolic link, or
+            it resolves outside the run folder.
+    """
+    base = run.path or Path()
+    chosen = default if folder is None else base / folder
+    on_the_way = [chosen, *chosen.parents]
+    inside = on_the_way[: on_the_way.index(base)] if base in on_the_way else []
+    linked = [p for p in inside if p.is_symlink()]
+    if linked or not chosen.resolve().is_relative_to(base.resolve()):
+        where = linked[-1] if linked else chosen
+        raise ValueError(
+            f"{str(where)!r} is a symbolic link or leads outside the run folder: a "
+            "tracker writes only inside it."
+        )
     return make_folder(chosen)
 
 

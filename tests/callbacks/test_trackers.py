@@ -106,12 +106,41 @@ def test_mlflow_logs_the_metrics_config_and_figure_locally(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["WandbLogger", "MLflowLogger"])
-@pytest.mark.parametrize("folder", ["/tmp/elsewhere", "../outside"])
+@pytest.mark.parametrize(
+    "folder", ["/tmp/elsewhere", "../outside", "..%2Fvictim", "a%2F..%2F..", "x?y#z"]
+)
 def test_a_trackers_folder_stays_inside_the_run_folder(name, folder):
     from lfbd import callbacks
 
     with pytest.raises(ValueError, match=f"{name}.dir = .*inside the run folder"):
         getattr(callbacks, name)(dir=folder)
+
+
+def test_a_shared_config_cannot_aim_mlflow_beside_the_run_folder(tmp_path):
+    """``dir: "..%2Fvictim"`` passed the folder check as a literal name, and
+    SQLAlchemy decoded ``%2F`` in the ``sqlite:///`` URL: victim/mlflow.db appeared
+    beside the run folder."""
+    config = lfbd.load_config("planning-lower").to_dict()
+    config["callbacks"] = [{"name": "mlflow", "dir": "..%2Fvictim"}]
+    with pytest.raises(ValueError, match=r"MLflowLogger\.dir"):
+        lfbd.run(config, overrides=SMALL, out=tmp_path / "run", progress=False)
+    assert not (tmp_path / "victim").exists()
+
+
+def test_a_trackers_folder_is_never_reached_through_a_link(tmp_path):
+    from lfbd.callbacks._trackers import tracker_folder
+
+    class Context:
+        path = tmp_path / "run"
+
+    (tmp_path / "run").mkdir()
+    (tmp_path / "victim").mkdir()
+    (tmp_path / "run" / "mlflow").symlink_to(tmp_path / "victim")
+    with pytest.raises(ValueError, match="symbolic link"):
+        tracker_folder(Context(), None, tmp_path / "run" / "mlflow")
+    with pytest.raises(ValueError, match="symbolic link"):
+        tracker_folder(Context(), "mlflow/inner", tmp_path / "run" / "x")
+    assert not any((tmp_path / "victim").iterdir())
 
 
 def test_online_wandb_is_the_users_choice_not_the_configs():
