@@ -617,6 +617,23 @@ def test_a_symlinked_subfolder_is_never_written_through(
     _intact(victim)
 
 
+@pytest.mark.parametrize("link", ["export", "export/minari", "export/minari/lfbd"])
+def test_a_minari_export_is_never_written_through_a_link(
+    finished, tmp_path, capsys, link
+):
+    """Minari writes through links: ``RUN/export`` (or a folder below it) linked to
+    another folder put the dataset there; the npz export refused the same link."""
+    pytest.importorskip("minari")
+    folder = tmp_path / "run"
+    shutil.copytree(finished, folder, ignore=shutil.ignore_patterns(".lfbd.lock"))
+    victim = _victim(tmp_path)
+    (folder / link).parent.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(folder / link, ignore_errors=True)
+    (folder / link).symlink_to(victim)
+    refused(["export", str(folder), "--format", "minari"], capsys, "symbolic link")
+    _intact(victim)
+
+
 def test_a_symlinked_checkpoints_folder_is_never_written_through(tmp_path):
     from lfbd.store._checkpoints import write_checkpoint
     from lfbd.utils._atomic import SymlinkedFolderError

@@ -59,6 +59,27 @@ def make_folder(path: str | Path) -> Path:
     return path
 
 
+def refuse_links(path: str | Path, inside: str | Path) -> None:
+    """Refuses ``path`` when it, or a folder on the way to it from ``inside`` (the run
+    folder the user named, which may itself be a link), is a symbolic link: lfbd
+    would write wherever the link points. Nothing is said of a ``path`` that is not
+    inside ``inside`` (a place the user chose).
+
+    Raises:
+        SymlinkedFolderError: Naming the link.
+    """
+    path, inside = Path(path).absolute(), Path(inside).absolute()
+    if not path.is_relative_to(inside):
+        return
+    for part in reversed([path, *path.parents][: len(path.relative_to(inside).parts)]):
+        if part.is_symlink():
+            raise SymlinkedFolderError(
+                f"{str(part)!r} is a symbolic link (to {os.readlink(part)!r}); lfbd "
+                "writes only into real folders inside the one you named. Remove the "
+                "link."
+            )
+
+
 def fsync_folder(folder: str | Path) -> None:
     """Flushes the entries of ``folder`` (a rename into it) to disk."""
     descriptor = os.open(folder, os.O_RDONLY)

@@ -33,6 +33,7 @@ import numpy as np
 
 from lfbd.envs import Transitions
 from lfbd.errors import MissingExtraError
+from lfbd.utils._atomic import refuse_links
 from lfbd.views._run_like import RunLike, resimulate
 
 
@@ -85,6 +86,8 @@ def write_minari(run: RunLike, folder: str | Path, *, valid_only: bool = False) 
     Raises:
         MissingExtraError: minari is not installed (``pip install 'lfbd[minari]'``).
         ValueError: ``folder`` already holds a dataset of that id.
+        lfbd.utils._atomic.SymlinkedFolderError: Inside the run folder, a folder on
+            the way to the dataset is a symbolic link.
     """
     try:
         import minari
@@ -93,6 +96,8 @@ def write_minari(run: RunLike, folder: str | Path, *, valid_only: bool = False) 
         raise MissingExtraError("Exporting to Minari", "minari", "minari") from None
     folder = Path(folder)
     dataset_id = minari_id(run)
+    if run.path is not None:  # Minari writes through links: none on the way
+        refuse_links(folder / dataset_id, run.path)
     if (folder / dataset_id).exists():
         raise ValueError(
             f"{str(folder / dataset_id)!r} already holds a Minari dataset; remove it "
