@@ -634,6 +634,19 @@ def test_a_minari_export_is_never_written_through_a_link(
     _intact(victim)
 
 
+@pytest.mark.parametrize("link", ["runs", "runs/seeds-0-1-2"])
+def test_reproduce_never_writes_through_a_link_below_its_out(tmp_path, capsys, link):
+    """With ``OUT/runs/seeds-0-1-2`` linked to another folder, ``lfbd reproduce``
+    replaced its ``results.csv`` and ``table.md`` and added run folders there."""
+    out = tmp_path / "out"
+    victim = _victim(tmp_path)
+    (out / link).parent.mkdir(parents=True, exist_ok=True)
+    (out / link).symlink_to(victim)
+    args = ["reproduce", "--quick", "--only", "F2", "--out", str(out)]
+    refused(args, capsys, "is a symbolic link")
+    _intact(victim)
+
+
 def test_a_symlinked_checkpoints_folder_is_never_written_through(tmp_path):
     from lfbd.store._checkpoints import write_checkpoint
     from lfbd.utils._atomic import SymlinkedFolderError

@@ -30,7 +30,7 @@ from lfbd.paper._checks import CELLS, FINDINGS
 from lfbd.paper._findings import Cell, Finding, RunSet
 from lfbd.registry import _plugins as plugins
 from lfbd.sweeps._ablation import Sweep, plan, run_sweep
-from lfbd.utils._atomic import atomic_write_text, save_figure
+from lfbd.utils._atomic import atomic_write_text, refuse_links, save_figure
 
 # -- the run ---------------------------------------------------------------------
 
@@ -129,6 +129,7 @@ def _run_cells(
             metrics=["total_solutions", "valid_solutions", "wall_time_s"],
         )
         folder = root / "runs" / ("seeds-" + "-".join(map(str, seeds)))
+        refuse_links(folder, root)  # the sweep's results go only where it is named
         tables.append(
             run_sweep(
                 sweep, out=folder, parallel=parallel, ray_address=ray_address, log=log
