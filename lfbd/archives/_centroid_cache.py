@@ -13,6 +13,11 @@ bounds and matching its digest; anything else is recomputed and replaced, never
 trusted. Results are bit-identical with and without the cache (the same function, the
 same arguments).
 
+The digest detects damage, not substitution: whoever can write the folder decides
+the centroids. So, as ssh treats a key file, a cache file or folder that another user
+owns or that its group or others may write (a link included) is not trusted: the
+centroids are computed afresh, nothing is written there, and one warning says why.
+
 Where: ``$LFBD_CACHE_DIR``, else ``$XDG_CACHE_HOME/lfbd``, else ``~/.cache/lfbd``, in
 ``cvt-centroids/``. ``LFBD_CACHE_DIR=off`` turns the cache off; a folder that cannot be
 written only costs the recomputation.
@@ -23,6 +28,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -46,6 +53,43 @@ def cache_folder() -> Path | None:
         )
         root = os.path.join(base, "lfbd")
     return Path(root) / "cvt-centroids"
+
+
+#: Folders already warned about in this process (one warning each).
+_WARNED: set[Path] = set()
+
+
+def _untrusted(paths: Sequence[Path]) -> Path | None:
+    """The first of ``paths`` (those that exist) that another user could have
+    written: a link, owned by neither this user nor root, or writable by its group
+    or by others; None when all are this user's alone."""
+    me = os.getuid() if hasattr(os, "getuid") else None
+    for path in paths:
+        try:
+            info = os.lstat(path)
+        except (FileNotFoundError, NotADirectoryError):  # not there: nothing to trust
+            continue
+        except OSError:
+            return path
+        if me is None:  # no owners to compare (Windows): the folder's ACLs decide
+            continue
+        shared = info.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+        if stat.S_ISLNK(info.st_mode) or info.st_uid not in (me, 0) or shared:
+            return path
+    return None
+
+
+def _warn_untrusted(where: Path) -> None:
+    if where in _WARNED:
+        return
+    _WARNED.add(where)
+    warnings.warn(
+        f"lfbd: the CVT centroid cache {str(where)!r} can be written by another user, "
+        "so it is not used (the centroids are computed afresh). Make it yours alone "
+        "(chmod go-w), or set LFBD_CACHE_DIR to a folder of your own.",
+        UserWarning,
+        stacklevel=3,
+    )
 
 
 def _key(n: int, ranges: Sequence[tuple[float, float]], samples: int, seed: int) -> str:
@@ -102,6 +146,11 @@ def cached_centroids(
 
     folder = cache_folder()
     path = None if folder is None else folder / f"{_key(n, ranges, samples, seed)}.npz"
+    if path is not None:
+        shared = _untrusted([folder.parent, folder, path])
+        if shared is not None:
+            _warn_untrusted(shared)
+            path = None
     if path is not None and path.is_file():
         found = _verified(path, n, ranges)
         if found is not None:

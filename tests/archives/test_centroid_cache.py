@@ -110,6 +110,41 @@ def test_a_bad_cache_file_is_recomputed_and_replaced(cache, how):
         np.testing.assert_array_equal(npz["centroids"], expected)
 
 
+def _plant(cache) -> None:
+    """The attack: 40 copies of one centroid, with their own (right) digest."""
+    import hashlib
+
+    expected = cached_centroids(N, RANGES, SAMPLES, SEED)
+    (file,) = cache.glob("*.npz")
+    planted = np.repeat(expected[:1], N, axis=0)
+    digest = hashlib.sha256(planted.tobytes()).hexdigest()
+    np.savez(file, centroids=planted, sha256=np.array(digest))
+
+
+@pytest.mark.parametrize("who", ["group-writable folder", "others' file", "a link"])
+def test_a_cache_other_users_can_write_is_not_trusted(cache, tmp_path, who):
+    """The digest detects damage, not substitution: a planted file was used."""
+    _plant(cache)
+    (file,) = cache.glob("*.npz")
+    if who == "group-writable folder":
+        cache.chmod(0o775)
+    elif who == "others' file":
+        if os.getuid() != 0:
+            pytest.skip("giving a file to another user needs root")
+        os.chown(file, 12345, -1)
+    else:
+        real = tmp_path / "elsewhere.npz"
+        file.rename(real)
+        file.symlink_to(real)
+    _centroid_cache._WARNED.clear()
+    with pytest.warns(UserWarning, match="can be written by another user"):
+        used = cached_centroids(N, RANGES, SAMPLES, SEED)
+    np.testing.assert_array_equal(used, _fresh())
+    assert len(np.unique(used, axis=0)) == N
+    with np.load(file, allow_pickle=False) as npz:  # nothing written there
+        assert len(np.unique(npz["centroids"], axis=0)) == 1
+
+
 def test_off_or_unwritable_only_costs_the_computation(tmp_path, monkeypatch):
     monkeypatch.setenv("LFBD_CACHE_DIR", "off")
     assert cache_folder() is None
