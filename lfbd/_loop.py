@@ -243,7 +243,10 @@ def iterate(components: Components, state: RunState) -> Iterator[dict[str, Any]]
     """Runs batches until the budget is spent, yielding each iteration's record.
 
     Uniform initial samples come first (``initial_samples``, in batches of
-    ``batch_size``), then ask / evaluate / tell rounds of the emitters. ``state`` is
+    ``batch_size``), then ask / evaluate / tell rounds of the emitters. The budget is
+    never exceeded: of a last batch larger than what ``evaluations`` has left, only
+    that many are evaluated and added to the archive (its emitters, whose search
+    ends there, are not told). ``state`` is
     updated in place before each record is yielded, so a consumer that stops
     iterating (Ctrl-C) leaves a consistent state to checkpoint.
     """
@@ -258,7 +261,12 @@ def iterate(components: Components, state: RunState) -> Iterator[dict[str, Any]]
             phase = "initial"
         else:
             params = state.scheduler.ask()
-            state.scheduler.tell(**_evaluate(components, state, params))
+            left = config.evaluations - state.evaluations
+            if len(params) > left:  # the last batch: what the budget has left
+                params = params[:left]
+                state.archive.add(params, **_evaluate(components, state, params))
+            else:
+                state.scheduler.tell(**_evaluate(components, state, params))
             phase = "mutation"
         yield _record(state, phase)
 

@@ -258,3 +258,16 @@ def test_the_post_run_steps_re_simulate_on_the_searchs_evaluator(tmp_path, monke
     loaded = lfbd.load_run(tmp_path / "run")
     here = json.loads(json.dumps(analyse(loaded)))
     assert here == loaded.summary["analysis"]
+
+
+def test_the_budget_is_never_exceeded(tmp_path):
+    """``evaluations=2000`` with 500 initial samples and batches of 1000 ran 2500."""
+    result = lfbd.run(
+        "planning-lower",
+        overrides=["evaluations=2000", "initial_samples=500", "batch_size=1000"],
+        save=False,
+        progress=False,
+    )
+    assert result.summary["evaluations"] == 2000
+    assert list(result.metrics["evaluations"]) == [500, 1500, 2000]
+    assert len(result.archive) <= 2000
