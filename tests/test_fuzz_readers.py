@@ -29,6 +29,8 @@ from lfbd.cli._main import _is_bad_input, _machine_sentence
 SEED = int(os.environ.get("LFBD_FUZZ_SEED", "0"))
 CASES = int(os.environ.get("LFBD_FUZZ_CASES", "32"))
 SMALL = ["evaluations=1500", "initial_samples=1000", "batch_size=500"]
+#: A small CVT centroid cache file: 20 centroids in [-1, 1]^2 from 500 samples.
+CACHE_ARGUMENTS = (20, [(-1.0, 1.0), (-1.0, 1.0)], 500, 0)
 
 #: Values a stranger's file might hold where a number or a name is expected.
 HOSTILE_TEXT = [
@@ -190,6 +192,14 @@ def sources(tmp_path_factory) -> dict[str, Path]:
     from lfbd.cli._main import main
 
     assert main(["export", str(run), "--out", str(root / "dataset.npz")]) == 0
+    assert main(["search", str(run), "--likelihood", "most", "--n", "5"]) == 0
+    from lfbd.archives._centroid_cache import cached_centroids
+
+    os.environ["LFBD_CACHE_DIR"] = str(root / "cache")
+    try:
+        cached_centroids(*CACHE_ARGUMENTS)
+    finally:
+        del os.environ["LFBD_CACHE_DIR"]
     (root / "config.yaml").write_text(
         "base: planning-lower\nname: fuzzed\nevaluations: 2000\n"
         "encoder: {name: gmm-topm, m: 2, n_components: 4}\n"
@@ -214,11 +224,12 @@ def _readers(
     """``{label: (the real file, how lfbd reads a copy of it)}``: each reader gets
     the path of the mutated file (a run-folder file is read through its folder)."""
     from lfbd._run import load_run
+    from lfbd.archives._centroid_cache import _verified
     from lfbd.config._loading import load_config
     from lfbd.store._archive_file import load_archive
     from lfbd.store._checkpoints import latest_checkpoint
     from lfbd.store._encoder_files import load_encoder
-    from lfbd.store._run_files import read_summary
+    from lfbd.store._run_files import read_search_results, read_summary
     from lfbd.store._trajectory_files import load_demos, load_trajectory
     from lfbd.sweeps._plan import load_sweep
     from lfbd.views._export import load_dataset
@@ -230,6 +241,8 @@ def _readers(
         return lambda path: read(path.parent)
 
     quiet = lambda path: latest_checkpoint(path.parent, warn=lambda _: None)  # noqa: E731
+    (cache_file,) = (root / "cache" / "cvt-centroids").glob("*.npz")
+    n, ranges = CACHE_ARGUMENTS[:2]
     return {
         "config": (root / "config.yaml", load_config),
         "sweep": (root / "sweep.yaml", load_sweep),
@@ -246,6 +259,11 @@ def _readers(
         "run metrics.csv": (run / "metrics.csv", in_folder(load_run)),
         "run summary.json": (run / "summary.json", in_folder(load_run)),
         "checkpoint": (checkpoint, quiet),
+        "search csv": (
+            run / "search" / "likelihood-most.csv",
+            lambda path: read_search_results(path, 10**6),
+        ),
+        "cache file": (cache_file, lambda path: _verified(path, n, ranges)),
     }
 
 
@@ -265,6 +283,8 @@ READERS = [
     "run metrics.csv",
     "run summary.json",
     "checkpoint",
+    "search csv",
+    "cache file",
 ]
 
 

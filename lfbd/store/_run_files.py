@@ -53,7 +53,7 @@ def check_summary(figures: dict[str, Any], path: str | Path) -> dict[str, Any]:
     for key, kind in SUMMARY_FIELDS.items():
         value = figures.get(key)
         wrong = key in figures and not isinstance(value, kind)
-        if key == "pending" and not wrong:
+        if key == "pending" and key in figures and not wrong:
             wrong = not all(isinstance(step, str) for step in value)
         if wrong:
             shown = repr(value)
