@@ -145,8 +145,9 @@ def cached_centroids(
     from ribs.archives import k_means_centroids
 
     folder = cache_folder()
-    path = None if folder is None else folder / f"{_key(n, ranges, samples, seed)}.npz"
-    if path is not None:
+    path = None
+    if folder is not None:
+        path = folder / f"{_key(n, ranges, samples, seed)}.npz"
         shared = _untrusted([folder.parent, folder, path])
         if shared is not None:
             _warn_untrusted(shared)

@@ -34,7 +34,7 @@ class SummaryFileError(LfbdError, ValueError):
 
 #: The fields of ``summary.json`` that lfbd acts on (resume, the post-run steps, a
 #: sweep's bookkeeping), and the type each must have.
-SUMMARY_FIELDS: dict[str, type | tuple[type, ...]] = {
+SUMMARY_FIELDS: dict[str, type] = {
     "completed": bool,
     "pending": list,
     "failed": dict,
@@ -51,10 +51,13 @@ def check_summary(figures: dict[str, Any], path: str | Path) -> dict[str, Any]:
         SummaryFileError: Naming the file, the field and its value.
     """
     for key, kind in SUMMARY_FIELDS.items():
-        value = figures.get(key)
-        wrong = key in figures and not isinstance(value, kind)
-        if key == "pending" and key in figures and not wrong:
-            wrong = not all(isinstance(step, str) for step in value)
+        if key not in figures:
+            continue
+        value = figures[key]
+        steps = value if key == "pending" and isinstance(value, list) else []
+        wrong = not isinstance(value, kind) or not all(
+            isinstance(step, str) for step in steps
+        )
         if wrong:
             shown = repr(value)
             shown = shown if len(shown) <= 60 else shown[:57] + "..."

@@ -78,8 +78,10 @@ def _searches(run: RunLike) -> list[dict[str, Any]]:
         return []
     folder = RunLayout(run.path).search
     results = []
+    occupied = run.archive.data("index")
+    cells = int(occupied.max()) + 1 if len(occupied) else 0  # past the last elite's
     for path in sorted(folder.glob("*.csv")) if folder.is_dir() else []:
-        frame = read_search_results(path, run.archive.cells)
+        frame = read_search_results(path, cells)
         if frame is None:
             continue  # not a search of elites (no archive index column)
         indices = frame["index"].tolist()
