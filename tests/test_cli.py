@@ -124,7 +124,7 @@ def test_render_of_an_environment_without_frames_exits_2(tmp_path, capsys):
     assert main(["render", str(out), "--elite", "100000"]) == 2
     assert "out of range" in capsys.readouterr().err
     assert main(["render", str(tmp_path / "nothing")]) == 2
-    assert "not an lfbd run folder" in capsys.readouterr().err
+    assert "does not exist" in capsys.readouterr().err
 
 
 def test_plugins_marks_missing_dependencies(capsys, monkeypatch):

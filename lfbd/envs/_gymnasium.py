@@ -29,6 +29,7 @@ from lfbd.envs._policies import BatchedMLP
 from lfbd.registry import _plugins as plugins
 from lfbd.registry._constraints import Forwarded
 from lfbd.trajectories import TrajectoryBatch
+from lfbd.utils._memory import check_allocation
 
 
 @with_config(ConfigDict(extra="forbid"))
@@ -344,6 +345,10 @@ class GymnasiumEnvironment(Environment):
             reset_seeds: list[int | None] = [self.reset_seed] * n
         else:
             reset_seeds = [None] * n if seeds is None else [int(s) for s in seeds]
+        check_allocation(
+            8 * (self.max_steps + 1) * n * self.state_dim * (3 if record else 1),
+            f"max_steps = {self.max_steps}: {n} rollouts",
+        )
         observations, _ = vector_env.reset(reset_seeds)
         states = np.empty((self.max_steps + 1, n, self.state_dim))
         states[0] = observations[:, self.state_indices]

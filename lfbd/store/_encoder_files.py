@@ -35,6 +35,10 @@ class EncoderFileError(LfbdError, ValueError):
     """A saved encoder cannot be read; the message names the file and why."""
 
 
+class EncoderNotFoundError(LfbdError, FileNotFoundError):
+    """The folder holds no ``encoder.json``."""
+
+
 class EncoderStateError(LfbdError, ValueError):
     """A fitted encoder's state would not survive a save and a load; the message
     names what and the fix."""
@@ -152,14 +156,15 @@ def load_encoder(folder: str | Path) -> Encoder:
     """Reads an encoder written by [`save_encoder()`][lfbd.store.save_encoder].
 
     Raises:
-        FileNotFoundError: ``folder`` holds no ``encoder.json``.
+        EncoderNotFoundError: ``folder`` holds no ``encoder.json`` (a
+            `FileNotFoundError`).
         EncoderFileError: A file is damaged, names an unregistered encoder or holds
             a state the encoder refuses; the message names the file.
     """
     folder = Path(folder)
     json_path, npz_path = (folder / f for f in ENCODER_FILES)
     if not json_path.is_file():
-        raise FileNotFoundError(f"{str(folder)!r} holds no encoder.json.")
+        raise EncoderNotFoundError(f"{str(folder)!r} holds no encoder.json.")
     try:
         header = read_json(json_path)
     except UnsafeFileError as error:

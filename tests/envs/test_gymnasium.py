@@ -380,3 +380,15 @@ def test_success_at_least_compares_the_last_steps_info_entry():
     distance = np.array([np.linalg.norm(o[-1, 8:10]) for o in steps.observations])
     np.testing.assert_array_equal(rollouts.valid, distance <= 0.15)
     assert 0 < rollouts.valid.sum() < 12  # the threshold splits this batch
+
+
+def test_a_rollout_buffer_beyond_the_memory_is_one_sentence(monkeypatch):
+    """``max_steps`` sizes the states buffer of a batch: a shared config's huge one
+    is refused before anything is allocated."""
+    from lfbd.utils._memory import MemoryBudgetError
+
+    monkeypatch.setattr("lfbd.utils._memory.available_memory", lambda: 2**30)
+    env = make("gymnasium", id="LfbdCountdown-v0", max_steps=10**9)
+    params = np.zeros((4, env.param_dim))
+    with pytest.raises(MemoryBudgetError, match=r"max_steps = 1000000000: 4 rollouts"):
+        env.evaluate(params)
