@@ -21,7 +21,7 @@ from typing import Any
 
 from lfbd.callbacks._base import Callback, RunContext
 from lfbd.store._layout import RunLayout
-from lfbd.utils._atomic import make_folder
+from lfbd.utils._atomic import make_folder, refuse_links
 
 
 def tracked_scalars(run: RunContext, record: dict[str, Any]) -> dict[str, float]:
@@ -59,19 +59,17 @@ def tracker_folder(run: RunContext, folder: str | None, default: Path) -> Path:
     memory), or ``default``; made if missing.
 
     Raises:
-        ValueError: The folder, or a folder on the way to it, is a symbolic link, or
-            it resolves outside the run folder.
+        lfbd.utils._atomic.SymlinkedFolderError: The folder, or one on the way to it
+            from the run folder, is a symbolic link (a `ValueError`).
+        ValueError: It resolves outside the run folder.
     """
     base = run.path or Path()
     chosen = default if folder is None else base / folder
-    on_the_way = [chosen, *chosen.parents]
-    inside = on_the_way[: on_the_way.index(base)] if base in on_the_way else []
-    linked = [p for p in inside if p.is_symlink()]
-    if linked or not chosen.resolve().is_relative_to(base.resolve()):
-        where = linked[-1] if linked else chosen
+    refuse_links(chosen, base)
+    if not chosen.resolve().is_relative_to(base.resolve()):
         raise ValueError(
-            f"{str(where)!r} is a symbolic link or leads outside the run folder: a "
-            "tracker writes only inside it."
+            f"{str(chosen)!r} leads outside the run folder: a tracker writes only "
+            "inside it."
         )
     return make_folder(chosen)
 
