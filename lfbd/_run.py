@@ -101,7 +101,7 @@ class Run:
         kind: str = "run",
         folder: str | Path | None = None,
         *,
-        colour: str = "objective",
+        colour: str | None = None,
         dims: tuple[int, int] = (0, 1),
     ) -> list[Path]:
         """``lfbd plot``: ``lfbd.plot()`` of this run."""
@@ -289,7 +289,7 @@ def plot(
     folder: str | Path | None = None,
     *,
     kind: str = "run",
-    colour: str = "objective",
+    colour: str | None = None,
     dims: tuple[int, int] = (0, 1),
     allow_import_targets: bool = False,
 ) -> list[Path]:
@@ -306,8 +306,10 @@ def plot(
             ``archive.png``); ``"growth"``: elites, valid elites and QD score against
             evaluations, every run of a sweep on one figure
             (``archive_growth.png``).
-        colour: ``kind="archive"``: colour the elites by ``objective``, ``valid``
-            or ``log_likelihood``.
+        colour: ``kind="archive"``: colour the elites of every panel by
+            ``objective``, ``valid``, ``log_likelihood`` or ``mode``; None: the
+            heatmap by objective, the code-distance panel by mode where the
+            environment labels modes.
         dims: ``kind="archive"``: the two measure dimensions of a grid or CVT
             archive's heatmap.
         allow_import_targets: Let the folder's config name ``"module:attr"`` import

@@ -57,7 +57,7 @@ BAD_DEMOS = [
     (
         "nan.npz",
         write_npz([GOOD, NAN]),
-        "demonstration 'arr_1'.*state 7, entry 1 is nan",
+        r"demonstration 'arr_1'.*state 7 \(counting from 0\), coordinate 1 is nan",
     ),
     ("dim.npz", write_npz([np.zeros((10, 3))]), "dimension 3, but the environment"),
     ("ragged.npy", write_object_npy([GOOD, GOOD[:5]]), "holds an object array"),

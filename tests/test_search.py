@@ -110,7 +110,7 @@ def test_by_likelihood_orders_and_filters(run):
             np.zeros((10, 3)),
             "dimension 3, but the environment's states have dimension 2",
         ),
-        (np.array([[0.0, 1.0], [np.nan, 2.0]]), "state 1, entry 0 is nan"),
+        (np.array([[0.0, 1.0], [np.nan, 2.0]]), r"state 1 \(counting from 0\), coordinate 0 is nan"),
         (np.zeros((1, 2)), "at least 2 states, got 1"),
         (np.zeros(5), r"expected one state per row"),
     ],

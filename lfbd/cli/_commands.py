@@ -104,7 +104,12 @@ def _report_run(result: Any, *, as_json: bool) -> None:
         print(f"  look at:   {', '.join(plots)}")
     print("  figures:   summary.json (lfbd run --json prints it)")
     print(f"  search:    lfbd search {path} --likelihood most --n 10")
-    print(f"             lfbd search {path} --match-demo YOUR_DEMO.csv --n 5")
+    demos = RunLayout(path).demos
+    if demos.is_file():  # its own demonstrations: a query that exists
+        print(
+            f"             lfbd search {path} --match-demo {demos} "
+            "--demo demo_0000 --n 5"
+        )
     print(f"  analyse:   lfbd analyse {path}")
 
 
@@ -137,12 +142,17 @@ def _cmd_search(args: argparse.Namespace) -> int:
     from lfbd.store._run_files import write_search_results
     from lfbd.utils import _safe_yaml as safe_yaml
     from lfbd.views import search
-    from lfbd.views._plots import plot_search
+    from lfbd.views._plots import LIKELIHOOD_CMAP, plot_search
 
     if args.n is not None and args.n < 1:
         raise ValueError(f"--n must be at least 1, got {args.n}.")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be at least 1, got {args.workers}.")
+    if args.demo is not None and args.match_demo is None:
+        raise ValueError(
+            f"--demo {args.demo} picks the query of --match-demo; give --match-demo "
+            "FILE too."
+        )
     run = load_run(args.run_dir, allow_import_targets=args.allow_import_targets)
     out = Path(args.out) if args.out else RunLayout(args.run_dir).search
     query_states = None
@@ -171,7 +181,9 @@ def _cmd_search(args: argparse.Namespace) -> int:
     if args.match_demo is not None:
         from lfbd.store._trajectory_files import load_trajectory
 
-        query_states = load_trajectory(args.match_demo, run.environment.state_dim)
+        query_states = load_trajectory(
+            args.match_demo, run.environment.state_dim, key=args.demo
+        )
         frame = search.closest_to_demo(
             run,
             query_states,
@@ -179,9 +191,20 @@ def _cmd_search(args: argparse.Namespace) -> int:
             distance=args.distance,
             valid_only=args.valid_only,
         )
-        stem = f"match-demo-{_slug(Path(args.match_demo).stem)}"
-        title = f"{len(frame)} elites closest to {args.match_demo}"
+        query_name = Path(args.match_demo).stem + (f"-{args.demo}" if args.demo else "")
+        stem = f"match-demo-{_slug(query_name)}"
+        ranking = {
+            "encoder": f"the {run.config.encoder.name} encoder's code distance",
+            "hamming": "the share of code positions that differ",
+            "euclidean": "the euclidean distance of the codes",
+        }[args.distance]
+        title = (
+            f"{len(frame)} elites closest to {Path(args.match_demo).name}"
+            f"{f' [{args.demo}]' if args.demo else ''}\n"
+            f"ranked by {ranking}; the query dashed"
+        )
         values, label = frame["distance"].to_numpy(), f"{args.distance} distance"
+        cmap = "plasma_r"  # closest brightest
     else:
         frame = search.by_likelihood(
             run,
@@ -189,12 +212,14 @@ def _cmd_search(args: argparse.Namespace) -> int:
             most=args.likelihood == "most",
             valid_only=args.valid_only,
         )
+        label = run.encoder.score_label
         stem, title = (
             f"likelihood-{args.likelihood}",
-            f"{args.likelihood} likely elites",
+            f"the {len(frame)} {args.likelihood} likely "
+            f"{'valid ' if args.valid_only else ''}elites, ranked by {label}",
         )
         values = frame["log_likelihood"].to_numpy()
-        label = run.encoder.score_label
+        cmap = LIKELIHOOD_CMAP
     stem = write_search_results(out, _slug(args.name) if args.name else stem, frame)
     plot_search(
         run.environment,
@@ -202,6 +227,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
         out / f"{stem}.png",
         values=values,
         value_label=label,
+        cmap=cmap,
         query=query_states,
         title=title,
     )

@@ -194,6 +194,13 @@ def _add_search(commands: Any, trusting: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="elites closest to the state trajectory in FILE (.npy, .npz or .csv)",
     )
+    search.add_argument(
+        "--demo",
+        metavar="NAME",
+        default=None,
+        help="with --match-demo: the array to read of an .npz holding several (a "
+        "run's own demos.npz holds demo_0000, demo_0001, ...)",
+    )
     query.add_argument(
         "--likelihood",
         choices=["most", "least"],
@@ -266,9 +273,12 @@ def _add_run_folder_outputs(commands: Any, trusting: argparse.ArgumentParser) ->
     )
     plot.add_argument(
         "--colour",
-        choices=["objective", "valid", "log_likelihood"],
-        default="objective",
-        help="--kind archive: what colours the elites (default objective)",
+        choices=["objective", "valid", "log_likelihood", "mode"],
+        default=None,
+        help="--kind archive: what colours the elites of every panel (mode: the way "
+        "each solves the task, where the environment labels modes); default: the "
+        "heatmap by objective, the code-distance panel by mode where the "
+        "environment labels modes, else by objective",
     )
     plot.add_argument(
         "--dims",

@@ -117,6 +117,16 @@ class Environment(abc.ABC):
     state_dim: int
     #: A lower bound on the reward, subtracted from rewards for the QD score.
     qd_score_offset: float = 0.0
+    #: Axis labels, with units, of the state coordinates the figures draw (the first
+    #: two); coordinates past its end are labelled ``state i`` (`state_label()`).
+    state_labels: tuple[str, ...] = ()
+
+    def state_label(self, coordinate: int) -> str:
+        """The axis label of state coordinate ``coordinate`` (`state_labels`, else
+        ``"state {coordinate}"``)."""
+        if coordinate < len(self.state_labels):
+            return self.state_labels[coordinate]
+        return f"state {coordinate}"
 
     @abc.abstractmethod
     def evaluate(self, params: np.ndarray, seeds: np.ndarray | None = None) -> Rollouts:

@@ -208,6 +208,7 @@ class GymnasiumEnvironment(Environment):
                 f"{obs_dim} observation coordinates of {id!r}."
             )
         self.state_dim = len(self.state_indices)
+        self.state_labels = tuple(f"observation {j}" for j in self.state_indices)
         if self.mode_rule is not None and self.mode_rule["state"] >= self.state_dim:
             raise ValueError(
                 f"environment gymnasium: modes.state = {self.mode_rule['state']} must "

@@ -87,6 +87,8 @@ class PlanningEnvironment(Environment):
 
     state_dim = 2
     qd_score_offset = -100.0
+    # The paper's toy map has no physical scale: its own length unit.
+    state_labels = ("x (map units)", "y (map units)")
 
     def __init__(
         self,

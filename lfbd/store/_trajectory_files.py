@@ -65,7 +65,8 @@ def validate_trajectory(
     if bad.any():
         row, col = (int(i) for i in np.argwhere(bad)[0])
         raise TrajectoryFileError(
-            f"{source}: state {row}, entry {col} is {states[row, col]} (NaN or inf)."
+            f"{source}: state {row} (counting from 0), coordinate {col} is "
+            f"{states[row, col]} (NaN or inf); every state must be finite."
         )
     return states
 
@@ -108,32 +109,60 @@ def _reading(path: Path):
 
 
 def _read_csv(path: Path) -> np.ndarray:
+    """The ``(T, d)`` states of a CSV file; a bad row is named by its file line."""
     with open(path, newline="") as handle:
+        reader = csv.reader(handle)
         rows = [
-            row for row in csv.reader(handle) if row and any(c.strip() for c in row)
+            (reader.line_num, row)
+            for row in reader
+            if row and any(c.strip() for c in row)
         ]
     if not rows:
         return np.empty((0, 0))
     try:
-        [float(value) for value in rows[0]]
+        [float(value) for value in rows[0][1]]
     except ValueError:
         rows = rows[1:]  # a header row
-    widths = {len(row) for row in rows}
-    if len(widths) > 1:
-        raise TrajectoryFileError(
-            f"{path}: rows have different numbers of values {sorted(widths)}."
-        )
-    try:
-        return np.array([[float(value) for value in row] for row in rows])
-    except ValueError as error:
-        raise TrajectoryFileError(f"{path}: {error}.") from error
+    if not rows:
+        return np.empty((0, 0))
+    width = len(rows[0][1])
+    states = np.empty((len(rows), width))
+    for position, (line, row) in enumerate(rows):
+        if len(row) != width:
+            raise TrajectoryFileError(
+                f"{path}, line {line}: has {len(row)} values, the rows before it "
+                f"{width}."
+            )
+        for column, value in enumerate(row):
+            try:
+                states[position, column] = number = float(value)
+            except ValueError:
+                raise TrajectoryFileError(
+                    f"{path}, line {line}: value {column + 1}, {value.strip()!r}, is "
+                    "not a number."
+                ) from None
+            if not np.isfinite(number):
+                raise TrajectoryFileError(
+                    f"{path}, line {line}: value {column + 1} is {value.strip()} (NaN "
+                    "or inf); every state must be finite."
+                )
+    return states
 
 
-def load_trajectory(path: str | Path, state_dim: int | None = None) -> np.ndarray:
+def load_trajectory(
+    path: str | Path, state_dim: int | None = None, *, key: str | None = None
+) -> np.ndarray:
     """Reads one ``(T, d)`` state trajectory from ``.npy``, ``.npz`` or ``.csv``.
 
+    Args:
+        path: The file.
+        state_dim: The dimension its states must have (None: any).
+        key: The array to read of an ``.npz`` holding several (a run's
+            ``demos.npz``: ``demo_0000``, ``demo_0001``, ...).
+
     Raises:
-        TrajectoryFileError: Missing, empty, unreadable or malformed file.
+        TrajectoryFileError: Missing, empty, unreadable or malformed file, or no
+            array ``key``.
     """
     path = Path(path)
     _check_file(path)
@@ -144,15 +173,27 @@ def load_trajectory(path: str | Path, state_dim: int | None = None) -> np.ndarra
         elif suffix == ".npz":
             with np.load(path, allow_pickle=False) as npz:
                 names = list(npz.files)
-                if "states" in names:
+                if key is not None:
+                    if key not in names:
+                        raise TrajectoryFileError(
+                            f"{path}: holds no array {key!r}; it holds "
+                            f"{_listed(names)}."
+                        )
+                    states = npz[key]
+                elif "states" in names:
                     states = npz["states"]
                 elif len(names) == 1:
                     states = npz[names[0]]
                 else:
                     raise TrajectoryFileError(
-                        f"{path}: holds {len(names)} arrays {names}; name the "
-                        "trajectory 'states' or keep one array."
+                        f"{path}: holds {len(names)} arrays ({_listed(names)}); "
+                        "say which one to read (lfbd search: --demo NAME; Python: "
+                        "key=NAME)."
                     )
+        elif key is not None:
+            raise TrajectoryFileError(
+                f"{path}: only an .npz holds named arrays; drop the key {key!r}."
+            )
         elif suffix == ".csv":
             states = _read_csv(path)
         else:
@@ -160,6 +201,13 @@ def load_trajectory(path: str | Path, state_dim: int | None = None) -> np.ndarra
                 f"{path}: unknown trajectory format {suffix!r}; use .npy, .npz or .csv."
             )
     return validate_trajectory(states, state_dim, str(path))
+
+
+def _listed(names: list[str], shown: int = 4) -> str:
+    """``a, b, c, d, … (28 in all)``: the first names of a long list."""
+    if len(names) <= shown:
+        return ", ".join(names)
+    return ", ".join(names[:shown]) + f", … ({len(names)} in all)"
 
 
 def load_demos(path: str | Path, state_dim: int | None = None) -> list[np.ndarray]:

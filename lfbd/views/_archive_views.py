@@ -5,7 +5,11 @@
   mixture encoders' top-m codes), the occupancy of each code position by each value
   (component × rank); for every encoder, the elites embedded in the plane by their
   code distance (``Encoder.distance``, t-SNE). Heatmap and embedding are
-  coloured by ``objective``, ``valid`` or ``log_likelihood``.
+  coloured by ``objective``, ``valid``, ``log_likelihood`` or ``mode`` (the way
+  each elite solves the task, where the environment labels modes: its elites are
+  re-simulated to tell). By default the heatmap shows the objective and the
+  embedding the modes where the environment labels them (do they separate?), else
+  the objective.
 - `growth_figure()`: elites, valid elites
   and QD score against evaluations for several runs (a sweep's) on one figure.
 """
@@ -32,9 +36,10 @@ from lfbd.store._layout import RunLayout
 from lfbd.utils._atomic import save_figure
 from lfbd.views._run_like import RunLike
 
-ColourField = Literal["objective", "valid", "log_likelihood"]
-#: What the heatmap and the embedding can be coloured by: fields every elite has.
-COLOUR_FIELDS: tuple[str, ...] = ("objective", "valid", "log_likelihood")
+ColourField = Literal["objective", "valid", "log_likelihood", "mode"]
+#: What the heatmap and the embedding can be coloured by: fields every elite has,
+#: and ``mode`` (``Environment.modes`` of the re-simulated elites).
+COLOUR_FIELDS: tuple[str, ...] = ("objective", "valid", "log_likelihood", "mode")
 
 #: At most this many elites are embedded (a seeded random subset): the distance
 #: matrix is quadratic in their number (t-SNE of 600: about 3 s).
@@ -89,32 +94,97 @@ def code_embedding(run: RunLike, indices: np.ndarray) -> np.ndarray:
     return tsne.fit_transform(distances)
 
 
-def _colour_values(data: Mapping[str, np.ndarray], colour: str) -> np.ndarray:
-    if colour not in COLOUR_FIELDS:
-        raise ValueError(
-            f"colour {colour!r} is not an elite field to colour by; choose one of "
-            f"{', '.join(COLOUR_FIELDS)}."
-        )
-    return np.asarray(data[colour], dtype=np.float64)
+def elite_modes(run: RunLike, positions: np.ndarray | None = None) -> np.ndarray | None:
+    """``(n,)`` mode labels of the elites at ``positions`` of ``archive.data()``
+    (all by default), re-simulated with their rollout seeds; None when the
+    environment labels no modes."""
+    from lfbd.views._run_like import resimulate
+
+    data = run.archive.data()
+    chosen = np.arange(len(data["index"])) if positions is None else positions
+    seeds = data.get("rollout_seed")
+    if not len(chosen):
+        return None
+    rollouts = resimulate(
+        run.environment,
+        data["solution"][chosen],
+        None if seeds is None else seeds[chosen],
+    )
+    modes = run.environment.modes(rollouts.states)
+    return None if modes is None else np.asarray(modes, dtype=str)
 
 
-def _colour_label(run: RunLike, colour: str) -> str:
-    if colour == "valid":
-        return "valid (1) / not (0)"
-    return run.encoder.score_label if colour == "log_likelihood" else "objective"
+class _Colouring:
+    """What colours the elites of one panel: ``(n,)`` numbers, or mode labels.
+
+    Attributes:
+        values: ``(n,)`` floats, one per elite at ``positions`` of
+            ``archive.data()`` (all elites when None); for modes, each elite's
+            position in ``names``.
+        label: The colour bar's (or legend's) title.
+        names: The mode labels, sorted, or None for a numeric field.
+    """
+
+    def __init__(
+        self,
+        run: RunLike,
+        data: Mapping[str, np.ndarray],
+        colour: str,
+        positions: np.ndarray | None = None,
+        modes: np.ndarray | None = None,
+    ):
+        if colour not in COLOUR_FIELDS:
+            raise ValueError(
+                f"colour {colour!r} is not an elite field to colour by; choose one "
+                f"of {', '.join(COLOUR_FIELDS)}."
+            )
+        self.names: list[str] | None = None
+        if colour == "mode":
+            if modes is None:
+                modes = elite_modes(run, positions)
+            if modes is None:
+                name = run.config.environment.name
+                raise ValueError(
+                    f"colour 'mode': environment {name!r} labels no modes; colour "
+                    "by objective, valid or log_likelihood."
+                )
+            self.names = sorted(set(modes.tolist()))
+            self.values = np.searchsorted(self.names, modes).astype(np.float64)
+            self.label = "mode"
+        else:
+            values = np.asarray(data[colour], dtype=np.float64)
+            self.values = values if positions is None else values[positions]
+            self.label = {
+                "valid": "valid (1) / not (0)",
+                "log_likelihood": run.encoder.score_label,
+            }.get(colour, "objective")
+        self.colour = colour
+
+    def cmap(self) -> Any:
+        if self.names is not None:
+            return matplotlib.colors.ListedColormap(
+                plt.get_cmap("tab10").colors[: max(len(self.names), 1)]
+            )
+        return "coolwarm_r" if self.colour == "valid" else None
 
 
 def _heatmap(
-    ax: plt.Axes, run: RunLike, values: np.ndarray, dims: tuple[int, int], label: str
+    ax: plt.Axes, run: RunLike, colouring: _Colouring, dims: tuple[int, int]
 ) -> None:
     """``ribs.visualize``'s heatmap of a grid or CVT archive over ``dims``; an
     archive of more than two dimensions is first projected: each cell of the two
-    chosen dimensions shows its best elite."""
+    chosen dimensions shows its best elite (by the colour's value; by objective
+    for modes)."""
     from ribs.visualize import cvt_archive_heatmap, grid_archive_heatmap
 
     archive: Any = run.archive  # a GridArchive or a CVTArchive
-    cmap = "coolwarm_r" if label.startswith("valid") else "magma"
-    kwargs: dict[str, Any] = {"cmap": cmap, "cbar_kwargs": {"label": label}}
+    values = colouring.values
+    kwargs: dict[str, Any] = {
+        "cmap": colouring.cmap() or "magma",
+        "cbar_kwargs": {"label": colouring.label},
+    }
+    if colouring.names is not None:
+        kwargs.update(vmin=-0.5, vmax=len(colouring.names) - 0.5)
     if archive.measure_dim == 1 or (archive.measure_dim == 2 and dims == (0, 1)):
         frame = pd.DataFrame({"index": archive.data("index"), "objective": values})
         if isinstance(archive, GridArchive):
@@ -137,8 +207,12 @@ def _heatmap(
         ranges=list(zip(low.tolist(), high.tolist(), strict=True)),
     )
     measures = archive.data("measures")[:, list(dims)]
-    projected.add(np.zeros((len(values), 1)), values, measures)
-    grid_archive_heatmap(projected, ax, **kwargs)
+    # Each cell keeps its best elite by ``rank``; it shows the elite's colour value.
+    rank = values if colouring.names is None else archive.data("objective")
+    projected.add(values[:, None], rank, measures)
+    shown = projected.data(return_type="pandas")
+    shown["objective"] = shown["solution_0"]
+    grid_archive_heatmap(projected, ax, df=shown, **kwargs)
     ax.set_title(f"best elite of each cell of dimensions {dims[0]}, {dims[1]}")
 
 
@@ -167,54 +241,77 @@ def _occupancy_panel(
     ax.set_ylabel("value (component; -1: none)")
 
 
+def embedded_elites(count: int) -> np.ndarray:
+    """The positions of the ``count`` elites that the embedding places: all, or
+    a seeded subset of `MAX_EMBEDDED`."""
+    chosen = np.arange(count)
+    if count > MAX_EMBEDDED:
+        rng = np.random.default_rng(0)
+        chosen = np.sort(rng.choice(chosen, MAX_EMBEDDED, replace=False))
+    return chosen
+
+
 def _embedding_panel(
     fig: plt.Figure,
     ax: plt.Axes,
     run: RunLike,
-    values: np.ndarray,
-    colour: str,
-    label: str,
+    chosen: np.ndarray,
+    colouring: _Colouring,
 ) -> int:
-    """Up to `MAX_EMBEDDED` elites (a seeded subset) placed by code distance,
-    coloured by their ``(n,)`` ``values``; returns how many are drawn."""
-    rng = np.random.default_rng(0)
-    chosen = np.arange(len(values))
-    if len(chosen) > MAX_EMBEDDED:
-        chosen = np.sort(rng.choice(chosen, MAX_EMBEDDED, replace=False))
+    """The elites at positions ``chosen`` (`embedded_elites()`) placed by code
+    distance, coloured by ``colouring`` (of the same elites); returns how many
+    are drawn."""
+    values = colouring.values
     points = code_embedding(run, chosen)
-    order = np.argsort(values[chosen], kind="stable")  # high on top
-    scatter = ax.scatter(
-        points[order, 0],
-        points[order, 1],
-        c=values[chosen][order],
-        cmap="coolwarm_r" if colour == "valid" else "viridis",
-        s=9,
-        linewidths=0,
-    )
-    fig.colorbar(scatter, ax=ax, label=label)
+    if colouring.names is not None:
+        colours = plt.get_cmap("tab10").colors
+        for code, name in enumerate(colouring.names):
+            here = values == code
+            ax.scatter(
+                points[here, 0],
+                points[here, 1],
+                color=colours[code % len(colours)],
+                s=9,
+                linewidths=0,
+                label=f"{plain_text(name)} ({int(here.sum())})",
+            )
+        ax.legend(title="mode", fontsize=8, title_fontsize=8, markerscale=2)
+    else:
+        order = np.argsort(values, kind="stable")  # high on top
+        scatter = ax.scatter(
+            points[order, 0],
+            points[order, 1],
+            c=values[order],
+            cmap=colouring.cmap() or "viridis",
+            s=9,
+            linewidths=0,
+        )
+        fig.colorbar(scatter, ax=ax, label=colouring.label)
+    ax.set_xlabel("t-SNE 1 (near: similar codes)")
+    ax.set_ylabel("t-SNE 2")
     ax.set_xticks([])
     ax.set_yticks([])
     return len(chosen)
 
 
 def archive_figure(
-    run: RunLike, *, colour: str = "objective", dims: Sequence[int] = (0, 1)
+    run: RunLike, *, colour: str | None = None, dims: Sequence[int] = (0, 1)
 ) -> plt.Figure:
     """The run's archive in up to three panels (see the module docstring).
 
     Args:
         run: The run.
-        colour: ``objective``, ``valid`` or ``log_likelihood``.
+        colour: ``objective``, ``valid``, ``log_likelihood`` or ``mode``, for every
+            panel; None (the default): the heatmap by objective, the embedding by
+            mode where the environment labels modes, else by objective.
         dims: The two measure dimensions of the heatmap (grid and CVT archives).
 
     Raises:
-        ValueError: An unknown ``colour``, or ``dims`` not two distinct dimensions
-            of the archive's measures.
+        ValueError: An unknown ``colour``, ``mode`` for an environment without
+            modes, or ``dims`` not two distinct dimensions of the archive's
+            measures.
     """
     archive: ArchiveBase = run.archive
-    data = archive.data()
-    values = _colour_values(data, colour)
-    label = _colour_label(run, colour)
     dims = tuple(int(d) for d in dims)
     if archive.measure_dim > 1 and (  # a 1-D archive has one heatmap only
         len(dims) != 2
@@ -226,8 +323,18 @@ def archive_figure(
             f"dims must be two distinct measure dimensions in 0..{last}, got "
             f"{list(dims)}."
         )
-    space = run.encoder.measure_space
+    data = archive.data()
     panels = ["heatmap"] if isinstance(archive, GridArchive | CVTArchive) else []
+    colouring = _Colouring(run, data, colour or "objective") if panels else None
+    embedded = embedded_elites(len(data["index"]))
+    if colour is None:  # the modes where the environment labels them
+        modes = elite_modes(run, embedded)
+        embedding_colouring = _Colouring(
+            run, data, "objective" if modes is None else "mode", embedded, modes
+        )
+    else:
+        embedding_colouring = _Colouring(run, data, colour, embedded)
+    space = run.encoder.measure_space
     panels += ["occupancy"] if space.discrete else []
     panels += ["embedding"]
     fig, axes = plt.subplots(1, len(panels), figsize=(5.4 * len(panels), 4.6))
@@ -236,15 +343,16 @@ def archive_figure(
     for ax, panel in zip(axes, panels, strict=True):
         title = f"{next(letters)}. "
         if panel == "heatmap":
-            _heatmap(ax, run, values, (dims[0], dims[1]), label)
+            assert colouring is not None
+            _heatmap(ax, run, colouring, (dims[0], dims[1]))
             ax.set_title(title + (ax.get_title() or "the archive"))
             ax.set_xlabel(f"measure {dims[0]}")
             ax.set_ylabel(f"measure {dims[1]}")
         elif panel == "occupancy":
             _occupancy_panel(fig, ax, data["measures"], space)
-            ax.set_title(f"{title}code occupancy, {len(values)} elites")
+            ax.set_title(f"{title}code occupancy, {len(data['index'])} elites")
         else:
-            shown = _embedding_panel(fig, ax, run, values, colour, label)
+            shown = _embedding_panel(fig, ax, run, embedded, embedding_colouring)
             ax.set_title(f"{title}{shown} elites placed by code distance")
     kind = type(archive).__name__
     fig.suptitle(plain_text(f"{run.config.name}: archive ({kind})"))
@@ -256,7 +364,7 @@ def plot_archive(
     run: RunLike,
     path: str | Path,
     *,
-    colour: str = "objective",
+    colour: str | None = None,
     dims: Sequence[int] = (0, 1),
 ) -> Path:
     """Writes [`archive_figure()`][lfbd.views.archive_figure] to ``path``."""

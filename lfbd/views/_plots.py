@@ -31,6 +31,18 @@ if TYPE_CHECKING:
 MAX_TRAJECTORIES = 2000
 
 
+#: The colour map of likelihood in every figure (and the report): more likely is
+#: brighter (yellow), less likely darker (purple).
+LIKELIHOOD_CMAP = "viridis"
+
+
+def label_state_axes(ax, environment: Environment) -> None:
+    """Names ``ax``'s axes after the environment's first two state coordinates
+    (``Environment.state_label``)."""
+    ax.set_xlabel(plain_text(environment.state_label(0)))
+    ax.set_ylabel(plain_text(environment.state_label(1)))
+
+
 def _elite_subset(run: RunLike, valid_only: bool) -> tuple[dict[str, np.ndarray], list]:
     """A seeded subset of (valid) elites, least likely first, and their states."""
     data = run.archive.data()
@@ -93,7 +105,7 @@ def trajectory_figure(run: RunLike, *, valid_only: bool = True) -> plt.Figure:
         lines = LineCollection(
             [s[:, :2] for s in elite_states],
             array=likelihood,
-            cmap="viridis",
+            cmap=LIKELIHOOD_CMAP,
             norm=norm,
             lw=0.5,
             alpha=0.8,
@@ -123,21 +135,43 @@ def trajectory_figure(run: RunLike, *, valid_only: bool = True) -> plt.Figure:
                 points[..., 1].ravel(),
                 c=np.repeat(likelihood, points.shape[1]),
                 s=np.repeat(sizes, points.shape[1]),
-                cmap="viridis",
+                cmap=LIKELIHOOD_CMAP,
                 norm=norm,
                 alpha=0.6,
                 linewidths=0,
             )
             fig.colorbar(scatter, ax=ax, label=run.encoder.score_label)
+            _size_legend(ax, low, high, lambda r: 2 + 30 * r**2)
         ax.set_title("C. control points, sized by likelihood")
         # Control points lie in state coordinates: the trajectories' frame, widened
         # to hold every point (unless the background fixed the limits).
         ax.update_datalim(np.array([axes[1].get_xlim(), axes[1].get_ylim()]).T)
         ax.autoscale_view()
 
+    for ax in axes:
+        label_state_axes(ax, env)
     fig.suptitle(plain_text(run.config.name))
     fig.tight_layout()
     return fig
+
+
+def _size_legend(ax, low: float, high: float, size) -> None:
+    """A legend of marker sizes for three likelihoods from ``low`` to ``high``
+    (``size`` maps a relative likelihood in [0, 1] to a marker area)."""
+    handles = [
+        ax.scatter([], [], s=size(r), color="0.35", linewidths=0)
+        for r in (0.0, 0.5, 1.0)
+    ]
+    labels = [f"{low + r * (high - low):.1f}" for r in (0.0, 0.5, 1.0)]
+    ax.legend(
+        handles,
+        labels,
+        title="likelihood",
+        loc="lower left",
+        fontsize=7,
+        title_fontsize=7,
+        framealpha=0.85,
+    )
 
 
 def _draw_mixture(ax, encoder) -> int:
@@ -200,6 +234,7 @@ def plot_transfer(
         ax.add_collection(LineCollection(lines, colors="tab:blue", lw=0.4, alpha=alpha))
         ax.set_aspect("equal")
         ax.set_title(label)
+        label_state_axes(ax, env)
     fig.suptitle(plain_text(title or run.config.name))
     fig.tight_layout()
     save_figure(fig, path)
@@ -222,16 +257,22 @@ def plot_search(
     *,
     values: np.ndarray | None = None,
     value_label: str = "",
+    cmap: str = "plasma",
     query: np.ndarray | None = None,
     title: str = "",
 ) -> Path:
     """Found trajectories over the environment's map (Fig. 10), the query on top.
 
     Args:
-        environment: Draws the scene (``plot_background``).
+        environment: Draws the scene (``plot_background``) and names the axes.
         trajectories: The found trajectories, best first (drawn last, on top).
         values: ``(n,)`` colour values (e.g. distances), or None for one colour.
+        value_label: The colour bar's label.
+        cmap: The colour map of ``values``: `LIKELIHOOD_CMAP` for likelihoods (as
+            every figure), otherwise one whose bright end is the ranking's best
+            (``"plasma"`` when higher is better, ``"plasma_r"`` when lower is).
         query: A ``(T, d)`` query demonstration drawn in black, or None.
+        title: The figure's title: what was searched and how it is ranked.
     """
     path = Path(path)
     fig, ax = plt.subplots(figsize=(6.5, 5))
@@ -244,7 +285,7 @@ def plot_search(
         lines = LineCollection(
             segments,
             array=np.asarray(values)[::-1],
-            cmap="viridis_r",
+            cmap=cmap,
             lw=width,
             alpha=alpha,
         )
@@ -257,6 +298,7 @@ def plot_search(
     if query is not None:
         ax.plot(query[:, 0], query[:, 1], "k--", lw=2.0, label="query", zorder=5)
         ax.legend(loc="upper right")
+    label_state_axes(ax, environment)
     shown = f"{title}\n(best drawn on top)" if many and title else title
     ax.set_title(plain_text(shown), fontsize=10)
     fig.tight_layout()

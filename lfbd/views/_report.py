@@ -14,8 +14,12 @@ What it shows (`report_data()` builds the data, ``report_template.html`` draws i
   parameters and figures and highlights its trajectory;
 - every search result the run folder holds (``search/*.csv``), as a table.
 
-A run of more than `MAX_ELITES` elites shows a seeded random subset (said on the
-page); the search results are always among them.
+A run of more than `SAMPLE_SIZE` elites shows a seeded sample of them that keeps the
+archive's make-up: drawn stratum by stratum (valid or not × a tenth of the likelihood
+range's elites), each stratum in proportion to its share of the archive, uniformly within
+it, so the modes keep their shares too. The first `SEARCH_DRAWN` results of each search
+(its ranking) are drawn *in addition*, marked, and never replace sampled elites: the
+page's size and make-up are the same whatever was searched.
 """
 
 from __future__ import annotations
@@ -42,9 +46,16 @@ class ReportError(LfbdError, ValueError):
     """A file of the run folder cannot go into the report; the message names it."""
 
 
-#: At most this many elites are drawn: every one's trajectory is in the file (a
+#: Elites drawn as the archive's sample; every one's trajectory is in the file (a
 #: planning elite: 50 states, about 1 kB of JSON).
-MAX_ELITES = 1000
+SAMPLE_SIZE = 1000
+
+#: Of each search, its first this many results (the search's own ranking) are drawn in
+#: addition to the sample and listed in its table; the CSV holds them all.
+SEARCH_DRAWN = 100
+
+#: Likelihood strata of the sample: each holds a tenth of the archive's elites.
+_LIKELIHOOD_STRATA = 10
 
 #: Digits kept of a state coordinate (the file's size, not the picture).
 _DIGITS = 4
@@ -58,22 +69,69 @@ def _rounded(array: np.ndarray) -> Any:
     return values.tolist()
 
 
-def _chosen_elites(run: RunLike, searched: set[int]) -> np.ndarray:
-    """Positions in ``archive.data()`` of the elites drawn: all, or a seeded subset
-    that keeps every searched one."""
-    data = run.archive.data("index")
-    count = len(data)
-    if count <= MAX_ELITES:
+def stratified_sample(
+    valid: np.ndarray, log_likelihood: np.ndarray, size: int, seed: int = 0
+) -> np.ndarray:
+    """A seeded sample of ``size`` positions that keeps the make-up of the whole.
+
+    Args:
+        valid: ``(n,)`` booleans.
+        log_likelihood: ``(n,)`` floats (NaN allowed: its own stratum).
+        size: How many to draw; all ``n`` positions when ``size >= n``.
+        seed: The sample's seed.
+
+    Returns:
+        ``(min(size, n),)`` sorted positions. Each stratum (valid or not × likelihood
+        decile) gets its share of ``size`` by largest remainder and is sampled
+        uniformly without replacement.
+    """
+    count = len(valid)
+    if size >= count:
         return np.arange(count)
-    found = np.flatnonzero(np.isin(data, list(searched)))
-    rest = np.setdiff1d(np.arange(count), found)
-    rng = np.random.default_rng(0)
-    extra = rng.choice(rest, max(MAX_ELITES - len(found), 0), replace=False)
-    return np.sort(np.concatenate([found, extra]))
+    likelihood = np.asarray(log_likelihood, dtype=np.float64)
+    finite = np.isfinite(likelihood)
+    ranks = np.zeros(count, dtype=np.int64)
+    order = np.argsort(np.where(finite, likelihood, np.inf), kind="stable")
+    ranks[order] = np.arange(count)
+    decile = np.where(
+        finite, ranks * _LIKELIHOOD_STRATA // max(int(finite.sum()), 1),
+        _LIKELIHOOD_STRATA,
+    )
+    stratum = decile * 2 + np.asarray(valid, dtype=bool)
+    labels, members = np.unique(stratum, return_counts=True)
+    exact = members * size / count
+    shares = np.floor(exact).astype(np.int64)
+    remainder = size - int(shares.sum())
+    shares[np.argsort(shares - exact, kind="stable")[:remainder]] += 1
+    rng = np.random.default_rng(seed)
+    drawn = [
+        rng.choice(np.flatnonzero(stratum == label), share, replace=False)
+        for label, share in zip(labels, shares, strict=True)
+    ]
+    return np.sort(np.concatenate(drawn))
+
+
+def _chosen_elites(
+    run: RunLike, searches: list[dict[str, Any]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions in ``archive.data()`` of the drawn elites, and which are sampled.
+
+    Returns:
+        ``(positions, sampled)``: ``(d,)`` sorted positions (the `stratified_sample`
+        and the searches' drawn results) and ``(d,)`` booleans, True for the sample.
+    """
+    data = run.archive.data(["index", "valid", "log_likelihood"])
+    sample = stratified_sample(data["valid"], data["log_likelihood"], SAMPLE_SIZE)
+    searched = [i for s in searches for i in s["indices"]]
+    found = np.flatnonzero(np.isin(data["index"], searched))
+    positions = np.union1d(sample, found)
+    return positions, np.isin(positions, sample)
 
 
 def _searches(run: RunLike) -> list[dict[str, Any]]:
-    """The run folder's search results: name, archive indices, table rows."""
+    """The run folder's search results: per search its ``name``, its ``total``
+    number of results, and the archive ``indices`` and table ``rows`` of its first
+    `SEARCH_DRAWN` (its ranking's best)."""
     if run.path is None:
         return []
     folder = RunLayout(run.path).search
@@ -84,15 +142,16 @@ def _searches(run: RunLike) -> list[dict[str, Any]]:
         frame = read_search_results(path, cells)
         if frame is None:
             continue  # not a search of elites (no archive index column)
-        indices = frame["index"].tolist()
+        drawn = frame.iloc[:SEARCH_DRAWN]
         hidden = ("solution_", "measures_")  # in the details of a hovered elite
         shown = [str(c) for c in frame.columns if not str(c).startswith(hidden)]
-        table = frame[shown].round(_DIGITS).replace([np.inf, -np.inf], np.nan)
+        table = drawn[shown].round(_DIGITS).replace([np.inf, -np.inf], np.nan)
         rows = table.astype(object).where(table.notna(), None)
         results.append(
             {
                 "name": path.stem,
-                "indices": indices,
+                "total": len(frame),
+                "indices": drawn["index"].tolist(),
                 "columns": shown,
                 "rows": rows.to_numpy().tolist(),
             }
@@ -145,15 +204,15 @@ def report_data(run: RunLike) -> dict[str, Any]:
 
     Returns:
         ``name``, ``summary`` (``[key, value]`` rows), ``score_label``,
-        ``total_elites``, ``demos`` (``(k, T, 2)`` nested lists), ``elites`` (per
-        drawn elite: ``index``, ``objective``, ``log_likelihood``, ``valid``,
+        ``total_elites``, ``valid_share`` (of the whole archive), ``demos`` (``(k, T, 2)`` nested lists), ``elites`` (per
+        drawn elite: ``index``, ``sampled`` (in the archive's sample, or drawn only
+        as a search result), ``objective``, ``log_likelihood``, ``valid``,
         ``mode`` (or None), ``code``, ``solution``, ``states`` ``(T, 2)``),
         ``searches`` and ``background`` (see the module docstring).
     """
     searches = _searches(run)
-    searched = {i for s in searches for i in s["indices"]}
     data = run.archive.data()
-    chosen = _chosen_elites(run, searched)
+    chosen, sampled = _chosen_elites(run, searches)
     seeds = data.get("rollout_seed")
     rollouts = resimulate(
         run.environment,
@@ -169,9 +228,11 @@ def report_data(run: RunLike) -> dict[str, Any]:
         "summary": _summary_rows(run.summary),
         "score_label": run.encoder.score_label,
         "total_elites": len(data["index"]),
+        "valid_share": float(np.mean(data["valid"])) if len(data["valid"]) else 0.0,
         "demos": [_rounded(d) for d in demo_states],
         "elites": {
             "index": data["index"][chosen].astype(int).tolist(),
+            "sampled": sampled.tolist(),
             "objective": _rounded(data["objective"][chosen]),
             "log_likelihood": _rounded(data["log_likelihood"][chosen]),
             "valid": data["valid"][chosen].astype(bool).tolist(),

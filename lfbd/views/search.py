@@ -259,6 +259,7 @@ def write_constraint_results(
     title = f"{len(valid)} of {len(frame)} elites valid in {label}"
     if len(found) < len(valid):
         title += f"; the {len(found)} best"
+    title += ",\nranked by their reward there"
     written.append(
         plot_search(
             environment,
@@ -266,6 +267,7 @@ def write_constraint_results(
             folder / f"{stem}.png",
             values=found["constraint_reward"].to_numpy(),
             value_label="reward there",
+            cmap="plasma",
             title=title,
         )
     )

@@ -56,6 +56,7 @@ class FrankaEnvironment(Environment):
     param_dim = 2 * (_N_CONTROL - 2)
     state_dim = 2
     qd_score_offset = -20.0
+    state_labels = ("end effector x (m)", "end effector y (m)")
 
     def __init__(
         self,

@@ -66,6 +66,12 @@ class HighwayOvertakingEnvironment(Environment):
     state_dim = 4
     param_dim = PARAM_DIM
     qd_score_offset = -2.0
+    state_labels = (
+        "x, along the road (m)",
+        "y, across the road (m)",
+        "cos heading",
+        "sin heading",
+    )
 
     def __init__(
         self,
