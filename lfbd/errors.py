@@ -14,6 +14,7 @@ not an error). Both say the command that continues the run.
 
 from __future__ import annotations
 
+import importlib.util
 import signal
 from pathlib import Path
 
@@ -34,6 +35,19 @@ class MissingExtraError(LfbdError, ImportError):
             f"{what} needs {package}, which is not installed: "
             f"pip install 'lfbd[{extra}]'."
         )
+
+    @classmethod
+    def unless_installed(cls, module: str, what: str, extra: str) -> None:
+        """Raises the error when ``module`` cannot be found (nothing is imported):
+        called where the extra is asked for, before any work that it would cost.
+
+        Args:
+            module: The top-level module the extra installs (``"plotly"``).
+            what: What needs it, the start of the sentence (``"lfbd report"``).
+            extra: The lfbd extra that installs it (``"report"``).
+        """
+        if importlib.util.find_spec(module) is None:
+            raise cls(what, module, extra)
 
 
 class RunNotFinishedError(LfbdError, RuntimeError):

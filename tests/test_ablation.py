@@ -189,6 +189,9 @@ def test_ablate_exits_non_zero_listing_failed_and_skipped_runs(
     captured = capsys.readouterr()
     assert code == 1
     assert "2 done" in captured.out
+    # The end line says where the results are.
+    assert f"the table is {tmp_path / 'table.md'}" in captured.out
+    assert str(tmp_path / "results.csv") in captured.out
     err = captured.err
     assert "missing-plugin seed 0 skipped: " in err
     assert "broken seed 0 failed: " in err and "simulator exploded" in err

@@ -209,6 +209,9 @@ def test_dry_run_says_which_cells_cannot_run(capsys, monkeypatch, tmp_path):
     out = capsys.readouterr().out
     assert "(skipped: " in _line(out, "planning-lower-vae seed 0")
     assert "'planning-lower-vae'" in _line(out, "planning-lower-vae seed 0")
+    # The sweep's `requires` names the package, not the closest experiment.
+    assert "plugin package lfbd-vae, which is not installed" in out
+    assert "pip install -e plugins/lfbd-vae" in out and "Did you mean" not in out
     assert _line(out, "planning-lower seed 0").endswith("(to run)")
     assert out.strip().endswith("27 runs, 18 to run")
 

@@ -72,7 +72,10 @@ def test_a_key_added_later_leaves_older_configs_and_their_checkpoints_alone():
         ),
         (["evaluations=-1"], r"'evaluations' = -1: Input should be greater than 0"),
         (["evaluations=abc"], r"'evaluations' = 'abc'"),
-        (["initial_samples=5000"], r"initial_samples \(5000\) exceeds evaluations"),
+        (
+            ["initial_samples=5000"],
+            r"exceeds evaluations \(\d+\); set initial_samples too, at most",
+        ),
         (
             ["encoder.mm=2"],
             r"encoder.mm is not a parameter of encoder 'gmm-topm'. Did you mean 'm'\?",

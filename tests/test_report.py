@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -196,3 +197,53 @@ def test_a_mode_label_from_the_run_folder_is_drawn_as_text(page_of, tmp_path):
     assert "<a href=" in shown or "<span style=" in shown  # the label, as written
     assert hover.locator("a").count() == 0  # and no link
     assert not errors  # nothing fetched from outside the file
+
+
+def test_the_sample_keeps_the_archives_make_up():
+    rng = np.random.default_rng(1)
+    valid = rng.random(20_000) < 0.31
+    likelihood = np.where(valid, rng.normal(0, 1, 20_000), rng.normal(-3, 1, 20_000))
+    likelihood[:50] = np.nan  # a stratum of its own
+    drawn = report.stratified_sample(valid, likelihood, 1000, seed=3)
+    assert len(np.unique(drawn)) == 1000
+    # Largest remainder: each of the 11 valid strata is off by less than one.
+    assert abs(valid[drawn].mean() - valid.mean()) < 11 / 1000
+    tenths = np.nanquantile(likelihood, np.linspace(0, 1, 11))
+    counts = np.histogram(likelihood[drawn], tenths)[0]
+    assert np.all(np.abs(counts - 1000 * 0.1 * (1 - 50 / 20_000)) <= 2)
+    assert np.array_equal(drawn, report.stratified_sample(valid, likelihood, 1000, 3))
+    assert not np.array_equal(drawn, report.stratified_sample(valid, likelihood, 1000))
+    assert list(report.stratified_sample(valid[:7], likelihood[:7], 1000)) == list(
+        range(7)
+    )
+
+
+def test_search_results_are_drawn_in_addition_and_keep_the_valid_share(
+    run, tmp_path, monkeypatch
+):
+    folder = tmp_path / "run"
+    shutil.copytree(run.path, folder)
+    shutil.rmtree(folder / "search")
+    monkeypatch.setattr(report, "SAMPLE_SIZE", 200)
+    before = report.report_data(lfbd.load_run(folder))
+    search = ["search", str(folder), "--constraint", "planning-second-obstacle"]
+    assert main(search) == 0
+    after = report.report_data(lfbd.load_run(folder))
+    (found,) = after["searches"]
+    assert found["total"] >= 50  # enough results to have swamped a subset of 200
+    for data in (before, after):
+        elites = data["elites"]
+        sampled = np.array(elites["sampled"])
+        valid = np.array(elites["valid"])
+        assert sampled.sum() == 200  # the same size whatever was searched
+        assert abs(valid[sampled].mean() - data["valid_share"]) < 11 / 200
+        assert 0.05 < data["valid_share"] < 0.95  # a sample could show both
+    # The results are added, never in place of the sample; those not in it are
+    # search results, and all of the search's first 100 are on the page.
+    elites = after["elites"]
+    index, sampled = np.array(elites["index"]), np.array(elites["sampled"])
+    assert set(index[~sampled]) <= set(found["indices"]) <= set(index)
+    assert len(found["indices"]) == min(found["total"], report.SEARCH_DRAWN)
+    assert np.array_equal(
+        index[sampled], np.array(before["elites"]["index"])[before["elites"]["sampled"]]
+    )

@@ -110,7 +110,10 @@ def test_by_likelihood_orders_and_filters(run):
             np.zeros((10, 3)),
             "dimension 3, but the environment's states have dimension 2",
         ),
-        (np.array([[0.0, 1.0], [np.nan, 2.0]]), r"state 1 \(counting from 0\), coordinate 0 is nan"),
+        (
+            np.array([[0.0, 1.0], [np.nan, 2.0]]),
+            r"state 1 \(counting from 0\), coordinate 0 is nan",
+        ),
         (np.zeros((1, 2)), "at least 2 states, got 1"),
         (np.zeros(5), r"expected one state per row"),
     ],
@@ -132,8 +135,8 @@ def test_bad_files(tmp_path, monkeypatch):
     with pytest.raises(TrajectoryFileError, match="empty"):
         load_trajectory(empty)
     ragged = tmp_path / "r.csv"
-    ragged.write_text("1,2\n3\n")
-    with pytest.raises(TrajectoryFileError, match="different numbers of values"):
+    ragged.write_text("x,y\n1,2\n3\n")  # a header, then a short row on line 3
+    with pytest.raises(TrajectoryFileError, match=r"r\.csv, line 3: 1 values, where"):
         load_trajectory(ragged)
     with pytest.raises(TrajectoryFileError, match="no such file"):
         load_trajectory(tmp_path / "missing.npy")

@@ -9,8 +9,12 @@ grid:
     - planning-multimodal-likelihood
     - planning-upper-likelihood
     - planning-lower-likelihood
-    - planning-multimodal-vae        # needs plugins/lfbd-vae; skipped without it
+    - planning-multimodal-vae        # skipped without lfbd-vae (requires, below)
     - planning-upper-vae
     - planning-lower-vae
 seeds: [0, 1, 2]
+requires:
+  planning-multimodal-vae: lfbd-vae
+  planning-upper-vae: lfbd-vae
+  planning-lower-vae: lfbd-vae
 metrics: [total_solutions, valid_solutions, qd_score, wall_time_s, cpu_time_s]

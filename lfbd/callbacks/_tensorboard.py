@@ -11,6 +11,7 @@ from lfbd.callbacks._trackers import (
     tracked_scalars,
     tracker_folder,
 )
+from lfbd.errors import MissingExtraError
 from lfbd.store._layout import RunLayout
 
 
@@ -27,10 +28,14 @@ class TensorBoardLogger(Callback):
         figure: Log the final trajectory figure (re-simulates the valid elites).
 
     Raises:
+        MissingExtraError: tensorboardX is not installed.
         ValueError: ``log_dir`` is absolute or leaves the folder.
     """
 
     def __init__(self, *, log_dir: str | None = None, figure: bool = True) -> None:
+        MissingExtraError.unless_installed(
+            "tensorboardX", "TensorBoardLogger", "tensorboard"
+        )
         check_relative_folder("TensorBoardLogger.log_dir", log_dir)
         self.log_dir = log_dir
         self.figure = figure

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from lfbd.callbacks._base import Callback, RunContext
+from lfbd.errors import MissingExtraError
 from lfbd.store._layout import RunLayout
 from lfbd.utils._atomic import make_folder, refuse_links
 
@@ -117,6 +118,7 @@ class WandbLogger(Callback):
         figure: Log the final trajectory figure (re-simulates the valid elites).
 
     Raises:
+        MissingExtraError: wandb is not installed.
         ValueError: ``dir`` leaves the run folder, or ``mode`` is not one of the
             two.
     """
@@ -134,6 +136,7 @@ class WandbLogger(Callback):
                 f"WandbLogger.mode = {mode!r}: 'offline' or 'disabled' (to log online, "
                 "set WANDB_MODE=online in your environment)."
             )
+        MissingExtraError.unless_installed("wandb", "WandbLogger", "wandb")
         check_relative_folder("WandbLogger.dir", dir)
         self.project, self.dir, self.mode, self.figure = project, dir, mode, figure
         self._run: Any = None
@@ -183,12 +186,14 @@ class MLflowLogger(Callback):
         figure: Log the final trajectory figure as ``trajectories.png``.
 
     Raises:
+        MissingExtraError: mlflow is not installed.
         ValueError: ``dir`` leaves the run folder.
     """
 
     def __init__(
         self, *, experiment: str = "lfbd", dir: str | None = None, figure: bool = True
     ) -> None:
+        MissingExtraError.unless_installed("mlflow", "MLflowLogger", "mlflow")
         check_relative_folder("MLflowLogger.dir", dir)
         self.experiment, self.dir, self.figure = experiment, dir, figure
         self._client: Any = None

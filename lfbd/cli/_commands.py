@@ -304,7 +304,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_ablate(args: argparse.Namespace) -> int:
-    from lfbd.sweeps._ablation import load_sweep, plan, run_sweep
+    from lfbd.sweeps._ablation import load_sweep, plan, run_sweep, sweep_folder
     from lfbd.sweeps._plan import resolve
 
     sweep = load_sweep(args.sweep)
@@ -339,7 +339,12 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
     )
     counts = results["status"].value_counts().to_dict()
-    print(", ".join(f"{n} {s}" for s, n in counts.items()))
+    root = sweep_folder(sweep, args.out)
+    print(
+        ", ".join(f"{n} {s}" for s, n in counts.items())
+        + f"; the table is {root / 'table.md'}, one row per run in "
+        f"{root / 'results.csv'}, a figure per metric beside them"
+    )
     problems = results[results["status"] != "done"]
     if len(problems):
         for _, row in problems.iterrows():

@@ -281,7 +281,9 @@ class ExperimentConfig(BaseModel):
         if self.initial_samples > self.evaluations:
             raise ValueError(
                 f"initial_samples ({self.initial_samples}) exceeds evaluations "
-                f"({self.evaluations})"
+                f"({self.evaluations}); set initial_samples too, at most "
+                f"{self.evaluations} (e.g. --set "
+                f"initial_samples={max(1, self.evaluations // 10)})"
             )
         if self.batch_size < len(self.emitters):
             raise ValueError(

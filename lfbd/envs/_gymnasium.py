@@ -26,6 +26,7 @@ from typing_extensions import NotRequired, TypedDict
 from lfbd.envs._base import Environment, Rollouts, Transitions
 from lfbd.envs._masked_vector import MaskedSyncVectorEnv
 from lfbd.envs._policies import BatchedMLP
+from lfbd.errors import MissingExtraError
 from lfbd.registry import _plugins as plugins
 from lfbd.registry._constraints import Forwarded
 from lfbd.trajectories import TrajectoryBatch
@@ -168,6 +169,9 @@ class GymnasiumEnvironment(Environment):
         normalize_observations: bool = True,
         qd_score_offset: float = 0.0,
     ) -> None:
+        MissingExtraError.unless_installed(
+            "gymnasium", "environment gymnasium", "gymnasium"
+        )
         import gymnasium
 
         module = id.split(":", 1)[0] if ":" in id else None
@@ -275,7 +279,16 @@ class GymnasiumEnvironment(Environment):
             return gymnasium.make(
                 self.id, max_episode_steps=self.max_steps, **self.env_kwargs, **extra
             )
-        except gymnasium.error.Error as error:  # unknown id, a missing extra
+        except gymnasium.error.DependencyNotInstalled as error:
+            if "mujoco" in str(error).lower():
+                raise MissingExtraError(
+                    f"environment gymnasium: id = {self.id!r}", "MuJoCo", "mujoco"
+                ) from None
+            raise ValueError(
+                f"environment gymnasium: id = {self.id!r} needs a package that is "
+                f"not installed ({error})."
+            ) from None
+        except gymnasium.error.Error as error:  # an unknown id
             raise ValueError(
                 f"environment gymnasium: id = {self.id!r}: gymnasium cannot make it "
                 f"({error})."

@@ -130,8 +130,9 @@ def _read_csv(path: Path) -> np.ndarray:
     for position, (line, row) in enumerate(rows):
         if len(row) != width:
             raise TrajectoryFileError(
-                f"{path}, line {line}: has {len(row)} values, the rows before it "
-                f"{width}."
+                f"{path}, line {line}: {len(row)} values, where the rows before it "
+                f"have {width}; every row is one state, with the same number of "
+                "values."
             )
         for column, value in enumerate(row):
             try:

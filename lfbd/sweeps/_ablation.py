@@ -15,6 +15,8 @@ set: {evaluations: 100000}       # overrides applied to every run
 metrics: [total_solutions, valid_solutions, wall_time_s, cpu_time_s]
 resources_per_run: {CPU: 1}      # what each sweep worker holds (ray_address)
 max_retries: 3                   # how often a run whose node died runs again
+requires:                        # the package a name ships with, for skipped cells
+  planning-multimodal-vae: lfbd-vae
 ```
 
 [`run_sweep()`][lfbd.sweeps.run_sweep] runs every (cell, seed) into
@@ -98,7 +100,7 @@ def run_sweep(
     Returns:
         The results table (one row per run), as written to ``results.csv``.
     """
-    root = Path(out) if out is not None else Path("ablations") / sweep.name
+    root = sweep_folder(sweep, out)
     planned = plan(sweep, root, seeds)
     rows: dict[int, dict[str, Any]] = {}
     todo = []
@@ -122,6 +124,11 @@ def run_sweep(
     atomic_write_text(root / "table.md", _markdown(table, results, sweep))
     _plot(table, sweep, root)
     return results
+
+
+def sweep_folder(sweep: Sweep, out: str | Path | None = None) -> Path:
+    """Where a sweep writes: ``out``, by default ``ablations/<name>``."""
+    return Path(out) if out is not None else Path("ablations") / sweep.name
 
 
 def ablate(sweep: Sweep | str | Path, **options: Any) -> pd.DataFrame:

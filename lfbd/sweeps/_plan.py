@@ -57,6 +57,8 @@ class Sweep(BaseModel):
     metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
     resources_per_run: dict[str, float] = Field(default_factory=lambda: {"CPU": 1.0})
     max_retries: int = Field(default=3, ge=0)
+    #: experiment or plugin name -> the package that ships it (named when skipped)
+    requires: dict[str, str] = Field(default_factory=dict)
     folder: Path = Field(default=Path("."), exclude=True)
     source: str = Field(default="sweep", exclude=True)
 
@@ -232,11 +234,30 @@ def resolve(
             error.__cause__,
             plugins.PluginNotFoundError | catalog.ExperimentNotFoundError,
         )
+        package = _package_needed(sweep, planned.cell) if missing else None
         return {
             **first_columns(planned),
             "status": "skipped" if missing else "failed",
-            "error": str(error),
+            "error": str(error) if package is None else package,
         }
+
+
+def _package_needed(sweep: Sweep, cell: dict[str, Any]) -> str | None:
+    """The sentence naming the package a skipped cell needs, from the sweep's
+    ``requires`` (``None`` when it names none of the cell's values)."""
+    for value in cell.values():
+        if isinstance(value, str) and value in sweep.requires:
+            package = sweep.requires[value]
+            where = (  # lfbd's own plugins install from its repository
+                f" (from a clone of lfbd: pip install -e plugins/{package})"
+                if package.startswith("lfbd-")
+                else ""
+            )
+            return (
+                f"{value!r} ships with the plugin package {package}, which is not "
+                f"installed: pip install {package}{where}"
+            )
+    return None
 
 
 def plugins_not_installed(sweep: Sweep) -> list[str]:

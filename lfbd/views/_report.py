@@ -15,11 +15,12 @@ What it shows (`report_data()` builds the data, ``report_template.html`` draws i
 - every search result the run folder holds (``search/*.csv``), as a table.
 
 A run of more than `SAMPLE_SIZE` elites shows a seeded sample of them that keeps the
-archive's make-up: drawn stratum by stratum (valid or not × a tenth of the likelihood
-range's elites), each stratum in proportion to its share of the archive, uniformly within
-it, so the modes keep their shares too. The first `SEARCH_DRAWN` results of each search
-(its ranking) are drawn *in addition*, marked, and never replace sampled elites: the
-page's size and make-up are the same whatever was searched.
+archive's make-up: drawn stratum by stratum (valid or not × a tenth of the
+likelihood range's elites), each stratum in proportion to its share of the archive,
+uniformly within it, so the modes keep their shares too. The first `SEARCH_DRAWN`
+results of each search (its ranking) are drawn *in addition*, marked, and never
+replace sampled elites: the page's size and make-up are the same whatever was
+searched.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from lfbd.errors import LfbdError
+from lfbd.errors import LfbdError, MissingExtraError
 from lfbd.store._layout import RunLayout
 from lfbd.store._run_files import read_search_results
 from lfbd.utils._atomic import atomic_write_text
@@ -94,7 +95,8 @@ def stratified_sample(
     order = np.argsort(np.where(finite, likelihood, np.inf), kind="stable")
     ranks[order] = np.arange(count)
     decile = np.where(
-        finite, ranks * _LIKELIHOOD_STRATA // max(int(finite.sum()), 1),
+        finite,
+        ranks * _LIKELIHOOD_STRATA // max(int(finite.sum()), 1),
         _LIKELIHOOD_STRATA,
     )
     stratum = decile * 2 + np.asarray(valid, dtype=bool)
@@ -204,10 +206,11 @@ def report_data(run: RunLike) -> dict[str, Any]:
 
     Returns:
         ``name``, ``summary`` (``[key, value]`` rows), ``score_label``,
-        ``total_elites``, ``valid_share`` (of the whole archive), ``demos`` (``(k, T, 2)`` nested lists), ``elites`` (per
-        drawn elite: ``index``, ``sampled`` (in the archive's sample, or drawn only
-        as a search result), ``objective``, ``log_likelihood``, ``valid``,
-        ``mode`` (or None), ``code``, ``solution``, ``states`` ``(T, 2)``),
+        ``total_elites``, ``valid_share`` (of the whole archive), ``demos``
+        (``(k, T, 2)`` nested lists), ``elites`` (per drawn elite: ``index``,
+        ``sampled`` (in the archive's sample, or drawn only as a search result),
+        ``objective``, ``log_likelihood``, ``valid``, ``mode`` (or None),
+        ``code``, ``solution``, ``states`` ``(T, 2)``),
         ``searches`` and ``background`` (see the module docstring).
     """
     searches = _searches(run)
@@ -257,14 +260,12 @@ def report_html(run: RunLike) -> str:
     """The report of ``run`` as one HTML document (see the module docstring).
 
     Raises:
-        ModuleNotFoundError: plotly is not installed (``lfbd[report]``).
+        MissingExtraError: plotly is not installed (``pip install 'lfbd[report]'``).
     """
     try:
         from plotly.offline import get_plotlyjs
-    except ModuleNotFoundError as error:
-        raise ModuleNotFoundError(
-            "lfbd report needs plotly: pip install 'lfbd[report]'"
-        ) from error
+    except ImportError:
+        raise MissingExtraError("lfbd report", "plotly", "report") from None
     template = (
         resources.files("lfbd.views").joinpath("report_template.html").read_text()
     )
