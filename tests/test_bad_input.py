@@ -292,7 +292,7 @@ def test_an_unreachable_ray_address_gives_up_naming_it(tmp_path, request, kind):
             "--ray-address",
             f"127.0.0.1:{port}",
             "--set",
-            "evaluator.connect_timeout_s=5",
+            "evaluator.connect_timeout_s=3",
             "--out",
             str(tmp_path / "r"),
         ],
@@ -304,10 +304,11 @@ def test_an_unreachable_ray_address_gives_up_naming_it(tmp_path, request, kind):
     expected = (
         "Cannot reach the Ray cluster at"
         if kind == "closed"
-        else "did not answer within 5 s"
+        else "did not answer within 3 s"
     )
     assert f"{expected}" in result.stderr and f"'127.0.0.1:{port}'" in result.stderr
     assert "Traceback" not in result.stderr
+    assert result.stderr.count("\n") == 1, result.stderr  # nothing of Ray's own
     assert time.monotonic() - start < 60
     assert not (tmp_path / "r").exists()
 

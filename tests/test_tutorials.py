@@ -22,6 +22,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -98,6 +99,11 @@ def test_tutorial_commands_run(page, tmp_path):
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
     env["MPLBACKEND"] = "Agg"
+    # A reader's fresh home folder: no Ray token, config or cache left by other runs
+    # (the session's caches stay where conftest put them, through their variables).
+    env["MPLCONFIGDIR"] = matplotlib.get_configdir()  # its font cache, not rebuilt
+    env["HOME"] = str(tmp_path / "home")
+    (tmp_path / "home").mkdir()
     result = subprocess.run(
         ["bash", "-euo", "pipefail", "-c", script],
         cwd=tmp_path,

@@ -14,6 +14,8 @@ import math
 import os
 import re
 import socket
+import sys
+import tempfile
 import threading
 import time
 from collections import deque
@@ -164,18 +166,62 @@ def _join_cluster(ray, address: str, timeout_s: float) -> None:
             outcome["error"] = error
 
     joiner = threading.Thread(target=join, name="lfbd-ray-join", daemon=True)
-    joiner.start()
-    joiner.join(timeout_s)
+    with _without_ray_core_lines():
+        joiner.start()
+        joiner.join(timeout_s)
     if joiner.is_alive():
         raise EvaluationError(
             f"The Ray cluster at {address!r} did not answer within {timeout_s:g} s "
             f"(something listens there, but not a Ray head?). {hint}"
         )
     failure = outcome.get("error")
+    if isinstance(failure, BaseException) and _NO_CLUSTER in str(failure):
+        # Ray's advice names its own flags (--address, RAY_ADDRESS): say lfbd's.
+        raise EvaluationError(
+            f"Cannot join the Ray cluster at {address!r}: no Ray cluster is running "
+            "on this machine. Start one first (ray get-auth-token --generate, then "
+            "ray start --head: the scaling page of the docs), give the head's "
+            "address (--ray-address HOST:6379, or evaluator.address in the config), "
+            "or leave the address out for an embedded Ray (--workers N)."
+        ) from failure
     if isinstance(failure, BaseException):
         raise EvaluationError(
             f"Cannot join the Ray cluster at {address!r}: {_cause(failure)}"
         ) from failure
+
+
+#: A line of Ray's C++ core (``[2026-12-22 09:12:03,451 I 7427 7427] logging.cc:305: ``)
+_RAY_CORE_LINE = re.compile(r"^\[\d{4}-\d\d-\d\d [\d:,]+ [A-Z] \d+ \d+\] \S+:\d+: ")
+
+
+@contextlib.contextmanager
+def _without_ray_core_lines():
+    """Inside, the process's standard error (file descriptor 2, where Ray's core
+    writes) goes to a temporary file; on leaving, what was written there is passed
+    on without Ray's own log lines (``logging.cc: Set ray log level ...``, said
+    because ``RAY_BACKEND_LOG_LEVEL`` is set; nothing above that level)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            captured.seek(0)
+            text = captured.read().decode(errors="replace")
+            kept = [
+                line
+                for line in text.splitlines(keepends=True)
+                if not _RAY_CORE_LINE.match(line)
+            ]
+            sys.stderr.write("".join(kept))
+
+
+#: What ``ray.init(address="auto")`` says when no cluster runs on the machine.
+_NO_CLUSTER = "Could not find any running Ray instance"
 
 
 class RayEvaluator(Evaluator):
