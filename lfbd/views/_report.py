@@ -207,7 +207,8 @@ def report_data(run: RunLike) -> dict[str, Any]:
     Returns:
         ``name``, ``summary`` (``[key, value]`` rows), ``score_label``,
         ``total_elites``, ``valid_share`` (of the whole archive), ``demos``
-        (``(k, T, 2)`` nested lists), ``elites`` (per drawn elite: ``index``,
+        (``(k, T, 2)`` nested lists), ``state_labels`` (the two axes' titles),
+        ``elites`` (per drawn elite: ``index``,
         ``sampled`` (in the archive's sample, or drawn only as a search result),
         ``objective``, ``log_likelihood``, ``valid``, ``mode`` (or None),
         ``code``, ``solution``, ``states`` ``(T, 2)``),
@@ -233,6 +234,7 @@ def report_data(run: RunLike) -> dict[str, Any]:
         "total_elites": len(data["index"]),
         "valid_share": float(np.mean(data["valid"])) if len(data["valid"]) else 0.0,
         "demos": [_rounded(d) for d in demo_states],
+        "state_labels": [run.environment.state_label(i) for i in (0, 1)],
         "elites": {
             "index": data["index"][chosen].astype(int).tolist(),
             "sampled": sampled.tolist(),
