@@ -129,3 +129,36 @@ def test_a_two_dimensional_grid_is_ribs_own_heatmap(tmp_path_factory):
     expected[data["index"]] = data["valid"]
     shown = np.ma.filled(heatmap.get_array(), np.nan).reshape(run.archive.dims[::-1])
     np.testing.assert_array_equal(shown.T.ravel(), expected)
+
+
+def _embedding_legend(figure):
+    (ax,) = [ax for ax in figure.axes if "placed by code distance" in ax.get_title()]
+    return ax, ax.get_legend()
+
+
+def test_the_embedding_is_coloured_by_mode_by_default(hashed):
+    figure = archive_views.archive_figure(hashed)
+    _, legend = _embedding_legend(figure)
+    embedded = archive_views.embedded_elites(len(hashed.archive))
+    modes = archive_views.elite_modes(hashed, embedded)
+    names, counts = np.unique(modes, return_counts=True)
+    assert legend.get_title().get_text() == "mode"
+    assert [t.get_text() for t in legend.get_texts()] == [
+        f"{name} ({count})" for name, count in zip(names, counts, strict=True)
+    ]
+    assert len(names) == 2 and sum(counts) == len(embedded)
+
+
+def test_mode_colours_a_grid_heatmap_and_needs_an_environment_with_modes(
+    grid, monkeypatch
+):
+    figure = archive_views.archive_figure(grid, colour="mode")
+    heatmap = _meshes(figure)[0]
+    shown = np.ma.compressed(heatmap.get_array())
+    assert len(shown) and set(np.unique(shown)) <= {0.0, 1.0}  # one value per mode
+    monkeypatch.setattr(grid.environment, "modes", lambda trajectories: None)
+    with pytest.raises(ValueError, match="environment 'planning' labels no modes"):
+        archive_views.archive_figure(grid, colour="mode")
+    # By default, an environment without modes colours the embedding by objective.
+    _, legend = _embedding_legend(archive_views.archive_figure(grid))
+    assert legend is None

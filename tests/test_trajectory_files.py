@@ -5,8 +5,13 @@ fuzzers)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from lfbd.store._trajectory_files import load_demos
+from lfbd.store._trajectory_files import (
+    TrajectoryFileError,
+    load_demos,
+    load_trajectory,
+)
 
 
 def test_an_npy_of_shape_n_t_d_is_n_demonstrations(tmp_path):
@@ -26,3 +31,17 @@ def test_an_npz_holds_demonstrations_of_different_lengths(tmp_path):
     assert [len(d) for d in read] == [5, 9]
     for demo, expected in zip(read, written, strict=True):
         np.testing.assert_array_equal(demo, expected)
+
+
+def test_a_csv_error_names_the_files_line(tmp_path):
+    rows = ["x,y", *(f"{i},{i / 2}" for i in range(17)), "17,nan", "18,9"]
+    path = tmp_path / "query.csv"
+    path.write_text("\n".join(rows) + "\n")  # the NaN is state 17, on line 19
+    with pytest.raises(TrajectoryFileError) as refused:
+        load_trajectory(path, 2)
+    assert str(refused.value) == (
+        f"{path}, line 19: value 2 is nan (NaN or inf); every state must be finite."
+    )
+    path.write_text("x,y\n1,2\n\n3,four\n")  # a blank line is still counted
+    with pytest.raises(TrajectoryFileError, match=r"query\.csv, line 4: "):
+        load_trajectory(path, 2)

@@ -41,6 +41,9 @@ ColourField = Literal["objective", "valid", "log_likelihood", "mode"]
 #: and ``mode`` (``Environment.modes`` of the re-simulated elites).
 COLOUR_FIELDS: tuple[str, ...] = ("objective", "valid", "log_likelihood", "mode")
 
+#: One colour per mode, in the order of the modes' sorted labels (matplotlib's tab10).
+_MODE_COLOURS = [f"C{i}" for i in range(10)]
+
 #: At most this many elites are embedded (a seeded random subset): the distance
 #: matrix is quadratic in their number (t-SNE of 600: about 3 s).
 MAX_EMBEDDED = 600
@@ -163,7 +166,7 @@ class _Colouring:
     def cmap(self) -> Any:
         if self.names is not None:
             return matplotlib.colors.ListedColormap(
-                plt.get_cmap("tab10").colors[: max(len(self.names), 1)]
+                _MODE_COLOURS[: max(len(self.names), 1)]
             )
         return "coolwarm_r" if self.colour == "valid" else None
 
@@ -264,7 +267,7 @@ def _embedding_panel(
     values = colouring.values
     points = code_embedding(run, chosen)
     if colouring.names is not None:
-        colours = plt.get_cmap("tab10").colors
+        colours = _MODE_COLOURS
         for code, name in enumerate(colouring.names):
             here = values == code
             ax.scatter(
