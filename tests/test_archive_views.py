@@ -156,6 +156,9 @@ def test_mode_colours_a_grid_heatmap_and_needs_an_environment_with_modes(
     heatmap = _meshes(figure)[0]
     shown = np.ma.compressed(heatmap.get_array())
     assert len(shown) and set(np.unique(shown)) <= {0.0, 1.0}  # one value per mode
+    figure.canvas.draw()
+    (bar,) = [ax for ax in figure.axes if ax.get_ylabel() == "mode"]
+    assert [t.get_text() for t in bar.get_yticklabels()] == ["above", "below"]
     monkeypatch.setattr(grid.environment, "modes", lambda trajectories: None)
     with pytest.raises(ValueError, match="environment 'planning' labels no modes"):
         archive_views.archive_figure(grid, colour="mode")

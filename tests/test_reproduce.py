@@ -102,3 +102,122 @@ def test_quick_reproduce_holds_every_checked_finding(tmp_path, capsys):
     assert all(f["holds"] is None and f["why"] for f in skipped)
     report = (out / "report.md").read_text()
     assert "| F1 |" in report and "| F9 |" in report and "not checked" in report
+    # The tables: the quick runs' numbers where a quick finding ran the cell.
+    tables = json.loads((out / "tables.json").read_text())
+    assert [t["id"] for t in tables] == ["table-2", "table-3", "gmm-components"]
+    assert all(t["budget"] == "quick" for t in tables)
+    assert tables[0]["rows"][0]["ours"]["hashed"]["seeds"] == 3
+    assert "## The paper's tables beside ours" in report
+
+
+def test_every_table_row_reads_known_cells():
+    from lfbd.paper._tables import TABLE_CELLS, TABLES
+
+    known = {c.label for c in (*paper.CELLS, *TABLE_CELLS)}
+    assert len(known) == len(paper.CELLS) + len(TABLE_CELLS)  # no label twice
+    for table in TABLES:
+        for row in table.rows:
+            assert set(row.cells) == {"paper", "hashed"}
+            assert set(row.cells.values()) <= known, row.label
+
+
+def test_the_tables_are_the_runs_numbers_beside_the_papers():
+    from lfbd.paper._tables import table_records, tables_markdown
+
+    rows = [
+        {
+            "cell": "planning-multimodal",
+            "seed": s,
+            "status": "done",
+            "total_solutions": t,
+            "valid_solutions": v,
+        }
+        for s, (t, v) in enumerate([(100, 40), (110, 44), (120, 48)])
+    ]
+    rows.append(
+        {
+            "cell": "franka",
+            "seed": 0,
+            "status": "done",
+            "total_solutions": 50,
+            "valid_solutions": 5,
+        }
+    )
+    rows.append({"cell": "planning-upper", "seed": 0, "status": "failed"})
+    records = table_records(RunSet(pd.DataFrame(rows), {}))
+    table_2 = {r["label"]: r for r in records[0]["rows"]}
+    multimodal = table_2["planning multimodal, top-6 of 20"]
+    assert multimodal["paper"] == ["7703 ± 20", "6584 ± 38"]  # the paper's Table 2
+    assert multimodal["ours"]["hashed"] == {
+        "total": "110 ± 8",
+        "valid": "44 ± 3",
+        "valid_share": 0.4,
+        "seeds": 3,
+    }
+    assert multimodal["ours"]["paper"] is None  # its cell was not run
+    assert table_2["planning upper, top-6 of 10"]["ours"]["hashed"] is None  # failed
+    table_3 = {r["label"]: r for r in records[1]["rows"]}
+    assert (
+        table_3["franka multimodal, top-6 of 25 + likelihood"]["ours"]["hashed"][
+            "total"
+        ]
+        == "50"
+    )
+    text = tables_markdown(records)
+    assert (
+        "| planning multimodal, top-6 of 20 | 7703 ± 20 | 6584 ± 38 | — | — "
+        "| 110 ± 8 | 44 ± 3 |" in text
+    )
+    assert "### Table 3: total and valid solutions" in text
+
+
+@pytest.mark.parametrize(
+    ("unique", "smaller_share", "holds"),
+    [((150, 900), 0.02, True), ((150, 900), 0.4, False), ((900, 150), 0.02, False)],
+)
+def test_the_vae_finding_reads_the_papers_own_measures(
+    monkeypatch, tmp_path, unique, smaller_share, holds
+):
+    baselines = pytest.importorskip("lfbd_vae.baselines")
+    (f6,) = [f for f in FINDINGS if f.id == "F6"]
+    valid = {
+        "all": {"valid": False},
+        "mode above": {"valid": True},
+        "mode below": {"valid": True},
+    }
+    monkeypatch.setattr(baselines, "gmr_baseline", lambda run: (valid, {}))
+
+    def described(unique_encodings, share):
+        return {
+            "n": 1000,
+            "unique_encodings": unique_encodings,
+            "active_dims": 2,
+            "distinct_codes": 10,
+            "mode_share": {"above": 1 - share, "below": share},
+        }
+
+    figures = {
+        "demonstrations": described(unique[0], smaller_share),
+        "archive": described(unique[1], 0.3),
+    }
+    monkeypatch.setattr(
+        baselines, "vae_generator", lambda run, trajectories, samples: (figures, {})
+    )
+
+    class Run:
+        def valid_trajectories(self):
+            return None
+
+    monkeypatch.setattr(RunSet, "run", lambda self, label, seed=0: Run())
+    outcome = f6.check(_runs({}))
+    assert outcome.holds is holds
+    assert (
+        outcome.ours["unique encodings of 1000 samples, demo-trained / archive-trained"]
+        == f"{unique[0]} / {unique[1]}"
+    )
+    if holds:
+        assert outcome.note.startswith("All three parts reproduce.")
+    else:
+        assert outcome.note.startswith("Does not reproduce: ")
+    if smaller_share >= paper.MODE_COLLAPSE_SHARE:
+        assert "samples certain modes only (Fig. 7 A)" in outcome.note

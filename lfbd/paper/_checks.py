@@ -9,6 +9,7 @@ the claim.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,7 @@ import numpy as np
 from lfbd._run import Run
 from lfbd.paper._findings import Cell, Finding, Outcome, RunSet
 from lfbd.trajectories import resample
+from lfbd.utils._atomic import save_figure
 
 #: Budgets of ``--quick``: the same experiments, a fifth of the paper's evaluations
 #: for planning, an eighth for the highway.
@@ -196,16 +198,28 @@ def _f5(runs: RunSet) -> Outcome:
         closest = demo_distances(query, resample(search.trajectories(run, found)))
         median = float(np.median(demo_distances(query, valid)))
         closer.append(float(np.mean(closest)) < median)
+    ours = {
+        "second obstacle valid (seed 0)": f"{len(valid_there)} of {len(run.archive)}"
+    }
+    if runs.finished("planning-multimodal-paper"):  # the paper profile too
+        paper_run = runs.run("planning-multimodal-paper")
+        there = search.by_constraint(paper_run, "planning-second-obstacle")
+        ours["second obstacle valid, paper profile (seed 0)"] = (
+            f"{len(there)} of {len(paper_run.archive)}"
+        )
+    ours["held-out demos whose 5 matches beat the median valid elite"] = (
+        f"{sum(closer)} of {len(closer)}"
+    )
     return Outcome(
         len(valid_there) > 0 and all(closer),
-        {"second obstacle valid": 1738},
-        {
-            "second obstacle valid (seed 0)": len(valid_there),
-            "held-out demos whose 5 matches beat the median valid elite": (
-                f"{sum(closer)} of {len(closer)}"
-            ),
-        },
+        {"second obstacle valid": "1738 (of the paper's 7703)"},
+        ours,
     )
+
+
+#: F6: "generates samples from certain modes only" (Sec. 5, Fig. 7 A): the smaller
+#: mode keeps less than this share of the demo-trained generator's samples.
+MODE_COLLAPSE_SHARE = 0.1
 
 
 def _f6(runs: RunSet) -> Outcome:
@@ -213,47 +227,134 @@ def _f6(runs: RunSet) -> Outcome:
 
     run = runs.run("planning-multimodal")
     gmr, _ = gmr_baseline(run)
-    vae, _ = vae_generator(run, run.valid_trajectories(), samples=500)
+    # Fig. 7: 1000 samples of each generator, 30 000 training steps.
+    vae, samples = vae_generator(run, run.valid_trajectories(), samples=1000)
 
-    def evenness(shares: dict[str, float] | None) -> float:
-        """The smaller mode's share (0.5: perfectly even)."""
+    def smaller_mode(shares: dict[str, float] | None) -> float:
+        """The smaller mode's share (0.5: even; 0: one mode only)."""
         return min(shares.values()) if shares and len(shares) > 1 else 0.0
 
-    demo_even = evenness(vae["demonstrations"]["mode_share"])
-    archive_even = evenness(vae["archive"]["mode_share"])
-    archive_itself = evenness(vae["archive_itself"]["mode_share"])
+    demo, archive = vae["demonstrations"], vae["archive"]
     mean_invalid = gmr["all"]["valid"] is False
     per_mode_valid = all(
         gmr[f"mode {side}"]["valid"] is True for side in ("above", "below")
     )
-    codes = {k: vae[k]["distinct_codes"] for k in ("demonstrations", "archive")}
-    note = ""
-    if demo_even >= archive_even:
-        note = (
-            "The VAE half does not hold here: each generator keeps its training "
-            f"set's balance (the demonstrations 50/50, the archive itself "
-            f"{1 - archive_itself:.0%}/{archive_itself:.0%}); by distinct top-m codes "
-            f"in 500 samples the archive-trained generator is the more diverse "
-            f"({codes['archive']} against {codes['demonstrations']})."
+    # Fig. 7 E: the archive-trained VAE's encoder gives its samples more unique
+    # encodings than the demo-trained one's.
+    unique = (demo["unique_encodings"], archive["unique_encodings"])
+    more_unique = unique[0] < unique[1]
+    collapsed = smaller_mode(demo["mode_share"]) < MODE_COLLAPSE_SHARE
+    parts = {
+        "GMR mean-seeking, valid per mode (Fig. 11)": mean_invalid and per_mode_valid,
+        "fewer unique encodings from the demo-trained VAE (Fig. 7 E)": more_unique,
+        "the demo-trained VAE samples certain modes only (Fig. 7 A)": collapsed,
+    }
+    failed = [part for part, held in parts.items() if not held]
+    note = (
+        "Does not reproduce: " + "; ".join(failed) + ". "
+        if failed
+        else "All three parts reproduce. "
+    )
+    if not collapsed:
+        note += (
+            "The demo-trained generator keeps both modes "
+            f"({smaller_mode(demo['mode_share']):.0%} of its samples in the smaller "
+            f"one; threshold {MODE_COLLAPSE_SHARE:.0%}), so its collapse is in the "
+            "encodings, not in the modes. "
         )
+    note += "The GAN of Fig. 12 (23 000 steps) is `lfbd baselines RUN`; not run here."
     return Outcome(
-        mean_invalid and per_mode_valid and demo_even < archive_even,
-        "GMR mean-seeking (Fig. 11); the demo-trained VAE less even (Fig. 7)",
+        not failed,
+        {
+            "GMR mean path": "invalid (into the obstacle); per mode: valid",
+            "unique encodings, demo-trained vs archive-trained": "fewer vs more",
+            "demo-trained samples": "from certain modes only",
+        },
         {
             "GMR mean path valid: all demos / above / below": (
                 f"{gmr['all']['valid']} / {gmr['mode above']['valid']} / "
                 f"{gmr['mode below']['valid']}"
             ),
-            "VAE samples, smaller mode's share: demo-trained / archive-trained": (
-                f"{demo_even:.2f} / {archive_even:.2f}"
+            "unique encodings of 1000 samples, demo-trained / archive-trained": (
+                f"{unique[0]} / {unique[1]}"
             ),
-            "VAE samples, distinct top-m codes: demo-trained / archive-trained": (
-                f"{codes['demonstrations']} / {codes['archive']}"
+            "active latent dimensions, demo-trained / archive-trained": (
+                f"{demo['active_dims']} / {archive['active_dims']}"
+            ),
+            "smaller mode's share of the samples, demo-trained / archive-trained": (
+                f"{smaller_mode(demo['mode_share']):.2f} / "
+                f"{smaller_mode(archive['mode_share']):.2f}"
+            ),
+            "distinct top-m codes of the samples, demo-trained / archive-trained": (
+                f"{demo['distinct_codes']} / {archive['distinct_codes']}"
             ),
         },
-        note=note
-        or "The GAN of Fig. 12 (23 000 steps) is `lfbd baselines RUN`; not run here.",
+        note=note,
+        draw=lambda path: _vae_figure(run, samples, vae, path),
     )
+
+
+def _vae_figure(
+    run: Run, samples: dict[str, np.ndarray], vae: dict[str, Any], path: Path
+) -> None:
+    """F6's figure, Fig. 7 A/C/E side by side: each generator's ``(n, P, 2)``
+    samples coloured by mode, and the unique encodings of both."""
+    import matplotlib
+
+    from lfbd.utils._matplotlib_backend import backend
+
+    matplotlib.use(backend())
+    import matplotlib.pyplot as plt
+
+    from lfbd.trajectories import TrajectoryBatch
+    from lfbd.views._plots import label_state_axes
+
+    env = run.environment
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    trained = {"demonstrations": "the demonstrations", "archive": "the archive"}
+    for ax, (key, what) in zip(axes[:2], trained.items(), strict=False):
+        drawn = samples[key][:300]
+        modes = env.modes(TrajectoryBatch.from_array(drawn))
+        env.plot_background(ax)
+        names = sorted(set(np.asarray(modes).tolist())) if modes is not None else []
+        for i, name in enumerate(names or [None]):
+            chosen = drawn if name is None else drawn[np.asarray(modes) == name]
+            for j, path_states in enumerate(chosen):
+                ax.plot(
+                    *path_states[:, :2].T,
+                    lw=0.5,
+                    alpha=0.5,
+                    color=f"C{i}",
+                    label=f"{name} ({len(chosen)})" if j == 0 and name else None,
+                )
+        label_state_axes(ax, env)
+        ax.set_aspect("equal")
+        if names:
+            ax.legend(title="mode", fontsize=8, loc="lower right")
+        ax.set_title(
+            f"{'AB'[key == 'archive']}. VAE trained on {what}: {len(drawn)} samples"
+        )
+    keys = list(trained)
+    x = np.arange(2)
+    axes[2].bar(
+        x - 0.2,
+        [vae[k]["unique_encodings"] for k in keys],
+        0.4,
+        label="unique encodings (own encoder)",
+    )
+    axes[2].bar(
+        x + 0.2,
+        [vae[k]["distinct_codes"] for k in keys],
+        0.4,
+        label="distinct top-m codes",
+    )
+    axes[2].set_xticks(x, ["demo-trained", "archive-trained"])
+    axes[2].set_ylabel(f"of {vae['archive']['n']} samples")
+    axes[2].legend(fontsize=8)
+    axes[2].set_title("C. unique encodings of each VAE's samples (Fig. 7 E)")
+    fig.suptitle("F6: the VAE generators of Fig. 7, on our multimodal run (seed 0)")
+    fig.tight_layout()
+    save_figure(fig, path)
 
 
 def _f7(runs: RunSet) -> Outcome:
@@ -416,8 +517,9 @@ FINDINGS: tuple[Finding, ...] = (
     Finding(
         "F6",
         "GMR on multimodal demonstrations predicts an invalid mean path and a valid "
-        "one per mode; a VAE generator trained on the demonstrations covers the "
-        "modes less evenly than one trained on the archive.",
+        "one per mode; a VAE trained on the demonstrations gives its samples fewer "
+        "unique encodings than one trained on the archive, and samples from certain "
+        "modes only.",
         "App. A.2.1 (Fig. 11), Sec. 5 (Fig. 7)",
         ("planning-multimodal",),
         _f6,

@@ -81,6 +81,15 @@ class RunSet:
             raise LookupError(f"no finished run of {label!r} reports {metric!r}")
         return rows[metric].to_numpy(dtype=float)
 
+    def finished(self, label: str, seed: int = 0) -> bool:
+        """Whether the run of one (cell, seed) finished (it was asked for and did
+        not fail)."""
+        rows = self.results
+        if rows.empty:
+            return False
+        done = rows[(rows["cell"] == label) & (rows["seed"] == seed)]["status"]
+        return bool((done == "done").any())
+
     def metric(self, label: str, prefix: str, suffix: str) -> str:
         """The one results column of a cell's runs that starts with ``prefix`` and
         ends with ``suffix`` (e.g. a constraint's figure, named after its
@@ -106,12 +115,15 @@ class RunSet:
 @dataclass(frozen=True)
 class Outcome:
     """What a check found: whether the claim holds, the paper's figures and ours
-    (JSON-ready), and a note for the report (an explanation where it does not)."""
+    (JSON-ready), a note for the report (an explanation where it does not), and
+    optionally ``draw``, which writes the check's figure to the PNG path it is given
+    (``DIR/<id>.png``, linked from the report)."""
 
     holds: bool
     paper: Any
     ours: Any
     note: str = ""
+    draw: Callable[[Path], None] | None = None
 
 
 @dataclass(frozen=True)

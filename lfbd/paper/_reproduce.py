@@ -7,7 +7,9 @@ This module runs the cells they read (as one sweep, so finished runs are reused 
 
 `reproduce()` runs the needed runs and writes
 ``DIR/findings.json`` (a list of ``{"id", "claim", "source", "holds", "paper", "ours",
-"runs"}``) and ``DIR/report.md`` with ``DIR/findings.png`` (the archive sizes compared);
+"runs"}``), ``DIR/tables.json`` (the paper's tables beside ours,
+`lfbd.paper._tables`; a full run also runs the tables' own cells) and
+``DIR/report.md`` with ``DIR/findings.png`` (the archive sizes compared);
 each record also says its ``"budget"`` (``"quick"`` or ``"paper"``). ``quick=True``
 runs small budgets (minutes on a 2-core machine) and checks only the findings whose
 direction already holds there ([`Finding.quick`][lfbd.paper.Finding]); the
@@ -28,6 +30,7 @@ import pandas as pd
 
 from lfbd.paper._checks import CELLS, FINDINGS
 from lfbd.paper._findings import Cell, Finding, RunSet
+from lfbd.paper._tables import TABLE_CELLS, table_records, tables_markdown
 from lfbd.registry import _plugins as plugins
 from lfbd.sweeps._ablation import Sweep, plan, run_sweep
 from lfbd.utils._atomic import atomic_write_text, refuse_links, save_figure
@@ -83,10 +86,13 @@ def reproduce(
     findings = _chosen(only)
     checked = [f for f in findings if (f.quick or not quick) and not _missing(f)]
     labels = {label for f in checked for label in f.cells_for(quick)}
+    tabled = only is None and not quick  # the tables' own cells: a full run only
+    if tabled:
+        labels |= {c.label for c in TABLE_CELLS}
     root.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     runs = _run_cells(
-        [c for c in CELLS if c.label in labels],
+        [c for c in (*CELLS, *TABLE_CELLS) if c.label in labels],
         root,
         quick=quick,
         parallel=parallel,
@@ -101,9 +107,12 @@ def reproduce(
     atomic_write_text(
         root / "findings.json", json.dumps(records, indent=2, default=str)
     )
+    tables = table_records(runs)
+    atomic_write_text(root / "tables.json", json.dumps(tables, indent=2) + "\n")
     report = _report(records, quick=quick, seconds=time.perf_counter() - started)
     if _figure(runs, root / "findings.png"):
         report += "\n![Archive sizes, ours and the paper's](findings.png)\n"
+    report += "\n## The paper's tables beside ours\n\n" + tables_markdown(tables)
     atomic_write_text(root / "report.md", report)
     return records
 
@@ -172,6 +181,10 @@ def _record(finding: Finding, runs: RunSet, root: Path, *, quick: bool) -> dict:
             ours=outcome.ours,
             note=outcome.note,
         )
+        if outcome.draw is not None:
+            figure = f"{finding.id.lower()}.png"
+            outcome.draw(root / figure)
+            record["figure"] = figure
     record["runs"] = [  # relative to the output folder, which may move
         os.path.relpath(path, root) for path in runs.paths(finding.cells_for(quick))
     ]
@@ -187,13 +200,17 @@ def _plain(value: Any) -> str:
     return str(value)
 
 
-def findings_markdown(records: list[dict[str, Any]], *, level: int = 2) -> str:
+def findings_markdown(
+    records: list[dict[str, Any]], *, level: int = 2, figures: str | None = ""
+) -> str:
     """Markdown of ``findings.json`` records: a table of every finding (whether it
     holds), then one section per checked finding with the paper's figures and ours.
 
     Args:
         records: As `reproduce()` returns them.
         level: Heading level of the sections (2: ``##``).
+        figures: Where a finding's figure (``record["figure"]``) lies, relative to
+            the page (``""``: beside it, as in ``report.md``); None: not linked.
     """
     state = {True: "yes", False: "**no**", None: "not checked"}
     budgets = {r.get("budget", "paper") for r in records}
@@ -225,6 +242,8 @@ def findings_markdown(records: list[dict[str, Any]], *, level: int = 2) -> str:
         lines += [f"- paper: {_plain(r['paper'])}", f"- ours: {_plain(r['ours'])}"]
         if r.get("note"):
             lines.append(f"- note: {r['note']}")
+        if r.get("figure") and figures is not None:
+            lines += ["", f"![{r['id']}]({figures}{r['figure']})"]
     return "\n".join(lines) + "\n"
 
 

@@ -186,8 +186,12 @@ def _heatmap(
         "cmap": colouring.cmap() or "magma",
         "cbar_kwargs": {"label": colouring.label},
     }
-    if colouring.names is not None:
+    if colouring.names is not None:  # one colour per mode, named on the colour bar
         kwargs.update(vmin=-0.5, vmax=len(colouring.names) - 0.5)
+        kwargs["cbar_kwargs"].update(
+            ticks=list(range(len(colouring.names))),
+            format=matplotlib.ticker.FixedFormatter(colouring.names),
+        )
     if archive.measure_dim == 1 or (archive.measure_dim == 2 and dims == (0, 1)):
         frame = pd.DataFrame({"index": archive.data("index"), "objective": values})
         if isinstance(archive, GridArchive):

@@ -45,6 +45,9 @@ from lfbd_vae._model import mlp, share_threads
 __all__ = ["N_POINTS", "gan_baseline", "gmr_baseline", "vae_generator"]
 
 N_POINTS = 50
+#: Decimals the posterior means are rounded to before unique encodings are counted
+#: (Fig. 7 E): two codes closer than this on every latent dimension are one encoding.
+ENCODING_DECIMALS = 1
 
 
 # -- shared measures of a set of trajectories ----------------------------------------
@@ -92,8 +95,9 @@ def vae_generator(
     describes ``samples`` decoded prior draws of each.
 
     Returns:
-        ``(figures, arrays)``: per training set its description (`_describe()`),
-        and the ``(samples, 50, d)`` decoded samples.
+        ``(figures, arrays)``: per training set its description (`_describe()`)
+        and its own encoder's unique encodings of the samples (`_own_encodings()`,
+        Fig. 7 E), and the ``(samples, 50, d)`` decoded samples.
     """
     codes = _code_encoder(run)
     figures: dict[str, Any] = {}
@@ -109,6 +113,7 @@ def vae_generator(
         figures[name] = {
             "trained_on": len(data),
             **_describe(run.environment, drawn, codes),
+            **_own_encodings(vae, drawn),
         }
         arrays[name] = drawn
     figures["demonstrations_themselves"] = _describe(
@@ -118,6 +123,18 @@ def vae_generator(
         run.environment, resample(archive_trajectories, N_POINTS), codes
     )
     return figures, arrays
+
+
+def _own_encodings(vae: VAEEncoder, drawn: np.ndarray) -> dict[str, Any]:
+    """Fig. 7 B, D, E: the VAE's own encoder on its ``(n, P, d)`` samples: how many
+    unique encodings (posterior means rounded to `ENCODING_DECIMALS`) they get, and
+    how many latent dimensions the encoder uses (``active_dims_``)."""
+    means, _ = vae.encode_and_score(drawn)
+    rounded = np.round(means, ENCODING_DECIMALS)
+    return {
+        "unique_encodings": len(np.unique(rounded, axis=0)),
+        "active_dims": int(vae.active_dims_),
+    }
 
 
 # -- GMR (App. A.2.1, Fig. 11) ---------------------------------------------------------
