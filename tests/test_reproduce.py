@@ -221,3 +221,17 @@ def test_the_vae_finding_reads_the_papers_own_measures(
         assert outcome.note.startswith("Does not reproduce: ")
     if smaller_share >= paper.MODE_COLLAPSE_SHARE:
         assert "samples certain modes only (Fig. 7 A)" in outcome.note
+
+
+def test_the_findings_page_says_how_many_hold():
+    from lfbd.paper import findings_markdown
+
+    record = {"source": "Sec. 5", "claim": "c", "budget": "paper", "checked": True}
+    records = [
+        {**record, "id": "F1", "holds": True, "paper": 1, "ours": 1},
+        {**record, "id": "F6", "holds": False, "paper": 1, "ours": 2},
+        {**record, "id": "F7", "holds": None, "checked": False, "why": "needs x"},
+    ]
+    text = findings_markdown(records)
+    assert text.startswith("Budgets: the paper's. 1 of the 2 checked findings hold; F6")
+    assert "| F7 | Sec. 5 | c | not checked (needs x) |" in text

@@ -222,7 +222,8 @@ def findings_markdown(
             else "the quick ones of `lfbd reproduce --quick`."
             if budgets == {"quick"}
             else "mixed."
-        ),
+        )
+        + _tally(records),
         "",
         "| id | source | claim | holds |",
         "|---|---|---|---|",
@@ -245,6 +246,17 @@ def findings_markdown(
         if r.get("figure") and figures is not None:
             lines += ["", f"![{r['id']}]({figures}{r['figure']})"]
     return "\n".join(lines) + "\n"
+
+
+def _tally(records: list[dict[str, Any]]) -> str:
+    """`` 8 of the 9 checked findings hold; F6 does not.``"""
+    checked = [r for r in records if r.get("checked")]
+    failed = [r["id"] for r in checked if not r["holds"]]
+    tally = f" {len(checked) - len(failed)} of the {len(checked)} checked findings hold"
+    if failed:
+        verb = "does" if len(failed) == 1 else "do"
+        tally += f"; {', '.join(failed)} {verb} not"
+    return tally + "."
 
 
 #: The archive-size panels of ``findings.png``: (title, [(cell, label, paper total)]).

@@ -1,7 +1,7 @@
 """How much of the policy space the Franka scene leaves valid, scene by scene.
 
-The paper's Franka archive is 81 % valid, ours 9 %. The paper gives neither its
-cube's size nor the tool's height above the table; this measures what they do to the
+The paper's Franka archive is 81 % valid, our hashed one 9 %. The paper gives neither
+its cube's size nor the tool's height above the table; this measures what they do to the
 share of uniformly drawn policies (θ ∈ [0, 1]^6, the same ``--n`` for every scene)
 whose rollout is valid: the shipped scene (a 12 × 12 × 20 cm cube, the tool 8 cm above
 the table), a cube half as large, the tool above the cube, and both. Prints each
@@ -68,22 +68,34 @@ def _draw(path: Path, shares: dict[str, float], env, rollouts) -> None:
     matplotlib.use(backend())
     import matplotlib.pyplot as plt
 
-    fig, (bars, paths) = plt.subplots(1, 2, figsize=(12, 4.6))
+    fig, (bars, paths) = plt.subplots(
+        1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [1.3, 1]}
+    )
     names = list(shares)
-    bars.barh(np.arange(len(names)), [100 * shares[n] for n in names], color="C0")
-    bars.set_yticks(np.arange(len(names)), names, fontsize=8)
+    rows = np.arange(len(names))
+    values = [100 * shares[n] for n in names]
+    bars.barh(rows, values, color="C0")
+    for row, value in zip(rows, values, strict=True):
+        bars.text(value + 1, row, f"{value:.1f} %", va="center", fontsize=9)
+    bars.set_yticks(rows, [n.replace(", ", ",\n") for n in names], fontsize=9)
     bars.invert_yaxis()
-    bars.set_xlabel("valid uniformly drawn policies (%)")
+    bars.set_xlim(0, 112)
+    bars.set_xlabel(f"valid policies among {len(rollouts.valid)} drawn uniformly (%)")
     bars.set_title("A. valid share of the policy space, per scene")
     env.plot_background(paths)
-    shown = min(len(rollouts.valid), 400)
-    for i in range(shown):
-        states, valid = rollouts.states[i], rollouts.valid[i]
-        paths.plot(*states[:, :2].T, lw=0.5, alpha=0.6, color="C2" if valid else "C3")
+    valid = np.flatnonzero(rollouts.valid)[:300]
+    not_valid = np.flatnonzero(~rollouts.valid)[:300]
+    for i in not_valid:  # the valid ones drawn last, on top
+        paths.plot(*rollouts.states[i][:, :2].T, lw=0.4, alpha=0.35, color="C3")
+    for i in valid:
+        paths.plot(*rollouts.states[i][:, :2].T, lw=0.9, alpha=0.9, color="C2")
     paths.set_xlabel(env.state_label(0))
     paths.set_ylabel(env.state_label(1))
     paths.set_aspect("equal")
-    paths.set_title("B. the shipped scene: tool paths, green valid, red not")
+    paths.set_title(
+        f"B. shipped scene, tool paths: {len(valid)} valid (green),\n"
+        f"{len(not_valid)} of the {int((~rollouts.valid).sum())} not valid (red)"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
