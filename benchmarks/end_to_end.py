@@ -3,8 +3,12 @@
 Each repetition is a fresh process (numba's kernel cache warm after a first,
 discarded run), median of ``--repeats``; also ``lfbd --help`` and ``lfbd plugins``,
 the import of the run loop, and the phases inside ``lfbd.run`` (from the summary's
-``timing``). Targets: whole run <= 3.0 s (<= 4.5 s with torch installed), ``--help``
-and ``plugins`` <= 0.5 s, search loop <= 0.7 s. Prints a table and one JSON line::
+``timing``). The import floor, a fresh ``python -c "import ribs.archives,
+sklearn.mixture, numba"`` (libraries lfbd cannot do without), is timed in the same
+repeats, and the whole run's own cost is the whole run minus that floor: a machine's
+speed changes from day to day, the command's cost above its floor much less. Targets:
+whole run <= floor + 1.5 s, ``--help`` and ``plugins`` <= 0.5 s, search loop <= 0.7
+s. Prints a table and one JSON line::
 
     python benchmarks/end_to_end.py
     python benchmarks/end_to_end.py --without-torch   # as if torch were not installed
@@ -13,7 +17,7 @@ and ``plugins`` <= 0.5 s, search loop <= 0.7 s. Prints a table and one JSON line
 pyribs imports torch whenever it is installed (``ribs.typing``), which costs about a
 second here although a planning run never uses it; ``--without-torch`` puts a
 ``torch`` module that raises ImportError first on the children's path, as on a machine
-without torch, so that the 3.0 s target is measured where it applies.
+without torch, so that the run is measured as it is where torch is not installed.
 """
 
 from __future__ import annotations
@@ -44,9 +48,19 @@ print(json.dumps({"import_s": imported - start, "run_s": done - imported,
 """
 
 
-TARGETS = {"whole_run_s": 3.0, "help_s": 0.5, "plugins_s": 0.5, "search_s": 0.7}
+#: The libraries whose import every planning run pays, whatever lfbd does.
+FLOOR = [sys.executable, "-c", "import ribs.archives, sklearn.mixture, numba"]
+
+TARGETS = {
+    "above_floor_s": 1.5,
+    "help_s": 0.5,
+    "plugins_s": 0.5,
+    "search_s": 0.7,
+}
 SHOWN = (
     "whole_run_s",
+    "floor_s",
+    "above_floor_s",
     "help_s",
     "plugins_s",
     "import_s",
@@ -77,7 +91,11 @@ def _measure(repeats: int, overrides: list[str], tmp: Path) -> Figures:
     figures = Figures()
     for i in range(repeats):
         out = str(tmp / f"run{i}")
-        figures.add("whole_run_s", command_seconds([*run, out, "--no-progress"]))
+        floor = command_seconds(FLOOR)
+        whole = command_seconds([*run, out, "--no-progress"])
+        figures.add("floor_s", floor)
+        figures.add("whole_run_s", whole)
+        figures.add("above_floor_s", whole - floor)
         figures.add("help_s", command_seconds([*LFBD, "--help"]))
         figures.add("plugins_s", command_seconds([*LFBD, "plugins"]))
         child = subprocess.run(
@@ -111,7 +129,6 @@ def main() -> None:
         figures = _measure(repeats, overrides, Path(tmp))
     medians, spread = figures.medians(), figures.spread()
     torch = importlib.util.find_spec("torch") is not None and not args.without_torch
-    targets = {**TARGETS, "whole_run_s": 4.5 if torch else 3.0}
     print_table(
         [f"figure (median of {repeats})", "seconds", "min-max", "target"],
         [
@@ -119,7 +136,7 @@ def main() -> None:
                 key,
                 f"{medians[key]:.2f}",
                 "{:.2f}-{:.2f}".format(*spread[key]),
-                f"<= {targets[key]}" if key in targets else "",
+                f"<= {TARGETS[key]}" if key in TARGETS else "",
             )
             for key in SHOWN
             if key in medians

@@ -93,6 +93,8 @@ def test_a_key_added_later_leaves_older_configs_and_their_checkpoints_alone():
             r"environment.demos = 'middle': Input should be",
         ),
         (["emitters.0.sigma=[a]"], r"emitters.0.sigma"),
+        (["recheck=some"], r"'recheck=some': give 'all' or how many of the elites"),
+        (["recheck=-5"], r"'recheck=-5': give 'all'"),
     ],
 )
 def test_bad_configs_get_one_sentence_naming_the_key(overrides, message):

@@ -41,6 +41,55 @@ def test_constraint_search_returns_only_elites_valid_there(run):
     assert len(everything) == int(run.archive.data("valid").sum())
 
 
+def test_a_recheck_draws_every_valid_elite_and_a_seeded_sample_of_the_others():
+    valid = np.zeros(1000, dtype=bool)
+    valid[::10] = True
+    rows = search.recheck_rows(valid, 50, seed=3)
+    assert rows[valid].all() and int(rows[~valid].sum()) == 50
+    np.testing.assert_array_equal(rows, search.recheck_rows(valid, 50, seed=3))
+    assert not np.array_equal(rows, search.recheck_rows(valid, 50, seed=4))
+    assert search.recheck_rows(valid, 900, seed=3).all()  # fewer others than asked
+    np.testing.assert_array_equal(search.recheck_rows(valid, 0, seed=3), valid)
+
+
+def test_the_disagreement_bound_is_clopper_pearsons():
+    # none of n found: the bound solves (1 - p)^n = 0.05
+    assert search.disagreement_bound(0, 2000) == pytest.approx(1 - 0.05 ** (1 / 2000))
+    assert search.disagreement_bound(0, 2000) < search.disagreement_bound(3, 2000)
+    assert search.disagreement_bound(0, 200) > search.disagreement_bound(0, 2000)
+    assert search.disagreement_bound(0, 0) == search.disagreement_bound(4, 4) == 1.0
+
+
+def test_a_recheck_of_the_runs_own_environment_samples_the_not_valid(tmp_path):
+    """A constraint naming the run's environment re-simulates the valid elites
+    and ``recheck`` of the others; the summary says how many went unchecked, the
+    disagreements and the bound; ``recheck: all`` re-simulates every elite."""
+    figures = {}
+    for recheck in (40, "all"):
+        result = lfbd.run(
+            "planning-multimodal",
+            overrides=[*SMALL, "constraints=[planning]", f"recheck={recheck}"],
+            out=tmp_path / str(recheck),
+            progress=False,
+        )
+        figures[recheck] = result.summary["constraints"]["planning"]
+    valid = int(result.archive.data("valid").sum())
+    sampled, every = figures[40], figures["all"]
+    assert every == {
+        "elites": len(result.archive),
+        "valid_solutions": valid,
+        "valid_in_both": valid,
+        "valid_only_there": 0,
+        "valid_only_here": 0,
+    }
+    assert sampled["elites"] == valid + 40
+    assert sampled["unchecked"] == len(result.archive) - valid - 40
+    assert sampled["disagreements"] == 0 and sampled["valid_solutions"] == valid
+    assert sampled["disagreement_bound_95"] == search.disagreement_bound(0, 40)
+    found = pd.read_csv(tmp_path / "40" / "search" / "constraint-planning.csv")
+    assert len(found) == valid
+
+
 def test_resimulation_on_an_evaluator_equals_the_in_process_one(run):
     spec = EnvironmentSpec("planning-second-obstacle", {})
     here, here_rollouts = search.resimulate_in(run, spec)

@@ -99,6 +99,14 @@ def _report_run(result: Any, *, as_json: bool) -> None:
         f"{summary.get('wall_time_s', 0.0):.1f} s"
     )
     print(f"Run folder: {path}  ({figures})")
+    for label, check in summary.get("constraints", {}).items():
+        if "disagreement_bound_95" in check:  # a sampled re-check
+            print(
+                f"  re-check:  {label}: {check['disagreements']:,} disagreements in "
+                f"{check['elites']:,} elites re-simulated (every valid one); at most "
+                f"{100 * check['disagreement_bound_95']:.2g} % of the "
+                f"{check['unchecked']:,} unchecked would disagree (95 % bound)"
+            )
     plots = sorted(p.name for p in Path(path).glob("*.png"))
     if plots:
         print(f"  look at:   {', '.join(plots)}")

@@ -33,7 +33,7 @@ import difflib
 import hashlib
 import json
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 from pydantic import (
     BaseModel,
@@ -214,6 +214,13 @@ class ExperimentConfig(BaseModel):
         constraint_evaluator: Where the constraint checks' rollouts run, or None
             for the search's evaluator: ``{name: ray, workers: 2}`` re-checks the
             elites of a local run on two actors.
+        recheck: What a re-check re-simulates, a re-check being a constraint that
+            names the run's own environment (the twin's scene in highway-env, say):
+            every elite the run calls valid, plus this many of the others drawn
+            uniformly (seeded by the run's seed), or ``"all"`` for every elite. The
+            summary's figures then say how many elites were left unchecked, the
+            disagreements found and a 95 % upper bound on the disagreement rate among
+            the unchecked ones. Other constraints always re-simulate every elite.
         checkpoint: When to write resumable checkpoints, or None for never.
         callbacks: Plugins of the group ``lfbd.callbacks`` that watch the run
             (``[{name: tensorboard, log_dir: tb}]``); the progress bar, the metrics
@@ -224,7 +231,9 @@ class ExperimentConfig(BaseModel):
     #: Keys added after configs were first written: `to_dict()` leaves each out
     #: while it holds its default, so older configs keep their `identity` (and
     #: their checkpoints resume).
-    ADDED_LATER: ClassVar[frozenset[str]] = frozenset({"constraint_evaluator"})
+    ADDED_LATER: ClassVar[frozenset[str]] = frozenset(
+        {"constraint_evaluator", "recheck"}
+    )
 
     name: str = Field(min_length=1)
     seed: int = Field(default=0, ge=0)
@@ -241,6 +250,7 @@ class ExperimentConfig(BaseModel):
     demos: DemosSection | None = None
     constraints: list[PluginSection] = Field(default_factory=list)
     constraint_evaluator: PluginSection | None = None
+    recheck: int | Literal["all"] = 2000
     checkpoint: CheckpointSection | None = None
     callbacks: list[PluginSection] = Field(default_factory=list)
 
@@ -256,6 +266,17 @@ class ExperimentConfig(BaseModel):
             except ValueError as error:
                 raise ValueError(f"constraints.{i}: {error}") from None
         return sections
+
+    @field_validator("recheck", mode="before")
+    @classmethod
+    def _all_or_a_count(cls, value: Any) -> Any:
+        counts = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+        if value == "all" or counts:
+            return value
+        raise ValueError(
+            "give 'all' or how many of the elites the run calls not valid to "
+            "re-check besides the valid ones (a whole number, at least 0)"
+        )
 
     @field_validator("name")
     @classmethod

@@ -34,7 +34,9 @@ __all__ = [
     "by_likelihood",
     "check_constraints",
     "closest_to_demo",
+    "disagreement_bound",
     "measures",
+    "recheck_rows",
     "solutions",
     "trajectories",
 ]
@@ -142,23 +144,30 @@ def resimulate_in(
     environment: Environment | EnvironmentSpec | str | Mapping[str, Any],
     *,
     evaluator: Evaluator | None = None,
+    rows: np.ndarray | None = None,
 ) -> tuple[pd.DataFrame, Rollouts]:
-    """Every elite of ``run`` re-simulated in another environment, with its seed.
+    """Every elite of ``run`` (or those of ``rows``) re-simulated in another
+    environment, with its seed.
 
     Args:
         run: A loaded run.
         environment: As for [`as_environment()`][lfbd.views.search.as_environment].
         evaluator: Where the rollouts run, built on ``environment``'s spec (Ray
             actors, say); by default in this process.
+        rows: ``(n_elites,)`` bools in archive order: re-simulate these elites
+            only ([`recheck_rows()`][lfbd.views.search.recheck_rows]); all by
+            default.
 
     Returns:
-        The whole archive frame with ``constraint_valid`` and ``constraint_reward``
-        columns, and the ``n`` rollouts in the frame's order.
+        The archive frame (its ``rows``) with ``constraint_valid`` and
+        ``constraint_reward`` columns, and the ``n`` rollouts in the frame's order.
 
     Raises:
         ValueError: The environment takes another number of parameters.
     """
     frame = _frame(run)
+    if rows is not None:
+        frame = frame[np.asarray(rows, dtype=bool)]
     env = as_environment(environment)
     if env.param_dim != run.environment.param_dim:
         raise ValueError(
@@ -295,6 +304,9 @@ class ConstraintQuery:
         stem: The name of its files (``<stem>.csv``, ``.json``, ``.png``).
         n: Keep the ``n`` best valid elites only (all by default).
         side_by_side: Also draw them beside the run's own (``<stem>-side-by-side.png``).
+        recheck: Which elites are re-simulated: ``"all"``, or, for a re-check of
+            the run's own environment, every elite the run calls valid plus this
+            many of the others ([`recheck_rows()`][lfbd.views.search.recheck_rows]).
     """
 
     spec: EnvironmentSpec
@@ -302,6 +314,7 @@ class ConstraintQuery:
     stem: str
     n: int | None = None
     side_by_side: bool = True
+    recheck: int | Literal["all"] = "all"
 
 
 @dataclass
@@ -311,27 +324,84 @@ class ConstraintResults:
     Attributes:
         figures: Per query label: ``elites`` re-simulated, ``valid_solutions`` valid
             there, ``valid_in_both`` valid in the run's environment too,
-            ``valid_only_there`` and ``valid_only_here``.
+            ``valid_only_there`` and ``valid_only_here``; for a query that
+            re-checked a sample (``recheck`` a number), also ``unchecked`` (elites
+            the run calls not valid that were not re-simulated, counted as not
+            valid there), ``disagreements`` (re-simulated elites whose validity
+            differs) and ``disagreement_bound_95`` (a 95 % upper bound on the share
+            of the unchecked elites that would be valid there,
+            [`disagreement_bound()`][lfbd.views.search.disagreement_bound]).
         found: Per query label: the valid elites written, best there first.
         written: The files written.
     """
 
-    figures: dict[str, dict[str, int]] = field(default_factory=dict)
+    figures: dict[str, dict[str, float]] = field(default_factory=dict)
     found: dict[str, pd.DataFrame] = field(default_factory=dict)
     written: list[Path] = field(default_factory=list)
 
 
 def config_queries(run: RunLike) -> list[ConstraintQuery]:
     """The queries of the run's config's ``constraints`` (a repeated environment is
-    labelled ``-2``, ``-3``, ...), written as ``constraint-<label>``."""
+    labelled ``-2``, ``-3``, ...), written as ``constraint-<label>``; one naming the
+    run's own environment is a re-check, under the config's ``recheck``."""
+    config = run.config
     queries: list[ConstraintQuery] = []
-    for section in run.config.constraints:
+    for section in config.constraints:
         label, k = section.name, 2
         while any(query.label == label for query in queries):
             label, k = f"{section.name}-{k}", k + 1
         spec = EnvironmentSpec(section.name, section.kwargs)
-        queries.append(ConstraintQuery(spec, label, f"constraint-{label}"))
+        own = section.name == config.environment.name
+        queries.append(
+            ConstraintQuery(
+                spec,
+                label,
+                f"constraint-{label}",
+                recheck=config.recheck if own else "all",
+            )
+        )
     return queries
+
+
+#: The random stream of a sampled re-check, beside the run's seed.
+_RECHECK_STREAM = 0x7EC4EC
+
+
+def recheck_rows(valid: np.ndarray, others: int, seed: int) -> np.ndarray:
+    """Which elites a sampled re-check re-simulates: every valid one, and ``others``
+    of the rest drawn uniformly without replacement (all of them if fewer).
+
+    Args:
+        valid: ``(n_elites,)`` bools, whether the run calls each elite valid.
+        others: How many of the not-valid elites to draw.
+        seed: The run's seed (the draw is the same each time for a run).
+
+    Returns:
+        ``(n_elites,)`` bools, the elites to re-simulate.
+    """
+    valid = np.asarray(valid, dtype=bool)
+    rows = valid.copy()
+    rest = np.flatnonzero(~valid)
+    if others >= len(rest):
+        rows[rest] = True
+        return rows
+    rng = np.random.default_rng([seed, _RECHECK_STREAM])
+    rows[rng.choice(rest, size=others, replace=False)] = True
+    return rows
+
+
+def disagreement_bound(found: int, drawn: int, confidence: float = 0.95) -> float:
+    """The one-sided Clopper–Pearson upper bound on a rate: ``found`` of ``drawn``
+    uniformly drawn elites disagreed, so the share of the undrawn that would is at
+    most this, with that confidence (0 of 2000 gives 0.0015). 1.0 when nothing was
+    drawn."""
+    from scipy.stats import beta
+
+    if drawn == 0:
+        return 1.0
+    if found >= drawn:
+        return 1.0
+    return float(beta.ppf(confidence, found + 1, drawn - found))
 
 
 def check_constraints(
@@ -342,7 +412,8 @@ def check_constraints(
     evaluator: tuple[str, Mapping[str, Any]] | None = None,
     plots: bool | None = None,
 ) -> ConstraintResults:
-    """Re-simulates every elite of ``run`` in each constraint environment: the
+    """Re-simulates the elites of ``run`` in each constraint environment (every
+    elite, or a re-check's sample, as each query's ``recheck`` says): the
     ``constraints`` post-run step, and ``lfbd search RUN --constraint ENV``.
 
     Args:
@@ -364,17 +435,30 @@ def check_constraints(
     factory = plugins.load("evaluators", name)
     results = ConstraintResults()
     for query in config_queries(run) if queries is None else queries:
+        rows = None
+        if query.recheck != "all":
+            valid = np.asarray(run.archive.data("valid"), dtype=bool)
+            rows = recheck_rows(valid, query.recheck, config.seed)
         with factory(query.spec, **kwargs) as on:
-            frame, rollouts = resimulate_in(run, query.spec, evaluator=on)
+            frame, rollouts = resimulate_in(run, query.spec, evaluator=on, rows=rows)
         here = frame["valid"].to_numpy(dtype=bool)
         there = frame["constraint_valid"].to_numpy(dtype=bool)
-        results.figures[query.label] = {
+        figures: dict[str, float] = {
             "elites": len(frame),
             "valid_solutions": int(there.sum()),
             "valid_in_both": int((here & there).sum()),
             "valid_only_there": int((there & ~here).sum()),
             "valid_only_here": int((here & ~there).sum()),
         }
+        if rows is not None:
+            unchecked = int((~rows).sum())
+            drawn, found = int((~here).sum()), int((there & ~here).sum())
+            figures["unchecked"] = unchecked
+            figures["disagreements"] = int((here != there).sum())
+            figures["disagreement_bound_95"] = (
+                disagreement_bound(found, drawn) if unchecked else 0.0
+            )
+        results.figures[query.label] = figures
         if folder is None:
             results.found[query.label] = valid_there(frame)
             continue
