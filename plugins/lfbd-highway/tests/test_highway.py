@@ -104,20 +104,26 @@ def test_bad_arguments_are_named():
 
 
 def test_small_run_finds_valid_elites_on_both_sides(tmp_path):
-    """A small run of the shipped config: on the twin, every elite re-checked in
-    highway-env at the end."""
+    """A small run of the shipped config: on the twin, its valid elites and a sample
+    of 100 others re-checked in highway-env at the end."""
     result = lfbd.run(
         "highway-multimodal",
-        overrides=["evaluations=6000", "initial_samples=2000", "batch_size=500"],
+        overrides=[
+            "evaluations=6000",
+            "initial_samples=2000",
+            "batch_size=500",
+            "recheck=100",
+        ],
         out=tmp_path / "run",
         progress=False,
     )
     assert result.config.environment.kwargs["simulator"] == "twin"
     check = result.summary["constraints"]["highway"]
-    elites = len(result.archive)
-    assert check["elites"] == elites > 100
-    assert check["valid_solutions"] == result.summary["valid_solutions"] > 10
+    elites, valid = len(result.archive), result.summary["valid_solutions"]
+    assert check["elites"] == valid + 100 and check["unchecked"] == elites - valid - 100
+    assert check["valid_solutions"] == valid > 10
     assert check["valid_only_here"] == check["valid_only_there"] == 0
+    assert check["disagreements"] == 0 and 0 < check["disagreement_bound_95"] < 0.05
     assert (tmp_path / "run" / "search" / "constraint-highway.csv").exists()
     data = result.archive.data()
     valid = data["valid"]
