@@ -394,11 +394,9 @@ def disagreement_bound(found: int, drawn: int, confidence: float = 0.95) -> floa
     """The one-sided Clopper–Pearson upper bound on a rate: ``found`` of ``drawn``
     uniformly drawn elites disagreed, so the share of the undrawn that would is at
     most this, with that confidence (0 of 2000 gives 0.0015). 1.0 when nothing was
-    drawn."""
+    drawn, or every drawn elite disagreed."""
     from scipy.stats import beta
 
-    if drawn == 0:
-        return 1.0
     if found >= drawn:
         return 1.0
     return float(beta.ppf(confidence, found + 1, drawn - found))
