@@ -1,10 +1,11 @@
 # Tables 2 and 3, highway rows (needs the lfbd-highway plugin; cells are reported as
 # skipped without it). Paper budget: 5 x 10^5 evaluations per run on the batch twin of
-# the scene, every elite re-checked in highway-env at the end (the configs'
-# `constraints`): a multimodal run holds about 110 000 elites, 50 s of search and about
-# 13.5 min of re-check on one core (upper / lower: 30 000, 4 min); `--set constraints=[]`
-# skips the re-check (all 18 runs: 8 min). `--set environment.simulator=highway-env
-# --set constraints=[]` drives highway-env itself.
+# the scene, re-checked in highway-env at the end (the configs' `constraints`, under
+# `recheck`: every valid elite and 2000 others): a multimodal run holds about 110 000
+# elites, 33 000 of them valid, so about 35 000 episodes of re-check; `--set
+# recheck=all` re-checks every elite, `--set constraints=[]` none (all 18 runs: 8 min).
+# `--set environment.simulator=highway-env --set constraints=[]` drives highway-env
+# itself.
 name: highway-encodings
 grid:
   experiment:
