@@ -1,0 +1,104 @@
+"""How a planning run's cost grows with its budget: 10^5, 10^6 and 10^7 evaluations.
+
+Each budget runs ``planning-multimodal`` (hashed archive, plots off) in a fresh child
+process and reports its wall time (the run, the search alone), its elites and its peak
+resident memory. Time should grow no faster than linearly with the budget: the
+search's seconds per 10^5 evaluations at the largest budget against the smallest's
+(``search_growth``, 1.0 = exactly linear). Targets: 10^7 evaluations in <= 90 s and
+<= 4 GiB. Prints a table and one JSON line::
+
+    python benchmarks/budget_growth.py
+    python benchmarks/budget_growth.py --quick   # 5000, 10^4, 2 x 10^4 (CI)
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from _common import arguments, print_json, print_table
+
+CHILD = """
+import json, resource, sys, time
+import lfbd
+start = time.perf_counter()
+result = lfbd.run("planning-multimodal", overrides=sys.argv[2:], out=sys.argv[1],
+                  progress=False)
+print(json.dumps({
+    "wall_s": time.perf_counter() - start,
+    "search_s": result.summary["timing"]["search_s"],
+    "elites": len(result.archive),
+    "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+}))
+"""
+
+BUDGETS = (100_000, 1_000_000, 10_000_000)
+QUICK_BUDGETS = (5_000, 10_000, 20_000)
+TARGETS = {"wall_s": 90.0, "peak_rss_mib": 4096.0}
+
+
+def _run(evaluations: int, folder: Path) -> dict[str, float]:
+    """One run of ``evaluations`` in a child process: its figures."""
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            CHILD,
+            str(folder),
+            f"evaluations={evaluations}",
+            f"initial_samples={10_000 if evaluations >= 100_000 else 1000}",
+            "plots=false",
+            "analysis=false",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = arguments(__doc__, quick="5000, 10^4 and 2 x 10^4 evaluations (seconds)")
+    args = parser.parse_args()
+    budgets = QUICK_BUDGETS if args.quick else BUDGETS
+    figures: dict[int, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for evaluations in budgets:
+            figures[evaluations] = _run(evaluations, Path(tmp) / str(evaluations))
+    per_1e5 = {n: f["search_s"] / (n / 1e5) for n, f in figures.items()}
+    growth = per_1e5[budgets[-1]] / per_1e5[budgets[0]]
+    print_table(
+        ["evaluations", "wall s", "search s", "search s / 10^5", "elites", "peak MiB"],
+        [
+            (
+                f"{n:,}",
+                f"{f['wall_s']:.1f}",
+                f"{f['search_s']:.1f}",
+                f"{per_1e5[n]:.2f}",
+                f"{f['elites']:,}",
+                f"{f['peak_rss_mib']:.0f}",
+            )
+            for n, f in figures.items()
+        ],
+    )
+    largest = figures[budgets[-1]]
+    print(
+        f"largest budget: {largest['wall_s']:.1f} s (target <= {TARGETS['wall_s']:.0f}"
+        f" s at 10^7), {largest['peak_rss_mib']:.0f} MiB (target <= 4096); search "
+        f"cost per evaluation x{growth:.2f} from the smallest budget to the largest "
+        "(<= 1: no faster than linear)"
+    )
+    print_json(
+        {
+            "quick": args.quick,
+            "runs": {str(n): f for n, f in figures.items()},
+            "search_growth": growth,
+        }
+    )
+
+
+if __name__ == "__main__":
+    main()
