@@ -70,8 +70,10 @@ def test_a_tracker_named_in_a_run_without_its_package(capsys, monkeypatch, tmp_p
 def test_a_mujoco_task_without_mujoco(monkeypatch):
     pytest.importorskip("gymnasium")
     monkeypatch.setitem(sys.modules, "mujoco", None)
-    for name in [m for m in sys.modules if m.startswith("gymnasium.envs.mujoco.")]:
-        monkeypatch.delitem(sys.modules, name)  # imported again, without MuJoCo
+    # gymnasium's MuJoCo modules imported again, as on a machine without MuJoCo
+    package = "gymnasium.envs.mujoco"
+    for name in [m for m in sys.modules if m.split(".")[:3] == package.split(".")]:
+        monkeypatch.delitem(sys.modules, name)
     environment = plugins.load("environments", "gymnasium")
     with pytest.raises(MissingExtraError) as refused:
         environment(id="Reacher-v5", max_steps=10)

@@ -279,6 +279,12 @@ class GymnasiumEnvironment(Environment):
             return gymnasium.make(
                 self.id, max_episode_steps=self.max_steps, **self.env_kwargs, **extra
             )
+        except ModuleNotFoundError as error:  # imported lazily, past gymnasium's check
+            if (error.name or "").split(".")[0] != "mujoco":
+                raise
+            raise MissingExtraError(
+                f"environment gymnasium: id = {self.id!r}", "MuJoCo", "mujoco"
+            ) from None
         except gymnasium.error.DependencyNotInstalled as error:
             if "mujoco" in str(error).lower():
                 raise MissingExtraError(
