@@ -12,9 +12,40 @@ import argparse
 import json
 import statistics
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
+
+#: A ``planning-multimodal`` run in a fresh process, printing its figures as JSON.
+_PLANNING_CHILD = """
+import json, resource, sys, time
+import lfbd
+start = time.perf_counter()
+result = lfbd.run("planning-multimodal", overrides=sys.argv[2:], out=sys.argv[1],
+                  progress=False)
+print(json.dumps({
+    "run_wall_s": time.perf_counter() - start,
+    "search_s": result.summary["timing"]["search_s"],
+    "elites": len(result.archive),
+    "valid_elites": result.summary["valid_solutions"],
+    "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+}))
+"""
+
+
+def planning_run_in_child(out: Path, overrides: Sequence[str]) -> dict[str, float]:
+    """Runs ``planning-multimodal`` with ``overrides`` into ``out`` in a fresh
+    process: ``run_wall_s`` (``lfbd.run`` alone, imports excluded), ``search_s``,
+    ``elites``, ``valid_elites`` and the child's ``peak_rss_mib``."""
+    done = subprocess.run(
+        [sys.executable, "-c", _PLANNING_CHILD, str(out), *overrides],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def arguments(

@@ -13,51 +13,21 @@ search's seconds per 10^5 evaluations at the largest budget against the smallest
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-from _common import arguments, print_json, print_table
-
-CHILD = """
-import json, resource, sys, time
-import lfbd
-start = time.perf_counter()
-result = lfbd.run("planning-multimodal", overrides=sys.argv[2:], out=sys.argv[1],
-                  progress=False)
-print(json.dumps({
-    "wall_s": time.perf_counter() - start,
-    "search_s": result.summary["timing"]["search_s"],
-    "elites": len(result.archive),
-    "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-}))
-"""
+from _common import arguments, planning_run_in_child, print_json, print_table
 
 BUDGETS = (100_000, 1_000_000, 10_000_000)
 QUICK_BUDGETS = (5_000, 10_000, 20_000)
-TARGETS = {"wall_s": 90.0, "peak_rss_mib": 4096.0}
+TARGETS = {"run_wall_s": 90.0, "peak_rss_mib": 4096.0}
 
 
 def _run(evaluations: int, folder: Path) -> dict[str, float]:
     """One run of ``evaluations`` in a child process: its figures."""
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            CHILD,
-            str(folder),
-            f"evaluations={evaluations}",
-            f"initial_samples={10_000 if evaluations >= 100_000 else 1000}",
-            "plots=false",
-            "analysis=false",
-        ],
-        check=True,
-        capture_output=True,
-        text=True,
-    )
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    initial = 10_000 if evaluations >= 100_000 else 1000
+    overrides = [f"evaluations={evaluations}", f"initial_samples={initial}"]
+    return planning_run_in_child(folder, [*overrides, "plots=false", "analysis=false"])
 
 
 def main() -> None:
@@ -75,7 +45,7 @@ def main() -> None:
         [
             (
                 f"{n:,}",
-                f"{f['wall_s']:.1f}",
+                f"{f['run_wall_s']:.1f}",
                 f"{f['search_s']:.1f}",
                 f"{per_1e5[n]:.2f}",
                 f"{f['elites']:,}",
@@ -86,8 +56,9 @@ def main() -> None:
     )
     largest = figures[budgets[-1]]
     print(
-        f"largest budget: {largest['wall_s']:.1f} s (target <= {TARGETS['wall_s']:.0f}"
-        f" s at 10^7), {largest['peak_rss_mib']:.0f} MiB (target <= 4096); search "
+        f"largest budget: {largest['run_wall_s']:.1f} s (target <= "
+        f"{TARGETS['run_wall_s']:.0f} s at 10^7), {largest['peak_rss_mib']:.0f} MiB "
+        "(target <= 4096); search "
         f"cost per evaluation x{growth:.2f} from the smallest budget to the largest "
         "(<= 1: no faster than linear)"
     )

@@ -12,30 +12,13 @@ and one JSON line::
 
 from __future__ import annotations
 
-import json
 import resource
-import subprocess
-import sys
 import tempfile
 import time
 import zlib
 from pathlib import Path
 
-from _common import arguments, print_json
-
-CHILD = """
-import json, resource, sys, time
-import lfbd
-start = time.perf_counter()
-result = lfbd.run("planning-multimodal", overrides=sys.argv[2:], out=sys.argv[1],
-                  progress=False)
-print(json.dumps({
-    "run_wall_s": time.perf_counter() - start,
-    "elites": len(result.archive),
-    "valid_elites": result.summary["valid_solutions"],
-    "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-}))
-"""
+from _common import arguments, planning_run_in_child, print_json
 
 
 def main() -> None:
@@ -49,21 +32,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "scale"
         iterations = args.evaluations // 1000  # batch_size 1000
-        done = subprocess.run(
+        figures = planning_run_in_child(
+            out,
             [
-                sys.executable,
-                "-c",
-                CHILD,
-                str(out),
                 f"evaluations={args.evaluations}",
                 f"checkpoint.every_iterations={iterations - 1}",
                 "checkpoint.keep_after_completion=true",
             ],
-            capture_output=True,
-            text=True,
-            check=True,
         )
-        figures = json.loads(done.stdout.strip().splitlines()[-1])
         import lfbd
 
         start = time.perf_counter()

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from lfbd.paper._checks import NO_RECHECK, PAPER_PROFILE, QUICK_HIGHWAY, QUICK_PLANNING
+from lfbd.paper._checks import _mean_std as _findings_mean_std
 from lfbd.paper._findings import Cell, RunSet
 
 #: The archive profiles compared (see the reproducing page's "Two archive profiles").
@@ -187,9 +188,8 @@ def _ours(runs: RunSet, cell: str) -> dict[str, Any] | None:
 
 
 def _mean_std(values: np.ndarray) -> str:
-    if len(values) == 1:
-        return f"{values[0]:.0f}"
-    return f"{np.mean(values):.0f} ± {np.std(values):.0f}"
+    """As the findings print it (`lfbd.paper._checks`), without ``± 0`` for one seed."""
+    return f"{values[0]:.0f}" if len(values) == 1 else _findings_mean_std(values)
 
 
 def table_records(runs: RunSet) -> list[dict[str, Any]]:
