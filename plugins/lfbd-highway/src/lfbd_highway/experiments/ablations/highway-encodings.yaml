@@ -2,7 +2,7 @@
 # skipped without it). Paper budget: 5 x 10^5 evaluations per run on the batch twin of
 # the scene, re-checked in highway-env at the end (the configs' `constraints`, under
 # `recheck`: every valid elite and 2000 others): a multimodal run holds about 110 000
-# elites, 33 000 of them valid, so about 35 000 episodes of re-check; `--set
+# elites, 26 000 to 33 000 of them valid, so 28 000 to 35 000 episodes of re-check; `--set
 # recheck=all` re-checks every elite, `--set constraints=[]` none (all 18 runs: 8 min).
 # `--set environment.simulator=highway-env --set constraints=[]` drives highway-env
 # itself.
