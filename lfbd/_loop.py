@@ -34,6 +34,7 @@ import numpy as np
 from ribs.archives import ArchiveBase
 from ribs.schedulers import Scheduler
 
+from lfbd.archives._elite_states import EliteStates
 from lfbd.config._schema import ExperimentConfig
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment, EnvironmentSpec
@@ -155,6 +156,8 @@ class RunState:
         initial_remaining: Initial samples still to draw.
         rows: One metrics record per iteration so far.
         clock: Elapsed time.
+        elite_states: The valid elites' states from the search's own rollouts,
+            for the post-run steps (not checkpointed: a resumed run re-simulates).
     """
 
     archive: ArchiveBase
@@ -164,6 +167,7 @@ class RunState:
     initial_remaining: int = 0
     rows: list[dict[str, Any]] = field(default_factory=list)
     clock: Clock = field(default_factory=Clock)
+    elite_states: EliteStates = field(default_factory=EliteStates, repr=False)
 
     @classmethod
     def fresh(cls, components: Components, clock: Clock | None = None) -> RunState:
@@ -256,7 +260,11 @@ def iterate(components: Components, state: RunState) -> Iterator[dict[str, Any]]
             n = min(state.initial_remaining, config.batch_size)
             low, high = components.bounds[:, 0], components.bounds[:, 1]
             params = state.rng.uniform(low, high, size=(n, len(low)))
-            state.archive.add(params, **_evaluate(components, state, params))
+            fields, states = _evaluate(components, state, params)
+            state.archive.add(params, **fields)
+            state.elite_states.record(
+                state.archive, **_elite_fields(fields), states=states
+            )
             state.initial_remaining -= n
             phase = "initial"
         else:
@@ -264,29 +272,45 @@ def iterate(components: Components, state: RunState) -> Iterator[dict[str, Any]]
             left = config.evaluations - state.evaluations
             if len(params) > left:  # the last batch: what the budget has left
                 params = params[:left]
-                state.archive.add(params, **_evaluate(components, state, params))
+                fields, states = _evaluate(components, state, params)
+                state.archive.add(params, **fields)
             else:
-                state.scheduler.tell(**_evaluate(components, state, params))
+                fields, states = _evaluate(components, state, params)
+                state.scheduler.tell(**fields)
+            state.elite_states.record(
+                state.archive, **_elite_fields(fields), states=states
+            )
             phase = "mutation"
         yield _record(state, phase)
 
 
 def _evaluate(
     components: Components, state: RunState, params: np.ndarray
-) -> dict[str, np.ndarray]:
-    """Rolls out and encodes one batch: the fields ribs' ``add`` / ``tell`` take."""
+) -> tuple[dict[str, np.ndarray], TrajectoryBatch]:
+    """Rolls out and encodes one batch: the fields ribs' ``add`` / ``tell`` take,
+    and the batch's trajectories."""
     seeds = rollout_seeds(components.config.seed, state.evaluations, len(params))
     start = time.perf_counter()
     rollouts = components.evaluator.evaluate(params, seeds)
     state.clock.rollout_s += time.perf_counter() - start
     codes, log_likelihood = components.encoder.encode_and_score(rollouts.states)
     state.evaluations += len(params)
-    return {
+    fields = {
         "objective": rollouts.reward,
         "measures": codes,
         "valid": rollouts.valid,
         "log_likelihood": log_likelihood,
         "rollout_seed": seeds,
+    }
+    return fields, rollouts.states
+
+
+def _elite_fields(fields: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """What `EliteStates.record()` needs of a batch's fields."""
+    return {
+        "measures": fields["measures"],
+        "rollout_seeds": fields["rollout_seed"],
+        "valid": fields["valid"],
     }
 
 

@@ -18,6 +18,7 @@ import pandas as pd
 from ribs.archives import ArchiveBase
 
 from lfbd._steps import AnalysisStep, PlotsStep, apply_to_folder
+from lfbd.archives._elite_states import EliteStates
 from lfbd.config import ExperimentConfig
 from lfbd.encoders import Encoder
 from lfbd.envs import Environment
@@ -45,6 +46,9 @@ class Run:
         evaluator: Where `valid_trajectories()` re-simulates: while a run's
             post-run steps run, the evaluator its search ran on (its Ray workers,
             say); otherwise None, this process.
+        elite_states: The valid elites' states kept by the search that made this
+            run (None for a loaded run): `valid_trajectories()` reads them there
+            instead of re-simulating.
     """
 
     config: ExperimentConfig
@@ -56,29 +60,39 @@ class Run:
     path: Path | None = None
     demos: Any = field(default=None, repr=False)
     evaluator: Evaluator | None = field(default=None, repr=False, compare=False)
+    elite_states: EliteStates | None = field(default=None, repr=False, compare=False)
     _valid_states: TrajectoryBatch | None = field(default=None, repr=False)
     _figure_png: str | None = field(default=None, repr=False, compare=False)
 
     def valid_trajectories(self) -> TrajectoryBatch:
         """States of every valid elite, in the order of ``archive.data()``.
 
-        The elites are re-simulated on the first call and the result is kept, so the
-        analysis and the plots of a run simulate them once.
+        Right after the search, they are the states its own rollouts gave
+        (``elite_states``); otherwise the elites are re-simulated on the first call.
+        Either way the result is kept, so the analysis and the plots of a run get
+        them once.
         """
         if self._valid_states is None:
             data = self.archive.data()
             valid = data["valid"].astype(bool)
             seeds = data.get("rollout_seed")
             solutions = data["solution"][valid]
-            if self.evaluator is not None and seeds is not None and valid.any():
-                rollouts = self.evaluator.evaluate(
+            kept = (
+                self.elite_states.batch(data["index"][valid])
+                if self.elite_states is not None
+                else None
+            )
+            self.elite_states = None  # read once; the batch below is kept instead
+            if kept is not None:
+                self._valid_states = kept
+            elif self.evaluator is not None and seeds is not None and valid.any():
+                self._valid_states = self.evaluator.evaluate(
                     solutions, np.asarray(seeds[valid], dtype=np.uint64)
-                )
+                ).states
             else:
-                rollouts = resimulate(
+                self._valid_states = resimulate(
                     self.environment, solutions, None if seeds is None else seeds[valid]
-                )
-            self._valid_states = rollouts.states
+                ).states
         return self._valid_states
 
     # -- what the commands do, from a notebook -----------------------------------

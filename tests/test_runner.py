@@ -1,6 +1,7 @@
 """End-to-end runs of the planning experiment."""
 
 import json
+import pickle
 
 import numpy as np
 import pandas as pd
@@ -225,10 +226,10 @@ def test_the_commands_have_top_level_python_counterparts(tmp_path):
     assert (tmp_path / "run" / "trajectories.png").is_file()
 
 
-def test_the_post_run_steps_re_simulate_on_the_searchs_evaluator(tmp_path, monkeypatch):
-    """The analysis re-simulates the valid elites on the evaluator the search ran on
-    (a run's Ray workers, say), not in the driver; the figures are those of a
-    re-simulation in this process."""
+def test_the_post_run_steps_read_the_searchs_own_rollouts(tmp_path, monkeypatch):
+    """The analysis reads the valid elites' states the search's rollouts gave: no
+    rollout beyond the search's batches, none in the driver; its figures are those
+    of a re-simulation in this process."""
     import lfbd._run
     from lfbd.evaluators import LocalEvaluator
     from lfbd.views._analysis import analyse
@@ -251,13 +252,39 @@ def test_the_post_run_steps_re_simulate_on_the_searchs_evaluator(tmp_path, monke
         out=tmp_path / "run",
         progress=False,
     )
-    valid = int(run.archive.data()["valid"].sum())
-    assert valid > 0 and batches[-1] == valid
+    assert int(run.archive.data()["valid"].sum()) > 0
+    assert batches == [1000, 1000]  # the search's two batches only
     assert run.evaluator is None  # closed with the search's evaluator
     monkeypatch.undo()
     loaded = lfbd.load_run(tmp_path / "run")
     here = json.loads(json.dumps(analyse(loaded)))
     assert here == loaded.summary["analysis"]
+
+
+def test_without_the_searchs_states_the_elites_re_simulate_on_its_evaluator(
+    finished, monkeypatch
+):
+    """A resumed run holds no states from before its checkpoint: its post-run
+    steps re-simulate, on the evaluator its search ran on, not in the driver."""
+    import dataclasses
+
+    import lfbd._run
+    from lfbd.archives._elite_states import EliteStates
+    from lfbd.envs import EnvironmentSpec
+    from lfbd.evaluators import LocalEvaluator
+
+    def in_the_driver(*args, **kwargs):
+        raise AssertionError("re-simulated in the driver")
+
+    monkeypatch.setattr(lfbd._run, "resimulate", in_the_driver)
+    resumed = pickle.loads(pickle.dumps(EliteStates()))  # what a checkpoint restores
+    spec = EnvironmentSpec("planning", finished.config.environment.kwargs)
+    with LocalEvaluator(spec) as evaluator:
+        run = dataclasses.replace(
+            finished, elite_states=resumed, evaluator=evaluator, _valid_states=None
+        )
+        states = run.valid_trajectories()
+    np.testing.assert_array_equal(states.states, finished.valid_trajectories().states)
 
 
 def test_the_budget_is_never_exceeded(tmp_path):

@@ -47,6 +47,7 @@ class RunContext:
             summary=self.state.summary(self.components),
             path=self.path,
             demos=self.components.demos,
+            elite_states=self.state.elite_states,
         )
 
 
