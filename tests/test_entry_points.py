@@ -45,4 +45,6 @@ def test_the_installation_is_read_once_while_it_stays_the_same(monkeypatch):
     first = installed_entry_points("lfbd.encoders")
     assert installed_entry_points("lfbd.encoders") == first
     assert "gmm-topm" in {ep.name for ep in first}
-    assert calls == [{"group": "lfbd.encoders"}]
+    # Every group comes from that one scan of the installation.
+    assert "planning" in {ep.name for ep in installed_entry_points("lfbd.environments")}
+    assert calls == [{}]

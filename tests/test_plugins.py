@@ -73,11 +73,20 @@ def extra_entry_points(monkeypatch):
     real = metadata.entry_points
 
     def install(*eps):
+        class WithTheExtra:
+            """All entry points (one scan), the fake ones among the encoders."""
+
+            def __init__(self, everything):
+                self.everything = everything
+
+            def select(self, group):
+                found = list(self.everything.select(group=group))
+                return found + list(eps) if group == "lfbd.encoders" else found
+
         def entry_points(**kwargs):
-            found = list(real(**kwargs))
-            if kwargs.get("group") == "lfbd.encoders":
-                found.extend(eps)
-            return found
+            if kwargs:
+                return WithTheExtra(real()).select(**kwargs)
+            return WithTheExtra(real())
 
         monkeypatch.setattr(metadata, "entry_points", entry_points)
 

@@ -2,10 +2,12 @@
 
 Reading a group's entry points scans the metadata of every distribution on
 ``sys.path``: tens of milliseconds each time, and one run looks up a dozen plugin
-names (its environment, encoder, archive, emitters, steps and callbacks). The list
-of a group is read again when it may have changed: when ``sys.path`` changes, or
-one of its folders does (``pip install`` adds a ``.dist-info`` folder to
-``site-packages``, which changes the folder's modification time).
+names (its environment, encoder, archive, emitters, steps and callbacks). Every
+group is read in that one scan, and read again when the installation may have
+changed: when ``sys.path`` changes, or one of its folders does (``pip install`` adds
+a ``.dist-info`` folder to ``site-packages``, which changes the folder's
+modification time; so does a run writing into a folder that is on ``sys.path``,
+such as the current one).
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ import os
 import sys
 from typing import Any
 
-_cache: dict[str, tuple[Any, tuple[metadata.EntryPoint, ...]]] = {}
+#: The last scan: (the installation's state, every entry point, those of each group
+#: asked for so far)
+_cache: list[tuple[Any, Any, dict[str, tuple[metadata.EntryPoint, ...]]]] = []
 
 
 def _modified(folder: str) -> int | None:
@@ -33,11 +37,12 @@ def installed_entry_points(group: str) -> tuple[metadata.EntryPoint, ...]:
         metadata.entry_points,  # the lookup itself (replaced in tests)
         tuple((folder, _modified(folder)) for folder in sys.path),
     )
-    cached = _cache.get(group)
-    if cached is None or cached[0] != state:
-        cached = (state, tuple(metadata.entry_points(group=group)))
-        _cache[group] = cached
-    return cached[1]
+    if not _cache or _cache[0][0] != state:
+        _cache[:] = [(state, metadata.entry_points(), {})]  # the one scan
+    _, everything, by_group = _cache[0]
+    if group not in by_group:
+        by_group[group] = tuple(everything.select(group=group))
+    return by_group[group]
 
 
 def distribution_label(ep: metadata.EntryPoint) -> str:
