@@ -1,4 +1,5 @@
-"""The whole ``lfbd run planning-multimodal`` command, as a user runs it.
+"""The whole ``lfbd run planning-multimodal`` command, as a user runs it, and the
+commands that read its run folder afterwards.
 
 Each repetition is a fresh process (numba's kernel cache warm after a first,
 discarded run), median of ``--repeats``; also ``lfbd --help`` and ``lfbd plugins``,
@@ -8,7 +9,10 @@ sklearn.mixture, numba"`` (libraries lfbd cannot do without), is timed in the sa
 repeats, and the whole run's own cost is the whole run minus that floor: a machine's
 speed changes from day to day, the command's cost above its floor much less. Targets:
 whole run <= floor + 1.5 s, ``--help`` and ``plugins`` <= 0.5 s, search loop <= 0.7
-s. Prints a table and one JSON line::
+s. The reading commands (``lfbd search --likelihood most``, ``lfbd analyse``, ``lfbd
+report`` and every ``lfbd plot --kind``) run on that run's folder (54 724 elites at
+the paper's budget), each as a whole command against the same floor: target floor +
+2 s each. Prints a table and one JSON line::
 
     python benchmarks/end_to_end.py
     python benchmarks/end_to_end.py --without-torch   # as if torch were not installed
@@ -51,8 +55,19 @@ print(json.dumps({"import_s": imported - start, "run_s": done - imported,
 #: The libraries whose import every planning run pays, whatever lfbd does.
 FLOOR = [sys.executable, "-c", "import ribs.archives, sklearn.mixture, numba"]
 
+#: The commands that read a finished run's folder, by figure name.
+READING = {
+    "search": ["search", "{run}", "--likelihood", "most"],
+    "analyse": ["analyse", "{run}"],
+    "report": ["report", "{run}"],
+    "plot_run": ["plot", "{run}", "--kind", "run"],
+    "plot_archive": ["plot", "{run}", "--kind", "archive"],
+    "plot_growth": ["plot", "{run}", "--kind", "growth"],
+}
+
 TARGETS = {
     "above_floor_s": 1.5,
+    **{f"{name}_above_floor_s": 2.0 for name in READING},
     "help_s": 0.5,
     "plugins_s": 0.5,
     "search_s": 0.7,
@@ -70,6 +85,7 @@ SHOWN = (
     "writing_s",
     "analysis_s",
     "plots_s",
+    *(f"{name}_above_floor_s" for name in READING),
 )
 
 
@@ -96,6 +112,10 @@ def _measure(repeats: int, overrides: list[str], tmp: Path) -> Figures:
         figures.add("floor_s", floor)
         figures.add("whole_run_s", whole)
         figures.add("above_floor_s", whole - floor)
+        for name, command in READING.items():
+            reading = command_seconds([*LFBD, *(a.format(run=out) for a in command)])
+            figures.add(f"{name}_s", reading)
+            figures.add(f"{name}_above_floor_s", reading - floor)
         figures.add("help_s", command_seconds([*LFBD, "--help"]))
         figures.add("plugins_s", command_seconds([*LFBD, "plugins"]))
         child = subprocess.run(

@@ -158,6 +158,10 @@ class RunState:
         clock: Elapsed time.
         elite_states: The valid elites' states from the search's own rollouts,
             for the post-run steps (not checkpointed: a resumed run re-simulates).
+        valid_elites: Valid elites in the archive (counted when `iterate()`
+            starts, then kept up to date per batch).
+        valid_at: ``(>= cells,)`` bool, whether the elite at each archive index is
+            valid (as ``valid_elites``).
     """
 
     archive: ArchiveBase
@@ -168,6 +172,10 @@ class RunState:
     rows: list[dict[str, Any]] = field(default_factory=list)
     clock: Clock = field(default_factory=Clock)
     elite_states: EliteStates = field(default_factory=EliteStates, repr=False)
+    valid_elites: int = 0
+    valid_at: np.ndarray = field(
+        default_factory=lambda: np.zeros(0, dtype=bool), repr=False
+    )
 
     @classmethod
     def fresh(cls, components: Components, clock: Clock | None = None) -> RunState:
@@ -210,6 +218,58 @@ class RunState:
             initial_remaining=config.initial_samples,
             clock=clock or Clock(),
         )
+
+    def count_valid(self) -> None:
+        """Counts the archive's valid elites (once per session: `note_added()`
+        keeps the count after each batch)."""
+        data = self.archive.data(["index", "valid"])
+        valid = np.asarray(data["valid"], dtype=bool)
+        self.valid_at = np.zeros(max(1024, 2 * len(valid)), dtype=bool)
+        indices = np.asarray(data["index"], dtype=np.int64)
+        if len(indices):
+            self._grow_valid_at(int(indices.max()))
+            self.valid_at[indices] = valid
+        self.valid_elites = int(np.count_nonzero(valid))
+
+    def note_added(
+        self, fields: dict[str, np.ndarray], states: TrajectoryBatch
+    ) -> None:
+        """Notes what a batch just added to the archive changed: which cells hold
+        a valid elite (and how many do), and the states of the valid rows that
+        became elites (`elite_states`).
+
+        A row became an elite when the archive's elite in its cell now carries
+        the row's rollout seed (unique per evaluation): one lookup of the batch's
+        cells, whatever the archive's size.
+
+        Args:
+            fields: The batch's fields as added (``measures``, ``valid``,
+                ``rollout_seed``, ...), ``n`` rows each.
+            states: The batch's ``n`` trajectories.
+        """
+        occupied, after = self.archive.retrieve(fields["measures"])
+        won = np.flatnonzero(
+            np.asarray(occupied, dtype=bool)
+            & (np.asarray(after["rollout_seed"]) == fields["rollout_seed"])
+        )
+        if not len(won):
+            return
+        indices = np.asarray(after["index"], dtype=np.int64)[won]
+        valid = np.asarray(fields["valid"], dtype=bool)[won]
+        self._grow_valid_at(int(indices.max()))
+        self.valid_elites += int(np.count_nonzero(valid)) - int(
+            np.count_nonzero(self.valid_at[indices])
+        )
+        self.valid_at[indices] = valid
+        self.elite_states.record(
+            won[valid], indices[valid], fields["rollout_seed"][won[valid]], states
+        )
+
+    def _grow_valid_at(self, index: int) -> None:
+        if index >= len(self.valid_at):
+            grown = np.zeros(max(2 * len(self.valid_at), index + 1), dtype=bool)
+            grown[: len(self.valid_at)] = self.valid_at
+            self.valid_at = grown
 
     def done(self, config: ExperimentConfig) -> bool:
         """Whether the budget is spent."""
@@ -255,6 +315,7 @@ def iterate(components: Components, state: RunState) -> Iterator[dict[str, Any]]
     iterating (Ctrl-C) leaves a consistent state to checkpoint.
     """
     config = components.config
+    state.count_valid()
     while not state.done(config):
         if state.initial_remaining > 0:
             n = min(state.initial_remaining, config.batch_size)
@@ -262,24 +323,18 @@ def iterate(components: Components, state: RunState) -> Iterator[dict[str, Any]]
             params = state.rng.uniform(low, high, size=(n, len(low)))
             fields, states = _evaluate(components, state, params)
             state.archive.add(params, **fields)
-            state.elite_states.record(
-                state.archive, **_elite_fields(fields), states=states
-            )
+            state.note_added(fields, states)
             state.initial_remaining -= n
             phase = "initial"
         else:
             params = state.scheduler.ask()
             left = config.evaluations - state.evaluations
+            fields, states = _evaluate(components, state, params[:left])
             if len(params) > left:  # the last batch: what the budget has left
-                params = params[:left]
-                fields, states = _evaluate(components, state, params)
-                state.archive.add(params, **fields)
+                state.archive.add(params[:left], **fields)
             else:
-                fields, states = _evaluate(components, state, params)
                 state.scheduler.tell(**fields)
-            state.elite_states.record(
-                state.archive, **_elite_fields(fields), states=states
-            )
+            state.note_added(fields, states)
             phase = "mutation"
         yield _record(state, phase)
 
@@ -305,15 +360,6 @@ def _evaluate(
     return fields, rollouts.states
 
 
-def _elite_fields(fields: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """What `EliteStates.record()` needs of a batch's fields."""
-    return {
-        "measures": fields["measures"],
-        "rollout_seeds": fields["rollout_seed"],
-        "valid": fields["valid"],
-    }
-
-
 def _record(state: RunState, phase: str) -> dict[str, Any]:
     stats = state.archive.stats
     row = {
@@ -321,7 +367,7 @@ def _record(state: RunState, phase: str) -> dict[str, Any]:
         "phase": phase,
         "evaluations": state.evaluations,
         "archive_size": len(state.archive),
-        "valid_elites": int(np.count_nonzero(state.archive.data("valid"))),
+        "valid_elites": state.valid_elites,
         "qd_score": float(stats.qd_score),
         "best_reward": float("nan") if stats.obj_max is None else float(stats.obj_max),
         "wall_time_s": state.clock.wall_s(),

@@ -78,8 +78,8 @@ class Run:
             seeds = data.get("rollout_seed")
             solutions = data["solution"][valid]
             kept = (
-                self.elite_states.batch(data["index"][valid])
-                if self.elite_states is not None
+                self.elite_states.batch(data["index"][valid], seeds[valid])
+                if self.elite_states is not None and seeds is not None
                 else None
             )
             self.elite_states = None  # read once; the batch below is kept instead

@@ -5,7 +5,8 @@ already simulated each of them once; `EliteStates` keeps those states as the eli
 enter the archive, so that the post-run steps read them instead of simulating the
 elites again (for a simulator of milliseconds per episode, the re-simulation cost as
 much as a tenth of the search). An elite is known by its rollout seed, which is
-unique per evaluation, so whichever row of a batch won a cell is the one kept.
+unique per evaluation, so whichever row of a batch won a cell is the one kept, and
+an entry is read only while the archive's elite there still has its seed.
 
 The store is a cache of what re-simulation would give (rollouts are deterministic
 per rollout seed), never a source of truth: it is not saved in checkpoints, and a
@@ -17,16 +18,21 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from ribs.archives import ArchiveBase
 
 from lfbd.trajectories import TrajectoryBatch
 
 
 class EliteStates:
-    """``archive index -> (T_i, state_dim) states`` of the archive's valid elites."""
+    """``archive index -> (rollout seed, (T_i, state_dim) states)`` of the archive's
+    valid elites.
+
+    The run loop records the valid rows that became elites. An entry whose cell was
+    later taken by a not-valid elite is left in place: `batch()` is asked for valid
+    elites only, and checks each entry's rollout seed against the archive's.
+    """
 
     def __init__(self) -> None:
-        self._by_index: dict[int, np.ndarray] = {}
+        self._by_index: dict[int, tuple[int, np.ndarray]] = {}
         self.complete = True  # False once an elite may be missing (a resumed run)
 
     def __len__(self) -> int:
@@ -38,46 +44,36 @@ class EliteStates:
 
     def record(
         self,
-        archive: ArchiveBase,
-        measures: np.ndarray,
+        rows: np.ndarray,
+        indices: np.ndarray,
         rollout_seeds: np.ndarray,
-        valid: np.ndarray,
         states: TrajectoryBatch,
     ) -> None:
-        """Notes which rows of a batch just added to ``archive`` became elites.
+        """Keeps the states of the valid rows of a batch that just became elites.
 
         Args:
-            archive: The archive the batch was added to (by ``add`` or a
-                scheduler's ``tell``); its elites carry ``rollout_seed``.
-            measures: ``(n, code_dim)`` codes of the batch.
-            rollout_seeds: ``(n,)`` rollout seeds of the batch (unique per row).
-            valid: ``(n,)`` whether each row is valid.
-            states: The batch's ``n`` trajectories.
+            rows: ``(k,)`` those rows' positions in the batch.
+            indices: ``(k,)`` their cells' archive indices.
+            rollout_seeds: ``(k,)`` their rollout seeds (unique per evaluation).
+            states: The whole batch's trajectories.
         """
-        occupied, data = archive.retrieve(measures)
-        won = np.asarray(occupied, dtype=bool) & (
-            np.asarray(data["rollout_seed"]) == np.asarray(rollout_seeds)
-        )
-        rows = np.flatnonzero(won)
-        if not len(rows):
-            return
-        indices = np.asarray(data["index"])[rows]
-        keep = np.asarray(valid, dtype=bool)[rows]
         offsets = states.offsets
-        for row, index, is_valid in zip(rows, indices, keep, strict=True):
-            if is_valid:
-                self._by_index[int(index)] = states.states[
-                    offsets[row] : offsets[row + 1]
-                ].copy()
-            else:  # a not-valid elite took the cell of a valid one, if any
-                self._by_index.pop(int(index), None)
+        for row, index, seed in zip(rows, indices, rollout_seeds, strict=True):
+            trajectory = states.states[offsets[row] : offsets[row + 1]].copy()
+            self._by_index[int(index)] = (int(seed), trajectory)
 
-    def batch(self, indices: np.ndarray) -> TrajectoryBatch | None:
-        """The states of the elites at ``(n,)`` archive ``indices``, in that order,
-        or None when one of them is not held."""
+    def batch(
+        self, indices: np.ndarray, rollout_seeds: np.ndarray
+    ) -> TrajectoryBatch | None:
+        """The states of the valid elites at ``(n,)`` archive ``indices`` (whose
+        rollout seeds are ``(n,)`` ``rollout_seeds``), in that order, or None when
+        one of them is not held."""
         if not self.complete or not len(indices):
             return None
-        try:
-            return TrajectoryBatch.from_list([self._by_index[int(i)] for i in indices])
-        except KeyError:
-            return None
+        trajectories = []
+        for index, seed in zip(indices, rollout_seeds, strict=True):
+            held = self._by_index.get(int(index))
+            if held is None or held[0] != int(seed):
+                return None
+            trajectories.append(held[1])
+        return TrajectoryBatch.from_list(trajectories)

@@ -6,74 +6,79 @@ import numpy as np
 import pytest
 
 import lfbd
-from lfbd.archives import HashedArchive, hashed
-from lfbd.archives._elite_states import EliteStates
+from lfbd._loop import RunState
+from lfbd.archives import hashed
 from lfbd.measure_space import MeasureSpace
 from lfbd.store import EXTRA_FIELDS
 from lfbd.trajectories import TrajectoryBatch
 
 
-def _archive() -> HashedArchive:
-    space = MeasureSpace(low=np.zeros(1), high=np.full(1, 9.0), discrete=True)
-    return hashed(solution_dim=1, measure_space=space, extra_fields=EXTRA_FIELDS)
-
-
-def _add(archive, states: EliteStates, codes, objective, valid, seeds):
+def _add(state: RunState, codes, objective, valid, seeds) -> int:
+    """One batch added as the run loop adds it; returns the loop's valid count."""
     n = len(codes)
-    measures = np.asarray(codes, dtype=float)[:, None]
-    seeds = np.asarray(seeds, dtype=np.uint64)
-    archive.add(
-        np.zeros((n, 1)),
-        objective=np.asarray(objective, dtype=float),
-        measures=measures,
-        valid=np.asarray(valid, dtype=bool),
-        log_likelihood=np.zeros(n),
-        rollout_seed=seeds,
-    )
+    fields = {
+        "objective": np.asarray(objective, dtype=float),
+        "measures": np.asarray(codes, dtype=float)[:, None],
+        "valid": np.asarray(valid, dtype=bool),
+        "log_likelihood": np.zeros(n),
+        "rollout_seed": np.asarray(seeds, dtype=np.uint64),
+    }
     # Trajectory i of this batch: length i + 1, every state equal to its seed.
-    trajectories = [np.full((i + 1, 2), float(s)) for i, s in enumerate(seeds)]
-    states.record(
-        archive,
-        measures,
-        seeds,
-        np.asarray(valid),
-        TrajectoryBatch.from_list(trajectories),
+    batch = TrajectoryBatch.from_list(
+        [np.full((i + 1, 2), float(s)) for i, s in enumerate(seeds)]
     )
+    state.archive.add(np.zeros((n, 1)), **fields)
+    state.note_added(fields, batch)
+    assert state.valid_elites == int(state.archive.data("valid").sum())
+    return state.valid_elites
 
 
-def _held(archive, states: EliteStates) -> TrajectoryBatch | None:
-    data = archive.data()
-    return states.batch(data["index"][data["valid"].astype(bool)])
+def _state() -> RunState:
+    space = MeasureSpace(low=np.zeros(1), high=np.full(1, 9.0), discrete=True)
+    archive = hashed(solution_dim=1, measure_space=space, extra_fields=EXTRA_FIELDS)
+    state = RunState(archive=archive, scheduler=None, rng=None)  # type: ignore[arg-type]
+    state.count_valid()
+    return state
 
 
-def test_the_row_that_won_each_cell_is_kept_and_a_not_valid_winner_drops_it():
-    archive, states = _archive(), EliteStates()
-    # Codes 1 and 2 twice in one batch: the better row (seed 11, seed 13) wins.
-    _add(
-        archive,
-        states,
-        [1, 1, 2, 2, 3],
-        [0, 5, 9, 1, 2],
-        [1, 1, 1, 1, 0],
-        [10, 11, 12, 13, 14],
-    )
-    held = _held(archive, states)
-    seeds = archive.data()["rollout_seed"][archive.data()["valid"].astype(bool)]
+def _held(state: RunState) -> TrajectoryBatch | None:
+    data = state.archive.data()
+    valid = data["valid"].astype(bool)
+    return state.elite_states.batch(data["index"][valid], data["rollout_seed"][valid])
+
+
+def test_the_row_that_won_each_cell_is_kept_while_the_elite_there_is_valid():
+    state = _state()
+    # Codes 1 and 2 twice in one batch: the better row (seed 11, seed 12) wins.
+    batch = ([1, 1, 2, 2, 3], [0, 5, 9, 1, 2], [1, 1, 1, 1, 0], [10, 11, 12, 13, 14])
+    assert _add(state, *batch) == 2
+    held = _held(state)
+    data = state.archive.data()
+    seeds = data["rollout_seed"][data["valid"].astype(bool)]
     assert [float(t[0, 0]) for t in held] == [float(s) for s in seeds]
     assert sorted(float(t[0, 0]) for t in held) == [11.0, 12.0]
     # A better, not-valid elite takes code 1's cell; a worse valid one does not.
-    _add(archive, states, [1, 2], [50, -5], [0, 1], [20, 21])
-    assert len(states) == 1
-    assert [float(t[0, 0]) for t in _held(archive, states)] == [12.0]
+    assert _add(state, [1, 2], [50, -5], [0, 1], [20, 21]) == 1
+    assert [float(t[0, 0]) for t in _held(state)] == [12.0]
+    # Code 1's cell is valid again with a better elite: its states replace the old.
+    assert _add(state, [1], [60], [1], [30]) == 2
+    assert sorted(float(t[0, 0]) for t in _held(state)) == [12.0, 30.0]
+    # A new session counts the archive afresh.
+    state.count_valid()
+    assert state.valid_elites == 2
 
 
 def test_a_checkpoint_holds_no_states_and_the_run_then_re_simulates():
-    archive, states = _archive(), EliteStates()
-    _add(archive, states, [1], [1], [1], [7])
-    restored = pickle.loads(pickle.dumps(states))
+    state = _state()
+    _add(state, [1], [1], [1], [7])
+    restored = pickle.loads(pickle.dumps(state.elite_states))
     assert len(restored) == 0 and not restored.complete
-    assert _held(archive, restored) is None
-    assert states.batch(np.array([], dtype=np.int64)) is None
+    data = state.archive.data()
+    assert restored.batch(data["index"], data["rollout_seed"]) is None
+    empty = np.array([], dtype=np.int64)
+    assert state.elite_states.batch(empty, empty) is None
+    # An entry whose elite changed since is never read.
+    assert state.elite_states.batch(data["index"], data["rollout_seed"] + 1) is None
 
 
 @pytest.mark.parametrize(
