@@ -270,8 +270,7 @@ def clear_ignores_iteration(**kwargs):
 
     def clear():
         archive._store = ArrayStore(field_desc=archive._store.field_desc, capacity=8)
-        archive._sorted_keys = np.empty(0, dtype=np.int64)
-        archive._sorted_cells = np.empty(0, dtype=np.int64)
+        archive._keys = type(archive._keys).empty()
 
     archive.clear = clear
     return archive

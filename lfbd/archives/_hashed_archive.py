@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Collection, Iterator
+from dataclasses import dataclass
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -55,6 +56,63 @@ def _mixed_radix_strides(
     return np.array(strides, dtype=np.int64)
 
 
+@dataclass(frozen=True)
+class _KeyIndex:
+    """The cell index of each known int64 key, looked up by binary search.
+
+    Keys are kept in two sorted parts: ``main``, and ``recent``, the keys added
+    since ``main`` was last rebuilt. A batch's new keys go into ``recent`` (a copy
+    of its size), and ``recent`` is merged into ``main`` when it grows past a
+    sixteenth of it, so adding keys costs, per batch, a sixteenth of the archive
+    rather than all of it: a sorted array rewritten whole for every batch made a
+    10^7-evaluation run's cell lookups grow with the square of the archive.
+    Immutable: an update returns a new index, so keeping a reference is a snapshot.
+    """
+
+    main_keys: np.ndarray
+    main_cells: np.ndarray
+    recent_keys: np.ndarray
+    recent_cells: np.ndarray
+
+    @classmethod
+    def empty(cls) -> _KeyIndex:
+        none = np.empty(0, dtype=np.int64)
+        return cls(none, none, none, none)
+
+    def __len__(self) -> int:
+        return len(self.main_keys) + len(self.recent_keys)
+
+    def find(self, keys: np.ndarray) -> np.ndarray:
+        """``(n,)`` cell index of each of ``(n,)`` ``keys``, -1 where unknown."""
+        cells = np.full(len(keys), -1, dtype=np.int64)
+        for known, known_cells in (
+            (self.main_keys, self.main_cells),
+            (self.recent_keys, self.recent_cells),
+        ):
+            if not len(known):
+                continue
+            position = np.minimum(np.searchsorted(known, keys), len(known) - 1)
+            hit = known[position] == keys
+            cells[hit] = known_cells[position[hit]]
+        return cells
+
+    def with_new(self, keys: np.ndarray, cells: np.ndarray) -> _KeyIndex:
+        """This index and ``(k,)`` sorted, unknown ``keys`` with their ``cells``."""
+        at = np.searchsorted(self.recent_keys, keys)
+        recent_keys = np.insert(self.recent_keys, at, keys)
+        recent_cells = np.insert(self.recent_cells, at, cells)
+        if len(recent_keys) <= max(4096, len(self.main_keys) // 16):
+            return _KeyIndex(self.main_keys, self.main_cells, recent_keys, recent_cells)
+        at = np.searchsorted(self.main_keys, recent_keys)
+        none = np.empty(0, dtype=np.int64)
+        return _KeyIndex(
+            np.insert(self.main_keys, at, recent_keys),
+            np.insert(self.main_cells, at, recent_cells),
+            none,
+            none,
+        )
+
+
 class HashedArchive(ArchiveBase):
     """An unbounded archive with one cell per exact (discrete) measure vector.
 
@@ -71,8 +129,8 @@ class HashedArchive(ArchiveBase):
 
     Measures are discrete: every entry an integer within
     ``[lower_bounds, upper_bounds]``. Each measure vector is packed into one int64
-    key (mixed radix), and cells are found with a binary search over the sorted keys,
-    so a batch is looked up without a Python loop. The stored fields are
+    key (mixed radix), and cells are found with a binary search over the sorted keys
+    (`_KeyIndex`), so a batch is looked up without a Python loop. The stored fields are
     ``solution``, ``objective``, ``measures``, ``index`` (cell index, in order of
     discovery) and any ``extra_fields``.
 
@@ -148,10 +206,17 @@ class HashedArchive(ArchiveBase):
             },
             capacity=self._initial_capacity,
         )
-        # Sorted int64 keys of the cells and the cell index of each key.
-        self._sorted_keys = np.empty(0, dtype=np.int64)
-        self._sorted_cells = np.empty(0, dtype=np.int64)
+        # The int64 key of each cell, and the cell index of each key.
+        self._keys = _KeyIndex.empty()
         self._stats_reset()
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickles (a checkpoint), also one written before the key index had
+        two parts (one sorted array of keys and one of cells)."""
+        if "_sorted_keys" in state:
+            keys, cells = state.pop("_sorted_keys"), state.pop("_sorted_cells")
+            state["_keys"] = _KeyIndex(keys, cells, keys[:0], cells[:0])
+        self.__dict__.update(state)
 
     ## Properties ##
 
@@ -221,14 +286,6 @@ class HashedArchive(ArchiveBase):
         digits = np.where(representable[:, None], offset, 0).astype(np.int64)
         return digits @ self._strides, representable
 
-    def _find(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Positions of ``keys`` among the sorted keys, and whether each is there."""
-        position = np.searchsorted(self._sorted_keys, keys)
-        found = np.zeros(len(keys), dtype=bool)
-        inside = position < len(self._sorted_keys)
-        found[inside] = self._sorted_keys[position[inside]] == keys[inside]
-        return position, found
-
     def index_of(self, measures: ArrayLike) -> np.ndarray:
         """``(n,)`` cell index of each measure row, -1 where no cell exists.
 
@@ -239,11 +296,7 @@ class HashedArchive(ArchiveBase):
         check_batch_shape(measures, "measures", self.measure_dim, "measure_dim")
         check_finite(measures, "measures")
         keys, representable = self._pack(measures)
-        position, found = self._find(keys)
-        found &= representable
-        cells = np.full(len(keys), -1, dtype=np.int64)
-        cells[found] = self._sorted_cells[position[found]]
-        return cells
+        return np.where(representable, self._keys.find(keys), -1)
 
     def index_of_single(self, measures: ArrayLike) -> Int:
         """Cell index of one ``(measure_dim,)`` code, -1 when it has no cell; see
@@ -274,21 +327,15 @@ class HashedArchive(ArchiveBase):
                 f"{self._upper_bounds.tolist()}."
             )
         unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-        position, found = self._find(unique)
-        cells = np.empty(len(unique), dtype=np.int64)
-        if np.any(found):
-            cells[found] = self._sorted_cells[position[found]]
-        new = np.flatnonzero(~found)
+        cells = self._keys.find(unique)
+        new = np.flatnonzero(cells < 0)
         if len(new):
             # New cells are numbered in order of first appearance in the batch.
             by_appearance = new[np.argsort(first[new], kind="stable")]
-            start = len(self._sorted_cells)
+            start = len(self._keys)
             cells[by_appearance] = np.arange(start, start + len(new))
-            self._sorted_keys = np.insert(self._sorted_keys, position[new], unique[new])
-            self._sorted_cells = np.insert(
-                self._sorted_cells, position[new], cells[new]
-            )
-            needed = len(self._sorted_cells)
+            self._keys = self._keys.with_new(unique[new], cells[new])
+            needed = len(self._keys)
             if needed > self._store.capacity:
                 capacity = self._store.capacity
                 while capacity < needed:
@@ -379,13 +426,13 @@ class HashedArchive(ArchiveBase):
         )
         del solution, objective, measures, fields
         # An add that fails (a missing field, a bad value) leaves the archive as it
-        # was: the cells it created go too. The key arrays are replaced, never
-        # modified in place, so keeping references is a snapshot.
-        keys, cells = self._sorted_keys, self._sorted_cells
+        # was: the cells it created go too. The key index is replaced, never
+        # modified in place, so keeping a reference is a snapshot.
+        keys = self._keys
         try:
             return self._insert(data)
         except BaseException:
-            self._sorted_keys, self._sorted_cells = keys, cells
+            self._keys = keys
             raise
 
     def _insert(self, data: BatchData) -> BatchData:
@@ -443,8 +490,7 @@ class HashedArchive(ArchiveBase):
         """Removes all elites and cells. An iteration over the archive that is
         running raises, as ribs' archives do (the store is cleared in place)."""
         self._store.clear()
-        self._sorted_keys = np.empty(0, dtype=np.int64)
-        self._sorted_cells = np.empty(0, dtype=np.int64)
+        self._keys = _KeyIndex.empty()
         self._stats_reset()
 
     ## Reading ##

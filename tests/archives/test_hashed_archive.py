@@ -343,3 +343,55 @@ def test_a_failed_add_changes_nothing():
         np.testing.assert_array_equal(arr, before[name])
     archive.add(np.zeros((1, 2)), [2.0], [[2, 2]], valid=[0])
     assert archive.index_of_single([2, 2]) == 1  # numbering goes on as if it never was
+
+
+def test_cells_stay_found_across_the_key_index_merges():
+    """Enough new codes that the recent keys are merged into the main ones several
+    times: every code keeps its first cell index, unknown codes give -1."""
+    archive = make_archive(measure_dim=3)
+    rng = np.random.default_rng(0)
+    first_cell: dict[tuple, int] = {}
+    merges = 0
+    for _ in range(40):
+        measures = rng.integers(-1, 31, size=(500, 3)).astype(float)
+        main_before = len(archive._keys.main_keys)
+        archive.add(
+            rng.normal(size=(500, 3)),
+            rng.normal(size=500),
+            measures,
+            valid=np.ones(500, bool),
+            log_likelihood=np.zeros(500),
+        )
+        merges += len(archive._keys.main_keys) != main_before
+        for code, cell in zip(
+            map(tuple, measures), archive.index_of(measures), strict=True
+        ):
+            assert first_cell.setdefault(code, int(cell)) == int(cell)
+    assert merges >= 2
+    assert sorted(first_cell.values()) == list(range(len(archive)))
+    unseen = next(
+        c for c in np.ndindex(32, 32, 32) if tuple(np.array(c) - 1.0) not in first_cell
+    )
+    assert archive.index_of(np.array([unseen], dtype=float) - 1)[0] == -1
+
+
+def test_a_checkpoint_from_before_the_two_part_key_index_is_read():
+    archive = make_archive()
+    archive.add(
+        np.zeros((3, 3)),
+        np.arange(3.0),
+        np.array([[0, 0], [1, 2], [3, 4]], dtype=float),
+        valid=np.ones(3, bool),
+        log_likelihood=np.zeros(3),
+    )
+    state = dict(archive.__dict__)
+    keys = state.pop("_keys")
+    state["_sorted_keys"], state["_sorted_cells"] = keys.main_keys, keys.main_cells
+    if not len(keys.main_keys):  # the three keys are still recent ones
+        state["_sorted_keys"], state["_sorted_cells"] = (
+            keys.recent_keys,
+            keys.recent_cells,
+        )
+    old = HashedArchive.__new__(HashedArchive)
+    old.__setstate__(state)
+    np.testing.assert_array_equal(old.index_of([[1, 2], [3, 4], [5, 5]]), [1, 2, -1])
