@@ -219,14 +219,16 @@ def _sweep(args, workers: int, out: Path) -> dict:
     }
 
 
-def _plot(sizes, evaluator, run, sweep, path: Path) -> None:
+def _plot(sizes, evaluator, run, sweep, args) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     figure, axis = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
-    axis.plot(sizes, [evaluator[w]["efficiency"] for w in sizes], "o-", label="evaluator")
+    axis.plot(
+        sizes, [evaluator[w]["efficiency"] for w in sizes], "o-", label="evaluator"
+    )
     axis.plot(sizes, [run[w]["efficiency"] for w in sizes], "s-", label="whole run")
     top = sizes[-1]
     axis.plot(
@@ -243,7 +245,12 @@ def _plot(sizes, evaluator, run, sweep, path: Path) -> None:
     axis.set_xlabel("workers (logical CPUs; rollouts sleep, no CPU)")
     axis.set_ylabel("efficiency (measured / ideal throughput)")
     axis.legend(loc="lower left")
-    figure.savefig(path, dpi=120)
+    axis.set_title(
+        f"{args.nodes} nodes x {args.cpus_per_node} logical CPUs on {os.cpu_count()} "
+        f"cores; rollouts sleep {args.sleep_ms:g} ms, batches of {args.batch}",
+        fontsize=10,
+    )
+    figure.savefig(args.figure, dpi=120)
     plt.close(figure)
 
 
@@ -296,7 +303,7 @@ def main() -> None:
         f"ready after {sweep['last_worker_ready_s']:.1f} s); driver CPU "
         f"{sweep['driver_cpu_s']:.1f} s"
     )
-    _plot(sizes, evaluator, run, sweep, args.figure)
+    _plot(sizes, evaluator, run, sweep, args)
     print(f"figure: {args.figure}")
     top = sizes[-1]
     print_json(

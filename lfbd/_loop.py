@@ -157,7 +157,8 @@ class RunState:
         rows: One metrics record per iteration so far.
         clock: Elapsed time.
         elite_states: The valid elites' states from the search's own rollouts,
-            for the post-run steps (not checkpointed: a resumed run re-simulates).
+            for the post-run steps (not checkpointed: a resumed run re-simulates);
+            None when the config asks for neither the analysis nor the plots.
         valid_elites: Valid elites in the archive (counted when `iterate()`
             starts, then kept up to date per batch).
         valid_at: ``(>= cells,)`` bool, whether the elite at each archive index is
@@ -171,7 +172,7 @@ class RunState:
     initial_remaining: int = 0
     rows: list[dict[str, Any]] = field(default_factory=list)
     clock: Clock = field(default_factory=Clock)
-    elite_states: EliteStates = field(default_factory=EliteStates, repr=False)
+    elite_states: EliteStates | None = field(default_factory=EliteStates, repr=False)
     valid_elites: int = 0
     valid_at: np.ndarray = field(
         default_factory=lambda: np.zeros(0, dtype=bool), repr=False
@@ -217,6 +218,7 @@ class RunState:
             rng=np.random.default_rng(sample_seed),
             initial_remaining=config.initial_samples,
             clock=clock or Clock(),
+            elite_states=EliteStates() if config.analysis or config.plots else None,
         )
 
     def count_valid(self) -> None:
@@ -261,9 +263,10 @@ class RunState:
             np.count_nonzero(self.valid_at[indices])
         )
         self.valid_at[indices] = valid
-        self.elite_states.record(
-            won[valid], indices[valid], fields["rollout_seed"][won[valid]], states
-        )
+        if self.elite_states is not None:
+            self.elite_states.record(
+                won[valid], indices[valid], fields["rollout_seed"][won[valid]], states
+            )
 
     def _grow_valid_at(self, index: int) -> None:
         if index >= len(self.valid_at):
