@@ -57,7 +57,7 @@ FLOOR = [sys.executable, "-c", "import ribs.archives, sklearn.mixture, numba"]
 
 #: The commands that read a finished run's folder, by figure name.
 READING = {
-    "search": ["search", "{run}", "--likelihood", "most"],
+    "search_command": ["search", "{run}", "--likelihood", "most"],
     "analyse": ["analyse", "{run}"],
     "report": ["report", "{run}"],
     "plot_run": ["plot", "{run}", "--kind", "run"],
