@@ -221,6 +221,14 @@ class RunState:
             elite_states=EliteStates() if config.analysis or config.plots else None,
         )
 
+    def __setstate__(self, saved: dict[str, Any]) -> None:
+        """Unpickles a checkpoint, also one written before the state kept its own
+        valid count (`count_valid()` recounts when the search goes on)."""
+        self.__dict__.update(
+            {"elite_states": None, "valid_elites": 0, "valid_at": np.zeros(0, bool)}
+        )
+        self.__dict__.update(saved)
+
     def count_valid(self) -> None:
         """Counts the archive's valid elites (once per session: `note_added()`
         keeps the count after each batch)."""

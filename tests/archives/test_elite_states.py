@@ -106,3 +106,16 @@ def test_a_run_reads_the_kept_states_and_they_equal_a_re_simulation(archive):
     assert len(kept) == int(data["valid"].sum()) > 0
     np.testing.assert_array_equal(kept.offsets, fresh.offsets)
     np.testing.assert_array_equal(kept.states, fresh.states)
+
+
+def test_a_state_saved_before_it_kept_a_valid_count_is_recounted():
+    state = _state()
+    _add(state, [1, 2], [1, 2], [1, 0], [7, 8])
+    saved = dict(state.__dict__)
+    for name in ("elite_states", "valid_elites", "valid_at"):
+        del saved[name]
+    old = RunState.__new__(RunState)
+    old.__setstate__(saved)
+    assert old.elite_states is None
+    old.count_valid()
+    assert old.valid_elites == 1
