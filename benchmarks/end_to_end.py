@@ -16,7 +16,7 @@ the paper's budget), each as a whole command against the same floor: target floo
 
     python benchmarks/end_to_end.py
     python benchmarks/end_to_end.py --without-torch   # as if torch were not installed
-    python benchmarks/end_to_end.py --quick   # one repeat of a 2000-evaluation run (CI)
+    python benchmarks/end_to_end.py --quick   # one unwarmed 2000-evaluation repeat (CI)
 
 pyribs imports torch whenever it is installed (``ribs.typing``), which costs about a
 second here although a planning run never uses it; ``--without-torch`` puts a
@@ -99,11 +99,13 @@ def _hide_torch(folder: Path) -> None:
     os.environ["PYTHONPATH"] = os.pathsep.join([str(folder), *([path] if path else [])])
 
 
-def _measure(repeats: int, overrides: list[str], tmp: Path) -> Figures:
-    """The commands, each repeat in fresh processes, after one discarded warm run."""
+def _measure(repeats: int, overrides: list[str], tmp: Path, warm: bool) -> Figures:
+    """The commands, each repeat in fresh processes, after one discarded warm run
+    (``warm``; numba's kernels cached)."""
     sets = [arg for item in overrides for arg in ("--set", item)]
     run = [*LFBD, "run", "planning-multimodal", *sets, "--out"]
-    subprocess.run([*run, str(tmp / "warm")], check=True, capture_output=True)
+    if warm:
+        subprocess.run([*run, str(tmp / "warm")], check=True, capture_output=True)
     figures = Figures()
     for i in range(repeats):
         out = str(tmp / f"run{i}")
@@ -132,7 +134,7 @@ def _measure(repeats: int, overrides: list[str], tmp: Path) -> Figures:
 def main() -> None:
     parser = arguments(
         __doc__,
-        quick="one repeat of a 2000-evaluation run: the same commands, in seconds",
+        quick="one repeat of a 2000-evaluation run, no warm-up run: the same commands",
         repeats=5,
     )
     parser.add_argument(
@@ -146,7 +148,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         if args.without_torch:
             _hide_torch(Path(tmp) / "without-torch")
-        figures = _measure(repeats, overrides, Path(tmp))
+        figures = _measure(repeats, overrides, Path(tmp), warm=not args.quick)
     medians, spread = figures.medians(), figures.spread()
     torch = importlib.util.find_spec("torch") is not None and not args.without_torch
     print_table(

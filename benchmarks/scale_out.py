@@ -22,7 +22,7 @@ as a whole. It draws ``scale_out.png`` (``--figure``) and ends with one JSON lin
 holding ``rollout_efficiency_16`` (the whole run's) and ``sweep_efficiency_16``::
 
     python benchmarks/scale_out.py
-    python benchmarks/scale_out.py --quick   # 2 nodes x 2 CPUs, small batches (CI)
+    python benchmarks/scale_out.py --quick   # 2 nodes x 1 CPU, small batches (CI)
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ SLEEPING = "_costly_environment:SleepingPlanningEnvironment"
 
 def _arguments():
     parser = arguments(
-        __doc__, quick="2 nodes x 2 CPUs, 1-4 workers, batches of 200 (seconds)"
+        __doc__, quick="2 nodes x 1 CPU, 1-2 workers, batches of 200 (seconds)"
     )
     parser.add_argument("--nodes", type=int, default=2)
     parser.add_argument("--cpus-per-node", type=int, default=8)
@@ -66,8 +66,8 @@ def _arguments():
     parser.add_argument("--figure", type=Path, default=Path("scale_out.png"))
     args = parser.parse_args()
     if args.quick:
-        args.cpus_per_node, args.batch, args.sleep_ms = 2, 200, 2.0
-        args.seconds_per_size, args.sweep_runs, args.sweep_evaluations = 0.5, 8, 500
+        args.cpus_per_node, args.batch, args.sleep_ms = 1, 200, 2.0
+        args.seconds_per_size, args.sweep_runs, args.sweep_evaluations = 0.4, 4, 300
     return args
 
 
