@@ -172,23 +172,19 @@ def _run(workers: int, args, out: Path) -> dict:
 
 def _sweep(args, workers: int, out: Path) -> dict:
     """``--sweep-runs`` sleeping runs on the cluster's sweep workers."""
-    from lfbd.sweeps import load_sweep, run_sweep
+    from lfbd.sweeps import Sweep, run_sweep
 
-    base = load_sweep("encodings")
-    sweep = base.model_copy(
-        update={
-            "name": "scale-out",
-            "grid": {"experiment": ["planning-multimodal"]},
-            "cells": [],
-            "seeds": list(range(args.sweep_runs)),
-            "set": {
-                "environment.name": SLEEPING,
-                "environment.sleep_ms": args.sleep_ms,
-                "evaluations": args.sweep_evaluations,
-                "initial_samples": args.sweep_evaluations // 10,
-                "plots": False,
-            },
-        }
+    sweep = Sweep(
+        name="scale-out",
+        grid={"experiment": ["planning-multimodal"]},
+        seeds=list(range(args.sweep_runs)),
+        set={
+            "environment.name": SLEEPING,
+            "environment.sleep_ms": args.sleep_ms,
+            "evaluations": args.sweep_evaluations,
+            "initial_samples": args.sweep_evaluations // 10,
+            "plots": False,
+        },
     )
     starts: list[float] = []
 

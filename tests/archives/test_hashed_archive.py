@@ -386,12 +386,8 @@ def test_a_checkpoint_from_before_the_two_part_key_index_is_read():
     )
     state = dict(archive.__dict__)
     keys = state.pop("_keys")
-    state["_sorted_keys"], state["_sorted_cells"] = keys.main_keys, keys.main_cells
-    if not len(keys.main_keys):  # the three keys are still recent ones
-        state["_sorted_keys"], state["_sorted_cells"] = (
-            keys.recent_keys,
-            keys.recent_cells,
-        )
+    assert not len(keys.main_keys)  # three keys: all still in the recent part
+    state["_sorted_keys"], state["_sorted_cells"] = keys.recent_keys, keys.recent_cells
     old = HashedArchive.__new__(HashedArchive)
     old.__setstate__(state)
     np.testing.assert_array_equal(old.index_of([[1, 2], [3, 4], [5, 5]]), [1, 2, -1])
