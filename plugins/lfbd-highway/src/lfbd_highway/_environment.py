@@ -149,16 +149,12 @@ class HighwayOvertakingEnvironment(Environment):
 
     def features(self, state: np.ndarray) -> np.ndarray:
         """``(..., 4)`` normalised policy input of ``(..., 4)`` states."""
-        state = np.asarray(state, dtype=np.float64)
-        return np.stack(
-            [
-                (state[..., 0] - self.obstacle_x) / 50.0,
-                (state[..., 1] - MIDDLE_Y) / LANE_WIDTH,
-                state[..., 2],
-                state[..., 3],
-            ],
-            axis=-1,
-        )
+        features = np.array(state, dtype=np.float64)  # a copy; headings stay
+        features[..., 0] -= self.obstacle_x
+        features[..., 0] /= 50.0
+        features[..., 1] -= MIDDLE_Y
+        features[..., 1] /= LANE_WIDTH
+        return features
 
     def episode(
         self, controller: Controller, scene: OvertakingScene | None = None
@@ -265,7 +261,20 @@ class HighwayOvertakingEnvironment(Environment):
     def _network(self, theta: np.ndarray) -> Controller:
         """The steering of the ``(201,)`` tanh-network policy ``theta``."""
         policy = TanhPolicy(theta)
-        return lambda state, _step: policy(self.features(state))
+        obstacle_x = self.obstacle_x
+        features = np.empty(4)
+
+        def controller(state: np.ndarray, _step: int) -> float:
+            # features() for one state, in Python floats: the same operations, a
+            # tenth of the time (highway-env asks once per step)
+            x, y, cos_h, sin_h = state.tolist()
+            features[0] = (x - obstacle_x) / 50.0
+            features[1] = (y - MIDDLE_Y) / LANE_WIDTH
+            features[2] = cos_h
+            features[3] = sin_h
+            return policy(features)
+
+        return controller
 
     def _driver(
         self, rng: np.random.Generator, side: int

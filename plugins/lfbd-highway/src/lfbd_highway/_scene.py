@@ -10,6 +10,8 @@ would cost several times the rest of the simulation.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
@@ -34,8 +36,9 @@ class EgoStateObservation(ObservationType):
 
     def observe(self) -> np.ndarray:
         vehicle = self.observer_vehicle
-        x, y = vehicle.position
-        return np.array([x, y, np.cos(vehicle.heading), np.sin(vehicle.heading)])
+        x, y = vehicle.position.tolist()
+        heading = float(vehicle.heading)
+        return np.array([x, y, math.cos(heading), math.sin(heading)])
 
 
 class OvertakingScene(AbstractEnv):
