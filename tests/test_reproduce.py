@@ -56,6 +56,90 @@ def test_the_highway_likelihood_finding_needs_every_seed(monkeypatch):
     assert not f3.check(runs).holds
 
 
+def _rechecked_runs(disagreements: int, *, rechecked: bool = True) -> RunSet:
+    """Full-budget runs of F3's cells: every likelihood run larger, each highway run
+    with the shipped configs' re-check (``disagreements`` in seed 1 of one cell)."""
+    rows = []
+    for side in ("multimodal", "upper", "lower"):
+        for suffix, total in (("", 100), ("-likelihood", 120)):
+            for seed in range(3):
+                row = {
+                    "cell": f"highway-{side}{suffix}",
+                    "seed": seed,
+                    "status": "done",
+                    "total_solutions": total,
+                }
+                if rechecked:
+                    bad = seed == 1 and side == "upper" and suffix == ""
+                    row |= {
+                        "constraints.highway.elites": 2040,
+                        "constraints.highway.valid_only_here": disagreements * bad,
+                        "constraints.highway.disagreements": disagreements * bad,
+                        "constraints.highway.disagreement_bound_95": 0.0015
+                        + seed / 1e4,
+                    }
+                rows.append(row)
+    for cell, total in (
+        ("planning-multimodal-paper", 700),
+        ("planning-multimodal-likelihood-paper", 380),
+    ):
+        rows += [
+            {
+                "cell": cell,
+                "seed": seed,
+                "status": "done",
+                "total_solutions": total,
+                # a constraint in another environment is no re-check
+                "constraints.planning-second-obstacle.valid_only_here": 3,
+            }
+            for seed in range(3)
+        ]
+    return RunSet(pd.DataFrame(rows), {})
+
+
+def test_the_highway_finding_needs_the_recheck_to_agree_at_the_papers_budget(
+    monkeypatch,
+):
+    (f3,) = [f for f in FINDINGS if f.id == "F3"]
+    monkeypatch.setattr(paper, "_informative", lambda run: (True, {}))
+    monkeypatch.setattr(RunSet, "run", lambda self, label, seed=0: None)
+    confirmed = f3.check(_rechecked_runs(0))
+    assert confirmed.holds
+    figures = confirmed.ours["validity re-checked in highway-env (every seed)"]
+    assert figures["highway-upper"] == (
+        "0 disagreements in 6,120 elites re-simulated; at most 0.17 % of the "
+        "unchecked (95 %)"
+    )
+    assert not f3.check(_rechecked_runs(1)).holds  # one elite in one seed
+    unchecked = f3.check(_rechecked_runs(0, rechecked=False))
+    assert not unchecked.holds
+    assert set(
+        unchecked.ours["validity re-checked in highway-env (every seed)"].values()
+    ) == {"not re-checked"}
+
+
+def test_recheck_figures_read_only_sampled_rechecks():
+    runs = _rechecked_runs(2)
+    assert paper.recheck_figures(runs, "highway-upper") == {
+        "elites": 6120,
+        "disagreements": 2,
+        "bound": pytest.approx(0.0017),
+    }
+    assert paper.recheck_figures(runs, "planning-multimodal-paper") is None
+
+
+def test_the_paper_budget_runs_the_shipped_highway_recheck():
+    from lfbd.paper._tables import TABLE_CELLS
+
+    highway = [
+        c for c in (*paper.CELLS, *TABLE_CELLS) if c.experiment.startswith("highway")
+    ]
+    assert len(highway) == 12
+    for cell in highway:
+        assert "constraints" not in cell.settings  # the shipped config's own
+        assert cell.quick_settings["constraints"] == []  # quick: no re-check
+
+
 def test_every_finding_names_its_source_and_cells():
     ids = [f.id for f in FINDINGS]
     assert ids == [f"F{i}" for i in range(1, 10)]
@@ -144,6 +228,18 @@ def test_the_tables_are_the_runs_numbers_beside_the_papers():
         }
     )
     rows.append({"cell": "planning-upper", "seed": 0, "status": "failed"})
+    rows.append(
+        {
+            "cell": "highway-upper",
+            "seed": 0,
+            "status": "done",
+            "total_solutions": 300,
+            "valid_solutions": 30,
+            "constraints.highway.elites": 2030,
+            "constraints.highway.disagreements": 0,
+            "constraints.highway.disagreement_bound_95": 0.0015,
+        }
+    )
     records = table_records(RunSet(pd.DataFrame(rows), {}))
     table_2 = {r["label"]: r for r in records[0]["rows"]}
     multimodal = table_2["planning multimodal, top-6 of 20"]
@@ -153,6 +249,7 @@ def test_the_tables_are_the_runs_numbers_beside_the_papers():
         "valid": "44 ± 3",
         "valid_share": 0.4,
         "seeds": 3,
+        "recheck": None,  # trained on the real simulator: nothing to re-check
     }
     assert multimodal["ours"]["paper"] is None  # its cell was not run
     assert table_2["planning upper, top-6 of 10"]["ours"]["hashed"] is None  # failed
@@ -169,6 +266,13 @@ def test_the_tables_are_the_runs_numbers_beside_the_papers():
         "| 110 ± 8 | 44 ± 3 |" in text
     )
     assert "### Table 3: total and valid solutions" in text
+    # Table 2 holds the re-checked highway run, Table 3 none
+    table_2_text, table_3_text = text.split("### Table 3")
+    assert (
+        "re-checked in the real simulator where a run trained on a twin: 0 "
+        "disagreements in 2,030 elites re-simulated"
+    ) in table_2_text
+    assert "re-checked" not in table_3_text.split("### App.")[0]
 
 
 @pytest.mark.parametrize(

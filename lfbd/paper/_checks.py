@@ -23,10 +23,10 @@ from lfbd.utils._atomic import save_figure
 #: for planning, an eighth for the highway.
 QUICK_PLANNING = {"evaluations": 20_000, "initial_samples": 5_000}
 QUICK_HIGHWAY = {"evaluations": 60_000, "initial_samples": 10_000}
-#: The highway runs here skip the shipped configs' final re-check of every elite in
-#: highway-env (F3 reads archive sizes; the twin and highway-env agree elite for
-#: elite): 30 s a run instead of up to 14 min. ``lfbd ablate highway-encodings``
-#: runs the re-check.
+#: The quick highway runs skip the shipped configs' final re-check in highway-env
+#: (every valid elite and a sample of 2000 others: minutes a run). At the paper's
+#: budget they run it, as the shipped configs do, and F3 holds only if highway-env
+#: confirmed the twin's validity in every run.
 NO_RECHECK: dict[str, Any] = {"constraints": []}
 PAPER_PROFILE = {"archive": {"name": "cvt", "centroids": 10_000}}
 #: The demonstration sets of the planning and highway experiments.
@@ -134,9 +134,48 @@ def _informative(run: Run) -> tuple[bool, dict[str, Any]]:
     return bins >= 5 and beyond < 1 and likeliest < median, figures
 
 
+def recheck_figures(runs: RunSet, label: str) -> dict[str, Any] | None:
+    """What the sampled re-check in the real simulator (the ``recheck`` config key)
+    found in a cell's runs: ``elites`` re-simulated and ``disagreements`` (elites
+    valid in one simulator only), summed over the seeds, and ``bound``, the largest
+    95 % bound on the share of the unchecked elites that would disagree; None where
+    its runs ran no sampled re-check (other constraints are not re-checks)."""
+    try:
+        column = runs.metric(label, "constraints.", ".disagreement_bound_95")
+    except LookupError:
+        return None
+    prefix = column.removesuffix("disagreement_bound_95")
+    return {
+        "elites": int(runs.column(label, f"{prefix}elites").sum()),
+        "disagreements": int(runs.column(label, f"{prefix}disagreements").sum()),
+        "bound": float(runs.column(label, column).max()),
+    }
+
+
+def _recheck_line(figures: dict[str, Any] | None) -> str:
+    if figures is None:
+        return "not re-checked"
+    return (
+        f"{figures['disagreements']:,} disagreements in {figures['elites']:,} elites "
+        f"re-simulated; at most {100 * figures['bound']:.2g} % of the unchecked (95 %)"
+    )
+
+
 def _f3(runs: RunSet) -> Outcome:
     ours: dict[str, Any] = {}
     holds = True
+    highway = (
+        *(f"highway-{s}" for s in SIDES),
+        *(f"highway-{s}-likelihood" for s in SIDES),
+    )
+    if not runs.quick:  # the shipped configs' re-check in highway-env
+        rechecks = {label: recheck_figures(runs, label) for label in highway}
+        holds &= all(
+            f is not None and not f["disagreements"] for f in rechecks.values()
+        )
+        ours["validity re-checked in highway-env (every seed)"] = {
+            label: _recheck_line(f) for label, f in rechecks.items()
+        }
     for side in SIDES:
         plain = runs.column(f"highway-{side}", "total_solutions")
         more = runs.column(f"highway-{side}-likelihood", "total_solutions")
@@ -159,10 +198,11 @@ def _f3(runs: RunSet) -> Outcome:
         "planning multimodal": "7703 -> 3810",
     }
     note = (
-        "Quick: the planning half (the paper profile) is checked at the paper's "
-        "budget only."
+        "Quick: the planning half (the paper profile) and the re-check in "
+        "highway-env are checked at the paper's budget only."
         if runs.quick
-        else ""
+        else "Validity is the twin's, re-checked in highway-env: every valid elite "
+        "and a sample of the others."
     )
     return Outcome(holds, paper, ours, note)
 
@@ -442,7 +482,11 @@ CELLS: tuple[Cell, ...] = (
         for s in ("multimodal", "multimodal-likelihood")
     ),
     *(
-        Cell(f"highway-{s}", f"highway-{s}", NO_RECHECK, QUICK_HIGHWAY)
+        Cell(
+            f"highway-{s}",
+            f"highway-{s}",
+            quick_settings={**NO_RECHECK, **QUICK_HIGHWAY},
+        )
         for s in (*SIDES, *(f"{x}-likelihood" for x in SIDES))
     ),
     *(

@@ -16,7 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from lfbd.paper._checks import NO_RECHECK, PAPER_PROFILE, QUICK_HIGHWAY, QUICK_PLANNING
+from lfbd.paper._checks import (
+    NO_RECHECK,
+    PAPER_PROFILE,
+    QUICK_HIGHWAY,
+    QUICK_PLANNING,
+    recheck_figures,
+)
 from lfbd.paper._checks import _mean_std as _findings_mean_std
 from lfbd.paper._findings import Cell, RunSet
 
@@ -151,8 +157,8 @@ TABLE_CELLS: tuple[Cell, ...] = (
         Cell(
             f"highway-{s}{x}-paper",
             f"highway-{s}{x}",
-            {**NO_RECHECK, **PAPER_PROFILE},
-            QUICK_HIGHWAY,
+            PAPER_PROFILE,
+            {**NO_RECHECK, **QUICK_HIGHWAY},
         )
         for s in _SIDES
         for x in ("", "-likelihood")
@@ -184,6 +190,7 @@ def _ours(runs: RunSet, cell: str) -> dict[str, Any] | None:
         "valid": _mean_std(valid),
         "valid_share": float(np.mean(valid) / max(np.mean(total), 1.0)),
         "seeds": len(total),
+        "recheck": recheck_figures(runs, cell),
     }
 
 
@@ -227,6 +234,7 @@ def tables_markdown(records: list[dict[str, Any]], *, level: int = 3) -> str:
             "|---|---|---|---|---|---|---|",
         ]
         seeds = set()
+        rechecks = []
         for row in table["rows"]:
             cells = [row["label"], *row["paper"]]
             for profile in PROFILES:
@@ -234,6 +242,8 @@ def tables_markdown(records: list[dict[str, Any]], *, level: int = 3) -> str:
                 cells += ["—", "—"] if ours is None else [ours["total"], ours["valid"]]
                 if ours is not None:
                     seeds.add(ours["seeds"])
+                    if ours.get("recheck"):
+                        rechecks.append(ours["recheck"])
             lines.append("| " + " | ".join(cells) + " |")
         budget = "the paper's" if table["budget"] == "paper" else "the quick"
         counted = " or ".join(str(s) for s in sorted(seeds)) or "no"
@@ -241,6 +251,14 @@ def tables_markdown(records: list[dict[str, Any]], *, level: int = 3) -> str:
             "",
             f"Ours at {budget} budgets, mean ± std over {counted} seeds (one seed: "
             "no ±); — where the cell was not run.",
-            "",
         ]
+        if rechecks:
+            disagreements = sum(r["disagreements"] for r in rechecks)
+            elites = sum(r["elites"] for r in rechecks)
+            lines.append(
+                "Valid solutions re-checked in the real simulator where a run "
+                f"trained on a twin: {disagreements:,} disagreements in {elites:,} "
+                "elites re-simulated (every valid one and a sample of the others)."
+            )
+        lines.append("")
     return "\n".join(lines)
