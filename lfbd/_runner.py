@@ -23,6 +23,7 @@ import signal
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,7 @@ from lfbd._preflight import check_saveable
 from lfbd._run import Run, load_run
 from lfbd._steps import (
     POST_RUN_STEPS,
+    ConstraintsStep,
     apply_steps,
     drop_checkpoints,
     unfinished_message,
@@ -365,6 +367,11 @@ def _drive(
         result.summary["callback_errors"] = failed_callbacks
     # An unfinished search has no post-run steps pending: it is resumed first.
     steps = [] if interrupted else [s for s in POST_RUN_STEPS if s.wanted(result)]
+    if any(isinstance(c, ProgressBar) for c in callbacks):  # the re-check's bar too
+        steps = [
+            replace(s, progress=True) if isinstance(s, ConstraintsStep) else s
+            for s in steps
+        ]
     result.summary["pending"] = [step.name for step in steps]  # shrinks as they end
     # Wall time of this session's phases (the one place timing is kept; a resumed
     # run's earlier sessions are in wall_time_s only).

@@ -71,6 +71,7 @@ class ConstraintsStep(Step):
             the config's ``constraint_evaluator``, else the search's.
         plots: Draw what is found; default as the run's config says.
         folder: Where the files go; default ``RUN/search``.
+        progress: Show a progress bar over each query's rollouts.
         found: After `apply()`: per query label, the valid elites found.
     """
 
@@ -79,6 +80,7 @@ class ConstraintsStep(Step):
     evaluator: tuple[str, dict[str, Any]] | None = None
     plots: bool | None = None
     folder: Path | None = None
+    progress: bool = False
     found: dict[str, Any] = field(default_factory=dict, init=False)
 
     def apply(self, run: RunLike) -> list[Path]:
@@ -94,6 +96,7 @@ class ConstraintsStep(Step):
             queries=self.queries,
             evaluator=self.evaluator,
             plots=self.plots,
+            progress=self.progress,
         )
         if self.queries is None:
             run.summary["constraints"] = results.figures

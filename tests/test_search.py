@@ -60,19 +60,25 @@ def test_the_disagreement_bound_is_clopper_pearsons():
     assert search.disagreement_bound(0, 0) == search.disagreement_bound(4, 4) == 1.0
 
 
-def test_a_recheck_of_the_runs_own_environment_samples_the_not_valid(tmp_path):
+def test_a_recheck_of_the_runs_own_environment_samples_the_not_valid(
+    tmp_path, monkeypatch, capsys
+):
     """A constraint naming the run's environment re-simulates the valid elites
     and ``recheck`` of the others; the summary says how many went unchecked, the
-    disagreements and the bound; ``recheck: all`` re-simulates every elite."""
+    disagreements and the bound; ``recheck: all`` re-simulates every elite. A run
+    with a progress bar shows the re-check's too."""
+    monkeypatch.setattr(search, "PROGRESS_BATCH", 16)
     figures = {}
     for recheck in (40, "all"):
         result = lfbd.run(
             "planning-multimodal",
             overrides=[*SMALL, "constraints=[planning]", f"recheck={recheck}"],
             out=tmp_path / str(recheck),
-            progress=False,
+            progress=recheck == 40,
         )
         figures[recheck] = result.summary["constraints"]["planning"]
+        shown = capsys.readouterr().err
+        assert ("re-check: planning" in shown) is (recheck == 40)
     valid = int(result.archive.data("valid").sum())
     sampled, every = figures[40], figures["all"]
     assert every == {
@@ -90,13 +96,21 @@ def test_a_recheck_of_the_runs_own_environment_samples_the_not_valid(tmp_path):
     assert len(found) == valid
 
 
-def test_resimulation_on_an_evaluator_equals_the_in_process_one(run):
+def test_resimulation_on_an_evaluator_equals_the_in_process_one(run, monkeypatch):
     spec = EnvironmentSpec("planning-second-obstacle", {})
     here, here_rollouts = search.resimulate_in(run, spec)
     with LocalEvaluator(spec) as evaluator:
         there, rollouts = search.resimulate_in(run, spec, evaluator=evaluator)
+        # in batches under a bar: the same rollouts in the same order
+        monkeypatch.setattr(search, "PROGRESS_BATCH", 7)
+        _, batched = search.resimulate_in(
+            run, spec, evaluator=evaluator, progress="test"
+        )
     pd.testing.assert_frame_equal(here, there)
     np.testing.assert_array_equal(rollouts.states.states, here_rollouts.states.states)
+    np.testing.assert_array_equal(batched.states.states, rollouts.states.states)
+    np.testing.assert_array_equal(batched.states.offsets, rollouts.states.offsets)
+    np.testing.assert_array_equal(batched.valid, rollouts.valid)
     assert len(there) == len(run.archive) and there["constraint_valid"].dtype == bool
     pd.testing.assert_frame_equal(
         search.valid_there(there), search.by_constraint(run, spec)

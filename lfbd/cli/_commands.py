@@ -182,6 +182,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
             else ("local", {}),
             plots=True,
             folder=out,
+            progress=True,
         )
         written = step.apply(run)
         _print_found(step.found[args.constraint], written[0].with_suffix(""))

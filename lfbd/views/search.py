@@ -145,6 +145,7 @@ def resimulate_in(
     *,
     evaluator: Evaluator | None = None,
     rows: np.ndarray | None = None,
+    progress: str | None = None,
 ) -> tuple[pd.DataFrame, Rollouts]:
     """Every elite of ``run`` (or those of ``rows``) re-simulated in another
     environment, with its seed.
@@ -157,6 +158,9 @@ def resimulate_in(
         rows: ``(n_elites,)`` bools in archive order: re-simulate these elites
             only ([`recheck_rows()`][lfbd.views.search.recheck_rows]); all by
             default.
+        progress: With an ``evaluator``, the label of a tqdm bar over the
+            rollouts, which then run in batches of `PROGRESS_BATCH` (None: no bar,
+            one batch).
 
     Returns:
         The archive frame (its ``rows``) with ``constraint_valid`` and
@@ -190,13 +194,38 @@ def resimulate_in(
         seeds = _rollout_seeds(frame)
         if seeds is None:
             seeds = np.zeros(len(frame), dtype=np.uint64)
-        rollouts = evaluator.evaluate(solutions(frame), seeds)
+        rollouts = _evaluate(evaluator, solutions(frame), seeds, progress)
     else:
         rollouts = resimulate(env, solutions(frame), _rollout_seeds(frame))
     frame = frame.assign(
         constraint_valid=rollouts.valid, constraint_reward=rollouts.reward
     )
     return frame, rollouts
+
+
+#: Rollouts per evaluator call when a re-simulation shows its progress: a few
+#: seconds of highway-env per worker, so the bar moves and the workers stay busy.
+PROGRESS_BATCH = 2000
+
+
+def _evaluate(
+    evaluator: Evaluator, params: np.ndarray, seeds: np.ndarray, progress: str | None
+) -> Rollouts:
+    """``evaluator.evaluate(params, seeds)``, in batches under a progress bar
+    labelled ``progress`` (one call without)."""
+    if progress is None or len(params) <= PROGRESS_BATCH:
+        return evaluator.evaluate(params, seeds)
+    from tqdm.auto import tqdm
+
+    parts = []
+    with tqdm(
+        total=len(params), unit="rollout", desc=progress, dynamic_ncols=True
+    ) as bar:
+        for start in range(0, len(params), PROGRESS_BATCH):
+            batch = slice(start, start + PROGRESS_BATCH)
+            parts.append(evaluator.evaluate(params[batch], seeds[batch]))
+            bar.update(len(params[batch]))
+    return Rollouts.concatenate(parts)
 
 
 def by_constraint(
@@ -409,6 +438,7 @@ def check_constraints(
     queries: list[ConstraintQuery] | None = None,
     evaluator: tuple[str, Mapping[str, Any]] | None = None,
     plots: bool | None = None,
+    progress: bool = False,
 ) -> ConstraintResults:
     """Re-simulates the elites of ``run`` in each constraint environment (every
     elite, or a re-check's sample, as each query's ``recheck`` says): the
@@ -424,6 +454,7 @@ def check_constraints(
             rollouts run on; default the config's ``constraint_evaluator``, or
             the search's evaluator (its Ray workers, say) when it has none.
         plots: Draw what was found; default as the run's config says.
+        progress: Show a progress bar over each query's rollouts.
     """
     from lfbd.registry import _plugins as plugins
 
@@ -438,7 +469,14 @@ def check_constraints(
             valid = np.asarray(run.archive.data("valid"), dtype=bool)
             rows = recheck_rows(valid, query.recheck, config.seed)
         with factory(query.spec, **kwargs) as on:
-            frame, rollouts = resimulate_in(run, query.spec, evaluator=on, rows=rows)
+            bar = f"{'re-check' if rows is not None else 'constraint'}: {query.label}"
+            frame, rollouts = resimulate_in(
+                run,
+                query.spec,
+                evaluator=on,
+                rows=rows,
+                progress=bar if progress else None,
+            )
         here = frame["valid"].to_numpy(dtype=bool)
         there = frame["constraint_valid"].to_numpy(dtype=bool)
         figures: dict[str, float] = {
