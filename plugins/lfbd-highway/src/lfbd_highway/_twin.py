@@ -38,7 +38,7 @@ from highway_env.road.lane import AbstractLane
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
-from lfbd_highway._policy import LAYER_SIZES, PARAM_DIM
+from lfbd_highway._policy import PARAM_DIM, WIDEST, network_action
 
 __all__ = ["DRIVER_FIELDS", "TwinScene"]
 
@@ -57,7 +57,6 @@ DRIVER_FIELDS = (
 )
 
 _POLICY, _DRIVER = 0, 1
-_WIDEST = max(LAYER_SIZES)
 
 
 @dataclass(frozen=True)
@@ -190,40 +189,6 @@ def _wrap_to_pi(x: float) -> float:  # pragma: no cover - compiled
     return ((x + np.pi) % (2 * np.pi)) - np.pi
 
 
-@numba.njit(cache=True, inline="always")
-def _tanh(x: float) -> float:  # pragma: no cover - compiled
-    # tanh from exp / expm1 (as glibc's, with exp where no digits cancel): within
-    # 2 ulp of libm's tanh and almost twice as fast (tanh is most of an episode).
-    a = abs(x)
-    if a < 0.55:
-        e = math.expm1(-2.0 * a)
-        r = -e / (e + 2.0)
-    else:
-        e = math.exp(-2.0 * a)
-        r = (1.0 - e) / (1.0 + e)
-    return r if x >= 0 else -r
-
-
-@numba.njit(cache=True)
-def _network_action(theta, features, h, z):  # pragma: no cover - compiled
-    # TanhPolicy.__call__: h = tanh(h @ weights + bias), layer by layer; h and z are
-    # work buffers of the widest layer's size.
-    h[:4] = features
-    start = 0
-    for layer in range(len(LAYER_SIZES) - 1):
-        fan_in, fan_out = LAYER_SIZES[layer], LAYER_SIZES[layer + 1]
-        for j in range(fan_out):
-            total = 0.0
-            for i in range(fan_in):
-                total += h[i] * theta[start + i * fan_out + j]
-            z[j] = total
-        start += fan_in * fan_out
-        for j in range(fan_out):
-            h[j] = _tanh(z[j] + theta[start + j])
-        start += fan_out
-    return h[0]
-
-
 @numba.njit(cache=True)
 def _polygon(x, y, heading, length, width, out):  # pragma: no cover - compiled
     # RoadObject.polygon: corners (-L/2, -W/2), (-L/2, W/2), (L/2, W/2), (L/2, -W/2)
@@ -351,8 +316,8 @@ def _drive_kernel(
     ) / 2
     for e in numba.prange(len(params)):
         theta = params[e]
-        h = np.empty(_WIDEST)
-        z = np.empty(_WIDEST)
+        h = np.empty(WIDEST)
+        z = np.empty(WIDEST)
         features = np.empty(4)
         ego = np.empty((5, 2))
         obstacle = np.empty((5, 2))
@@ -375,7 +340,7 @@ def _drive_kernel(
                 features[1] = (y - middle_y) / lane_width
                 features[2] = states[e, t, 2]
                 features[3] = states[e, t, 3]
-                action = _network_action(theta, features, h, z)
+                action = network_action(theta, features, h, z)
             else:
                 # the scripted driver (HighwayOvertakingEnvironment._controller)
                 driver = drivers[e]
