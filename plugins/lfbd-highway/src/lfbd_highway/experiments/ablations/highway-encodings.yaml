@@ -22,6 +22,7 @@ metrics:
   - constraints.highway.valid_solutions    # valid when re-simulated in highway-env
   - constraints.highway.valid_only_here    # valid on the twin only
   - constraints.highway.valid_only_there   # valid in highway-env only
+  - constraints.highway.disagreement_bound_95  # 95 % bound on the unchecked that would disagree
   - analysis.beyond_demonstrations        # valid elites less likely than every demo
   - modes.valid_elites_top_10pct_likelihood.left    # the likeliest tenth, by side
   - modes.valid_elites_top_10pct_likelihood.right
