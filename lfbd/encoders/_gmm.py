@@ -22,6 +22,7 @@ from scipy.special import logsumexp
 from sklearn.mixture import GaussianMixture
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
+from threadpoolctl import threadpool_limits
 
 from lfbd.encoders._base import Encoder
 from lfbd.encoders._kernels import assign_trajectories
@@ -34,6 +35,10 @@ SENTINEL = -1
 
 # States per chunk of the numpy backend (bounds its (chunk, K, d) temporary).
 _CHUNK_STATES = 1 << 15
+# The mixture is fitted with BLAS's threads only on states of more dimensions than
+# this (below, on a 2-core machine beside other work: 5.3 s with 2 threads, 0.38 s
+# with one, for the planning demonstrations).
+_FIT_THREADED_FROM = 32
 
 #: How states are assigned and scored: lfbd's numba kernels, numpy, or sklearn's own
 #: ``predict`` / ``score`` per trajectory (same results).
@@ -195,19 +200,22 @@ class GMMEncoderBase(Encoder):
         distinct = len(np.unique(states, axis=0))
         fits: dict[int, GaussianMixture] = {}
         bic: dict[int, float] = {}
-        for k in self._candidates():
-            if k > distinct:
-                if not isinstance(self.n_components, str):
-                    raise ValueError(
-                        f"The demonstrations hold {len(states)} states but only "
-                        f"{distinct} distinct ones, too few for a mixture of "
-                        f"n_components={k} (are the demonstrations constant or all "
-                        "the same?)."
-                    )
-                continue
-            gmm = self._mixture(k).fit(states)
-            fits[k] = gmm
-            bic[k] = float(gmm.bic(states))
+        # BLAS threads gain nothing on (d, d) covariances of a few states, and on a
+        # busy machine their hand-offs made this fit up to 14 times slower.
+        with threadpool_limits(1 if batch.state_dim <= _FIT_THREADED_FROM else None):
+            for k in self._candidates():
+                if k > distinct:
+                    if not isinstance(self.n_components, str):
+                        raise ValueError(
+                            f"The demonstrations hold {len(states)} states but only "
+                            f"{distinct} distinct ones, too few for a mixture of "
+                            f"n_components={k} (are the demonstrations constant or "
+                            "all the same?)."
+                        )
+                    continue
+                gmm = self._mixture(k).fit(states)
+                fits[k] = gmm
+                bic[k] = float(gmm.bic(states))
         if not bic:
             raise ValueError(
                 f"The demonstrations hold only {distinct} distinct states, too few "
