@@ -26,6 +26,7 @@ from lfbd.errors import LfbdError
 from lfbd.measure_space import MeasureSpace
 from lfbd.registry import _plugins as plugins
 from lfbd.utils._atomic import atomic_path
+from lfbd.utils._npz import save_npz
 from lfbd.utils._safe_read import UnsafeFileError, json_member, read_npz
 
 #: Fields every elite stores besides solution, objective and measures:
@@ -94,7 +95,7 @@ def save_archive(
     if centroids is not None:
         arrays["centroids"] = np.asarray(centroids)
     with atomic_path(path) as tmp, open(tmp, "wb") as handle:
-        np.savez_compressed(handle, **arrays)
+        save_npz(handle, arrays)
 
 
 class ArchiveFileError(LfbdError, ValueError):

@@ -24,6 +24,7 @@ from lfbd.store._encoder_files import save_encoder
 from lfbd.store._layout import RunLayout
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.utils._atomic import atomic_path, atomic_write_text, make_folder
+from lfbd.utils._npz import save_npz
 from lfbd.utils._safe_read import MAX_TEXT_BYTES, check_regular_file, read_json
 
 
@@ -106,7 +107,7 @@ def write_inputs(
     (``demos.npz``) and the resolved config (``config.yaml``), each atomically."""
     with atomic_path(layout.demos) as tmp, open(tmp, "wb") as handle:
         arrays: dict[str, Any] = {f"demo_{i:04d}": d for i, d in enumerate(demos)}
-        np.savez_compressed(handle, **arrays)
+        save_npz(handle, arrays)
     atomic_write_text(layout.config, yaml.safe_dump(config.to_dict(), sort_keys=False))
 
 

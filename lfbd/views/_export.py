@@ -30,6 +30,7 @@ import numpy as np
 from lfbd.errors import LfbdError
 from lfbd.trajectories import TrajectoryBatch
 from lfbd.utils._atomic import atomic_path, make_folder
+from lfbd.utils._npz import save_npz
 from lfbd.utils._safe_read import UnsafeFileError, json_member, read_npz
 from lfbd.views._run_like import RunLike, resimulate
 
@@ -98,7 +99,7 @@ def write_dataset(run: RunLike, path: str | Path, *, valid_only: bool = False) -
     make_folder(path.parent)
     with atomic_path(path) as temporary, open(temporary, "wb") as handle:
         arrays["header"] = np.array(json.dumps(header))
-        np.savez_compressed(handle, **arrays)
+        save_npz(handle, arrays)
     return path
 
 
