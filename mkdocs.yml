@@ -11,8 +11,8 @@ exclude_docs: |
   tutorials/**/*.py
   tutorials/**/*.yaml
   tutorials/**/*.npz
-  reproduce/*.md
-  reproduce/*.json
+  reproduce/**/*.md
+  reproduce/**/*.json
 
 theme:
   name: material

@@ -339,3 +339,5 @@ def test_the_findings_page_says_how_many_hold():
     text = findings_markdown(records)
     assert text.startswith("Budgets: the paper's. 1 of the 2 checked findings hold; F6")
     assert "| F7 | Sec. 5 | c | not checked (needs x) |" in text
+    alone = findings_markdown(records[1:])  # lfbd reproduce --only F6
+    assert alone.startswith("Budgets: the paper's. It does not hold.")

@@ -249,9 +249,11 @@ def findings_markdown(
 
 
 def _tally(records: list[dict[str, Any]]) -> str:
-    """`` 8 of the 9 checked findings hold; F6 does not.``"""
+    """`` 8 of the 9 checked findings hold; F6 does not.`` (`` It holds.`` for one)."""
     checked = [r for r in records if r.get("checked")]
     failed = [r["id"] for r in checked if not r["holds"]]
+    if len(checked) == 1:  # lfbd reproduce --only F3
+        return f" It {'does not hold' if failed else 'holds'}."
     tally = f" {len(checked) - len(failed)} of the {len(checked)} checked findings hold"
     if failed:
         verb = "does" if len(failed) == 1 else "do"
