@@ -159,8 +159,8 @@ def resimulate_in(
             only ([`recheck_rows()`][lfbd.views.search.recheck_rows]); all by
             default.
         progress: With an ``evaluator``, the label of a tqdm bar over the
-            rollouts, which then run in batches of `PROGRESS_BATCH` (None: no bar,
-            one batch).
+            rollouts, which then run in batches of `PROGRESS_BATCH` per worker
+            (None: no bar, one batch).
 
     Returns:
         The archive frame (its ``rows``) with ``constraint_valid`` and
@@ -203,17 +203,19 @@ def resimulate_in(
     return frame, rollouts
 
 
-#: Rollouts per evaluator call when a re-simulation shows its progress: a few
-#: seconds of highway-env per worker, so the bar moves and the workers stay busy.
-PROGRESS_BATCH = 2000
+#: Rollouts per evaluator call and per worker when a re-simulation shows its
+#: progress: seconds of highway-env per worker, so that the bar moves and the wait
+#: for a batch's slowest chunk stays a small share of the batch.
+PROGRESS_BATCH = 1000
 
 
 def _evaluate(
     evaluator: Evaluator, params: np.ndarray, seeds: np.ndarray, progress: str | None
 ) -> Rollouts:
-    """``evaluator.evaluate(params, seeds)``, in batches under a progress bar
-    labelled ``progress`` (one call without)."""
-    if progress is None or len(params) <= PROGRESS_BATCH:
+    """``evaluator.evaluate(params, seeds)``, under a progress bar labelled
+    ``progress`` in batches of `PROGRESS_BATCH` per worker (one call without)."""
+    size = PROGRESS_BATCH * max(1, int(getattr(evaluator, "workers", 1)))
+    if progress is None or len(params) <= size:
         return evaluator.evaluate(params, seeds)
     from tqdm.auto import tqdm
 
@@ -221,8 +223,8 @@ def _evaluate(
     with tqdm(
         total=len(params), unit="rollout", desc=progress, dynamic_ncols=True
     ) as bar:
-        for start in range(0, len(params), PROGRESS_BATCH):
-            batch = slice(start, start + PROGRESS_BATCH)
+        for start in range(0, len(params), size):
+            batch = slice(start, start + size)
             parts.append(evaluator.evaluate(params[batch], seeds[batch]))
             bar.update(len(params[batch]))
     return Rollouts.concatenate(parts)
