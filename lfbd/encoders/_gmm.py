@@ -36,8 +36,9 @@ SENTINEL = -1
 # States per chunk of the numpy backend (bounds its (chunk, K, d) temporary).
 _CHUNK_STATES = 1 << 15
 # The mixture is fitted with BLAS's threads only on states of more dimensions than
-# this (below, on a 2-core machine beside other work: 5.3 s with 2 threads, 0.38 s
-# with one, for the planning demonstrations).
+# this. Measured at 2 dimensions only (the planning demonstrations, a 2-core machine
+# beside other work: 5.3 s with 2 threads, 0.38 s with one); 32 is a guess at where
+# threads start to pay.
 _FIT_THREADED_FROM = 32
 
 #: How states are assigned and scored: lfbd's numba kernels, numpy, or sklearn's own
@@ -200,8 +201,8 @@ class GMMEncoderBase(Encoder):
         distinct = len(np.unique(states, axis=0))
         fits: dict[int, GaussianMixture] = {}
         bic: dict[int, float] = {}
-        # BLAS threads gain nothing on (d, d) covariances of a few states, and on a
-        # busy machine their hand-offs made this fit up to 14 times slower.
+        # BLAS threads gain nothing on small (d, d) covariances, and on a busy
+        # machine their hand-offs slow the fit (see _FIT_THREADED_FROM).
         with threadpool_limits(1 if batch.state_dim <= _FIT_THREADED_FROM else None):
             for k in self._candidates():
                 if k > distinct:

@@ -31,6 +31,11 @@ NO_RECHECK: dict[str, Any] = {"constraints": []}
 PAPER_PROFILE = {"archive": {"name": "cvt", "centroids": 10_000}}
 #: The demonstration sets of the planning and highway experiments.
 SIDES = ("multimodal", "upper", "lower")
+#: F3's highway cells: each demonstration set, top-6 codes and + likelihood.
+HIGHWAY_CELLS = (
+    *(f"highway-{s}" for s in SIDES),
+    *(f"highway-{s}-likelihood" for s in SIDES),
+)
 
 
 def four_mode_demos(n_states: int = 50) -> dict[str, np.ndarray]:
@@ -164,12 +169,8 @@ def _recheck_line(figures: dict[str, Any] | None) -> str:
 def _f3(runs: RunSet) -> Outcome:
     ours: dict[str, Any] = {}
     holds = True
-    highway = (
-        *(f"highway-{s}" for s in SIDES),
-        *(f"highway-{s}-likelihood" for s in SIDES),
-    )
     if not runs.quick:  # the shipped configs' re-check in highway-env
-        rechecks = {label: recheck_figures(runs, label) for label in highway}
+        rechecks = {label: recheck_figures(runs, label) for label in HIGHWAY_CELLS}
         holds &= all(
             f is not None and not f["disagreements"] for f in rechecks.values()
         )
@@ -482,12 +483,8 @@ CELLS: tuple[Cell, ...] = (
         for s in ("multimodal", "multimodal-likelihood")
     ),
     *(
-        Cell(
-            f"highway-{s}",
-            f"highway-{s}",
-            quick_settings={**NO_RECHECK, **QUICK_HIGHWAY},
-        )
-        for s in (*SIDES, *(f"{x}-likelihood" for x in SIDES))
+        Cell(label, label, quick_settings={**NO_RECHECK, **QUICK_HIGHWAY})
+        for label in HIGHWAY_CELLS
     ),
     *(
         Cell(
@@ -532,10 +529,7 @@ FINDINGS: tuple[Finding, ...] = (
         "information: its bins fill, the likeliest elites are the most "
         "demonstration-like); on planning it does not.",
         "Table 3, App. A.5.1",
-        (
-            *(f"highway-{s}" for s in SIDES),
-            *(f"highway-{s}-likelihood" for s in SIDES),
-        ),
+        HIGHWAY_CELLS,
         _f3,
         needs=(("environments", "highway"),),
         full_cells=(

@@ -29,10 +29,10 @@ class TanhPolicy:
     the last included, applies ``tanh``, so the output lies in ``[-1, 1]``.
 
     The forward pass is `network_action()`, one compiled loop over the flat vector
-    (about 1 µs for one state, where NumPy's three small matrix products take 13 µs:
-    highway-env asks for one action per step), the same the twin's kernel runs, so
-    both simulators steer alike from alike states. Its ``tanh`` is within 2 ulp of
-    libm's.
+    (1.7 µs a call for one state, where NumPy's three small matrix products took
+    7.7 µs: highway-env asks for one action per step), the same the twin's kernel
+    runs, so both simulators steer alike from alike states. Its ``tanh`` is within
+    2 ulp of libm's.
     """
 
     def __init__(self, params: np.ndarray) -> None:
